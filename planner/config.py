@@ -1,0 +1,310 @@
+"""Plan specification: defaults, robot task files, TOML configuration and CLI values.
+
+Every setting has a dotted key such as ``controller.kp``. Values are merged in this
+order, later ones winning: built-in defaults, the robot's default task file
+(``planner/tasks/<robot>.toml``), the ``--config`` file, then command-line options.
+A TOML file uses the same sections and keys (see ``docs/configuration.md``).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from .constraints import ArrivalTolerance
+from .controller import Gains
+from .exceptions import ConfigError, UnknownName
+from .ik import solve_ik
+from .optimizer import GASettings
+from .problem import PlanningProblem
+from .robot import RobotModel
+from .simulator import SimulationSettings
+from .task_space import TaskSpace, infer_components
+
+DEFAULTS: dict[str, Any] = {
+    "robot.urdf": None,
+    "robot.name": None,
+    "robot.frame": None,
+    "robot.base_frame": None,
+    "robot.components": None,
+    "robot.lock": {},
+    "limits": {},
+    "task.order": 5,
+    "task.q0": None,
+    "task.start_pose": None,
+    "task.goal": None,
+    "task.goal_q": None,
+    "task.v0": None,
+    "task.vf": None,
+    "task.a0": None,
+    "task.af": None,
+    "controller.kp": 200.0,
+    "controller.kd": 30.0,
+    "controller.null_damping": 1.0,
+    "controller.rate": 1000.0,
+    "simulation.substeps": 1,
+    "simulation.settle": 1.0,
+    "arrival.position": 5e-3,
+    "arrival.orientation": 1e-2,
+    "arrival.velocity": 5e-2,
+    "search.t_min": 0.2,
+    "search.t_max": 5.0,
+    "search.population": 20,
+    "search.generations": 20,
+    "search.elites": 5,
+    "search.tolerance": 1e-8,
+    "search.stall_generations": 50,
+    "search.seed": 1,
+    "search.polish_resolution": 1e-4,
+}
+
+_SECTIONS = sorted({k.split(".")[0] for k in DEFAULTS})
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML configuration into dotted keys.
+
+    Raises:
+        ConfigError: missing file, bad TOML, or an unknown section or key.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"configuration file '{p}' does not exist")
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"configuration file '{p}' is not valid TOML: {exc}") from None
+    return flatten(raw, str(p))
+
+
+def flatten(raw: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """Nested TOML tables to dotted keys, checking names against :data:`DEFAULTS`."""
+    out: dict[str, Any] = {}
+    for section, table in raw.items():
+        if section not in _SECTIONS:
+            raise UnknownName(f"section in {source}", section, _SECTIONS)
+        if section == "limits":
+            if not isinstance(table, Mapping):
+                raise ConfigError(f"{source}: [limits] must be a table of joints")
+            out["limits"] = {j: dict(v) for j, v in table.items()}
+            continue
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"{source}: '{section}' must be a table")
+        for key, value in table.items():
+            dotted = f"{section}.{key}"
+            if dotted not in DEFAULTS:
+                valid = [k.split(".", 1)[1] for k in DEFAULTS if k.startswith(section + ".")]
+                raise UnknownName(f"key in [{section}] of {source}", key, valid)
+            out[dotted] = value
+    return out
+
+
+def task_file(robot_name: str) -> Path | None:
+    """The default task file shipped for ``robot_name``, if any."""
+    ref = resources.files("planner") / "tasks" / f"{robot_name}.toml"
+    return Path(str(ref)) if ref.is_file() else None
+
+
+def merge(*layers: Mapping[str, Any]) -> dict[str, Any]:
+    """Later layers override earlier ones; ``limits`` and ``robot.lock`` merge per joint."""
+    out: dict[str, Any] = {}
+    for layer in layers:
+        for key, value in layer.items():
+            if value is None:
+                continue
+            if key == "limits":
+                merged = {j: dict(v) for j, v in out.get("limits", {}).items()}
+                for j, v in value.items():
+                    merged.setdefault(j, {}).update(v)
+                out["limits"] = merged
+            elif key == "robot.lock":
+                out[key] = {**out.get(key, {}), **value}
+            else:
+                out[key] = value
+    return out
+
+
+def _floats(value: Any, key: str, n: int | None = None) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key} = {value!r} must be a list of numbers") from None
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{key} = {arr.tolist()} must be finite numbers")
+    if n is not None and arr.size != n:
+        raise ConfigError(f"{key} needs {n} values, got {arr.size}")
+    return arr
+
+
+def _number(spec: Mapping[str, Any], key: str, kind: type = float) -> Any:
+    value = spec[key]
+    try:
+        x = kind(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{key} = {value!r} is not a number") from None
+    if kind is float and math.isnan(x):
+        raise ConfigError(f"{key} is NaN; give a number")
+    if kind is int and float(value) != x:
+        raise ConfigError(f"{key} = {value!r} must be an integer")
+    return x
+
+
+@dataclass
+class Plan:
+    """Everything :func:`build` resolved from a specification.
+
+    Attributes:
+        problem: the planning problem.
+        search: GA settings.
+        spec: the merged specification (dotted keys).
+        q0_dofs: start joint values per DOF.
+        goal_q_dofs: joint values reaching the goal (given, or found by IK).
+        notes: human-readable remarks (defaults applied, IK used, ...).
+    """
+
+    problem: PlanningProblem
+    search: GASettings
+    spec: dict[str, Any]
+    q0_dofs: np.ndarray
+    goal_q_dofs: np.ndarray
+    notes: list[str] = field(default_factory=list)
+
+
+def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
+    """Resolve a merged specification into a :class:`Plan`.
+
+    Args:
+        spec: dotted keys (see :data:`DEFAULTS`), already merged.
+        robot: a loaded robot; if None it is loaded from ``robot.urdf``.
+    """
+    spec = merge(DEFAULTS, spec)
+    notes: list[str] = []
+    if robot is None:
+        if not spec.get("robot.urdf"):
+            raise ConfigError("no robot given; use --urdf PATH or --robot NAME")
+        robot = RobotModel.from_urdf(
+            spec["robot.urdf"],
+            frame=spec.get("robot.frame"),
+            base_frame=spec.get("robot.base_frame"),
+            locked={k: float(v) for k, v in spec.get("robot.lock", {}).items()},
+            limit_overrides=spec.get("limits", {}),
+            package_dirs=spec.get("robot.package_dirs"),
+        )
+    if spec.get("task.q0") is not None and spec.get("task.start_pose") is not None:
+        raise ConfigError("give the start either as --q0 or as --start-pose, not both")
+    if spec.get("task.goal") is not None and spec.get("task.goal_q") is not None:
+        raise ConfigError("give the goal either as --goal or as --goal-q, not both")
+    lim = robot.limits
+
+    # Task components are inferred at the start (or neutral) configuration.
+    probe = spec.get("task.q0")
+    probe_dofs = _floats(probe, "q0", robot.nv) if probe is not None else robot.neutral_dofs()
+    comps = spec.get("robot.components")
+    if comps is None:
+        comps = infer_components(robot, robot.q_from_dofs(probe_dofs))
+        notes.append(f"task components inferred from the joint axes: {', '.join(comps)}")
+    elif isinstance(comps, str):
+        comps = comps.split(",")
+    comps = list(comps)
+
+    if spec.get("task.start_pose") is not None:
+        pose_task = TaskSpace.create(
+            comps, robot.frame_pose(robot.q_from_dofs(probe_dofs)).rotation
+        )
+        target = pose_task.goal_pose(
+            _floats(spec["task.start_pose"], "start_pose"),
+            robot.frame_pose(robot.q_from_dofs(probe_dofs)),
+        )
+        q0_dofs = solve_ik(robot, pose_task, target, [probe_dofs], what="the start pose")
+        notes.append("start configuration solved by IK from --start-pose")
+    elif spec.get("task.q0") is not None:
+        q0_dofs = probe_dofs
+    else:
+        raise ConfigError(
+            f"no start configuration for robot '{robot.name}'; give --q0 with {robot.nv} "
+            f"values ({', '.join(lim.names)}) or --start-pose"
+        )
+    robot.check_within_limits(q0_dofs, "start configuration")
+    q0 = robot.q_from_dofs(q0_dofs)
+    start = robot.frame_pose(q0)
+    task = TaskSpace.create(comps, start.rotation)
+    if task.dim > robot.nv:
+        raise ConfigError(
+            f"{task.dim} task components ({', '.join(task.components)}) but only {robot.nv} "
+            "joints; control fewer components with --components"
+        )
+
+    if spec.get("task.goal_q") is not None:
+        goal_dofs = _floats(spec["task.goal_q"], "goal_q", robot.nv)
+        robot.check_within_limits(goal_dofs, "goal configuration")
+        goal = robot.frame_pose(robot.q_from_dofs(goal_dofs))
+    elif spec.get("task.goal") is not None:
+        goal = task.goal_pose(_floats(spec["task.goal"], "goal"), start)
+        goal_dofs = solve_ik(robot, task, goal, [q0_dofs], what="the goal pose")
+    else:
+        raise ConfigError(
+            f"no goal for robot '{robot.name}'; give --goal with {task.dim} values "
+            f"({', '.join(task.components)}) or --goal-q with {robot.nv} joint values"
+        )
+
+    gains = Gains.create(
+        spec["controller.kp"],
+        spec["controller.kd"],
+        task.dim,
+        _number(spec, "controller.null_damping"),
+        task.components,
+    )
+    order = spec["task.order"]
+    if order not in (3, 5):
+        raise ConfigError(f"unsupported order {order!r}; choose 3 (cubic) or 5 (quintic)")
+    settings = SimulationSettings(
+        rate=_number(spec, "controller.rate"),
+        substeps=_number(spec, "simulation.substeps", int),
+        settle=_number(spec, "simulation.settle"),
+    )
+    arrival = ArrivalTolerance(
+        position=_number(spec, "arrival.position"),
+        orientation=_number(spec, "arrival.orientation"),
+        velocity=_number(spec, "arrival.velocity"),
+    )
+    search = GASettings(
+        t_min=_number(spec, "search.t_min"),
+        t_max=_number(spec, "search.t_max"),
+        population=_number(spec, "search.population", int),
+        generations=_number(spec, "search.generations", int),
+        elites=_number(spec, "search.elites", int),
+        tolerance=_number(spec, "search.tolerance"),
+        stall_generations=_number(spec, "search.stall_generations", int),
+        seed=_number(spec, "search.seed", int),
+        polish_resolution=_number(spec, "search.polish_resolution"),
+    )
+    boundary = {}
+    for key in ("v0", "vf", "a0", "af"):
+        value = spec.get(f"task.{key}")
+        boundary[key] = None if value is None else _floats(value, key, task.dim)
+    if order == 3 and (boundary["a0"] is not None or boundary["af"] is not None):
+        raise ConfigError("boundary accelerations (--a0/--af) need --order 5")
+    problem = PlanningProblem(
+        robot=robot,
+        task=task,
+        gains=gains,
+        q0=q0,
+        goal=goal,
+        order=int(order),
+        settings=settings,
+        arrival=arrival,
+        **boundary,
+    )
+    return Plan(problem, search, spec, q0_dofs, goal_dofs, notes)

@@ -1,0 +1,101 @@
+"""End-effector reference: the polynomial trajectory from the start pose to the goal pose.
+
+Positions follow one polynomial per coordinate. Orientation follows one polynomial per
+chart coordinate (see :mod:`planner.task_space`); for a fixed rotation axis, as in the
+planar case, this is the plain angle polynomial of the paper.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import ConfigError
+from .task_space import TaskSpace
+from .trajectory import PolynomialTrajectory
+
+
+@dataclass(frozen=True)
+class PoseReference:
+    """Target pose z_d(t) over t in [0, T] (held at the goal afterwards).
+
+    Attributes:
+        task: the task space (chart and controlled components).
+        poly: polynomial over all six chart coordinates.
+    """
+
+    task: TaskSpace
+    poly: PolynomialTrajectory
+
+    @classmethod
+    def create(
+        cls,
+        task: TaskSpace,
+        start: pin.SE3,
+        goal: pin.SE3,
+        order: int,
+        duration: float,
+        v0: Sequence[float] | None = None,
+        vf: Sequence[float] | None = None,
+        a0: Sequence[float] | None = None,
+        af: Sequence[float] | None = None,
+    ) -> PoseReference:
+        """Reference from ``start`` to ``goal`` in ``duration`` [s].
+
+        Boundary rates ``v0, vf`` and second derivatives ``a0, af`` are given per
+        controlled component; uncontrolled coordinates start and end at rest.
+        """
+        z0 = task.coordinates(start)
+        zf = np.concatenate([goal.translation, z0[3:]])
+        zf[3:] = task.rho0 + pin.log3(goal.rotation @ task.R0.T)
+        if np.linalg.norm(zf[3:] - task.rho0) > np.pi - 1e-6:
+            raise ConfigError(
+                "the goal orientation is a half turn from the start; the rotation "
+                "direction is ambiguous, pick a goal within 180 degrees"
+            )
+        full = []
+        for name, vec in (("v0", v0), ("vf", vf), ("a0", a0), ("af", af)):
+            if vec is None:
+                full.append(None)
+                continue
+            vec = np.asarray(vec, dtype=float).reshape(-1)
+            if vec.size != task.dim:
+                raise ConfigError(f"{name} needs {task.dim} values ({', '.join(task.components)})")
+            out = np.zeros(6)
+            out[task.indices] = vec
+            full.append(out)
+        poly = PolynomialTrajectory.from_boundary(order, duration, z0, zf, *full)
+        return cls(task, poly)
+
+    @property
+    def duration(self) -> float:
+        """Motion time T in [s]."""
+        return self.poly.duration
+
+    def coefficients(self) -> np.ndarray:
+        """Coefficients of the controlled components, shape (order + 1, m)."""
+        return self.poly.coefficients[:, self.task.indices]
+
+    def format(self, digits: int = 4) -> list[str]:
+        """The controlled components' polynomials in powers of t, as the paper prints them."""
+        sub = PolynomialTrajectory(self.coefficients(), self.poly.duration)
+        return sub.format(self.task.components, digits)
+
+    def sample(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Target positions (n, 3), rotations (n, 3, 3) and controlled coordinates (n, m)
+        at t = 0, dt, ..., (n - 1) dt."""
+        z = self.poly.evaluate(np.arange(n) * dt)
+        R0, rho0 = self.task.R0, self.task.rho0
+        R = np.empty((n, 3, 3))
+        last = None
+        for k in range(n):
+            rot = z[k, 3:]
+            if last is not None and np.array_equal(rot, last):
+                R[k] = R[k - 1]
+            else:
+                R[k] = pin.exp3(rot - rho0) @ R0
+            last = rot
+        return z[:, :3].copy(), R, z[:, self.task.indices]

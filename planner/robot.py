@@ -1,0 +1,571 @@
+"""Robot model: a URDF loaded into Pinocchio, with its joint limits and end-effector frame.
+
+The URDF is read twice: by yourdfpy, which gives readable errors and the raw ``<limit>``
+tags, and by Pinocchio, which supplies the dynamics. Joint coordinates that users see
+(start configurations, time series, limits) are given per degree of freedom: one angle
+in [rad] or one displacement in [m] for each revolute, continuous or prismatic joint.
+A continuous joint has nq = 2 (cos, sin) and nv = 1 inside Pinocchio.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .exceptions import (
+    ConfigError,
+    FloatingBaseError,
+    MissingLimit,
+    NotWithinLimits,
+    UnknownName,
+    URDFError,
+)
+
+LIMIT_QUANTITIES = ("lower", "upper", "velocity", "effort")
+_SUPPORTED_JOINTS = {"revolute", "continuous", "prismatic", "fixed"}
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Limits of every degree of freedom, in the order of Pinocchio's velocity vector.
+
+    Attributes:
+        names: joint name of each degree of freedom.
+        lower: lower position limit in [rad] or [m]; ``-inf`` for continuous joints.
+        upper: upper position limit in [rad] or [m]; ``+inf`` for continuous joints.
+        velocity: symmetric velocity limit in [rad/s] or [m/s].
+        effort: symmetric effort limit in [N·m] or [N].
+    """
+
+    names: tuple[str, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+    @property
+    def has_position_limit(self) -> np.ndarray:
+        """Boolean mask of the degrees of freedom that have a position limit."""
+        return np.isfinite(self.lower) & np.isfinite(self.upper)
+
+    def to_dict(self) -> dict:
+        """Limits as plain lists, with ``None`` for a missing position limit."""
+
+        def clean(a: np.ndarray) -> list:
+            return [float(x) if math.isfinite(x) else None for x in a]
+
+        return {
+            "joints": list(self.names),
+            "lower": clean(self.lower),
+            "upper": clean(self.upper),
+            "velocity": clean(self.velocity),
+            "effort": clean(self.effort),
+        }
+
+
+@dataclass
+class RobotModel:
+    """A fixed-base arm ready for simulation.
+
+    Build it with :meth:`from_urdf`. ``model`` may be a reduced model when joints are
+    locked; ``full_model`` is the model before locking (the HTML exporter reduces the
+    geometry the same way).
+    """
+
+    name: str
+    urdf_path: str
+    urdf_xml: str
+    package_dirs: list[str]
+    full_model: pin.Model
+    model: pin.Model
+    limits: JointLimits
+    frame_name: str
+    frame_id: int
+    locked: dict[str, float] = field(default_factory=dict)
+    locked_joint_ids: list[int] = field(default_factory=list)
+    q_lock_reference: np.ndarray | None = None
+    base_frame: str = "world"
+    base_placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    data: pin.Data = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.data = self.model.createData()
+        self._continuous = np.array(
+            [self.model.joints[j].nq == 2 for j in self._dof_joint_ids()], dtype=bool
+        )
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | os.PathLike,
+        *,
+        frame: str | None = None,
+        base_frame: str | None = None,
+        locked: Mapping[str, float] | None = None,
+        limit_overrides: Mapping[str, Mapping[str, float]] | None = None,
+        package_dirs: Sequence[str] | None = None,
+        allow_floating: bool = False,
+    ) -> RobotModel:
+        """Load a URDF file.
+
+        Args:
+            path: URDF file.
+            frame: end-effector frame name; ``None`` picks the tip of the chain.
+            base_frame: frame the task is expressed in; ``None`` or ``"world"`` is the
+                world. It must be fixed to the world.
+            locked: joint name to value in [rad] or [m], for joints removed from the
+                model with ``pinocchio.buildReducedModel``.
+            limit_overrides: joint name to ``{quantity: value}`` with quantities in
+                :data:`LIMIT_QUANTITIES`.
+            package_dirs: folders searched for ``package://`` meshes.
+            allow_floating: accept a floating root joint (never used by the planner).
+
+        Raises:
+            URDFError, FloatingBaseError, MissingLimit, UnknownName, ConfigError.
+        """
+        path = str(path)
+        if not os.path.exists(path):
+            raise URDFError(path, "no such file; check the path")
+        if os.path.isdir(path):
+            raise URDFError(path, "this is a folder, not a URDF file")
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise URDFError(path, f"cannot read it as UTF-8 text ({exc})") from None
+        overrides = _check_overrides(limit_overrides or {})
+        xml, robot_name, joint_types = _prepare_xml(path, text, overrides, allow_floating)
+        full_model = _build_pinocchio_model(path, xml)
+        pkg = list(package_dirs or [])
+        pkg.append(str(Path(path).resolve().parent))
+        return cls._from_model(
+            robot_name,
+            path,
+            xml,
+            pkg,
+            full_model,
+            joint_types,
+            frame=frame,
+            base_frame=base_frame,
+            locked=dict(locked or {}),
+            overrides=overrides,
+        )
+
+    @classmethod
+    def _from_model(
+        cls,
+        name: str,
+        path: str,
+        xml: str,
+        package_dirs: list[str],
+        full_model: pin.Model,
+        joint_types: Mapping[str, str],
+        *,
+        frame: str | None,
+        base_frame: str | None,
+        locked: dict[str, float],
+        overrides: Mapping[str, Mapping[str, float]],
+    ) -> RobotModel:
+        for unknown in set(overrides) - set(joint_types):
+            raise UnknownName("joint in a limit override", unknown, list(joint_types))
+        model, lock_ids, q_ref = _lock_joints(full_model, locked)
+        limits = _collect_limits(model, joint_types, overrides)
+        frame_name, frame_id = _resolve_frame(model, frame)
+        base_name, base_placement = _resolve_base(model, base_frame)
+        return cls(
+            name=name,
+            urdf_path=path,
+            urdf_xml=xml,
+            package_dirs=package_dirs,
+            full_model=full_model,
+            model=model,
+            limits=limits,
+            frame_name=frame_name,
+            frame_id=frame_id,
+            locked=locked,
+            locked_joint_ids=lock_ids,
+            q_lock_reference=q_ref,
+            base_frame=base_name,
+            base_placement=base_placement,
+        )
+
+    # --------------------------------------------------------------- properties
+    @property
+    def nq(self) -> int:
+        """Dimension of Pinocchio's configuration vector."""
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Number of degrees of freedom."""
+        return self.model.nv
+
+    @property
+    def dof_names(self) -> tuple[str, ...]:
+        """Joint name of each degree of freedom."""
+        return self.limits.names
+
+    @property
+    def continuous(self) -> np.ndarray:
+        """Boolean mask of the continuous (nq = 2) degrees of freedom."""
+        return self._continuous
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of all frames of the model."""
+        return [f.name for f in self.model.frames]
+
+    def _dof_joint_ids(self) -> list[int]:
+        return [j for j in range(1, self.model.njoints) if self.model.joints[j].nv == 1]
+
+    # --------------------------------------------------------- coordinates
+    def q_from_dofs(self, values: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Pinocchio configuration from one value per degree of freedom.
+
+        Args:
+            values: angle in [rad] or displacement in [m] of every degree of freedom.
+        """
+        values = np.asarray(values, dtype=float).reshape(-1)
+        if values.size != self.nv:
+            raise ConfigError(
+                f"expected {self.nv} joint values ({', '.join(self.dof_names)}), got {values.size}"
+            )
+        q = np.empty(self.nq)
+        for k, j in enumerate(self._dof_joint_ids()):
+            iq = self.model.idx_qs[j]
+            if self.model.joints[j].nq == 2:
+                q[iq] = math.cos(values[k])
+                q[iq + 1] = math.sin(values[k])
+            else:
+                q[iq] = values[k]
+        return q
+
+    def dofs_from_q(self, q: np.ndarray) -> np.ndarray:
+        """One value per degree of freedom from a Pinocchio configuration (or a batch
+        of configurations stacked along the first axis)."""
+        q = np.asarray(q, dtype=float)
+        out = np.empty(q.shape[:-1] + (self.nv,))
+        for k, j in enumerate(self._dof_joint_ids()):
+            iq = self.model.idx_qs[j]
+            if self.model.joints[j].nq == 2:
+                out[..., k] = np.arctan2(q[..., iq + 1], q[..., iq])
+            else:
+                out[..., k] = q[..., iq]
+        return out
+
+    def check_within_limits(self, dofs: np.ndarray, what: str) -> None:
+        """Raise :class:`NotWithinLimits` if a joint value is outside its limits."""
+        lim = self.limits
+        for k, name in enumerate(lim.names):
+            if not lim.lower[k] <= dofs[k] <= lim.upper[k]:
+                raise NotWithinLimits(what, name, dofs[k], lim.lower[k], lim.upper[k])
+
+    def neutral_dofs(self) -> np.ndarray:
+        """Zero for every degree of freedom, or mid-range where zero is outside limits."""
+        lim = self.limits
+        inside = (lim.lower <= 0.0) & (lim.upper >= 0.0)
+        return np.where(inside, 0.0, 0.5 * (lim.lower + lim.upper))
+
+    # --------------------------------------------------------- kinematics
+    def frame_pose(self, q: np.ndarray) -> pin.SE3:
+        """Placement of the end-effector frame in the base frame."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.base_placement.actInv(self.data.oMf[self.frame_id])
+
+    def frame_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """6 x nv frame Jacobian [linear; angular] in LOCAL_WORLD_ALIGNED axes, rotated
+        into the base frame. Also updates ``data.oMf[frame_id]``."""
+        J = pin.computeFrameJacobian(
+            self.model, self.data, q, self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        if self.base_frame != "world":
+            Rt = self.base_placement.rotation.T
+            J = np.vstack((Rt @ J[:3], Rt @ J[3:]))
+        return J
+
+    def joint_axes(self, q: np.ndarray) -> list[tuple[str, np.ndarray]]:
+        """Kind ("revolute" or "prismatic") and unit axis in the base frame of every DOF."""
+        J = pin.computeJointJacobians(self.model, self.data, q)
+        R_base_T = self.base_placement.rotation.T
+        out = []
+        for k in range(self.nv):
+            lin, ang = J[:3, k], J[3:, k]
+            if np.linalg.norm(ang) > 0.5:
+                out.append(("revolute", R_base_T @ ang / np.linalg.norm(ang)))
+            else:
+                out.append(("prismatic", R_base_T @ lin / np.linalg.norm(lin)))
+        return out
+
+
+# ---------------------------------------------------------------------- helpers
+
+
+def _check_overrides(overrides: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, float]]:
+    out: dict[str, dict[str, float]] = {}
+    for joint, values in overrides.items():
+        for quantity, value in values.items():
+            if quantity not in LIMIT_QUANTITIES:
+                raise UnknownName("limit quantity", quantity, LIMIT_QUANTITIES)
+            try:
+                v = float(value)
+            except (TypeError, ValueError):
+                raise ConfigError(
+                    f"limit override {joint}.{quantity} = {value!r} is not a number"
+                ) from None
+            if math.isnan(v) or (quantity in ("velocity", "effort") and v <= 0):
+                raise ConfigError(
+                    f"limit override {joint}.{quantity} = {value!r} must be a positive number"
+                )
+            out.setdefault(joint, {})[quantity] = v
+    return out
+
+
+def _prepare_xml(
+    path: str, text: str, overrides: Mapping[str, Mapping[str, float]], allow_floating: bool
+) -> tuple[str, str, dict[str, str]]:
+    """Check the URDF's structure and patch missing ``<limit>`` tags from overrides.
+
+    Returns the XML text, the robot name and the type of every joint.
+    """
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise URDFError(path, f"not well-formed XML ({exc})") from None
+    if root.tag != "robot":
+        raise URDFError(path, f"the root element is <{root.tag}>, a URDF needs <robot>")
+    links = {e.get("name") for e in root.findall("link")}
+    if not links:
+        raise URDFError(path, "it has no <link> elements")
+    joint_types: dict[str, str] = {}
+    children = set()
+    for joint in root.findall("joint"):
+        name = joint.get("name") or "?"
+        kind = joint.get("type") or "?"
+        joint_types[name] = kind
+        child = joint.find("child")
+        if child is not None:
+            children.add(child.get("link"))
+        if kind in ("floating", "planar") and not allow_floating:
+            raise FloatingBaseError(name, kind)
+        if kind not in _SUPPORTED_JOINTS | {"floating", "planar"}:
+            raise URDFError(path, f"joint '{name}' has unknown type '{kind}'")
+        if kind in ("revolute", "prismatic") and joint.find("limit") is None:
+            given = overrides.get(name, {})
+            for quantity in ("effort", "velocity", "lower", "upper"):
+                if quantity not in given:
+                    raise MissingLimit(
+                        name,
+                        quantity if quantity in ("effort", "velocity") else "position " + quantity,
+                    )
+            ET.SubElement(
+                joint,
+                "limit",
+                {q: repr(given[q]) for q in ("lower", "upper", "effort", "velocity")},
+            )
+    roots = links - children
+    if len(roots) != 1:
+        raise URDFError(path, f"expected one root link, found {sorted(map(str, roots))}")
+    _validate_with_yourdfpy(path, text)
+    return ET.tostring(root, encoding="unicode"), root.get("name") or Path(path).stem, joint_types
+
+
+def _validate_with_yourdfpy(path: str, text: str) -> None:
+    import yourdfpy
+
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            urdf = yourdfpy.URDF(
+                robot=yourdfpy.URDF._parse_robot(ET.fromstring(text)),
+                build_scene_graph=False,
+                load_meshes=False,
+            )
+    except Exception as exc:  # yourdfpy raises assorted types for broken files
+        raise URDFError(path, f"invalid robot description ({exc})") from None
+    for joint in urdf.robot.joints:
+        if joint.parent not in urdf.link_map or joint.child not in urdf.link_map:
+            raise URDFError(
+                path,
+                f"joint '{joint.name}' connects unknown link(s) {joint.parent!r} -> "
+                f"{joint.child!r}",
+            )
+
+
+def _build_pinocchio_model(path: str, xml: str) -> pin.Model:
+    err = io.StringIO()
+    try:
+        with _capture_fd2(err):
+            return pin.buildModelFromXML(xml)
+    except ValueError:
+        detail = " ".join(err.getvalue().split())
+        raise URDFError(path, detail or "Pinocchio rejected it") from None
+
+
+@contextlib.contextmanager
+def _capture_fd2(sink: io.StringIO):
+    """Capture what C++ code (urdfdom) writes to file descriptor 2."""
+    import tempfile
+
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            sink.write(tmp.read().decode(errors="replace"))
+
+
+def _lock_joints(
+    model: pin.Model, locked: Mapping[str, float]
+) -> tuple[pin.Model, list[int], np.ndarray | None]:
+    if not locked:
+        return model, [], None
+    names = [model.names[j] for j in range(1, model.njoints)]
+    q_ref = pin.neutral(model)
+    ids = []
+    for name, value in locked.items():
+        if not model.existJointName(name):
+            raise UnknownName("joint to lock", name, names)
+        j = model.getJointId(name)
+        joint = model.joints[j]
+        iq = model.idx_qs[j]
+        if joint.nq == 2:
+            q_ref[iq], q_ref[iq + 1] = math.cos(value), math.sin(value)
+        elif joint.nq == 1:
+            q_ref[iq] = float(value)
+        else:
+            raise ConfigError(f"cannot lock joint '{name}': only 1-DOF joints can be locked")
+        ids.append(j)
+    reduced = pin.buildReducedModel(model, ids, q_ref)
+    return reduced, ids, q_ref
+
+
+def _collect_limits(
+    model: pin.Model,
+    joint_types: Mapping[str, str],
+    overrides: Mapping[str, Mapping[str, float]],
+) -> JointLimits:
+    names, lower, upper, vel, eff = [], [], [], [], []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        name = model.names[j]
+        if joint.nv != 1:
+            kind = joint.shortname().replace("JointModel", "")
+            if kind in ("FreeFlyer", "Planar"):
+                raise FloatingBaseError(name, kind)
+            raise ConfigError(
+                f"joint '{name}' ({kind}) has {joint.nv} DOF: only 1-DOF joints "
+                "are supported; lock it with --lock"
+            )
+        iv, iq = model.idx_vs[j], model.idx_qs[j]
+        o = overrides.get(name, {})
+        if joint.nq == 2:
+            lo, hi = -math.inf, math.inf
+        else:
+            lo = o.get("lower", float(model.lowerPositionLimit[iq]))
+            hi = o.get("upper", float(model.upperPositionLimit[iq]))
+            if lo >= hi:
+                raise ConfigError(
+                    f"joint '{name}': lower position limit {lo:g} is not below the upper "
+                    f"limit {hi:g}; fix the URDF or --limit {name}.lower/upper"
+                )
+        v = o.get("velocity", float(model.velocityLimit[iv]))
+        e = o.get("effort", float(model.effortLimit[iv]))
+        for quantity, value in (("velocity", v), ("effort", e)):
+            if not (math.isfinite(value) and value > 0):
+                raise MissingLimit(name, quantity, value)
+        names.append(name)
+        lower.append(lo)
+        upper.append(hi)
+        vel.append(v)
+        eff.append(e)
+    if not names:
+        raise ConfigError("the robot has no movable joint left")
+    return JointLimits(tuple(names), np.array(lower), np.array(upper), np.array(vel), np.array(eff))
+
+
+def _frame_depth(model: pin.Model, frame_id: int) -> int:
+    depth, j = 0, model.frames[frame_id].parentJoint
+    while j > 0:
+        depth += 1
+        j = model.parents[j]
+    return depth
+
+
+def tip_frame(model: pin.Model) -> int:
+    """Index of the frame at the tip of the kinematic chain.
+
+    The tip is the last body or fixed frame attached to the deepest joint. A tree with
+    several branches of the same depth has no unique tip: :class:`ConfigError`.
+    """
+    leaves = set(range(1, model.njoints)) - {model.parents[j] for j in range(1, model.njoints)}
+    if not leaves:
+        raise ConfigError("the robot has no movable joint")
+    deepest = max(_frame_depth_joint(model, j) for j in leaves)
+    tips = [j for j in leaves if _frame_depth_joint(model, j) == deepest]
+    candidates = [
+        i
+        for i, f in enumerate(model.frames)
+        if f.parentJoint in tips and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+    ]
+    if len({model.frames[i].parentJoint for i in candidates}) > 1:
+        names = sorted(model.frames[i].name for i in candidates)
+        raise ConfigError(
+            f"the kinematic tree has {len(tips)} branches of equal depth; "
+            f"choose the end effector with --frame (for example {', '.join(names[:6])})"
+        )
+    if not candidates:
+        return max(i for i, f in enumerate(model.frames) if f.parentJoint in tips)
+    return max(candidates)
+
+
+def _frame_depth_joint(model: pin.Model, j: int) -> int:
+    depth = 0
+    while j > 0:
+        depth += 1
+        j = model.parents[j]
+    return depth
+
+
+def _resolve_frame(model: pin.Model, frame: str | None) -> tuple[str, int]:
+    if frame is None:
+        fid = tip_frame(model)
+        return model.frames[fid].name, fid
+    names = [f.name for f in model.frames]
+    if frame not in names:
+        raise UnknownName("frame", frame, names)
+    return frame, names.index(frame)
+
+
+def _resolve_base(model: pin.Model, base_frame: str | None) -> tuple[str, pin.SE3]:
+    if base_frame in (None, "world", "universe"):
+        return "world", pin.SE3.Identity()
+    names = [f.name for f in model.frames]
+    if base_frame not in names:
+        raise UnknownName("base frame", base_frame, ["world", *names])
+    fid = names.index(base_frame)
+    if model.frames[fid].parentJoint != 0:
+        fixed = [f.name for f in model.frames if f.parentJoint == 0]
+        raise ConfigError(
+            f"base frame '{base_frame}' moves with joint "
+            f"'{model.names[model.frames[fid].parentJoint]}'; pick a frame fixed to the "
+            f"world: {', '.join(['world', *fixed])}"
+        )
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    return base_frame, data.oMf[fid].copy()

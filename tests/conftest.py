@@ -1,0 +1,73 @@
+"""Shared fixtures: the planar3 arm, a small URDF factory and quick plan specs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner import config
+from planner.robot import RobotModel
+
+ROOT = Path(__file__).resolve().parent.parent
+PLANAR3 = ROOT / "urdf" / "planar3.urdf"
+Q0_PAPER = [np.pi / 6, np.pi / 12, np.pi / 12]
+
+# A small GA that still finds a feasible plan on planar3 in a few seconds.
+QUICK_SEARCH = {
+    "search.population": 8,
+    "search.generations": 4,
+    "search.elites": 2,
+    "search.t_min": 1.0,
+    "search.t_max": 3.0,
+}
+
+
+@pytest.fixture(scope="session")
+def planar3() -> RobotModel:
+    return RobotModel.from_urdf(PLANAR3)
+
+
+def planar3_spec(**overrides) -> dict:
+    """The planar3 default task merged with ``overrides`` (dotted keys)."""
+    task = config.load_toml(config.task_file("planar3"))
+    return config.merge(task, {"robot.urdf": str(PLANAR3)}, overrides)
+
+
+@pytest.fixture
+def urdf_factory(tmp_path):
+    """Write a serial-chain URDF. ``joints`` is a list of dicts with keys type, axis,
+    limit (dict or None), origin."""
+
+    def make(joints, name="test_arm", extra="") -> Path:
+        parts = [f'<robot name="{name}">', '<link name="base"/>']
+        parent = "base"
+        for i, j in enumerate(joints):
+            link = f"l{i + 1}"
+            parts.append(
+                f'<link name="{link}"><inertial><origin xyz="0.15 0 0"/><mass value="1"/>'
+                '<inertia ixx="0.001" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>'
+                "</inertial></link>"
+            )
+            lim = j.get("limit", {"lower": -2, "upper": 2, "velocity": 3, "effort": 50})
+            limit = "" if lim is None else "<limit " + " ".join(
+                f'{k}="{v}"' for k, v in lim.items()) + "/>"
+            origin = j.get("origin", "0.3 0 0" if i else "0 0 0")
+            parts.append(
+                f'<joint name="j{i + 1}" type="{j.get("type", "revolute")}">'
+                f'<parent link="{parent}"/><child link="{link}"/>'
+                f'<origin xyz="{origin}"/><axis xyz="{j.get("axis", "0 0 1")}"/>{limit}</joint>'
+            )
+            parent = link
+        parts.append(
+            f'<link name="tool"/><joint name="tool_joint" type="fixed"><parent link="{parent}"/>'
+            '<child link="tool"/><origin xyz="0.3 0 0"/></joint>'
+        )
+        parts.append(extra)
+        parts.append("</robot>")
+        path = tmp_path / f"{name}.urdf"
+        path.write_text("\n".join(parts))
+        return path
+
+    return make
