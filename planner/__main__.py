@@ -194,6 +194,18 @@ def get_argument_parser() -> argparse.ArgumentParser:
 
     g = p.add_argument_group("output")
     g.add_argument("--json", metavar="PATH", help="write the full result (docs/result-json.md)")
+    g.add_argument("--html", metavar="PATH",
+                   help="write a standalone animated meshcat page of the simulated motion")
+    g.add_argument("--html-geometry", choices=("visual", "collision"),
+                   help="meshes for --html: the URDF's visual or (lighter) collision "
+                   "geometry [default: visual for primitives, collision for large meshes; "
+                   "see docs/visualisation.md]")
+    g.add_argument("--plots", metavar="DIR",
+                   help="write PNG (and SVG) figures of joints, torques, end effector and GA "
+                   "convergence into DIR")
+    g.add_argument("--workers", type=int, metavar="N",
+                   help="processes evaluating the population in parallel [default: number "
+                   "of cores]")
     g.add_argument("--quiet", action="store_true", help="print only the result summary")
     g.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     return p
@@ -355,15 +367,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(argv: list[str]) -> int:
     from . import config
-    from .io import atomic_write_text, check_writable
+    from .io import atomic_write_text, check_writable, check_writable_dir
     from .solve import solve
 
     parser = get_argument_parser()
     args = parser.parse_args(argv)
     quiet = getattr(args, "quiet", False)
     json_path = getattr(args, "json", None)
+    html_path = getattr(args, "html", None)
+    plots_dir = getattr(args, "plots", None)
     if json_path:
         check_writable(json_path, "--json")
+    if html_path:
+        check_writable(html_path, "--html")
+    if plots_dir:
+        check_writable_dir(plots_dir, "--plots")
     spec = spec_from_args(args)
     plan = config.build(spec)
     if not quiet:
@@ -375,6 +393,18 @@ def _run(argv: list[str]) -> int:
         atomic_write_text(json_path, result.to_json())
         if not quiet:
             print(f"wrote {json_path}", file=sys.stderr)
+    if html_path:
+        from .exporters.html import export_html
+
+        export_html(result, html_path, geometry=getattr(args, "html_geometry", None))
+        if not quiet:
+            print(f"wrote {html_path}", file=sys.stderr)
+    if plots_dir:
+        from .exporters.plots import export_plots
+
+        written = export_plots(result, plots_dir)
+        if not quiet:
+            print(f"wrote {len(written)} figures to {plots_dir}", file=sys.stderr)
     return EXIT_OK
 
 

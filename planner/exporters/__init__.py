@@ -1,0 +1,1 @@
+"""Exporters of plan results: animated meshcat HTML and matplotlib figures."""
