@@ -182,10 +182,10 @@ class _History(Callback):
 
     def notify(self, algorithm):
         pop = algorithm.pop
-        feas = pop.get("feasible")[:, 0]
+        feas = pop.get("CV")[:, 0] <= 0.0
         opt = algorithm.opt
         best = float("nan")
-        if opt is not None and len(opt) and bool(opt.get("feasible")[0, 0]):
+        if opt is not None and len(opt) and opt.get("CV")[0, 0] <= 0.0:
             best = float(opt.get("X")[0, 0])
         rec = GenerationRecord(algorithm.n_gen, len(self._log), best, float(np.mean(feas)))
         self.records.append(rec)

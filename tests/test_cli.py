@@ -1,0 +1,90 @@
+"""`plan` end to end on planar3, for both orders."""
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner import config
+from planner.__main__ import get_argument_parser, main
+from planner.controller import Gains
+from planner.problem import PlanningProblem
+from planner.robot import RobotModel
+from planner.simulator import SimulationSettings
+from planner.task_space import TaskSpace
+
+from .conftest import PLANAR3
+
+QUICK = ["--population", "8", "--generations", "4", "--elites", "2", "--t-min", "1.0",
+         "--t-max", "3.0", "--quiet"]
+
+
+@pytest.mark.parametrize("order", [3, 5])
+def test_plan_end_to_end(order, tmp_path, capsys):
+    out = tmp_path / "result.json"
+    code = main(["--urdf", str(PLANAR3), "--order", str(order), "--json", str(out), *QUICK])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "T_f = " in text and "active constraint" in text
+    assert ("t^5" in text) == (order == 5)
+    data = json.loads(out.read_text())
+    assert data["schema"] == "cl-planner/plan-result" and data["version"] == 1
+    res = data["result"]
+    assert res["feasible"] is True
+    assert 1.0 <= res["t_f"] <= 3.0
+    assert all(m["margin"] >= 0 for m in res["margins"])
+    assert data["inputs"]["components"] == ["x", "y", "rz"]
+    assert len(data["result"]["coefficients"]["x"]) == order + 1
+    series = data["series"]
+    n = len(series["t"])
+    span = res["t_f"] + data["inputs"]["simulation"]["settle_s"]
+    assert n == int(np.ceil(round(span * 1000, 9))) + 1
+    assert series["t"][-1] >= span
+    for key in ("q", "v", "tau", "z", "z_d"):
+        assert np.asarray(series[key]).shape[0] == n
+
+
+def test_json_allows_independent_resimulation(tmp_path):
+    """Rebuild the problem from the JSON inputs alone and get the same motion."""
+    out = tmp_path / "r.json"
+    assert main(["--urdf", str(PLANAR3), "--json", str(out), *QUICK]) == 0
+    data = json.loads(out.read_text())
+    inp = data["inputs"]
+    robot = RobotModel.from_urdf(inp["urdf"], frame=inp["frame"])
+    q0 = robot.q_from_dofs(inp["q0"])
+    task = TaskSpace.create(inp["components"], robot.frame_pose(q0).rotation)
+    goal = pin.SE3(np.array(inp["goal"]["rotation"]), np.array(inp["goal"]["position"]))
+    c = inp["controller"]
+    problem = PlanningProblem(
+        robot, task, Gains.create(c["kp"], c["kd"], task.dim, c["null_damping"]), q0, goal,
+        order=inp["order"],
+        settings=SimulationSettings(rate=c["rate_hz"], substeps=inp["simulation"]["substeps"],
+                                    settle=inp["simulation"]["settle_s"]),
+    )
+    ro = problem.rollout(data["result"]["t_f"], record=True)
+    np.testing.assert_allclose(ro.q, data["series"]["q"], atol=1e-9)
+    np.testing.assert_allclose(ro.tau, data["series"]["tau"], atol=1e-7)
+
+
+def test_help_documents_units(capsys):
+    with pytest.raises(SystemExit) as exc:
+        get_argument_parser().parse_args(["--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    for fragment in ("[s]", "[Hz]", "[N/m", "[rad or m]", "--order", "Exit codes"):
+        assert fragment in text
+
+
+def test_defaults_reproduce_the_paper_task(planar3):
+    """The planar3 defaults start at q0 = (pi/6, pi/12, pi/12), whose forward kinematics is
+    the paper's printed start, and head for the paper's goal."""
+    spec = config.merge(config.load_toml(config.task_file("planar3")),
+                        {"robot.urdf": str(PLANAR3)})
+    plan = config.build(spec)
+    z0 = plan.problem.task.coordinates(plan.problem.start)[[0, 1, 5]]
+    np.testing.assert_allclose(z0, [1.7317, 1.5853, 1.0472], atol=1e-4)
+    zf = plan.problem.task.coordinates(plan.problem.goal)[[0, 1, 5]]
+    np.testing.assert_allclose(zf, [-1.2, 0.78, 2.618], atol=1e-9)
+    np.testing.assert_allclose(planar3.frame_pose(planar3.q_from_dofs(plan.goal_q_dofs))
+                               .translation[:2], [-1.2, 0.78], atol=1e-6)
