@@ -117,10 +117,22 @@ def task_file(robot_name: str) -> Path | None:
     return Path(str(ref)) if ref.is_file() else None
 
 
+_ALTERNATIVES = (("task.q0", "task.start_pose"), ("task.goal", "task.goal_q"))
+
+
 def merge(*layers: Mapping[str, Any]) -> dict[str, Any]:
-    """Later layers override earlier ones; ``limits`` and ``robot.lock`` merge per joint."""
+    """Later layers override earlier ones; ``limits`` and ``robot.lock`` merge per joint.
+
+    A start (or goal) given one way in a later layer replaces one given the other way in an
+    earlier layer: a ``--start-pose`` on the command line wins over a task file's ``q0``.
+    """
     out: dict[str, Any] = {}
     for layer in layers:
+        for a, b in _ALTERNATIVES:
+            if layer.get(a) is not None and layer.get(b) is None:
+                out.pop(b, None)
+            elif layer.get(b) is not None and layer.get(a) is None:
+                out.pop(a, None)
         for key, value in layer.items():
             if value is None:
                 continue
