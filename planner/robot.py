@@ -384,7 +384,7 @@ def _validate_with_yourdfpy(path: str, text: str) -> None:
     try:
         with contextlib.redirect_stderr(io.StringIO()):
             urdf = yourdfpy.URDF.load(
-                io.StringIO(text), build_scene_graph=False, load_meshes=False
+                io.BytesIO(text.encode("utf-8")), build_scene_graph=False, load_meshes=False
             )
     except Exception as exc:  # yourdfpy raises assorted types for broken files
         raise URDFError(path, f"invalid robot description ({exc})") from None
