@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import logging
 import math
 import os
 import xml.etree.ElementTree as ET
@@ -381,6 +382,9 @@ def _prepare_xml(
 def _validate_with_yourdfpy(path: str, text: str) -> None:
     import yourdfpy
 
+    log = logging.getLogger("yourdfpy")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
     try:
         with contextlib.redirect_stderr(io.StringIO()):
             urdf = yourdfpy.URDF.load(
@@ -388,6 +392,8 @@ def _validate_with_yourdfpy(path: str, text: str) -> None:
             )
     except Exception as exc:  # yourdfpy raises assorted types for broken files
         raise URDFError(path, f"invalid robot description ({exc})") from None
+    finally:
+        log.setLevel(level)
     for joint in urdf.robot.joints:
         if joint.parent not in urdf.link_map or joint.child not in urdf.link_map:
             raise URDFError(
