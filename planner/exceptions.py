@@ -7,6 +7,7 @@ message that says what is wrong and how to fix it. The CLI maps them to exit cod
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 EXIT_OK = 0
@@ -14,6 +15,11 @@ EXIT_INTERNAL = 1
 EXIT_BAD_INPUT = 2
 EXIT_INFEASIBLE = 3
 EXIT_INTERRUPTED = 130
+
+
+def _shown(names: Sequence[str], limit: int = 40) -> str:
+    """Comma-separated names, cut after ``limit``."""
+    return ", ".join(names[:limit]) + (", ..." if len(names) > limit else "")
 
 
 class PlannerError(Exception):
@@ -38,28 +44,53 @@ class URDFError(InputError):
 
 
 class FloatingBaseError(InputError):
-    """The robot has a floating (free-flyer) or planar root joint."""
+    """The robot has a floating (free-flyer) or planar root joint.
 
-    def __init__(self, joint: str, kind: str):
+    Attributes:
+        joint: the floating joint (or ``"<robot> root"`` for a named robot).
+        kind: the joint type.
+        valid: fixed-base robots that can be planned instead, if known.
+    """
+
+    def __init__(self, joint: str, kind: str, valid: Sequence[str] = ()):
         self.joint = joint
         self.kind = kind
+        self.valid = list(valid)
+        if self.valid:
+            fix = "plan a fixed-base robot instead: " + _shown(self.valid)
+        else:
+            fix = "make the root joint 'fixed' in the URDF, or load the arm's own URDF"
         super().__init__(
-            f"joint '{joint}' is a {kind} joint: this planner needs a fixed-base arm; "
-            "load the arm alone, or lock the base joint with --lock"
+            f"joint '{joint}' is a {kind} joint: this planner needs a fixed-base arm; {fix}"
         )
 
 
 class MissingLimit(InputError):
-    """A joint has no usable velocity or effort limit."""
+    """A joint has no usable velocity, effort or position limit.
 
-    def __init__(self, joint: str, quantity: str, value: float | None = None):
+    Attributes:
+        joint: joint name.
+        quantity: the first missing quantity ("effort", "velocity", "lower", "upper").
+        quantities: every missing quantity.
+        value: the unusable value found (zero, negative or infinite), None if absent.
+    """
+
+    def __init__(
+        self, joint: str, quantity: str | Sequence[str], value: float | None = None
+    ):
+        names = [quantity] if isinstance(quantity, str) else list(quantity)
         self.joint = joint
-        self.quantity = quantity
+        self.quantity = names[0]
+        self.quantities = names
         self.value = value
-        found = "is missing" if value is None else f"is {value:g}"
+        missing = value is None or not math.isfinite(value)
+        found = "missing" if missing else f"{value:g}"
+        what = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+        plural = "limits are" if len(names) > 1 else "limit is"
+        flags = " ".join(f"--limit {joint}.{q}=VALUE" for q in names)
         super().__init__(
-            f"joint '{joint}': {quantity} limit {found}; give it in the URDF <limit> tag "
-            f"or override it with --limit {joint}.{quantity}=VALUE"
+            f"joint '{joint}': {what} {plural} {found}; give "
+            f"{'them' if len(names) > 1 else 'it'} in the URDF <limit> tag or with {flags}"
         )
 
 
@@ -70,8 +101,7 @@ class UnknownName(InputError):
         self.kind = kind
         self.name = name
         self.valid = list(valid)
-        shown = ", ".join(self.valid[:40]) + (", ..." if len(self.valid) > 40 else "")
-        super().__init__(f"unknown {kind} '{name}'; valid choices: {shown}")
+        super().__init__(f"unknown {kind} '{name}'; valid choices: {_shown(self.valid)}")
 
 
 class NotWithinLimits(InputError):
@@ -104,6 +134,31 @@ class UnreachablePose(InputError):
 
 class ConfigError(InputError):
     """A command-line option or configuration value is invalid."""
+
+
+class UnstableGains(InputError):
+    """The closed loop diverges even for the slowest motion: the gains are too high for
+    the controller rate.
+
+    Attributes:
+        rate: controller rate in [Hz].
+        duration: motion time T_f in [s] of the test run (the upper search bound).
+        time: when the simulation diverged, in [s].
+        kp: largest stiffness.
+        kd: largest damping.
+    """
+
+    def __init__(self, rate: float, duration: float, time: float, kp: float, kd: float):
+        self.rate = rate
+        self.duration = duration
+        self.time = time
+        self.kp = kp
+        self.kd = kd
+        super().__init__(
+            f"the closed loop diverges at t = {time:.3g} s even for the slowest motion "
+            f"(T_f = t-max = {duration:g} s): gains up to Kp = {kp:g}, Kd = {kd:g} are too "
+            f"high for the {rate:g} Hz controller rate; lower --kp/--kd or raise --rate"
+        )
 
 
 class NoFeasiblePlan(PlannerError):

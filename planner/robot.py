@@ -359,24 +359,36 @@ def _prepare_xml(
             raise FloatingBaseError(name, kind)
         if kind not in _SUPPORTED_JOINTS | {"floating", "planar"}:
             raise URDFError(path, f"joint '{name}' has unknown type '{kind}'")
-        if kind in ("revolute", "prismatic") and joint.find("limit") is None:
-            given = overrides.get(name, {})
-            for quantity in ("effort", "velocity", "lower", "upper"):
-                if quantity not in given:
-                    raise MissingLimit(
-                        name,
-                        quantity if quantity in ("effort", "velocity") else "position " + quantity,
-                    )
-            ET.SubElement(
-                joint,
-                "limit",
-                {q: repr(given[q]) for q in ("lower", "upper", "effort", "velocity")},
-            )
+        _complete_limit_tag(joint, name, kind, overrides.get(name, {}))
     roots = links - children
     if len(roots) != 1:
         raise URDFError(path, f"expected one root link, found {sorted(map(str, roots))}")
     _validate_with_yourdfpy(path, text)
     return ET.tostring(root, encoding="unicode"), root.get("name") or Path(path).stem, joint_types
+
+
+def _complete_limit_tag(
+    joint: ET.Element, name: str, kind: str, given: Mapping[str, float]
+) -> None:
+    """Fill a joint's missing ``<limit>`` values from the overrides ``given``, or raise
+    :class:`MissingLimit` naming every value that is still missing (urdfdom's own error
+    for a ``<limit>`` without effort or velocity does not say how to fix it)."""
+    if kind not in ("revolute", "prismatic", "continuous"):
+        return
+    limit = joint.find("limit")
+    if limit is not None or kind == "continuous":
+        needed = ("velocity", "effort")
+    else:
+        needed = ("lower", "upper", "velocity", "effort")
+    present = {} if limit is None else limit.attrib
+    missing = [q for q in needed if q not in present and q not in given]
+    if missing:
+        raise MissingLimit(name, missing)
+    if limit is None:
+        limit = ET.SubElement(joint, "limit")
+    for q in needed:
+        if q not in present:
+            limit.set(q, repr(float(given[q])))
 
 
 def _validate_with_yourdfpy(path: str, text: str) -> None:
