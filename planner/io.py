@@ -18,17 +18,19 @@ from .exceptions import ConfigError
 def check_writable(path: str | os.PathLike, what: str = "output") -> Path:
     """Fail early, before any work, if ``path`` cannot be written.
 
+    The folder is probed by creating (and removing) a temporary file in it, because
+    permission bits do not tell the whole story: root may write anywhere permissions
+    allow, yet not into ``/proc`` or a read-only mount.
+
     Raises:
-        ConfigError: the folder is missing or read-only, or ``path`` is a folder.
+        ConfigError: the folder is missing, is a file, or is not writable, or ``path``
+            is a folder.
     """
     p = Path(path)
     folder = p.parent if str(p.parent) else Path(".")
     if p.is_dir():
         raise ConfigError(f"{what} path '{p}' is a folder; give a file name")
-    if not folder.is_dir():
-        raise ConfigError(f"{what} folder '{folder}' does not exist; create it first")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ConfigError(f"{what} folder '{folder}' is not writable; choose another path")
+    _check_folder(folder, what)
     return p
 
 
@@ -37,12 +39,31 @@ def check_writable_dir(path: str | os.PathLike, what: str = "output") -> Path:
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ConfigError(f"{what} path '{p}' exists and is not a folder")
-    parent = p if p.exists() else (p.parent if str(p.parent) else Path("."))
-    if not parent.is_dir():
-        raise ConfigError(f"{what} folder '{parent}' does not exist; create it first")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(f"{what} folder '{parent}' is not writable; choose another path")
+    _check_folder(p if p.exists() else (p.parent if str(p.parent) else Path(".")), what)
     return p
+
+
+def _check_folder(folder: Path, what: str) -> None:
+    if not folder.is_dir():
+        if folder.exists():
+            raise ConfigError(
+                f"{what} folder '{folder}' is a file, not a folder; choose another path"
+            )
+        ancestor = next((a for a in folder.parents if a.exists()), None)
+        if ancestor is not None and not ancestor.is_dir():
+            raise ConfigError(
+                f"{what} folder '{folder}' cannot exist: '{ancestor}' is a file, not a folder"
+            )
+        raise ConfigError(f"{what} folder '{folder}' does not exist; create it first")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=str(folder))
+    except OSError as exc:
+        raise ConfigError(
+            f"{what} folder '{folder}' is not writable: creating a file there fails "
+            f"({exc.strerror}); choose another path"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 @contextlib.contextmanager
@@ -51,13 +72,20 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
 
     On any exception (including KeyboardInterrupt) the temporary file is removed and
     ``path`` is left as it was.
+
+    Raises:
+        ConfigError: the temporary file cannot be created, written or renamed (folder
+            gone, read-only, disk full); ``path`` is left as it was.
     """
     target = Path(path)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{target.name}.",
-        suffix=suffix if suffix is not None else target.suffix + ".tmp",
-        dir=str(target.parent) if str(target.parent) else ".",
-    )
+    try:
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{target.name}.",
+            suffix=suffix if suffix is not None else target.suffix + ".tmp",
+            dir=str(target.parent) if str(target.parent) else ".",
+        )
+    except OSError as exc:
+        raise _write_error(target, exc) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -65,10 +93,17 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         mode = 0o666 & ~_umask()
         os.chmod(tmp_path, mode)
         os.replace(tmp_path, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
+        if isinstance(exc, OSError):
+            raise _write_error(target, exc) from None
         raise
+
+
+def _write_error(target: Path, exc: OSError) -> ConfigError:
+    reason = exc.strerror or str(exc)
+    return ConfigError(f"cannot write '{target}' ({reason}); it was left unchanged")
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
