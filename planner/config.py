@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -25,7 +25,7 @@ else:  # pragma: no cover
 
 from .constraints import ArrivalTolerance
 from .controller import Gains
-from .exceptions import ConfigError, UnknownName
+from .exceptions import ConfigError, UnknownName, UnstableGains
 from .ik import solve_ik
 from .optimizer import GASettings
 from .problem import PlanningProblem
@@ -148,7 +148,9 @@ def merge(*layers: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _floats(value: Any, key: str, n: int | None = None) -> np.ndarray:
+def _floats(
+    value: Any, key: str, n: int | None = None, labels: Sequence[str] = ()
+) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -156,7 +158,8 @@ def _floats(value: Any, key: str, n: int | None = None) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ConfigError(f"{key} = {arr.tolist()} must be finite numbers")
     if n is not None and arr.size != n:
-        raise ConfigError(f"{key} needs {n} values, got {arr.size}")
+        named = f" ({', '.join(labels)})" if labels else ""
+        raise ConfigError(f"{key} needs {n} values{named}, got {arr.size}")
     return arr
 
 
@@ -222,7 +225,10 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
 
     # Task components are inferred at the start (or neutral) configuration.
     probe = spec.get("task.q0")
-    probe_dofs = _floats(probe, "q0", robot.nv) if probe is not None else robot.neutral_dofs()
+    joints = robot.dof_names
+    probe_dofs = (
+        _floats(probe, "q0", robot.nv, joints) if probe is not None else robot.neutral_dofs()
+    )
     comps = spec.get("robot.components")
     if comps is None:
         comps = infer_components(robot, robot.q_from_dofs(probe_dofs))
@@ -239,7 +245,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
             _floats(spec["task.start_pose"], "start_pose"),
             robot.frame_pose(robot.q_from_dofs(probe_dofs)),
         )
-        q0_dofs = solve_ik(robot, pose_task, target, [probe_dofs], what="the start pose")
+        what = f"the start pose of frame '{robot.frame_name}'"
+        q0_dofs = solve_ik(robot, pose_task, target, [probe_dofs], what=what)
         notes.append("start configuration solved by IK from --start-pose")
     elif spec.get("task.q0") is not None:
         q0_dofs = probe_dofs
@@ -259,12 +266,14 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         )
 
     if spec.get("task.goal_q") is not None:
-        goal_dofs = _floats(spec["task.goal_q"], "goal_q", robot.nv)
+        goal_dofs = _floats(spec["task.goal_q"], "goal_q", robot.nv, joints)
         robot.check_within_limits(goal_dofs, "goal configuration")
         goal = robot.frame_pose(robot.q_from_dofs(goal_dofs))
     elif spec.get("task.goal") is not None:
         goal = task.goal_pose(_floats(spec["task.goal"], "goal"), start)
-        goal_dofs = solve_ik(robot, task, goal, [q0_dofs], what="the goal pose")
+        goal_dofs = solve_ik(
+            robot, task, goal, [q0_dofs], what=f"the goal pose of frame '{robot.frame_name}'"
+        )
     else:
         raise ConfigError(
             f"no goal for robot '{robot.name}'; give --goal with {task.dim} values "
@@ -305,7 +314,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
     boundary = {}
     for key in ("v0", "vf", "a0", "af"):
         value = spec.get(f"task.{key}")
-        boundary[key] = None if value is None else _floats(value, key, task.dim)
+        boundary[key] = None if value is None else _floats(value, key, task.dim, task.components)
     if order == 3 and (boundary["a0"] is not None or boundary["af"] is not None):
         raise ConfigError("boundary accelerations (--a0/--af) need --order 5")
     problem = PlanningProblem(
@@ -320,3 +329,25 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         **boundary,
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs, notes)
+
+
+def check_stable(plan: Plan) -> None:
+    """Simulate the slowest motion of the search interval (T_f = t_max) once, before the
+    GA, and fail fast if even that diverges: then no T_f can be feasible, and the cause
+    is the gains being too high for the controller rate, not the search interval.
+
+    Raises:
+        UnstableGains: the closed loop diverged (exit code 2).
+    """
+    problem = plan.problem
+    t_max = plan.search.t_max
+    rollout = problem.rollout(t_max)
+    if rollout.diverged:
+        gains = problem.gains
+        raise UnstableGains(
+            problem.settings.rate,
+            t_max,
+            float(rollout.t[-1]) if rollout.n_samples else 0.0,
+            float(np.max(gains.kp)),
+            float(np.max(gains.kd)),
+        )

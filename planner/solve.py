@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from .config import Plan
+from .config import Plan, check_stable
 from .constraints import n_constraints
 from .exceptions import NoFeasiblePlan
 from .optimizer import Evaluator, GenerationRecord, search
@@ -35,6 +35,7 @@ def solve(
     """
     start = time.perf_counter()
     problem = plan.problem
+    check_stable(plan)
     ev = evaluator or serial_evaluator(plan)
     outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress)
     rollout = problem.rollout(outcome.best_duration, record=True)
