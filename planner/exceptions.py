@@ -47,22 +47,28 @@ class FloatingBaseError(InputError):
     """The robot has a floating (free-flyer) or planar root joint.
 
     Attributes:
-        joint: the floating joint (or ``"<robot> root"`` for a named robot).
+        joint: the floating joint.
         kind: the joint type.
         valid: fixed-base robots that can be planned instead, if known.
+        robot: the robot's name when it was asked for by name.
     """
 
-    def __init__(self, joint: str, kind: str, valid: Sequence[str] = ()):
+    def __init__(
+        self, joint: str, kind: str, valid: Sequence[str] = (), robot: str | None = None
+    ):
         self.joint = joint
         self.kind = kind
         self.valid = list(valid)
+        self.robot = robot
+        if robot:
+            what = f"robot '{robot}' has a {kind} base"
+        else:
+            what = f"joint '{joint}' is a {kind} joint"
         if self.valid:
-            fix = "plan a fixed-base robot instead: " + _shown(self.valid)
+            fix = "choose a fixed-base robot: " + _shown(self.valid)
         else:
             fix = "make the root joint 'fixed' in the URDF, or load the arm's own URDF"
-        super().__init__(
-            f"joint '{joint}' is a {kind} joint: this planner needs a fixed-base arm; {fix}"
-        )
+        super().__init__(f"{what}: this planner needs a fixed-base arm; {fix}")
 
 
 class MissingLimit(InputError):

@@ -63,7 +63,7 @@ def resolve_robot(name: str, allow_floating: bool = False) -> RobotSource:
     sub = str(Path(loader.path) / loader.urdf_subpath / loader.urdf_filename)
     model_path = loader.model_path or getModelPath(sub)
     if loader.free_flyer and not allow_floating:
-        raise FloatingBaseError(f"{name} root", "floating (free-flyer)")
+        raise FloatingBaseError("root_joint", "floating (free-flyer)", [n for n in available_robots() if n in LOCAL_ROBOTS or not ROBOTS[n].free_flyer], robot=name)  # noqa: E501
     return RobotSource(
         name,
         str(Path(model_path) / sub),
