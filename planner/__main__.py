@@ -342,7 +342,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _run(argv)
     except KeyboardInterrupt:
-        print("plan: interrupted; no output was written", file=sys.stderr)
+        print("plan: interrupted; no file was left half-written", file=sys.stderr)
         return EXIT_INTERRUPTED
     except NoFeasiblePlan as exc:
         if debug:
