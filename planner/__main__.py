@@ -387,7 +387,10 @@ def _run(argv: list[str]) -> int:
     if not quiet:
         for note in plan.notes:
             print(f"note: {note}", file=sys.stderr)
-    result = solve(plan)
+    from .progress import ga_progress
+
+    with ga_progress(plan.search.generations, quiet=quiet) as progress:
+        result = solve(plan, progress=progress)
     print(result.summary())
     if json_path:
         atomic_write_text(json_path, result.to_json())
