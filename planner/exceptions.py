@@ -7,6 +7,7 @@ message that says what is wrong and how to fix it. The CLI maps them to exit cod
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Sequence
 
@@ -17,7 +18,7 @@ EXIT_INFEASIBLE = 3
 EXIT_INTERRUPTED = 130
 
 
-def _shown(names: Sequence[str], limit: int = 40) -> str:
+def _shown(names: Sequence[str], limit: int = 80) -> str:
     """Comma-separated names, cut after ``limit``."""
     return ", ".join(names[:limit]) + (", ..." if len(names) > limit else "")
 
@@ -107,7 +108,9 @@ class UnknownName(InputError):
         self.kind = kind
         self.name = name
         self.valid = list(valid)
-        super().__init__(f"unknown {kind} '{name}'; valid choices: {_shown(self.valid)}")
+        close = difflib.get_close_matches(name, self.valid, n=3, cutoff=0.6)
+        hint = f"did you mean {' or '.join(repr(c) for c in close)}? " if close else ""
+        super().__init__(f"unknown {kind} '{name}'; {hint}valid choices: {_shown(self.valid)}")
 
 
 class NotWithinLimits(InputError):

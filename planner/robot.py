@@ -363,8 +363,9 @@ def _prepare_xml(
     roots = links - children
     if len(roots) != 1:
         raise URDFError(path, f"expected one root link, found {sorted(map(str, roots))}")
-    _validate_with_yourdfpy(path, text)
-    return ET.tostring(root, encoding="unicode"), root.get("name") or Path(path).stem, joint_types
+    xml = ET.tostring(root, encoding="unicode")
+    _validate_with_yourdfpy(path, xml)  # as patched with the limit overrides
+    return xml, root.get("name") or Path(path).stem, joint_types
 
 
 def _complete_limit_tag(
@@ -372,10 +373,27 @@ def _complete_limit_tag(
 ) -> None:
     """Fill a joint's missing ``<limit>`` values from the overrides ``given``, or raise
     :class:`MissingLimit` naming every value that is still missing (urdfdom's own error
-    for a ``<limit>`` without effort or velocity does not say how to fix it)."""
+    for a ``<limit>`` without effort or velocity does not say how to fix it, and
+    Pinocchio rejects a negative one without saying which)."""
     if kind not in ("revolute", "prismatic", "continuous"):
         return
     limit = joint.find("limit")
+    for q in ("velocity", "effort"):
+        raw = None if limit is None else limit.get(q)
+        if raw is None:
+            continue
+        if q in given:
+            limit.set(q, repr(float(given[q])))
+            continue
+        try:
+            value = float(raw)
+        except ValueError:
+            raise ConfigError(
+                f"joint '{name}': <limit {q}=\"{raw}\"> is not a number; fix the URDF "
+                f"or give --limit {name}.{q}=VALUE"
+            ) from None
+        if value < 0 or math.isnan(value):
+            raise MissingLimit(name, q, value)
     if limit is not None or kind == "continuous":
         needed = ("velocity", "effort")
     else:
