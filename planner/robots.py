@@ -1,17 +1,24 @@
 """Robots by name: ``planar3`` from this repository and the arms of example-robot-data.
 
 URDFs and meshes are found through the ``example_robot_data`` Python module (PyPI
-``example-robot-data-loaders``, which installs the data package ``example-robot-data``
-5.0.0 alongside). Only file locations are read from it; the model itself is always
-built by :class:`planner.robot.RobotModel` from the URDF file.
+``example-robot-data-loaders`` 5.0.0, which pins the data package ``example-robot-data``
+5.0.0). Only file locations are read from it, never a model: for a name it gives the
+URDF's sub-path (``loader.path / loader.urdf_subpath / loader.urdf_filename``) and
+``getModelPath`` finds the installed ``.../share/example-robot-data/robots`` folder that
+holds it. The URDFs name their meshes ``package://example-robot-data/robots/...``, so the
+folder two levels up (``.../share``) is the package folder handed to Pinocchio. The model
+itself is always built by :class:`planner.robot.RobotModel` from the URDF file (see
+``docs/robots.md``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
+from typing import Any
 
-from .exceptions import FloatingBaseError, UnknownName
+from .exceptions import FloatingBaseError, UnknownName, URDFError
 
 REPO_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 LOCAL_ROBOTS = {"planar3": REPO_URDF_DIR / "planar3.urdf"}
@@ -34,39 +41,84 @@ class RobotSource:
     floating: bool = False
 
 
-def available_robots() -> list[str]:
-    """Names accepted by :func:`resolve_robot`."""
-    names = list(LOCAL_ROBOTS)
+def _loaders() -> dict:
     try:
         from example_robot_data.robots_loader import ROBOTS
     except ImportError:  # pragma: no cover - the loaders are a dependency
-        return names
-    return names + sorted(n for n in ROBOTS if n not in LOCAL_ROBOTS)
+        return {}
+    return {name: loader for name, loader in ROBOTS.items() if loader.urdf_filename}
+
+
+def available_robots() -> list[str]:
+    """Names accepted by :func:`resolve_robot`: planar3, then example-robot-data's robots
+    that ship a URDF, sorted."""
+    return list(LOCAL_ROBOTS) + sorted(n for n in _loaders() if n not in LOCAL_ROBOTS)
+
+
+def fixed_base_robots() -> list[str]:
+    """The names of :func:`available_robots` without a floating base."""
+    loaders = _loaders()
+    return [n for n in available_robots() if n in LOCAL_ROBOTS or not loaders[n].free_flyer]
+
+
+def robots_with_default_task() -> list[str]:
+    """The names of :func:`available_robots` that have a default task file
+    ``planner/tasks/<name>.toml`` (what ``plan --robot NAME`` runs without more options)."""
+    tasks = resources.files("planner") / "tasks"
+    return [n for n in available_robots() if (tasks / f"{n}.toml").is_file()]
 
 
 def resolve_robot(name: str, allow_floating: bool = False) -> RobotSource:
     """Locate a robot's URDF by name.
 
+    Args:
+        name: ``planar3`` or an example-robot-data robot name (``ur5``, ``panda``, ...).
+        allow_floating: return free-flyer robots too instead of raising.
+
     Raises:
         UnknownName: the name is neither local nor in example-robot-data.
         FloatingBaseError: the robot has a floating base.
+        URDFError: the example-robot-data files are not installed where the loaders
+            look for them.
     """
     if name in LOCAL_ROBOTS:
         return RobotSource(name, str(LOCAL_ROBOTS[name]))
-    try:
-        from example_robot_data.robots_loader import ROBOTS, getModelPath
-    except ImportError:  # pragma: no cover
-        raise UnknownName("robot", name, list(LOCAL_ROBOTS)) from None
-    loader = ROBOTS.get(name)
-    if loader is None or not loader.urdf_filename:
+    loader = _loaders().get(name)
+    if loader is None:
         raise UnknownName("robot", name, available_robots())
-    sub = str(Path(loader.path) / loader.urdf_subpath / loader.urdf_filename)
-    model_path = loader.model_path or getModelPath(sub)
     if loader.free_flyer and not allow_floating:
-        raise FloatingBaseError("root_joint", "floating (free-flyer)", [n for n in available_robots() if n in LOCAL_ROBOTS or not ROBOTS[n].free_flyer], robot=name)  # noqa: E501
+        raise FloatingBaseError(
+            "root_joint", "floating (free-flyer)", fixed_base_robots(), robot=name
+        )
+    from example_robot_data.robots_loader import getModelPath
+
+    sub = str(Path(loader.path) / loader.urdf_subpath / loader.urdf_filename)
+    try:
+        model_path = Path(loader.model_path or getModelPath(sub))
+    except OSError:
+        raise URDFError(
+            sub,
+            "not found in the example-robot-data folders; reinstall the data with "
+            "'pip install --force-reinstall example-robot-data-loaders'",
+        ) from None
     return RobotSource(
         name,
-        str(Path(model_path) / sub),
-        [str(Path(model_path).resolve()), str((Path(model_path) / "../..").resolve())],
+        str((model_path / sub).resolve()),
+        [str(model_path.resolve()), str((model_path / ".." / "..").resolve())],
         bool(loader.free_flyer),
     )
+
+
+def robot_layer(name: str) -> dict[str, Any]:
+    """Specification layer (dotted keys, see :mod:`planner.config`) that loads robot
+    ``name``: its URDF and mesh folders.
+
+    Raises:
+        UnknownName, FloatingBaseError, URDFError: see :func:`resolve_robot`.
+    """
+    source = resolve_robot(name)
+    return {
+        "robot.name": source.name,
+        "robot.urdf": source.urdf,
+        "robot.package_dirs": list(source.package_dirs),
+    }

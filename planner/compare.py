@@ -1,0 +1,606 @@
+"""Command line: ``compare`` -- the same planner on several robots, in one table.
+
+``compare --robots planar3,ur5 --orders 5 --out results`` plans every (robot, order)
+pair of the suite on the robot's default task (``planner/tasks/<robot>.toml``) and
+writes ``compare.md`` (Markdown table), ``compare.csv`` and ``compare.png`` (bar chart)
+into the output folder, each atomically. A robot that cannot be planned (no limits in
+its URDF, a floating base, no default task) is a row too, with the reason; no robot
+stops the run.
+
+Every job is the top-level function :func:`run_job` of a picklable :class:`Job`, and the
+suite runs through a ``mapper`` (``map(run_job, jobs)``; builtin :func:`map` by default),
+so a process pool or a cluster can run the jobs. A row depends only on its job (the GA
+is seeded per job), never on which jobs ran before it or where; only the wall time
+differs between runs.
+
+Exit codes: 0 files written (skipped or infeasible robots are rows, not failures),
+1 internal error, 2 bad input, 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from . import __version__
+from .exceptions import (
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    ConfigError,
+    InputError,
+    NoFeasiblePlan,
+    PlannerError,
+    UnknownName,
+)
+
+SUITE = (
+    "planar3",
+    "ur5",
+    "ur10",
+    "panda",
+    "kinova",
+    "xarm7",
+    "z1",
+    "talos_arm",
+    "double_pendulum",
+    "talos",
+)
+ORDERS = (3, 5)
+ORDER_NAMES = {3: "cubic", 5: "quintic"}
+FILE_NAMES = {"markdown": "compare.md", "csv": "compare.csv", "chart": "compare.png"}
+
+Mapper = Callable[[Callable[["Job"], "Row"], Iterable["Job"]], Iterable["Row"]]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One (robot, order) task of the suite.
+
+    Attributes:
+        robot: robot name (:func:`planner.robots.resolve_robot`).
+        order: polynomial order, 3 or 5.
+        overrides: dotted specification keys applied over the robot's default task, as
+            sorted (key, value) pairs (a tuple keeps the job hashable and picklable).
+        bounds: also compute the perfect-tracking bounds of the path.
+    """
+
+    robot: str
+    order: int
+    overrides: tuple[tuple[str, Any], ...] = ()
+    bounds: bool = True
+
+
+@dataclass(frozen=True)
+class Row:
+    """The outcome of one :class:`Job`.
+
+    Attributes:
+        robot: robot name.
+        order: polynomial order.
+        status: "planned" (feasible T_f found), "infeasible" (none in the search
+            interval; the values are those of the least-violating T_f), "skipped" (the
+            robot cannot be planned) or "failed" (an error while planning).
+        dof: degrees of freedom, None if the robot did not load.
+        t_f: motion time in [s].
+        active: the tightest constraint, "joint quantity".
+        active_margin: its margin, fraction of the limit still free.
+        effort_ratio: peak |tau| / tau_max over all joints and the whole run.
+        velocity_ratio: peak |q_dot| / q_dot_max over all joints and the whole run.
+        position_error: final end-effector position error in [m].
+        orientation_error: final end-effector orientation error in [rad].
+        toppra_bound: time-optimal duration of the same path with perfect tracking
+            (TOPP-RA) in [s]; ``inf`` if no timing meets the limits.
+        open_loop_bound: smallest T_f of the same polynomial with perfect tracking in [s].
+        simulations: closed-loop simulations run by the search.
+        wall_time: planning time (search and final rollout) in [s].
+        error: exception class behind a skipped or failed row.
+        reason: why the row is skipped, failed or infeasible, or why a bound is missing.
+    """
+
+    robot: str
+    order: int
+    status: str
+    dof: int | None = None
+    t_f: float | None = None
+    active: str = ""
+    active_margin: float | None = None
+    effort_ratio: float | None = None
+    velocity_ratio: float | None = None
+    position_error: float | None = None
+    orientation_error: float | None = None
+    toppra_bound: float | None = None
+    open_loop_bound: float | None = None
+    simulations: int | None = None
+    wall_time: float | None = None
+    error: str = ""
+    reason: str = ""
+
+    @property
+    def bound_ratio(self) -> float | None:
+        """T_f divided by the TOPP-RA bound (>= 1 up to discretisation)."""
+        if self.t_f is None or self.toppra_bound is None or not math.isfinite(self.toppra_bound):
+            return None
+        return self.t_f / self.toppra_bound
+
+
+# ------------------------------------------------------------------ jobs
+
+
+def make_jobs(
+    robots: Sequence[str],
+    orders: Sequence[int],
+    overrides: dict[str, Any] | None = None,
+    bounds: bool = True,
+) -> list[Job]:
+    """One job per (robot, order), robots outermost, in the given order."""
+    frozen = tuple(sorted((overrides or {}).items()))
+    return [Job(r, int(o), frozen, bounds) for r in robots for o in orders]
+
+
+def run_job(job: Job) -> Row:
+    """Plan one job. Never raises for a robot or task problem: the row says what happened.
+
+    KeyboardInterrupt is not caught.
+    """
+    from .solve import solve
+
+    try:
+        plan = _build(job)
+    except _Skip as skip:
+        return Row(job.robot, job.order, "skipped", skip.dof, error=skip.error, reason=skip.reason)
+    except Exception as exc:  # noqa: BLE001 - one broken robot must not stop the suite
+        return Row(job.robot, job.order, "failed", error=type(exc).__name__, reason=str(exc))
+    dof = plan.problem.robot.nv
+    status, reason, error = "planned", "", ""
+    try:
+        result = solve(plan)
+    except NoFeasiblePlan as exc:
+        status, reason, error, result = "infeasible", str(exc), type(exc).__name__, exc.result
+    except Exception as exc:  # noqa: BLE001
+        return Row(job.robot, job.order, "failed", dof, error=type(exc).__name__, reason=str(exc))
+    values = _measure(result)
+    toppra, open_loop, note = path_bounds(plan.problem) if job.bounds else (None, None, "")
+    if note:
+        reason = f"{reason}; {note}" if reason else note
+    return Row(
+        job.robot,
+        job.order,
+        status,
+        dof,
+        toppra_bound=toppra,
+        open_loop_bound=open_loop,
+        error=error,
+        reason=reason,
+        **values,
+    )
+
+
+class _Skip(Exception):
+    def __init__(self, error: str, reason: str, dof: int | None = None):
+        super().__init__(reason)
+        self.error = error
+        self.reason = reason
+        self.dof = dof
+
+
+def _build(job: Job):
+    """The job's plan; :class:`_Skip` for a robot that cannot be planned."""
+    from . import config
+    from .robot import RobotModel
+    from .robots import robot_layer
+
+    try:
+        layer = robot_layer(job.robot)
+        task = config.task_file(job.robot)
+        if task is None:
+            robot = RobotModel.from_urdf(
+                layer["robot.urdf"], package_dirs=layer["robot.package_dirs"]
+            )
+            raise _Skip(
+                "",
+                f"no default task file planner/tasks/{job.robot}.toml; write one "
+                "(docs/robots.md)",
+                robot.nv,
+            )
+        spec = config.merge(
+            config.load_toml(task), layer, {"task.order": job.order}, dict(job.overrides)
+        )
+        return config.build(spec)
+    except InputError as exc:
+        raise _Skip(type(exc).__name__, str(exc)) from None
+
+
+def _measure(result) -> dict[str, Any]:
+    """Table values of a plan result's recorded motion."""
+    problem = result.plan.problem
+    limits = problem.robot.limits
+    ro = result.rollout
+    active = result.active
+    return {
+        "t_f": float(result.duration),
+        "active": f"{active.joint} {active.quantity}",
+        "active_margin": float(active.margin),
+        "effort_ratio": float(np.max(np.abs(ro.tau) / limits.effort)),
+        "velocity_ratio": float(np.max(np.abs(ro.v) / limits.velocity)),
+        "position_error": float(ro.final_position_error),
+        "orientation_error": float(ro.final_orientation_error),
+        "simulations": int(problem.n_simulations),
+        "wall_time": float(result.wall_time),
+    }
+
+
+def path_bounds(problem) -> tuple[float | None, float | None, str]:
+    """Perfect-tracking bounds of the problem's path: (TOPP-RA duration [s], open-loop
+    polynomial T_f [s], note). A bound that cannot be computed is None and the note says
+    why (for example a path through a singularity)."""
+    try:
+        from .bounds import joint_path, open_loop_bound, toppra_bound
+    except ImportError as exc:  # pragma: no cover - bounds.py ships with the planner
+        return None, None, f"bounds not available ({exc})"
+    try:
+        path = joint_path(problem)
+        return float(toppra_bound(problem, path)), float(open_loop_bound(problem, path)), ""
+    except PlannerError as exc:
+        return None, None, f"no bound: {exc}"
+
+
+def run_suite(
+    jobs: Sequence[Job],
+    mapper: Mapper = map,
+    progress: Callable[[int, Row], None] | None = None,
+) -> list[Row]:
+    """Run every job through ``mapper`` and return the rows in job order.
+
+    Args:
+        jobs: the jobs.
+        mapper: ``mapper(run_job, jobs)`` returns the rows in job order (builtin
+            :func:`map`, ``multiprocessing.Pool.imap``, a cluster's map + gather, ...).
+        progress: called with (1-based count, row) as each row arrives.
+    """
+    rows = []
+    for k, row in enumerate(mapper(run_job, list(jobs)), start=1):
+        rows.append(row)
+        if progress is not None:
+            progress(k, row)
+    return rows
+
+
+# ------------------------------------------------------------------ outputs
+
+TABLE_COLUMNS = (
+    "robot",
+    "DOF",
+    "order",
+    "T_f [s]",
+    "active constraint",
+    "peak abs(tau)/tau_max",
+    "peak abs(qdot)/qdot_max",
+    "final pos. error [mm]",
+    "final rot. error [mrad]",
+    "TOPP-RA bound [s]",
+    "T_f / bound",
+    "wall time [s]",
+    "status",
+)
+
+
+def _fmt(x: float | int | None, spec: str) -> str:
+    if x is None:
+        return "n/a"
+    if isinstance(x, float) and math.isinf(x):
+        return "inf"
+    return format(x, spec)
+
+
+def _short(reason: str) -> str:
+    """The first clause of a message: what is wrong, without the how-to-fix tail."""
+    return reason.split("; ")[0]
+
+
+def _scaled(x: float | None, factor: float) -> float | None:
+    return None if x is None else x * factor
+
+
+def markdown_table(rows: Sequence[Row]) -> str:
+    """The rows as a Markdown table (one line per row, reasons shortened)."""
+
+    def cell(text: str) -> str:
+        return text.replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
+    for r in rows:
+        if r.status == "planned":
+            status = "planned"
+        else:
+            why = _short(r.reason) if r.reason else ""
+            status = f"{r.status}: {why}" if why else r.status
+        values = [
+            r.robot,
+            _fmt(r.dof, "d"),
+            ORDER_NAMES.get(r.order, str(r.order)),
+            _fmt(r.t_f, ".4f"),
+            r.active or "n/a",
+            _fmt(r.effort_ratio, ".3f"),
+            _fmt(r.velocity_ratio, ".3f"),
+            _fmt(_scaled(r.position_error, 1e3), ".2g"),
+            _fmt(_scaled(r.orientation_error, 1e3), ".2g"),
+            _fmt(r.toppra_bound, ".4f"),
+            _fmt(r.bound_ratio, ".2f"),
+            _fmt(r.wall_time, ".1f"),
+            status,
+        ]
+        lines.append("| " + " | ".join(cell(v) for v in values) + " |")
+    return "\n".join(lines) + "\n"
+
+
+CSV_COLUMNS = tuple(f.name for f in fields(Row)) + ("bound_ratio",)
+
+
+def csv_text(rows: Sequence[Row]) -> str:
+    """The rows as CSV with a header line; SI units ([s], [m], [rad]); empty = n/a."""
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for r in rows:
+        data = asdict(r)
+        data["bound_ratio"] = r.bound_ratio
+        writer.writerow(["" if data[c] is None else _csv_value(data[c]) for c in CSV_COLUMNS])
+    return buf.getvalue()
+
+
+def _csv_value(x: Any) -> str:
+    if isinstance(x, float):
+        return "inf" if math.isinf(x) else repr(x)
+    return str(x)
+
+
+def bar_chart(rows: Sequence[Row], path: str | Path) -> None:
+    """Bar chart of T_f and the TOPP-RA bound per row, written atomically as PNG.
+
+    Rows without a T_f (skipped, failed) keep their place on the axis, labelled with
+    their status.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .io import atomic_path
+
+    x = np.arange(len(rows))
+    t_f = [r.t_f if r.t_f is not None else 0.0 for r in rows]
+    bound = [
+        r.toppra_bound if r.toppra_bound is not None and math.isfinite(r.toppra_bound) else 0.0
+        for r in rows
+    ]
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.75 * len(rows) + 2.0), 4.5), dpi=110)
+    try:
+        width = 0.4
+        colors = ["tab:blue" if r.status == "planned" else "tab:orange" for r in rows]
+        ax.bar(x - width / 2, t_f, width, color=colors, label="closed-loop T_f")
+        ax.bar(x + width / 2, bound, width, color="0.6", hatch="//", label="TOPP-RA bound")
+        top = max([*t_f, *bound, 1e-3])
+        for k, r in enumerate(rows):
+            if r.t_f is None:
+                ax.text(k, 0.02 * top, r.status, rotation=90, ha="center", va="bottom",
+                        color="tab:red", fontsize=8)
+            elif r.status != "planned":
+                ax.text(k - width / 2, t_f[k], r.status, rotation=90, ha="center",
+                        va="bottom", color="tab:orange", fontsize=8)
+        labels = [f"{r.robot}\n{ORDER_NAMES.get(r.order, r.order)}" for r in rows]
+        ax.set_xticks(x, labels, fontsize=8)
+        ax.set_ylabel("motion time [s]")
+        ax.set_title("Minimum motion time T_f (closed loop) and TOPP-RA bound of the same path")
+        ax.set_ylim(0, 1.15 * top)
+        ax.legend(loc="upper left", fontsize=8)
+        ax.grid(axis="y", alpha=0.3)
+        fig.tight_layout()
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png")
+    finally:
+        plt.close(fig)
+
+
+def write_outputs(rows: Sequence[Row], out_dir: str | Path, header: str = "") -> list[Path]:
+    """Write the Markdown table, the CSV and the chart into ``out_dir`` atomically.
+
+    Args:
+        rows: the suite's rows.
+        out_dir: output folder (created if missing; its parent must exist).
+        header: Markdown text put above the table (for example the command line).
+
+    Returns:
+        The written paths: Markdown, CSV, PNG.
+    """
+    from .io import atomic_write_text
+
+    out = Path(out_dir)
+    out.mkdir(exist_ok=True)
+    md, cs, png = (out / FILE_NAMES[k] for k in ("markdown", "csv", "chart"))
+    atomic_write_text(md, (header + "\n\n" if header else "") + markdown_table(rows))
+    atomic_write_text(cs, csv_text(rows))
+    bar_chart(rows, png)
+    return [md, cs, png]
+
+
+# ------------------------------------------------------------------ command line
+
+
+class _Parser(argparse.ArgumentParser):
+    """Argument parser whose errors are one line and raise :class:`ConfigError`."""
+
+    def error(self, message: str) -> NoReturn:
+        raise ConfigError(f"{message} (see '{self.prog} --help')")
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The parser of the ``compare`` command."""
+    p = _Parser(
+        prog="compare",
+        description=(
+            "Plan the minimum motion time T_f of every robot's default task "
+            "(planner/tasks/ROBOT.toml) for each polynomial order, and write a Markdown "
+            "table, a CSV file and a bar chart comparing T_f with the TOPP-RA bound of "
+            "the same path. Robots that cannot be planned are rows with the reason."
+        ),
+        epilog="Exit codes: 0 files written (skipped or infeasible robots included), "
+        "1 internal error, 2 bad input, 130 interrupted. See docs/robots.md.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    p.add_argument(
+        "--robots",
+        metavar="LIST",
+        default=",".join(SUITE),
+        help="comma-separated robot names (planar3 or example-robot-data names)",
+    )
+    p.add_argument(
+        "--orders",
+        metavar="LIST",
+        default=",".join(map(str, ORDERS)),
+        help="comma-separated polynomial orders: 3 (cubic), 5 (quintic)",
+    )
+    p.add_argument(
+        "--out",
+        metavar="DIR",
+        default="compare-results",
+        help=f"output folder for {', '.join(FILE_NAMES.values())} (created if missing)",
+    )
+    g = p.add_argument_group("search (genetic algorithm, the same for every job)")
+    g.add_argument("--population", type=int, metavar="N", default=20, help="population size")
+    g.add_argument("--generations", type=int, metavar="N", default=20, help="generations")
+    g.add_argument(
+        "--elites",
+        type=int,
+        metavar="N",
+        help="elite individuals [default: a quarter of the population, at least 1]",
+    )
+    g.add_argument("--seed", type=int, metavar="N", default=1, help="random seed of every job")
+    p.add_argument(
+        "--no-bounds",
+        action="store_true",
+        help="skip the TOPP-RA and open-loop bounds (their columns read n/a)",
+    )
+    p.add_argument("--quiet", action="store_true", help="print only the table")
+    p.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    return p
+
+
+def _split(text: str, option: str) -> list[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise ConfigError(f"--{option} needs at least one value")
+    return list(dict.fromkeys(items))
+
+
+def jobs_from_args(args: argparse.Namespace) -> list[Job]:
+    """The jobs the parsed arguments ask for, checked before anything runs.
+
+    Raises:
+        UnknownName: a robot name is unknown.
+        ConfigError: a bad order or GA setting.
+    """
+    from .optimizer import GASettings
+    from .robots import available_robots
+
+    known = set(available_robots())
+    robots = _split(args.robots, "robots")
+    for name in robots:
+        if name not in known:
+            raise UnknownName("robot in --robots", name, available_robots())
+    orders = []
+    for item in _split(args.orders, "orders"):
+        if item not in ("3", "5"):
+            raise ConfigError(f"--orders: unsupported order '{item}'; choose 3 or 5")
+        orders.append(int(item))
+    elites = args.elites if args.elites is not None else max(1, round(args.population / 4))
+    overrides = {
+        "search.population": args.population,
+        "search.generations": args.generations,
+        "search.elites": elites,
+        "search.seed": args.seed,
+    }
+    GASettings(
+        population=args.population, generations=args.generations, elites=elites, seed=args.seed
+    )
+    return make_jobs(robots, orders, overrides, bounds=not args.no_bounds)
+
+
+def select_mapper(args: argparse.Namespace) -> Mapper:
+    """How the jobs are executed: builtin :func:`map` in this process."""
+    return map
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``compare``; returns the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        return _run(argv)
+    except KeyboardInterrupt:
+        print("compare: interrupted; no output was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except PlannerError as exc:
+        if debug:
+            traceback.print_exc()
+        print(f"compare: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except Exception as exc:  # noqa: BLE001 - last line of defence for users
+        if debug:
+            traceback.print_exc()
+        print(
+            f"compare: internal error: {type(exc).__name__}: {exc} (rerun with --debug for "
+            "the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+
+
+def _run(argv: list[str]) -> int:
+    from .io import check_writable_dir
+
+    args = get_argument_parser().parse_args(argv)
+    check_writable_dir(args.out, "--out")
+    jobs = jobs_from_args(args)
+    mapper = select_mapper(args)
+    start = time.perf_counter()
+
+    def progress(k: int, row: Row) -> None:
+        if args.quiet:
+            return
+        if row.t_f is not None:
+            text = f"T_f = {row.t_f:.4f} s, TOPP-RA bound {_fmt(row.toppra_bound, '.4f')} s"
+        else:
+            text = _short(row.reason)
+        print(
+            f"[{k}/{len(jobs)}] {row.robot} {ORDER_NAMES[row.order]}: {row.status}; {text}",
+            file=sys.stderr,
+        )
+
+    rows = run_suite(jobs, mapper, progress)
+    header = (
+        f"Generated by `compare {' '.join(argv)}` (cl-planner {__version__}); "
+        f"{len(rows)} jobs in {time.perf_counter() - start:.0f} s wall time."
+    )
+    written = write_outputs(rows, args.out, header)
+    print(markdown_table(rows), end="")
+    if not args.quiet:
+        for path in written:
+            print(f"wrote {path}", file=sys.stderr)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
