@@ -1,0 +1,229 @@
+"""Nothing lost: outputs are written atomically, and a failed or interrupted run leaves
+neither a half-written file nor a damaged earlier result."""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import planner.solve
+from planner.__main__ import main
+from planner.exceptions import EXIT_INFEASIBLE, EXIT_INTERRUPTED, ConfigError
+from planner.io import atomic_path, atomic_write_bytes, atomic_write_text
+
+from .conftest import PLANAR3
+
+GOOD = '{"earlier": "good result"}\n'
+
+
+def leftovers(folder: Path, keep: set[str]) -> list[str]:
+    """Files in ``folder`` other than ``keep`` (temporary files would show up here)."""
+    return sorted(p.name for p in folder.iterdir() if p.name not in keep)
+
+
+# ------------------------------------------------------------------ the helpers
+
+
+def test_write_text_creates_and_replaces(tmp_path):
+    target = tmp_path / "out.json"
+    atomic_write_text(target, "first")
+    atomic_write_text(target, "second, longer text")
+    assert target.read_text() == "second, longer text"
+    assert leftovers(tmp_path, {"out.json"}) == []
+
+
+def test_write_bytes(tmp_path):
+    target = tmp_path / "fig.png"
+    data = bytes(range(256)) * 10
+    atomic_write_bytes(target, data)
+    assert target.read_bytes() == data
+    assert leftovers(tmp_path, {"fig.png"}) == []
+
+
+def test_written_file_follows_the_umask(tmp_path):
+    """mkstemp creates 0600 files; the result must get the usual 0666 & ~umask."""
+    old = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "out.json", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "out.json").stat().st_mode & 0o777 == 0o644
+
+
+@pytest.mark.parametrize("error", [RuntimeError("exporter bug"), KeyboardInterrupt()])
+def test_failure_half_way_keeps_the_earlier_file(tmp_path, error):
+    target = tmp_path / "out.json"
+    target.write_text(GOOD)
+    with pytest.raises(type(error)), atomic_path(target) as tmp:
+        tmp.write_text('{"partial": ')
+        assert tmp.parent == tmp_path and tmp.exists()
+        raise error
+    assert target.read_text() == GOOD
+    assert leftovers(tmp_path, {"out.json"}) == []
+
+
+def test_failure_half_way_creates_nothing(tmp_path):
+    with pytest.raises(KeyboardInterrupt), atomic_path(tmp_path / "new.html") as tmp:
+        tmp.write_text("<html>")
+        raise KeyboardInterrupt
+    assert leftovers(tmp_path, set()) == []
+
+
+def test_interrupt_while_flushing_keeps_the_earlier_file(tmp_path, monkeypatch):
+    """Ctrl-C arriving inside atomic_write_text itself (here: during fsync)."""
+    target = tmp_path / "out.json"
+    target.write_text(GOOD)
+
+    def interrupted(fd):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "fsync", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write_text(target, '{"new": "result"}' * 1000)
+    assert target.read_text() == GOOD
+    assert leftovers(tmp_path, {"out.json"}) == []
+
+
+def test_disk_full_is_a_one_line_error_and_keeps_the_earlier_file(tmp_path, monkeypatch):
+    target = tmp_path / "out.json"
+    target.write_text(GOOD)
+
+    def full(src, dst):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "replace", full)
+    with pytest.raises(ConfigError, match="No space left on device.*left unchanged"):
+        atomic_write_text(target, "new")
+    assert target.read_text() == GOOD
+    assert leftovers(tmp_path, {"out.json"}) == []
+
+
+def test_folder_removed_during_the_run(tmp_path):
+    folder = tmp_path / "results"
+    with pytest.raises(ConfigError, match=r"cannot write .*out\.json"):
+        atomic_write_text(folder / "out.json", "x")
+    assert not folder.exists()
+
+
+# ------------------------------------------------------------------ the CLI
+
+
+QUICK = ["--population", "4", "--generations", "1", "--elites", "1", "--quiet"]
+
+
+def test_infeasible_run_does_not_touch_the_earlier_result(tmp_path, capsys):
+    out = tmp_path / "out.json"
+    out.write_text(GOOD)
+    code = main(["--urdf", str(PLANAR3), "--t-min", "0.2", "--t-max", "0.3", "--json",
+                 str(out), *QUICK])
+    assert code == EXIT_INFEASIBLE
+    assert out.read_text() == GOOD
+    assert leftovers(tmp_path, {"out.json"}) == []
+
+
+def test_bad_input_does_not_create_the_output(tmp_path, capsys):
+    code = main(["--urdf", str(PLANAR3), "--kp", "-1", "--json", str(tmp_path / "out.json")])
+    assert code == 2
+    assert leftovers(tmp_path, set()) == []
+
+
+def test_ctrl_c_during_the_search_in_process(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out.json"
+    out.write_text(GOOD)
+
+    def interrupted_solve(plan, *args, **kwargs):
+        plan.problem.evaluate(plan.search.t_max)  # some real work first
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(planner.solve, "solve", interrupted_solve)
+    code = main(["--urdf", str(PLANAR3), "--json", str(out), *QUICK])
+    assert code == EXIT_INTERRUPTED
+    assert capsys.readouterr().err == "plan: interrupted; no file was left half-written\n"
+    assert out.read_text() == GOOD
+    assert leftovers(tmp_path, {"out.json"}) == []
+
+
+def test_ctrl_c_during_the_json_rename_in_process(tmp_path, capsys, monkeypatch):
+    """The interrupt lands at the last moment of writing the JSON: the earlier result
+    survives whole."""
+    out = tmp_path / "out.json"
+    out.write_text(GOOD)
+    real_replace = os.replace
+
+    def interrupted_replace(src, dst):
+        if Path(dst) == out:
+            raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", interrupted_replace)
+    code = main(["--urdf", str(PLANAR3), "--t-min", "2.5", "--t-max", "3", "--json", str(out),
+                 *QUICK])
+    assert code == EXIT_INTERRUPTED
+    assert out.read_text() == GOOD
+    assert leftovers(tmp_path, {"out.json"}) == []
+
+
+# Runs ``plan`` in a fresh interpreter and says "imported" once the heavy modules are
+# loaded. From there, building the plan and reaching the GA takes well under a second
+# (measured: a whole 2-individual, 1-generation run takes 0.9 s), while 500 generations
+# take minutes, so a SIGINT 3 s later lands in the middle of the search.
+_RUNNER = (
+    "import sys; import planner.solve, planner.result, yourdfpy; "
+    "from planner.__main__ import main; "
+    "print('imported', file=sys.stderr, flush=True); sys.exit(main(sys.argv[1:]))"
+)
+
+
+def _start_plan(tmp_path: Path, *argv: str) -> subprocess.Popen:
+    # A non-interactive shell starts background jobs with SIGINT ignored, and children
+    # inherit that; restore the default so Python turns SIGINT into KeyboardInterrupt.
+    return subprocess.Popen(
+        [sys.executable, "-c", _RUNNER, "--urdf", str(PLANAR3), *argv],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+
+
+def test_sigint_mid_run_leaves_the_earlier_result_intact(tmp_path):
+    """A real process, a long GA, Ctrl-C (SIGINT) in the middle of the search."""
+    out = tmp_path / "out.json"
+    out.write_text(GOOD)
+    proc = _start_plan(tmp_path, "--generations", "500", "--json", "out.json")
+    try:
+        assert proc.stderr.readline() == "imported\n"
+        time.sleep(3.0)
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == EXIT_INTERRUPTED
+    assert stderr.strip().splitlines()[-1] == "plan: interrupted; no file was left half-written"
+    assert "Traceback" not in stderr
+    assert stdout == ""
+    assert out.read_text() == GOOD
+    assert leftovers(tmp_path, {"out.json"}) == []
+
+
+def test_completed_run_replaces_the_earlier_result(tmp_path, capsys):
+    """The other half of the contract: a good run does replace the file, whole."""
+    out = tmp_path / "out.json"
+    out.write_text(GOOD)
+    assert main(["--urdf", str(PLANAR3), "--t-min", "2.5", "--t-max", "3", "--json", str(out),
+                 *QUICK]) == 0
+    data = json.loads(out.read_text())
+    assert data["result"]["feasible"] is True
+    assert leftovers(tmp_path, {"out.json"}) == []
