@@ -99,18 +99,21 @@ def test_gains_stay_inside_the_damping_budget_of_the_controller_rate(plans, name
 
 
 @pytest.mark.parametrize("name", ["panda", "xarm7"])
-def test_redundant_arms_damp_their_self_motion(plans, name):
-    """With no null-space damping the self-motion of a 7-DOF arm under a 6-D task is
-    undamped; the task file's damping brings it to rest within the settle time."""
+def test_redundant_arms_need_their_null_space_damping(plans, name):
+    """A 7-DOF arm under a 6-D task has a self-motion the task controller does not damp:
+    without null-space damping it is still moving after the settle time even on the
+    slowest motion; with the task file's damping it comes to rest."""
     plan = plans[name]
     p = plan.problem
-    robot = p.robot
     assert p.controller.redundant and p.gains.null_damping > 0
-    q = robot.q_from_dofs(plan.goal_q_dofs)
-    J = robot.frame_jacobian(q)[p.task.indices]
-    n = np.linalg.svd(J)[2][-1]  # unit null-space direction of J
-    inertia = n @ _mass_matrix(robot, q) @ n
-    assert inertia / p.gains.null_damping < 0.1 * p.settings.settle
+    t_max = plan.search.t_max
+    damped = p.rollout(t_max)
+    assert np.abs(damped.v[-1]).max() < 0.1 * p.arrival.velocity
+    spec = dict(plan.spec, **{"controller.null_damping": 0.0})
+    undamped_problem = config.build(spec, robot=p.robot).problem
+    undamped = undamped_problem.rollout(t_max)
+    assert np.abs(undamped.v[-1]).max() > p.arrival.velocity
+    assert undamped.final_position_error < p.arrival.position  # the hand did arrive
 
 
 @pytest.mark.parametrize("name", PLANNED)
