@@ -77,7 +77,8 @@ def resolve_robot(name: str, allow_floating: bool = False) -> RobotSource:
 
     Raises:
         UnknownName: the name is neither local nor in example-robot-data.
-        FloatingBaseError: the robot has a floating base.
+        FloatingBaseError: the robot has a floating base; it lists the robots that
+            have a default task instead.
         URDFError: the example-robot-data files are not installed where the loaders
             look for them.
     """
@@ -88,7 +89,7 @@ def resolve_robot(name: str, allow_floating: bool = False) -> RobotSource:
         raise UnknownName("robot", name, available_robots())
     if loader.free_flyer and not allow_floating:
         raise FloatingBaseError(
-            "root_joint", "floating (free-flyer)", fixed_base_robots(), robot=name
+            "root_joint", "floating (free-flyer)", robots_with_default_task(), robot=name
         )
     from example_robot_data.robots_loader import getModelPath
 

@@ -159,6 +159,7 @@ def test_floating_base_robot_is_refused_with_fixed_base_alternatives():
     with pytest.raises(FloatingBaseError) as err:
         resolve_robot("talos")
     assert err.value.robot == "talos"
+    assert err.value.valid == robots_with_default_task()
     assert "talos_arm" in err.value.valid and "talos" not in err.value.valid
     assert resolve_robot("talos", allow_floating=True).floating
     assert set(fixed_base_robots()) >= set(PLANNED)
