@@ -23,6 +23,7 @@ import logging
 import math
 import os
 import re
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from html import escape
@@ -108,7 +109,10 @@ def export_html(
 
 def render_page(robot: RobotModel, motion: Motion, geometry: str | None = None) -> str:
     """The standalone HTML page animating ``motion`` of ``robot``."""
-    import meshcat
+    with warnings.catch_warnings():
+        # meshcat 0.3.2 imports its server module, which uses a deprecated pyzmq API.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
 
     kind, geom_model = choose_geometry(robot, geometry)
     window = _MemoryWindow()
@@ -508,9 +512,10 @@ class _MemoryWindow:
         self.messages.append(umsgpack.packb(command.lower()))
 
     def get_scene(self) -> str:
-        from meshcat.servers.zmqserver import VIEWER_ROOT
+        import meshcat
 
-        bundle = Path(VIEWER_ROOT, "main.min.js").read_text(encoding="utf-8")
+        bundle_path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+        bundle = bundle_path.read_text(encoding="utf-8")
         if "</script" in bundle.lower():  # pragma: no cover - would break the page
             raise RuntimeError("meshcat's viewer bundle cannot be inlined in a <script>")
         scene = ",\n".join(f'"{base64.b64encode(m).decode("ascii")}"' for m in self.messages)
