@@ -1,0 +1,153 @@
+"""Figures of a plan: files, pixel sizes, limits drawn, units on every axis."""
+
+from __future__ import annotations
+
+import re
+import struct
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planner import config
+from planner.__main__ import main
+from planner.exporters import plots
+from planner.solve import solve
+
+from .conftest import PLANAR3, QUICK_SEARCH, planar3_spec
+
+ROWS = {
+    "joint-angles": 3,
+    "joint-velocities": 3,
+    "joint-torques": 3,
+    "end-effector": 3,
+    "ga-convergence": 2,
+}
+
+
+@pytest.fixture(scope="module")
+def result():
+    return solve(config.build(planar3_spec(**QUICK_SEARCH)))
+
+
+@pytest.fixture(scope="module")
+def written(result, tmp_path_factory) -> list[Path]:
+    return plots.export_plots(result, tmp_path_factory.mktemp("plots") / "figs")
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """Width and height from the PNG signature and IHDR chunk."""
+    head = path.read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n", f"{path.name} is not a PNG"
+    assert head[12:16] == b"IHDR"
+    return struct.unpack(">II", head[16:24])
+
+
+def test_every_figure_is_written_as_png_and_svg(written):
+    names = sorted(p.name for p in written)
+    expected = sorted(f"planar3-quintic-{f}.{ext}" for f in ROWS for ext in ("png", "svg"))
+    assert names == expected
+    folder = written[0].parent
+    assert sorted(p.name for p in folder.iterdir()) == expected  # no temp files left
+
+
+def test_pngs_have_the_expected_pixel_size(written):
+    for path in written:
+        if path.suffix != ".png":
+            continue
+        rows = ROWS[path.stem.removeprefix("planar3-quintic-")]
+        width = round(plots.WIDTH_IN * plots.DPI)
+        height = round((plots.HEADER_IN + rows * plots.ROW_IN) * plots.DPI)
+        assert png_size(path) == (width, height), path.name
+        assert path.stat().st_size > 10_000  # drawn, not blank
+
+
+def test_svgs_are_svg_documents_of_the_same_size(written):
+    for path in written:
+        if path.suffix != ".svg":
+            continue
+        root = ET.parse(path).getroot()
+        assert root.tag.endswith("svg")
+        rows = ROWS[path.stem.removeprefix("planar3-quintic-")]
+        width_pt = float(re.match(r"[\d.]+", root.get("width")).group())
+        height_pt = float(re.match(r"[\d.]+", root.get("height")).group())
+        assert width_pt == pytest.approx(72 * plots.WIDTH_IN)
+        assert height_pt == pytest.approx(72 * (plots.HEADER_IN + rows * plots.ROW_IN))
+
+
+def _horizontal_levels(ax) -> set[float]:
+    levels = set()
+    for line in ax.get_lines():
+        y = np.asarray(line.get_ydata(), dtype=float)
+        if len(y) == 2 and y[0] == y[1]:
+            levels.add(round(float(y[0]), 9))
+    return levels
+
+
+@pytest.mark.parametrize("quantity", ["position", "velocity", "effort"])
+def test_joint_figures_draw_the_urdf_limits_and_the_recorded_series(result, quantity):
+    fig = plots.joint_figure(result, quantity)
+    lim = result.plan.problem.robot.limits
+    series = {"position": result.rollout.q, "velocity": result.rollout.v,
+              "effort": result.rollout.tau}[quantity]
+    axes = fig.axes
+    assert len(axes) == 3
+    for k, ax in enumerate(axes):
+        if quantity == "position":
+            expected = {lim.lower[k], lim.upper[k]}
+        else:
+            bound = lim.velocity[k] if quantity == "velocity" else lim.effort[k]
+            expected = {-bound, bound}
+        assert {round(float(b), 9) for b in expected} <= _horizontal_levels(ax)
+        data = ax.get_lines()[0]
+        np.testing.assert_allclose(data.get_ydata(), series[:, k])
+        np.testing.assert_allclose(data.get_xdata(), result.rollout.t)
+        assert lim.names[k] in ax.get_ylabel()
+
+
+def test_every_axis_has_a_unit(result):
+    figures = [plots.joint_figure(result, q) for q in ("position", "velocity", "effort")]
+    figures += [plots.end_effector_figure(result), plots.convergence_figure(result)]
+    units = [["rad"] * 3, ["rad/s"] * 3, ["N·m"] * 3, ["m", "m", "rad"], ["s", "%"]]
+    for fig, expected in zip(figures, units, strict=True):
+        got = [re.search(r"\[(.+)\]", ax.get_ylabel()).group(1) for ax in fig.axes]
+        assert got == expected
+        assert re.search(r"\[.+\]", fig.axes[-1].get_xlabel())
+
+
+def test_end_effector_figure_plots_reference_against_simulated(result):
+    fig = plots.end_effector_figure(result)
+    ro = result.rollout
+    for i, ax in enumerate(fig.axes):
+        lines = {line.get_label(): line for line in ax.get_lines()}
+        np.testing.assert_allclose(lines["reference"].get_ydata(), ro.z_d[:, i])
+        np.testing.assert_allclose(lines["simulated"].get_ydata(), ro.z[:, i])
+
+
+def test_convergence_figure_shows_the_search_history(result):
+    fig = plots.convergence_figure(result)
+    history = result.search.history
+    ax_t, ax_s = fig.axes
+    best = ax_t.get_lines()[0]
+    np.testing.assert_allclose(best.get_xdata(), [h.generation for h in history])
+    np.testing.assert_allclose(best.get_ydata(), [h.best_duration for h in history])
+    heights = [bar.get_height() for bar in ax_s.patches]
+    np.testing.assert_allclose(heights, [100 * h.feasible_share for h in history])
+    # The best T_f of a GA with elites never gets worse from one generation to the next.
+    finite = np.array([h.best_duration for h in history if np.isfinite(h.best_duration)])
+    assert np.all(np.diff(finite) <= 1e-12)
+
+
+def test_plan_cli_writes_html_and_plots(tmp_path, capsys):
+    html = tmp_path / "motion.html"
+    figs = tmp_path / "figs"
+    argv = ["--urdf", str(PLANAR3), "--quiet", "--html", str(html), "--plots", str(figs)]
+    for key, value in QUICK_SEARCH.items():
+        argv += [f"--{key.split('.', 1)[1].replace('_', '-')}", str(value)]
+    assert main(argv) == 0
+    out = capsys.readouterr()
+    assert "T_f =" in out.out
+    assert out.err == ""  # --quiet: no progress bar, no notes
+    assert html.stat().st_size > 500_000
+    assert len(list(figs.glob("*.png"))) == 5
