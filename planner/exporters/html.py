@@ -453,14 +453,40 @@ class _Scene:
         else:
             view = np.array([1.2, 0.9, 0.6])
         view /= np.linalg.norm(view)
-        distance = 0.95 * radius / math.sin(math.radians(FOV_DEG) / 2)
-        eye = distance * view
+        eye = _fit_distance(view, 0.5 * extent, radius) * view
         shift = _translate(-centre)
         vis.set_transform(shift)
         # The camera sits in /Cameras/default/rotated, turned +90 deg about x (y up).
         vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(eye[0]), float(eye[2]), float(-eye[1])]
         )
+
+
+def _fit_distance(view: np.ndarray, half: np.ndarray, radius: float) -> float:
+    """Smallest camera distance in [m] along unit ``view`` from the box centre at which
+    every corner of the box (half sizes ``half``) lies inside the middle 85 % of a square
+    view with meshcat's field of view (wider windows only add room at the sides)."""
+    corners = np.array(np.meshgrid(*np.stack([-half, half], axis=1), indexing="ij"))
+    corners = corners.reshape(3, -1).T
+    forward = -view
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    focal = 1.0 / math.tan(math.radians(FOV_DEG) / 2)
+
+    def fits(distance: float) -> bool:
+        d = corners - distance * view
+        depth = d @ forward
+        if np.any(depth <= 1e-6):
+            return False
+        spread = focal * np.maximum(np.abs(d @ right), np.abs(d @ up)) / depth
+        return bool(np.all(spread <= 0.85))
+
+    lo, hi = 0.05 * radius, 20.0 * radius
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if fits(mid) else (mid, hi)
+    return hi
 
 
 def _floor_grid(lo: np.ndarray, hi: np.ndarray):
