@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from planner.exceptions import ConfigError
@@ -79,3 +79,69 @@ def test_unsupported_order_is_rejected(order):
 def test_bad_duration_is_rejected(T):
     with pytest.raises(ConfigError, match="positive"):
         PolynomialTrajectory.from_boundary(3, T, [0.0], [1.0])
+
+
+# Properties the boundary-condition tests above do not cover: the shape of a rest-to-rest
+# move between the boundaries, and the boundary poses of the 6-D pose reference.
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from([3, 5]), vec3, vec3, st.floats(0.05, 20))
+def test_rest_to_rest_never_overshoots_and_peaks_mid_way(order, y0, yf, T):
+    """From rest to rest every component moves monotonically from y0 to yf (it never
+    leaves the interval between them) and its speed peaks at T/2 at 3/2 (cubic) or
+    15/8 (quintic) times the mean speed |yf - y0| / T."""
+    p = PolynomialTrajectory.from_boundary(order, T, y0, yf)
+    y0, yf = np.array(y0), np.array(yf)
+    t = np.linspace(0.0, T, 401)
+    y, v = p.evaluate(t), p.evaluate(t, 1)
+    tol = 1e-9 * (1 + np.abs(y0) + np.abs(yf))
+    assert np.all(y >= np.minimum(y0, yf) - tol) and np.all(y <= np.maximum(y0, yf) + tol)
+    assert np.all(v * np.sign(yf - y0) >= -1e-9 * (1 + np.abs(yf - y0)) / T)
+    peak = {3: 1.5, 5: 1.875}[order] * np.abs(yf - y0) / T
+    np.testing.assert_allclose(np.abs(p.evaluate(T / 2, 1)), peak, rtol=1e-9, atol=1e-12)
+    assert np.all(np.abs(v) <= peak + 1e-9 * (1 + peak))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from([3, 5]), vec3, vec3, st.floats(0.05, 20), st.floats(0, 1))
+def test_rest_to_rest_scales_with_the_duration(order, y0, yf, T, s):
+    """y_T(s T) = y_1(s): the motion time only stretches the same path in time."""
+    unit = PolynomialTrajectory.from_boundary(order, 1.0, y0, yf)
+    p = PolynomialTrajectory.from_boundary(order, T, y0, yf)
+    scale = 1 + max(map(abs, y0 + yf))
+    np.testing.assert_allclose(p.evaluate(s * T), unit.evaluate(s), atol=1e-9 * scale)
+    np.testing.assert_allclose(p.evaluate(s * T, 1) * T, unit.evaluate(s, 1), atol=1e-8 * scale)
+
+
+rotvec = st.lists(st.floats(-1.7, 1.7), min_size=3, max_size=3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from([3, 5]), vec3, rotvec, vec3, rotvec, st.floats(0.1, 5))
+def test_pose_reference_starts_and_ends_at_the_given_poses(order, p0, w0, pf, dw, T):
+    """The 6-D reference starts at the start pose and ends (and stays) at the goal pose,
+    orientation included, at rest, for any goal less than a half turn from the start."""
+    import pinocchio as pin
+
+    from planner.reference import PoseReference
+    from planner.task_space import COMPONENTS, TaskSpace
+
+    assume(np.linalg.norm(dw) < np.pi - 1e-3)
+    R0 = pin.exp3(np.array(w0))
+    start = pin.SE3(R0, np.array(p0))
+    goal = pin.SE3(pin.exp3(np.array(dw)) @ R0, np.array(pf))
+    task = TaskSpace.create(COMPONENTS, R0)
+    ref = PoseReference.create(task, start, goal, order, T)
+    dt = T / 50
+    pos, rot, _ = ref.sample(dt, 61)  # to 1.2 T: past the end the goal is held
+    np.testing.assert_allclose(pos[0], start.translation, atol=1e-12)
+    np.testing.assert_allclose(rot[0], start.rotation, atol=1e-12)
+    for k in (50, 60):
+        np.testing.assert_allclose(pos[k], goal.translation, atol=1e-8 * (1 + max(map(abs, pf))))
+        np.testing.assert_allclose(rot[k], goal.rotation, atol=1e-9)
+    for deriv in (1,) if order == 3 else (1, 2):
+        np.testing.assert_allclose(ref.poly.evaluate(0.0, deriv), 0, atol=1e-12)
+        np.testing.assert_allclose(ref.poly.evaluate(T, deriv), 0, atol=1e-6)
+    # every sample is a proper rotation
+    np.testing.assert_allclose(rot @ rot.transpose(0, 2, 1), np.broadcast_to(np.eye(3),
+                               rot.shape), atol=1e-12)
