@@ -519,3 +519,22 @@ def test_negative_limit_can_be_overridden(urdf_factory):
     path = urdf_factory([{"limit": {"lower": -1, "upper": 1, "velocity": -2, "effort": 5}}])
     robot = RobotModel.from_urdf(path, limit_overrides={"j1": {"velocity": 2.5}})
     assert robot.limits.velocity[0] == 2.5
+
+
+def test_missing_mesh_warns_once_in_the_html_export_only(tmp_path):
+    """The same URDF with --html: the plan succeeds, the page is written, and stderr
+    carries one warning naming the mesh (checked in a real process: that is where the
+    user sees it)."""
+    mesh = "package://no_such_package/meshes/base.stl"
+    path = planar3_variant(tmp_path, '<geometry><box size="0.2 0.2 0.1"/></geometry>',
+                           f'<geometry><mesh filename="{mesh}"/></geometry>')
+    page = tmp_path / "plan.html"
+    res = _plan("--urdf", str(path), "--population", "4", "--generations", "1", "--elites",
+                "1", "--t-min", "2.5", "--t-max", "3", "--quiet", "--html", str(page))
+    assert res.returncode == 0, res.stderr
+    assert "T_f = " in res.stdout
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in res.stderr
+    assert lines[0].startswith(f"warning: mesh '{mesh}'") and "not found" in lines[0]
+    assert page.stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.html", "variant.urdf"]
