@@ -73,8 +73,71 @@ class Gains:
         return {"kp": self.kp.tolist(), "kd": self.kd.tolist(), "null_damping": self.null_damping}
 
 
+def gravity_vanishes(robot: RobotModel, tol: float = 1e-12) -> bool:
+    """True when G(q) is zero at every configuration, decided from the joint axes.
+
+    If every revolute axis is parallel to gravity and every prismatic axis is
+    perpendicular to it at one configuration, moving any joint turns or shifts the
+    bodies after it about or along a vertical or horizontal direction, so the axes keep
+    these directions at every configuration, no body's height ever changes, the
+    potential energy is constant and G = dV/dq vanishes identically (a planar arm in a
+    horizontal plane). Zero gravity also qualifies.
+
+    Args:
+        robot: the robot model.
+        tol: largest sine (revolute) or cosine (prismatic) between axis and gravity.
+    """
+    g = np.asarray(robot.model.gravity.linear, dtype=float)
+    norm = float(np.linalg.norm(g))
+    if norm == 0.0:
+        return True
+    n = g / norm
+    data = robot.model.createData()
+    J = pin.computeJointJacobians(robot.model, data, pin.neutral(robot.model))
+    J = np.reshape(J, (6, robot.nv))
+    for k in range(robot.nv):
+        lin, ang = J[:3, k], J[3:, k]
+        if np.linalg.norm(ang) > 0.5:
+            if np.linalg.norm(np.cross(ang / np.linalg.norm(ang), n)) > tol:
+                return False
+        elif abs(float(np.dot(lin / np.linalg.norm(lin), n))) > tol:
+            return False
+    return True
+
+
+def rotation_error_batch(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """``log3(R_d[b] R[b]^T)`` for a batch of rotations, shape (B, 3) in [rad].
+
+    Uses theta = atan2(|w| / 2, (tr - 1) / 2) with w the skew part of R_d R^T, accurate
+    for every angle up to pi - 1e-3; rows closer to a half turn fall back to
+    ``pinocchio.log3``. Every operation acts row by row, so a row's result does not
+    depend on the other rows of the batch (a test checks this bit for bit).
+
+    Args:
+        R_d: target rotations, (B, 3, 3).
+        R: measured rotations, (B, 3, 3).
+    """
+    E = np.matmul(R_d, R.transpose(0, 2, 1))
+    w = np.empty((E.shape[0], 3))
+    np.subtract(E[:, 2, 1], E[:, 1, 2], out=w[:, 0])
+    np.subtract(E[:, 0, 2], E[:, 2, 0], out=w[:, 1])
+    np.subtract(E[:, 1, 0], E[:, 0, 1], out=w[:, 2])
+    nw = np.sqrt((w * w).sum(axis=1))
+    theta = np.arctan2(0.5 * nw, (E[:, 0, 0] + E[:, 1, 1] + E[:, 2, 2] - 1.0) * 0.5)
+    # theta / |w| tends to 1/2 as theta -> 0; w = 0 exactly gives theta = 0 and e = 0.
+    w *= (theta / np.maximum(nw, 1e-300))[:, None]
+    if not (theta < np.pi - 1e-3).all():
+        for b in np.flatnonzero(~(theta < np.pi - 1e-3)):
+            w[b] = pin.log3(E[b])
+    return w
+
+
 class JtPDController:
-    """Computes eq. 2 at one controller tick.
+    """Computes eq. 2 at one controller tick, for one state or for a batch of states.
+
+    At construction it decides, once, what the torque law can skip: the base-frame
+    transform when the task is expressed in the world, and G(q) when it vanishes
+    identically (:func:`gravity_vanishes`).
 
     Args:
         robot: the robot model (its Pinocchio data is used as workspace).
@@ -90,6 +153,13 @@ class JtPDController:
         self._rows = task.indices
         self._rot = task.indices[~task.position_mask] - 3
         self._pos = task.indices[task.position_mask]
+        self.world_base = robot.base_frame == "world"
+        self.gravity_free = gravity_vanishes(robot)
+        self._null = self.redundant and gains.null_damping > 0
+        self._all_rows = task.dim == 6
+        self._pool: pin.ModelPool | None = None
+        self._law = None
+        self._ws: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def compute_torque(
         self, q: np.ndarray, v: np.ndarray, p_d: np.ndarray, R_d: np.ndarray
@@ -105,19 +175,132 @@ class JtPDController:
         Returns:
             Torques in [N·m] or [N], size nv.
         """
+        if self._law is None:
+            self._law = self.torque_law()
+        return self._law(q, v, p_d, R_d)
+
+    def torque_law(self):
+        """A function ``(q, v, p_d, R_d) -> tau`` computing eq. 2 with the constants of
+        this controller bound once (the simulator calls it at every tick).
+
+        Returns:
+            The torque function; arguments and result as in :meth:`compute_torque`.
+        """
         robot = self.robot
         model, data = robot.model, robot.data
-        J = robot.frame_jacobian(q)[self._rows]
-        M = robot.base_placement.actInv(data.oMf[robot.frame_id])
-        e = np.empty(self.task.dim)
-        npos = self._pos.size
-        e[:npos] = (p_d - M.translation)[self._pos]
-        if self._rot.size:
-            e[npos:] = pin.log3(R_d @ M.rotation.T)[self._rot]
+        fid = robot.frame_id
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        jacobian, log3, gravity = pin.computeFrameJacobian, pin.log3, pin.computeGeneralizedGravity
+        rows, pos, rot = self._rows, self._pos, self._rot
+        npos, dim = pos.size, self.task.dim
+        kp, kd = self.gains.kp, self.gains.kd
+        all_rows, add_gravity, null = self._all_rows, not self.gravity_free, self._null
+        d_null, eye = self.gains.null_damping, np.eye(robot.nv)
+        frame = data.oMf[fid]
+        world = self.world_base
+        p_w, R_w = frame.translation, frame.rotation  # live views, updated by jacobian()
+        base = robot.base_placement
+
+        single = robot.nv == 1  # Pinocchio returns a (6,) Jacobian then
+
+        def law(q, v, p_d, R_d):
+            J = jacobian(model, data, q, fid, lwa)
+            if single:
+                J = J.reshape(6, 1)
+            if world:
+                p, R = p_w, R_w
+            else:
+                Rt = base.rotation.T
+                J = np.vstack((Rt @ J[:3], Rt @ J[3:]))
+                M = base.actInv(frame)
+                p, R = M.translation, M.rotation
+            e = np.empty(dim)
+            if all_rows:
+                e[:3] = p_d - p
+                e[3:] = log3(R_d @ R.T)
+            else:
+                J = J[rows]
+                e[:npos] = (p_d - p)[pos]
+                if npos < dim:
+                    e[npos:] = log3(R_d @ R.T)[rot]
+            tau = J.T @ (kp * e - kd * (J @ v))
+            if add_gravity:
+                tau += gravity(model, data, q)
+            if null:
+                tau -= d_null * ((eye - np.linalg.pinv(J) @ J) @ v)
+            return tau
+
+        return law
+
+    def batch_torque(
+        self, Q: np.ndarray, V: np.ndarray, P_d: np.ndarray, R_d: np.ndarray
+    ) -> np.ndarray:
+        """Eq. 2 for a batch of independent states (lockstep simulation).
+
+        Pinocchio computes the frame Jacobian and placement of each row; the rest is
+        vectorised over the batch with operations that act row by row, so each row's
+        torque depends only on that row.
+
+        Args:
+            Q: configurations, (B, nq).
+            V: joint velocities, (B, nv).
+            P_d: target positions in the base frame, (B, 3) in [m].
+            R_d: target orientations in the base frame, (B, 3, 3).
+
+        Returns:
+            Torques, (B, nv) in [N·m] or [N].
+        """
+        robot = self.robot
+        model, data = robot.model, robot.data
+        fid = robot.frame_id
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        jacobian = pin.computeFrameJacobian
+        B = Q.shape[0]
+        J6, P, R = self._workspace(B)
+        frame = data.oMf[fid]
+        p_w, R_w = frame.translation, frame.rotation
+        J6v = J6[:, :, 0] if robot.nv == 1 else J6  # Pinocchio returns (6,) when nv = 1
+        for b in range(B):
+            J6v[b] = jacobian(model, data, Q[b], fid, lwa)
+            P[b] = p_w
+            R[b] = R_w
+        if not self.world_base:
+            base = robot.base_placement
+            Rt = np.ascontiguousarray(base.rotation.T)
+            J6 = np.concatenate((np.matmul(Rt, J6[:, :3]), np.matmul(Rt, J6[:, 3:])), axis=1)
+            P = np.matmul(P - base.translation, Rt.T)
+            R = np.matmul(Rt, R)
+        dim, npos = self.task.dim, self._pos.size
+        if self._all_rows:
+            J = J6
+            E = np.empty((B, 6))
+            np.subtract(P_d, P, out=E[:, :3])
+            E[:, 3:] = rotation_error_batch(R_d, R)
+        else:
+            J = J6[:, self._rows]
+            E = np.empty((B, dim))
+            E[:, :npos] = (P_d - P)[:, self._pos]
+            if npos < dim:
+                E[:, npos:] = rotation_error_batch(R_d, R)[:, self._rot]
         g = self.gains
-        tau = J.T @ (g.kp * e - g.kd * (J @ v))
-        tau += pin.computeGeneralizedGravity(model, data, q)
-        if self.redundant and g.null_damping > 0:
-            N = np.eye(robot.nv) - np.linalg.pinv(J) @ J
-            tau -= g.null_damping * (N @ v)
+        F = g.kp * E - g.kd * np.matmul(J, V[:, :, None])[:, :, 0]
+        tau = np.matmul(J.transpose(0, 2, 1), F[:, :, None])[:, :, 0]
+        if not self.gravity_free:
+            zero = np.zeros((robot.nv, B), order="F")
+            tau += pin.rneaInParallel(1, self._model_pool(), Q.T, zero, zero).T
+        if self._null:
+            N = np.eye(robot.nv) - np.matmul(np.linalg.pinv(J), J)
+            tau -= g.null_damping * np.matmul(N, V[:, :, None])[:, :, 0]
         return tau
+
+    def _workspace(self, B: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        ws = self._ws.get(B)
+        if ws is None:
+            nv = self.robot.nv
+            ws = self._ws[B] = (np.empty((B, 6, nv)), np.empty((B, 3)), np.empty((B, 3, 3)))
+        return ws
+
+    def _model_pool(self) -> pin.ModelPool:
+        if self._pool is None:
+            self._pool = pin.ModelPool(self.robot.model, 1)
+        return self._pool

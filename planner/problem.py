@@ -1,18 +1,39 @@
-"""The planning problem: everything needed to simulate one candidate motion time T_f."""
+"""The planning problem: everything needed to simulate one candidate motion time T_f.
+
+Each motion time is simulated at most once per problem: :meth:`PlanningProblem.evaluate`
+and :meth:`PlanningProblem.evaluate_many` cache the verdict per T_f, and the rollout of
+the shortest feasible T_f seen so far is kept, so that recording the chosen plan
+(:meth:`PlanningProblem.rollout` with ``record=True``) does not simulate it again.
+
+Evaluations for the search stop a run early once a limit violation is certain (see
+:class:`planner.simulator.EarlyStop`): such a run is infeasible whatever follows, its
+limit constraints are measured over the whole reference motion, and its arrival
+constraints, which can only be judged at the end, are reported as 0 (not judged, no
+violation counted). Feasible runs are always simulated in full, so early stopping never
+changes which T_f are feasible; it only lowers the total violation of some infeasible
+ones by what the skipped settle phase would have added.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pinocchio as pin
 
-from .constraints import ArrivalTolerance, Feasibility, evaluate
+from .constraints import ARRIVAL, ArrivalTolerance, Feasibility, evaluate
 from .controller import Gains, JtPDController
 from .reference import PoseReference
 from .robot import RobotModel
-from .simulator import Rollout, SimulationSettings, simulate
+from .simulator import (
+    EarlyStop,
+    Rollout,
+    SimulationSettings,
+    simulate,
+    simulate_batch,
+    task_coordinates,
+)
 from .task_space import TaskSpace
 
 
@@ -23,10 +44,13 @@ class Evaluation:
     Attributes:
         duration: T_f in [s].
         feasibility: limit and arrival checks of the simulated motion.
+        early_stop: the run was stopped at a certain limit violation; arrival was not
+            judged (its constraints read 0).
     """
 
     duration: float
     feasibility: Feasibility
+    early_stop: bool = False
 
     @property
     def feasible(self) -> bool:
@@ -68,6 +92,8 @@ class PlanningProblem:
         self.controller = JtPDController(self.robot, self.task, self.gains)
         self._has_orientation = bool(np.any(~self.task.position_mask))
         self._cache: dict[float, Evaluation] = {}
+        self._stop = EarlyStop.from_robot(self.robot)
+        self._best: tuple[float, Rollout] | None = None
 
     def reference(self, duration: float) -> PoseReference:
         """The polynomial reference for motion time ``duration`` in [s]."""
@@ -84,23 +110,110 @@ class PlanningProblem:
         )
 
     def rollout(self, duration: float, record: bool = False) -> Rollout:
-        """Simulate the closed loop for motion time ``duration`` in [s]."""
-        return simulate(
-            self.controller, self.reference(duration), self.q0, self.settings, record=record
-        )
+        """Simulate the closed loop for motion time ``duration`` in [s] (in full).
+
+        The shortest feasible T_f evaluated so far is not simulated again: its stored
+        rollout is returned, with the task coordinates added when ``record`` is set.
+        """
+        key = float(duration)
+        if self._best is not None and self._best[0] == key:
+            return self._with_record(self._best[1]) if record else self._best[1]
+        return simulate(self.controller, self.reference(key), self.q0, self.settings, record=record)
+
+    def _with_record(self, rollout: Rollout) -> Rollout:
+        """The rollout with z (from its joint positions) and z_d (from its reference)."""
+        if rollout.z is not None:
+            return rollout
+        n = rollout.n_samples
+        _, _, z_d = self.reference(rollout.duration).sample(self.settings.dt, n)
+        qs = np.array([self.robot.q_from_dofs(q) for q in rollout.q])
+        z = task_coordinates(self.robot, self.task, qs)
+        return replace(rollout, z=z, z_d=z_d)
 
     def check(self, rollout: Rollout) -> Feasibility:
-        """Limits and arrival of a rollout."""
-        return evaluate(rollout, self.robot.limits, self.arrival, self._has_orientation)
+        """Limits and arrival of a rollout (arrival not judged after an early stop)."""
+        f = evaluate(rollout, self.robot.limits, self.arrival, self._has_orientation)
+        if not rollout.extra.get("early_stop") or f.diverged:
+            return f
+        g = f.g.copy()
+        g[-len(ARRIVAL) :] = 0.0
+        margins = tuple(m for m in f.margins if m.quantity not in ARRIVAL)
+        return Feasibility(margins, g, False)
 
     def evaluate(self, duration: float) -> Evaluation:
         """Feasibility of motion time ``duration`` in [s]; each value is simulated once."""
-        key = float(duration)
-        hit = self._cache.get(key)
-        if hit is None:
-            hit = Evaluation(key, self.check(self.rollout(key)))
-            self._cache[key] = hit
-        return hit
+        return self.evaluate_many([duration])[0]
+
+    def evaluate_many(
+        self, durations: Sequence[float], lockstep: bool | None = None
+    ) -> list[Evaluation]:
+        """Feasibility of several motion times in [s], simulating the new ones together.
+
+        New values run in lockstep through :func:`~planner.simulator.simulate_batch`, or
+        one by one through :func:`~planner.simulator.simulate`; the two agree to
+        rounding, and within either a value's result depends only on that value.
+
+        Args:
+            durations: motion times in [s]; cached ones are not simulated again.
+            lockstep: force (True) or forbid (False) the lockstep path; None uses it
+                when more than one value is new.
+        """
+        keys = [float(d) for d in durations]
+        new = list(dict.fromkeys(k for k in keys if k not in self._cache))
+        if len(new) == 1:
+            rollouts = [
+                simulate(
+                    self.controller,
+                    self.reference(new[0]),
+                    self.q0,
+                    self.settings,
+                    stop=self._stop,
+                )
+            ]
+        elif new:
+            rollouts = simulate_batch(
+                self.controller,
+                [self.reference(k) for k in new],
+                self.q0,
+                self.settings,
+                stop=self._stop,
+            )
+        else:
+            rollouts = []
+        for key, ro in zip(new, rollouts, strict=True):
+            self.adopt(Evaluation(key, self.check(ro), bool(ro.extra.get("early_stop"))), ro)
+        return [self._cache[k] for k in keys]
+
+    def adopt(self, evaluation: Evaluation, rollout: Rollout | None = None) -> bool:
+        """Record an evaluation (for example one made in another process).
+
+        Args:
+            evaluation: the verdict for its duration.
+            rollout: its rollout, kept if it is the shortest feasible one so far.
+
+        Returns:
+            True when ``rollout`` was kept.
+        """
+        self._cache.setdefault(evaluation.duration, evaluation)
+        if rollout is None or not evaluation.feasible:
+            return False
+        if self._best is None or evaluation.duration < self._best[0]:
+            self._best = (evaluation.duration, rollout)
+            return True
+        return False
+
+    def has_evaluated(self, duration: float) -> bool:
+        """True when ``duration`` in [s] is in the cache."""
+        return float(duration) in self._cache
+
+    @property
+    def best_rollout(self) -> Rollout | None:
+        """Rollout of the shortest feasible T_f seen so far (None before any)."""
+        return None if self._best is None else self._best[1]
+
+    def is_best(self, duration: float) -> bool:
+        """True when ``duration`` is the shortest feasible T_f seen so far."""
+        return self._best is not None and self._best[0] == float(duration)
 
     @property
     def n_simulations(self) -> int:

@@ -1,10 +1,16 @@
-"""Run the GA on a resolved plan and record the best motion."""
+"""Run the GA on a resolved plan and record the best motion.
+
+The population is evaluated in this process (lockstep batches) or, with ``workers`` > 1,
+by a pool of worker processes (:mod:`planner.parallel`); both give the same result
+for the same seed.
+"""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
 
+from . import parallel
 from .config import Plan, check_stable
 from .constraints import n_constraints
 from .exceptions import NoFeasiblePlan
@@ -13,11 +19,14 @@ from .result import PlanResult
 
 
 def serial_evaluator(plan: Plan) -> Evaluator:
-    """Evaluate candidates one after the other in this process (with caching)."""
+    """Evaluate candidates in this process: a generation's new motion times in lockstep,
+    each simulated once (cached)."""
     problem = plan.problem
 
     def evaluate(durations):
-        return [(d, problem.evaluate(d).feasibility.g) for d in durations]
+        durations = list(durations)
+        evaluations = problem.evaluate_many(durations)
+        return [(d, ev.feasibility.g) for d, ev in zip(durations, evaluations, strict=True)]
 
     return evaluate
 
@@ -26,8 +35,17 @@ def solve(
     plan: Plan,
     evaluator: Evaluator | None = None,
     progress: Callable[[GenerationRecord], None] | None = None,
+    workers: int | None = None,
 ) -> PlanResult:
     """Search the minimum feasible T_f of ``plan``.
+
+    Args:
+        plan: the resolved plan.
+        evaluator: how candidates are simulated; default: in this process, or over
+            ``workers`` processes.
+        progress: called after every generation.
+        workers: processes evaluating the population; None or 1 = this process only.
+            Inside a daemonic process (a pool or cluster worker) it is always 1.
 
     Raises:
         NoFeasiblePlan: no individual satisfied every constraint; the exception carries the
@@ -35,9 +53,18 @@ def solve(
     """
     start = time.perf_counter()
     problem = plan.problem
-    check_stable(plan)
-    ev = evaluator or serial_evaluator(plan)
-    outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress)
+    pool = None
+    if evaluator is None and workers is not None:
+        workers = parallel.check_workers(workers)
+        if workers > 1 and parallel.can_fork_workers():
+            pool = parallel.ProcessEvaluator(plan, workers)
+    try:
+        check_stable(plan)
+        ev = evaluator or pool or serial_evaluator(plan)
+        outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress)
+    finally:
+        if pool is not None:
+            pool.close()
     rollout = problem.rollout(outcome.best_duration, record=True)
     feasibility = problem.check(rollout)
     result = PlanResult(plan, outcome, rollout, feasibility, time.perf_counter() - start)

@@ -1,0 +1,256 @@
+"""The lean and lockstep simulation paths against a straightforward implementation.
+
+The reference loop below is written the plain way: every step it calls Pinocchio's frame
+Jacobian, frame placement and gravity, rotates into the base frame, selects the task
+rows, and integrates with ``pinocchio.integrate``. The fast paths must reproduce its
+q, q_dot and tau; early stopping must keep infeasible runs infeasible with a graded
+violation; the batch must not let one run influence another.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from planner import config
+from planner.controller import Gains, gravity_vanishes, rotation_error_batch
+from planner.problem import PlanningProblem
+from planner.robot import RobotModel
+from planner.robots import resolve_robot
+from planner.simulator import EarlyStop, SimulationSettings, simulate, simulate_batch
+from planner.task_space import TaskSpace
+
+from .conftest import Q0_PAPER, planar3_spec
+
+
+def plain_rollout(problem: PlanningProblem, duration: float):
+    """q (Pinocchio), q_dot and tau of the closed loop, one plain step at a time."""
+    robot, s = problem.robot, problem.settings
+    model, data = robot.model, robot.model.createData()
+    n = s.n_ticks(duration) + 1
+    h = s.dt / s.substeps
+    p_d, R_d, _ = problem.reference(duration).sample(s.dt, n)
+    rows = problem.task.indices
+    kp, kd, d_null = problem.gains.kp, problem.gains.kd, problem.gains.null_damping
+    Rt = robot.base_placement.rotation.T
+    q, v = problem.q0.copy(), np.zeros(robot.nv)
+    Q, V, TAU = [], [], []
+    for k in range(n):
+        J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        J = np.reshape(J, (6, robot.nv))
+        pin.framesForwardKinematics(model, data, q)
+        M = robot.base_placement.actInv(data.oMf[robot.frame_id])
+        J = np.vstack((Rt @ J[:3], Rt @ J[3:]))[rows]
+        e = np.concatenate([p_d[k] - M.translation, pin.log3(R_d[k] @ M.rotation.T)])[rows]
+        tau = J.T @ (kp * e - kd * (J @ v)) + pin.computeGeneralizedGravity(model, data, q)
+        if robot.nv > len(rows) and d_null > 0:
+            tau = tau - d_null * ((np.eye(robot.nv) - np.linalg.pinv(J) @ J) @ v)
+        Q.append(q.copy())
+        V.append(v.copy())
+        TAU.append(tau)
+        if k == n - 1:
+            break
+        for _ in range(s.substeps):
+            v = v + h * pin.aba(model, data, q, v, tau)
+            q = pin.integrate(model, q, h * v)
+    return np.array(Q), np.array(V), np.array(TAU)
+
+
+def assert_same_run(problem, rollout, duration, rtol=1e-10):
+    Q, V, TAU = plain_rollout(problem, duration)
+    assert rollout.n_samples == len(Q)
+    scale = np.abs(TAU).max()
+    np.testing.assert_allclose(rollout.q, problem.robot.dofs_from_q(Q), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rollout.v, V, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(rollout.tau, TAU, rtol=0, atol=rtol * scale)
+
+
+@pytest.fixture(scope="module")
+def planar3_problem():
+    spec = planar3_spec(**{"simulation.settle": 0.3})
+    return config.build(spec).problem
+
+
+@pytest.fixture(scope="module")
+def ur5_problem():
+    src = resolve_robot("ur5")
+    robot = RobotModel.from_urdf(src.urdf, frame="tool0", package_dirs=src.package_dirs)
+    q0 = robot.q_from_dofs([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+    goal = robot.frame_pose(robot.q_from_dofs([0.6, -1.0, 1.2, -1.6, -1.2, 0.4]))
+    task = TaskSpace.create(["x", "y", "z", "rx", "ry", "rz"], robot.frame_pose(q0).rotation)
+    gains = Gains.create([3000, 3000, 3000, 300, 300, 30], [200, 200, 200, 20, 20, 2], 6)
+    return PlanningProblem(robot, task, gains, q0, goal, order=5,
+                           settings=SimulationSettings(settle=0.3))
+
+
+@pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
+def test_single_path_matches_the_plain_loop(which, request):
+    problem = request.getfixturevalue(which)
+    rollout = simulate(problem.controller, problem.reference(0.9), problem.q0, problem.settings)
+    assert not rollout.diverged
+    assert_same_run(problem, rollout, 0.9)
+
+
+@pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
+def test_lockstep_batch_matches_the_plain_loop(which, request):
+    problem = request.getfixturevalue(which)
+    durations = [0.9, 0.5, 1.3]
+    rollouts = simulate_batch(
+        problem.controller, [problem.reference(d) for d in durations], problem.q0,
+        problem.settings,
+    )
+    for d, ro in zip(durations, rollouts, strict=True):
+        assert ro.duration == d
+        assert_same_run(problem, ro, d)
+
+
+def test_batch_rows_do_not_depend_on_the_rest_of_the_batch(planar3_problem):
+    """Bit for bit: the same T_f alone, first, last or among others gives the same run
+    (this is what makes parallel runs identical to serial ones)."""
+    p = planar3_problem
+    stop = EarlyStop.from_robot(p.robot)
+
+    def run(durations):
+        refs = [p.reference(d) for d in durations]
+        return simulate_batch(p.controller, refs, p.q0, p.settings, stop=stop)
+
+    alone = run([1.2])[0]
+    for company in ([1.2, 0.4, 2.0], [0.7, 1.9, 1.2], [1.25, 1.2]):
+        ro = run(company)[company.index(1.2)]
+        for name in ("q", "v", "tau"):
+            assert np.array_equal(getattr(ro, name), getattr(alone, name)), name
+        assert ro.final_position_error == alone.final_position_error
+
+
+def test_batch_with_base_frame_continuous_joint_and_null_damping(urdf_factory):
+    """Non-world base frame, a continuous joint (nq != nv) and a redundant arm with
+    null-space damping, with substeps: both paths still follow the plain loop."""
+    mount = (
+        '<link name="mount"/><joint name="mount_joint" type="fixed"><parent link="base"/>'
+        '<child link="mount"/><origin xyz="0.1 -0.2 0.05" rpy="0.3 -0.2 0.7"/></joint>'
+    )
+    path = urdf_factory(
+        [
+            {"axis": "0 0 1"},
+            {"type": "continuous", "axis": "0 1 0",
+             "limit": {"velocity": 3, "effort": 50}},
+            {"axis": "0 1 0"},
+            {"axis": "1 0 0"},
+        ],
+        extra=mount,
+    )
+    robot = RobotModel.from_urdf(path, base_frame="mount")
+    assert robot.nq == robot.nv + 1
+    q0 = robot.q_from_dofs([0.2, 0.4, -0.6, 0.3])
+    start = robot.frame_pose(q0)
+    task = TaskSpace.create(["x", "y", "z"], start.rotation)
+    goal = pin.SE3(start.rotation, start.translation + np.array([0.05, -0.04, 0.03]))
+    problem = PlanningProblem(
+        robot, task, Gains.create(400, 40, 3, null_damping=0.5), q0, goal, order=3,
+        settings=SimulationSettings(rate=500, substeps=2, settle=0.2),
+    )
+    assert not problem.controller.gravity_free
+    single = simulate(problem.controller, problem.reference(0.6), q0, problem.settings)
+    assert_same_run(problem, single, 0.6)
+    batch = simulate_batch(
+        problem.controller, [problem.reference(0.6), problem.reference(0.3)], q0,
+        problem.settings,
+    )
+    assert_same_run(problem, batch[0], 0.6)
+    assert_same_run(problem, batch[1], 0.3)
+
+
+def test_rotation_error_batch_equals_log3():
+    rng = np.random.default_rng(3)
+    angles = np.concatenate([[0.0, 1e-9, 1e-5], rng.uniform(0, np.pi - 1e-6, 200),
+                             [np.pi - 1e-4, np.pi - 1e-9]])
+    axes = rng.normal(size=(len(angles), 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    R = np.array([pin.exp3(rng.normal(size=3)) for _ in angles])
+    R_d = np.array([pin.exp3(a * u) @ r for a, u, r in zip(angles, axes, R, strict=True)])
+    expected = np.array([pin.log3(a @ b.T) for a, b in zip(R_d, R, strict=True)])
+    np.testing.assert_allclose(rotation_error_batch(R_d, R), expected, rtol=0, atol=1e-9)
+
+
+def test_gravity_vanishes_only_when_it_provably_does(planar3, urdf_factory):
+    assert gravity_vanishes(planar3)
+    data = planar3.model.createData()
+    for q in np.random.default_rng(1).uniform(-3, 3, (5, 3)):
+        g = pin.computeGeneralizedGravity(planar3.model, data, planar3.q_from_dofs(q))
+        assert np.abs(g).max() < 1e-12
+    vertical = RobotModel.from_urdf(planar3.urdf_path)
+    vertical.model.gravity.linear = np.array([0.0, -9.81, 0.0])
+    assert not gravity_vanishes(vertical)
+    lift = RobotModel.from_urdf(urdf_factory(
+        [{"axis": "0 0 1"}, {"type": "prismatic", "axis": "0 0 1"}], name="lift"))
+    assert not gravity_vanishes(lift)
+    slide = RobotModel.from_urdf(urdf_factory(
+        [{"axis": "0 0 1"}, {"type": "prismatic", "axis": "1 0 0"}], name="slide"))
+    assert gravity_vanishes(slide)
+    g = pin.computeGeneralizedGravity(slide.model, slide.model.createData(),
+                                      slide.q_from_dofs([0.7, 0.3]))
+    assert np.abs(g).max() < 1e-12
+
+
+def test_early_stop_keeps_verdicts_and_grades_violations(planar3_problem):
+    """Early-stopped runs are still infeasible with g > 0; feasible runs are never
+    stopped; the limit g of a stopped run is the full run's over the motion phase."""
+    p = planar3_problem
+    stop = EarlyStop.from_robot(p.robot)
+    stopped_any = False
+    for d in (0.5, 0.9, 1.3, 1.7, 2.2):
+        full = simulate(p.controller, p.reference(d), p.q0, p.settings)
+        fast = simulate(p.controller, p.reference(d), p.q0, p.settings, stop=stop)
+        f_full, f_fast = p.check(full), p.check(fast)
+        assert f_full.feasible == f_fast.feasible
+        if not fast.extra.get("early_stop"):
+            assert fast.n_samples == full.n_samples
+            np.testing.assert_array_equal(f_fast.g, f_full.g)
+            continue
+        stopped_any = True
+        assert fast.n_samples < full.n_samples
+        assert fast.t[-1] >= d - 1e-9  # the whole reference motion was observed
+        nlim = 3 * p.robot.nv
+        assert np.max(f_fast.g[:nlim]) > 0.0
+        np.testing.assert_array_equal(f_fast.g[nlim:], 0.0)  # arrival not judged
+        prefix = simulate(p.controller, p.reference(d), p.q0, p.settings)
+        k = fast.n_samples
+        np.testing.assert_array_equal(fast.tau, prefix.tau[:k])
+        assert np.all(f_fast.g[:nlim] <= f_full.g[:nlim])
+        assert np.sum(np.maximum(f_fast.g, 0)) > 0.0
+    assert stopped_any
+
+
+def test_evaluate_many_caches_and_record_reuses_the_best_rollout(planar3_problem, monkeypatch):
+    p = PlanningProblem(
+        planar3_problem.robot, planar3_problem.task, planar3_problem.gains,
+        planar3_problem.q0, planar3_problem.goal, order=5,
+    )
+    evs = p.evaluate_many([2.0, 1.8, 2.0, 0.5])
+    assert p.n_simulations == 3
+    assert [e.duration for e in evs] == [2.0, 1.8, 2.0, 0.5]
+    assert evs[0].feasible and evs[1].feasible and not evs[3].feasible
+    assert evs[3].early_stop
+    fresh = simulate(p.controller, p.reference(1.8), p.q0, p.settings, record=True)
+    import planner.problem as problem_module
+
+    def fail(*args, **kwargs):
+        raise AssertionError("the best feasible T_f was simulated again")
+
+    monkeypatch.setattr(problem_module, "simulate", fail)
+    rec = p.rollout(1.8, record=True)
+    np.testing.assert_allclose(rec.z, fresh.z, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(rec.z_d, fresh.z_d)
+    np.testing.assert_allclose(rec.tau, fresh.tau, rtol=0, atol=1e-9)
+
+
+def test_paper_start_is_unchanged_by_the_lean_reference():
+    """The vectorised reference rotation equals pinocchio.exp3 to rounding."""
+    spec = planar3_spec()
+    problem = config.build(spec).problem
+    ref = problem.reference(1.3)
+    _, R, z = ref.sample(1e-3, 1400)
+    for k in (0, 400, 900, 1399):
+        expected = pin.exp3(np.array([0.0, 0.0, z[k, 2]]) - ref.task.rho0) @ ref.task.R0
+        np.testing.assert_allclose(R[k], expected, rtol=0, atol=1e-15)
+    assert np.isclose(z[0, 2], np.pi / 6 + np.pi / 12 + np.pi / 12)
+    assert Q0_PAPER[0] == pytest.approx(np.pi / 6)

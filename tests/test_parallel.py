@@ -1,0 +1,83 @@
+"""Parallel evaluation gives the serial result bit for bit; the dask mapper gives the
+local rows."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from planner import config, parallel
+from planner.__main__ import main
+from planner.exceptions import ConfigError
+from planner.solve import solve
+
+from .conftest import PLANAR3, QUICK_SEARCH, planar3_spec
+
+
+def test_partition_balances_cost_deterministically():
+    groups = parallel.partition([5.0, 1.0, 4.0, 2.0, 3.0], 2)
+    assert groups == [[0, 1, 3], [2, 4]]
+    assert parallel.partition([1.0], 4) == [[0]]
+    assert sorted(i for g in parallel.partition([1.0] * 7, 3) for i in g) == list(range(7))
+
+
+def test_workers_must_be_positive():
+    with pytest.raises(ConfigError, match="workers"):
+        parallel.check_workers(0)
+    assert main(["--urdf", str(PLANAR3), "--workers", "0", "--quiet"]) == 2
+
+
+def _run(workers):
+    plan = config.build(planar3_spec(**QUICK_SEARCH, **{"search.seed": 7}))
+    return solve(plan, workers=workers)
+
+
+def test_parallel_search_is_bit_identical_to_serial():
+    serial, par = _run(None), _run(2)
+    assert par.search.best_duration == serial.search.best_duration
+    assert par.search.evaluated == serial.search.evaluated
+    assert par.search.ga_best_duration == serial.search.ga_best_duration
+    assert np.array_equal(par.feasibility.g, serial.feasibility.g)
+    assert np.array_equal(par.rollout.tau, serial.rollout.tau)
+    assert par.plan.problem.n_simulations == serial.plan.problem.n_simulations
+
+
+def test_process_evaluator_matches_in_process_evaluation():
+    plan = config.build(planar3_spec(**QUICK_SEARCH))
+    reference = config.build(planar3_spec(**QUICK_SEARCH)).problem
+    durations = [1.1, 2.7, 1.6, 1.1, 0.6]
+    with parallel.ProcessEvaluator(plan, 2) as ev:
+        got = ev(durations)
+    expected = reference.evaluate_many(durations)
+    assert [d for d, _ in got] == durations
+    for (_, g), e in zip(got, expected, strict=True):
+        assert np.array_equal(g, e.feasibility.g)
+    assert plan.problem.n_simulations == 4
+
+
+def test_dask_local_cluster_gives_the_local_rows():
+    distributed = pytest.importorskip("distributed")
+    from planner import compare
+
+    overrides = {"search.population": 4, "search.generations": 2, "search.elites": 1,
+                 "search.seed": 3}
+    jobs = compare.make_jobs(["planar3"], [3], overrides, bounds=False)
+    local = compare.run_suite(jobs, map)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1", protocol="tcp://",
+        dashboard_address=None,
+    ) as cluster, distributed.Client(cluster) as client:
+        remote = compare.run_suite(jobs, parallel.dask_mapper(client))
+        assert parallel.dask_mapper(cluster.scheduler_address)(abs, [-1, 2]) == [1, 2]
+
+    def strip(row):
+        return {k: v for k, v in dataclasses.asdict(row).items() if k != "wall_time"}
+
+    assert [strip(r) for r in remote] == [strip(r) for r in local]
+    assert local[0].status == "planned"
+
+
+def test_unreachable_scheduler_is_a_clear_error():
+    pytest.importorskip("distributed")
+    with pytest.raises(ConfigError, match="scheduler"):
+        parallel.dask_mapper("tcp://127.0.0.1:9")
