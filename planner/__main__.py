@@ -326,6 +326,12 @@ def spec_from_args(args: argparse.Namespace) -> dict[str, Any]:
     return config.merge(*layers)
 
 
+def _cores() -> int:
+    import os
+
+    return os.cpu_count() or 1
+
+
 def _urdf_robot_name(path: str) -> str | None:
     import xml.etree.ElementTree as ET
 
@@ -390,7 +396,7 @@ def _run(argv: list[str]) -> int:
     from .progress import ga_progress
 
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
-        result = solve(plan, progress=progress)
+        result = solve(plan, progress=progress, workers=getattr(args, "workers", _cores()))
     print(result.summary())
     if json_path:
         atomic_write_text(json_path, result.to_json())

@@ -88,14 +88,28 @@ class PoseReference:
         """Target positions (n, 3), rotations (n, 3, 3) and controlled coordinates (n, m)
         at t = 0, dt, ..., (n - 1) dt."""
         z = self.poly.evaluate(np.arange(n) * dt)
-        R0, rho0 = self.task.R0, self.task.rho0
-        R = np.empty((n, 3, 3))
-        last = None
-        for k in range(n):
-            rot = z[k, 3:]
-            if last is not None and np.array_equal(rot, last):
-                R[k] = R[k - 1]
-            else:
-                R[k] = pin.exp3(rot - rho0) @ R0
-            last = rot
+        R = exp3_batch(z[:, 3:] - self.task.rho0) @ self.task.R0
         return z[:, :3].copy(), R, z[:, self.task.indices]
+
+
+def exp3_batch(w: np.ndarray) -> np.ndarray:
+    """``pinocchio.exp3`` of every row of ``w`` (N, 3) in [rad], as (N, 3, 3), vectorised
+    with the same Rodrigues formula and small-angle series (agrees to rounding)."""
+    w = np.asarray(w, dtype=float)
+    t2 = (w * w).sum(axis=1)
+    t = np.sqrt(t2)
+    small = t < 1e-4
+    safe_t = np.where(small, 1.0, t)
+    ct, st = np.cos(t), np.sin(t)
+    a = np.where(small, 1.0 - t2 / 6.0, st / safe_t)
+    b = np.where(small, 0.5 - t2 / 24.0, (1.0 - ct) / np.where(small, 1.0, t2))
+    R = b[:, None, None] * (w[:, :, None] * w[:, None, :])
+    aw = a[:, None] * w
+    R[:, 0, 1] -= aw[:, 2]
+    R[:, 1, 0] += aw[:, 2]
+    R[:, 0, 2] += aw[:, 1]
+    R[:, 2, 0] -= aw[:, 1]
+    R[:, 1, 2] -= aw[:, 0]
+    R[:, 2, 1] += aw[:, 0]
+    R[:, [0, 1, 2], [0, 1, 2]] += ct[:, None]
+    return R
