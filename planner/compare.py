@@ -493,6 +493,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="skip the TOPP-RA and open-loop bounds (their columns read n/a)",
     )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the jobs on a dask.distributed cluster whose scheduler listens at "
+        "ADDRESS (tcp://HOST:PORT); the rows are the same as a local run",
+    )
     p.add_argument("--quiet", action="store_true", help="print only the table")
     p.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     return p
@@ -539,7 +545,12 @@ def jobs_from_args(args: argparse.Namespace) -> list[Job]:
 
 
 def select_mapper(args: argparse.Namespace) -> Mapper:
-    """How the jobs are executed: builtin :func:`map` in this process."""
+    """How the jobs are executed: builtin :func:`map` in this process, or a dask
+    cluster with ``--scheduler`` (:func:`planner.parallel.dask_mapper`)."""
+    if getattr(args, "scheduler", None):
+        from .parallel import dask_mapper
+
+        return dask_mapper(args.scheduler)
     return map
 
 

@@ -142,6 +142,7 @@ def can_fork_workers() -> bool:
     return not mp.current_process().daemon
 
 
+CONNECT_TIMEOUT = "10s"  # how long dask_mapper waits for the scheduler
 Mapper = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
 
 
@@ -164,7 +165,7 @@ def dask_mapper(address: str | Any) -> Mapper:
         client = address
     else:
         try:
-            client = Client(address, timeout="10s", set_as_default=False)
+            client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(
                 f"--scheduler {address}: cannot reach the dask scheduler ({exc}); start "

@@ -77,7 +77,27 @@ def test_dask_local_cluster_gives_the_local_rows():
     assert local[0].status == "planned"
 
 
-def test_unreachable_scheduler_is_a_clear_error():
+def test_unreachable_scheduler_is_a_clear_error(monkeypatch):
     pytest.importorskip("distributed")
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT", "1s")
     with pytest.raises(ConfigError, match="scheduler"):
         parallel.dask_mapper("tcp://127.0.0.1:9")
+
+
+def test_compare_scheduler_option_reaches_the_cluster(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT", "1s")
+    from planner import compare
+
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1", protocol="tcp://",
+        dashboard_address=None,
+    ) as cluster:
+        args = compare.get_argument_parser().parse_args(["--scheduler", cluster.scheduler_address])
+        mapper = compare.select_mapper(args)
+        assert mapper(abs, [-3, 4]) == [3, 4]
+        mapper.client.close()
+    args = compare.get_argument_parser().parse_args([])
+    assert compare.select_mapper(args) is map
+    assert compare.main(["--scheduler", "tcp://127.0.0.1:9", "--robots", "planar3",
+                         "--out", str(tmp_path / "out"), "--quiet"]) == 2
