@@ -175,6 +175,15 @@ def test_missing_mesh_only_warns(tmp_path, caplog):
     assert len(clips) == 5  # the four links and the tip are still drawn
 
 
+def test_a_kind_the_urdf_lacks_falls_back_with_a_warning(caplog):
+    robot = RobotModel.from_urdf(PLANAR3)  # visual primitives only, no <collision>
+    with caplog.at_level(logging.WARNING, logger="planner.exporters.html"):
+        kind, geom = page.choose_geometry(robot, "collision")
+    assert kind == "visual" and geom.ngeoms == 5
+    assert "no collision elements" in caplog.text
+    assert page.choose_geometry(robot, None)[0] == "visual"
+
+
 @pytest.mark.parametrize(
     ("name", "locked"),
     [("ur5", {}), ("panda", {"panda_finger_joint1": 0.02, "panda_finger_joint2": 0.02})],

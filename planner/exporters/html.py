@@ -43,8 +43,8 @@ if TYPE_CHECKING:
 logger = logging.getLogger(__name__)
 
 GEOMETRY_KINDS = ("visual", "collision")
-# With geometry=None, visual meshes larger than this in total are replaced by the
-# collision meshes (UR5: 6.4 MB of Collada visuals against 0.27 MB of STL collisions).
+# With geometry=None, visual meshes larger than this in total are replaced by lighter
+# collision meshes (UR5: 6.7 MB of Collada visuals against 0.27 MB of STL collisions).
 LEAN_MESH_BYTES = 2_000_000
 FPS = 30.0
 MAX_FRAMES = 1800
@@ -129,6 +129,10 @@ def render_page(robot: RobotModel, motion: Motion, geometry: str | None = None) 
 def choose_geometry(robot: RobotModel, geometry: str | None) -> tuple[str, pin.GeometryModel]:
     """The geometry kind used and its model (reduced like ``robot.model``).
 
+    ``None`` picks the visual elements, unless their meshes exceed
+    :data:`LEAN_MESH_BYTES` and the collision meshes are lighter. A requested kind the
+    URDF does not have falls back to the other one with a warning.
+
     Raises:
         ConfigError: ``geometry`` is not one of :data:`GEOMETRY_KINDS` or ``None``.
     """
@@ -137,14 +141,25 @@ def choose_geometry(robot: RobotModel, geometry: str | None) -> tuple[str, pin.G
             f"--html-geometry '{geometry}' is not known; choose {' or '.join(GEOMETRY_KINDS)}"
         )
     if geometry is not None:
-        return geometry, load_geometry(robot, geometry)
+        chosen = load_geometry(robot, geometry)
+        if chosen.ngeoms:
+            return geometry, chosen
+        other = "collision" if geometry == "visual" else "visual"
+        logger.warning(
+            "warning: %s has no %s elements in its URDF; the page shows its %s geometry",
+            robot.name,
+            geometry,
+            other,
+        )
+        return other, load_geometry(robot, other)
     visual = load_geometry(robot, "visual")
-    if mesh_bytes(visual) <= LEAN_MESH_BYTES:
+    heavy = mesh_bytes(visual)
+    if heavy <= LEAN_MESH_BYTES and visual.ngeoms:
         return "visual", visual
     collision = load_geometry(robot, "collision")
-    if collision.ngeoms == 0:
-        return "visual", visual
-    return "collision", collision
+    if collision.ngeoms and (visual.ngeoms == 0 or mesh_bytes(collision) < heavy):
+        return "collision", collision
+    return "visual", visual
 
 
 def mesh_bytes(geom_model: pin.GeometryModel) -> int:
