@@ -8,7 +8,6 @@ A TOML file uses the same sections and keys (see ``docs/configuration.md``).
 
 from __future__ import annotations
 
-import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -169,8 +168,7 @@ def _number(spec: Mapping[str, Any], key: str, kind: type = float) -> Any:
         x = kind(value)
     except (TypeError, ValueError):
         raise ConfigError(f"{key} = {value!r} is not a number") from None
-    if kind is float and math.isnan(x):
-        raise ConfigError(f"{key} is NaN; give a number")
+    # NaN passes here: each setting's own check rejects it and names the valid range.
     if kind is int and float(value) != x:
         raise ConfigError(f"{key} = {value!r} must be an integer")
     return x
