@@ -50,6 +50,7 @@ FPS = 30.0
 MAX_FRAMES = 1800
 MAX_PATH_POINTS = 600
 FOV_DEG = 75.0  # vertical field of view of meshcat's default camera
+ASPECT = 4.0 / 3.0  # window shape the camera is framed for; wider windows add room
 BACKGROUND = (0.84, 0.87, 0.91)
 REFERENCE_RGB = 0xC2188F
 ACTUAL_RGB = 0x202020
@@ -479,8 +480,8 @@ class _Scene:
 
 def _fit_distance(view: np.ndarray, half: np.ndarray, radius: float) -> float:
     """Smallest camera distance in [m] along unit ``view`` from the box centre at which
-    every corner of the box (half sizes ``half``) lies inside the middle 85 % of a square
-    view with meshcat's field of view (wider windows only add room at the sides)."""
+    every corner of the box (half sizes ``half``) lies inside the middle 85 % of a
+    :data:`ASPECT` (width / height) view with meshcat's vertical field of view."""
     corners = np.array(np.meshgrid(*np.stack([-half, half], axis=1), indexing="ij"))
     corners = corners.reshape(3, -1).T
     forward = -view
@@ -494,7 +495,7 @@ def _fit_distance(view: np.ndarray, half: np.ndarray, radius: float) -> float:
         depth = d @ forward
         if np.any(depth <= 1e-6):
             return False
-        spread = focal * np.maximum(np.abs(d @ right), np.abs(d @ up)) / depth
+        spread = focal * np.maximum(np.abs(d @ right) / ASPECT, np.abs(d @ up)) / depth
         return bool(np.all(spread <= 0.85))
 
     lo, hi = 0.05 * radius, 20.0 * radius
