@@ -27,6 +27,7 @@ identical to a local run (every job is seeded and independent).
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -70,6 +71,7 @@ def _init_worker(spec: dict[str, Any], q0: np.ndarray, goal: np.ndarray) -> None
     global _PLAN
     from . import config
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends the pool
     plan = config.build(spec)
     problem = plan.problem
     if not (np.array_equal(problem.q0, q0) and np.array_equal(problem.goal.homogeneous, goal)):
