@@ -1,0 +1,282 @@
+"""Fit the unpublished controller gains of the paper's planar 3-DOF case.
+
+The paper (docs/reference-case.md) reports the minimum motion time T_f of the cubic
+(1.290893 s) and the quintic (1.610158 s) reference under its J^T-PD controller, but not
+the gains Kp, Kd. This script searches the gains for which this planner gives both
+numbers.
+
+Unknowns. Two reported numbers can pin two gains, so by default two are fitted: one Kp
+[N/m] and one Kd [N·s/m] shared by x and y, with the theta row scaled by a fixed factor
+kappa [m^2] (``--kappa``, default 0.1): Kp_theta = kappa Kp, Kd_theta = kappa Kd. Equal
+ratios Kd/Kp give every component the same lag time; kappa is the squared lever arm
+that turns a translational stiffness into a rotational one, and it keeps the rotational
+loop, whose task-space inertia is small, stable at the 1 kHz controller rate (see
+docs/reference-case.md). ``--free-theta`` fits all four gains instead; ``--fix-theta
+KP KD`` holds the theta pair at given values and fits the x/y pair.
+
+Inner loop (cheap and honest): for given gains and order, the minimum feasible T_f is
+found like the GA would find it, but deterministically: T_f is scanned upwards from
+``--t-lo`` in steps of ``--scan-step`` with ``PlanningProblem.evaluate`` (the full
+closed-loop simulation and every limit and arrival check), and the first feasible
+value is refined by bisection against the infeasible scan point below it to
+``--resolution``. Feasibility is not always monotone in T_f, which is why the scan
+comes first: a bisection over the whole interval could land in the wrong window. A
+feasible window narrower than the scan step can be missed (as it can by the GA).
+
+Outer loop: Nelder-Mead on the logarithms of the gains, minimising the sum of squared
+relative residuals (T_f / T_paper - 1) of the two orders.
+
+``--verify`` then runs the real GA search (``planner.solve``, the paper's GA settings)
+for both orders with the fitted gains and reports its T_f next to the scan's.
+
+Examples::
+
+    python scripts/calibrate_gains.py --start 400 60 400 20
+    python scripts/calibrate_gains.py --gains 430 62 380 21 --verify   # no fit, check only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.optimize import minimize
+
+from planner import config
+from planner.problem import PlanningProblem
+from planner.solve import solve
+
+ROOT = Path(__file__).resolve().parent.parent
+URDF = ROOT / "urdf" / "planar3.urdf"
+PAPER_T = {3: 1.290893, 5: 1.610158}
+
+
+@dataclass
+class Search:
+    """Minimum feasible T_f of one problem by scan + bisection.
+
+    Attributes:
+        duration: minimum feasible T_f in [s] (inf if none up to ``t_hi``).
+        evaluations: simulations run.
+        scan: (T_f, feasible) of the scan points, in order.
+    """
+
+    duration: float
+    evaluations: int
+    scan: list[tuple[float, bool]]
+
+
+def gains_spec(gains: Sequence[float]) -> dict[str, Any]:
+    """Dotted keys for (Kp_xy, Kd_xy, Kp_theta, Kd_theta)."""
+    kp_xy, kd_xy, kp_th, kd_th = (float(g) for g in gains)
+    return {"controller.kp": [kp_xy, kp_xy, kp_th], "controller.kd": [kd_xy, kd_xy, kd_th]}
+
+
+def build_problem(
+    order: int, gains: Sequence[float], extra: Mapping[str, Any] | None = None
+) -> config.Plan:
+    """The paper's task on planar3 with the given gains and extra settings (dotted keys)."""
+    task = config.load_toml(config.task_file("planar3"))
+    spec = config.merge(
+        task,
+        {"robot.urdf": str(URDF), "task.order": order},
+        dict(extra or {}),
+        gains_spec(gains),
+    )
+    return config.build(spec)
+
+
+def min_feasible_duration(
+    problem: PlanningProblem,
+    t_lo: float,
+    t_hi: float,
+    step: float,
+    resolution: float,
+) -> Search:
+    """Scan T_f upwards from ``t_lo`` [s] in ``step`` [s]; bisect the first feasible one
+    against the infeasible point below it down to ``resolution`` [s]."""
+    scan: list[tuple[float, bool]] = []
+    before = problem.n_simulations
+
+    def feasible(t: float) -> bool:
+        return problem.evaluate(round(t, 9)).feasible
+
+    prev = None
+    for t in np.arange(t_lo, t_hi + 0.5 * step, step):
+        ok = feasible(float(t))
+        scan.append((float(t), ok))
+        if ok:
+            if prev is None:
+                return Search(float(t), problem.n_simulations - before, scan)
+            lo, hi = prev, float(t)
+            while hi - lo > resolution:
+                mid = 0.5 * (lo + hi)
+                if feasible(mid):
+                    hi = mid
+                else:
+                    lo = mid
+            return Search(hi, problem.n_simulations - before, scan)
+        prev = float(t)
+    return Search(float("inf"), problem.n_simulations - before, scan)
+
+
+class Objective:
+    """Sum of squared relative T_f residuals over the orders, with a log of every call."""
+
+    def __init__(self, args: argparse.Namespace, extra: Mapping[str, Any]):
+        self.args = args
+        self.extra = extra
+        self.log: list[dict[str, Any]] = []
+
+    def gains(self, x: np.ndarray) -> list[float]:
+        """(Kp_xy, Kd_xy, Kp_theta, Kd_theta) from the fitted log-gains ``x``."""
+        g = [float(v) for v in np.exp(x)]
+        if self.args.free_theta:
+            return g
+        if self.args.fix_theta is not None:
+            return [g[0], g[1], *self.args.fix_theta]
+        return [g[0], g[1], self.args.kappa * g[0], self.args.kappa * g[1]]
+
+    def measure(self, gains: Sequence[float]) -> dict[str, Any]:
+        out: dict[str, Any] = {"gains": list(gains), "t_f": {}, "residual": {}, "evaluations": 0}
+        for order in self.args.orders:
+            problem = build_problem(order, gains, self.extra).problem
+            res = min_feasible_duration(
+                problem,
+                self.args.t_lo,
+                self.args.t_hi_factor * PAPER_T[order],
+                self.args.scan_step,
+                self.args.resolution,
+            )
+            out["t_f"][order] = res.duration
+            out["residual"][order] = res.duration / PAPER_T[order] - 1.0
+            out["evaluations"] += res.evaluations
+            if np.isfinite(res.duration):
+                active = problem.evaluate(round(res.duration, 9)).feasibility.active
+                out.setdefault("active", {})[order] = f"{active.joint} {active.quantity}"
+        return out
+
+    def __call__(self, x: np.ndarray) -> float:
+        m = self.measure(self.gains(x))
+        r = np.array(list(m["residual"].values()))
+        cost = float(np.sum(np.minimum(r, 1.0) ** 2)) if np.all(np.isfinite(r)) else 10.0
+        m["cost"] = cost
+        self.log.append(m)
+        shown = " ".join(f"{g:8.2f}" for g in m["gains"])
+        tf = " ".join(
+            f"{o}: {t:.4f} ({100 * m['residual'][o]:+.2f} %)" for o, t in m["t_f"].items()
+        )
+        print(f"[{len(self.log):3d}] gains {shown} | {tf} | cost {cost:.3e}", flush=True)
+        return cost
+
+
+def verify(gains: Sequence[float], extra: Mapping[str, Any]) -> dict[int, dict[str, Any]]:
+    """Run the real GA search for both orders with ``gains``."""
+    out = {}
+    for order in (3, 5):
+        plan = build_problem(order, gains, extra)
+        t0 = time.perf_counter()
+        result = solve(plan)
+        a = result.active
+        out[order] = {
+            "t_f": result.duration,
+            "residual": result.duration / PAPER_T[order] - 1.0,
+            "active": f"{a.joint} {a.quantity}",
+            "simulations": plan.problem.n_simulations,
+            "wall_s": time.perf_counter() - t0,
+        }
+        print(
+            f"GA order {order}: T_f = {result.duration:.6f} s "
+            f"(paper {PAPER_T[order]:.6f} s, {100 * out[order]['residual']:+.3f} %), "
+            f"active {a.joint} {a.quantity}",
+            flush=True,
+        )
+    return out
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    gains4 = ("KP_XY", "KD_XY", "KP_TH", "KD_TH")
+    p.add_argument("--start", nargs="+", type=float, default=[4800.0, 360.0],
+                   help="initial gains of the fit: KP_XY KD_XY (and KP_TH KD_TH with "
+                   "--free-theta)")
+    p.add_argument("--gains", nargs=4, type=float, metavar=gains4,
+                   help="skip the fit and measure these four gains")
+    p.add_argument("--kappa", type=float, default=0.1,
+                   help="theta row = kappa x the x/y gains [m^2]")
+    p.add_argument("--free-theta", action="store_true", help="fit all four gains")
+    p.add_argument("--fix-theta", nargs=2, type=float, metavar=("KP_TH", "KD_TH"),
+                   help="keep the theta gains fixed; fit only the x/y pair")
+    p.add_argument("--config", type=Path, help="extra settings (TOML, e.g. arrival/settle)")
+    p.add_argument("--orders", nargs="+", type=int, default=[3, 5], choices=[3, 5])
+    p.add_argument("--t-lo", type=float, default=0.2, help="scan start [s] (GA t_min)")
+    p.add_argument("--t-hi-factor", type=float, default=2.0,
+                   help="scan end as a multiple of the paper's T_f")
+    p.add_argument("--scan-step", type=float, default=0.02, help="scan step [s]")
+    p.add_argument("--resolution", type=float, default=1e-4, help="bisection resolution [s]")
+    p.add_argument("--max-iter", type=int, default=60, help="Nelder-Mead iterations")
+    p.add_argument("--tol", type=float, default=1e-6, help="stop when the cost is below this")
+    p.add_argument("--verify", action="store_true", help="run the GA with the final gains")
+    p.add_argument("--json", type=Path, help="write the log and result here")
+    return p.parse_args(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    extra: dict[str, Any] = {}
+    if args.config is not None:
+        extra = {
+            k: v
+            for k, v in config.load_toml(args.config).items()
+            if not k.startswith("controller.k")
+        }
+    objective = Objective(args, extra)
+    t0 = time.perf_counter()
+    if args.gains is not None:
+        objective.log.append({**objective.measure(args.gains), "cost": float("nan")})
+        r = np.array(list(objective.log[-1]["residual"].values()))
+        objective.log[-1]["cost"] = float(np.sum(r**2))
+    else:
+        n = 4 if args.free_theta else 2
+        if len(args.start) != n:
+            raise SystemExit(f"--start needs {n} gains")
+        x0 = np.log(args.start)
+        res = minimize(
+            objective,
+            x0,
+            method="Nelder-Mead",
+            options={
+                "maxiter": args.max_iter,
+                "fatol": args.tol,
+                "xatol": 1e-3,
+                "initial_simplex": np.vstack([x0] + [x0 + 0.15 * e for e in np.eye(x0.size)]),
+            },
+        )
+        print(f"Nelder-Mead: {res.message}")
+    best = min(objective.log, key=lambda m: m["cost"])
+    gains = best["gains"]
+    print("\nbest gains (Kp_xy, Kd_xy, Kp_theta, Kd_theta):", " ".join(f"{g:.6g}" for g in gains))
+    for order, t in best["t_f"].items():
+        print(
+            f"  order {order}: scan T_f = {t:.6f} s, paper {PAPER_T[order]:.6f} s, "
+            f"residual {100 * best['residual'][order]:+.3f} %, active {best['active'][order]}"
+        )
+    print(f"  cost {best['cost']:.3e}, {len(objective.log)} gain sets, "
+          f"{time.perf_counter() - t0:.0f} s")
+    report: dict[str, Any] = {"best": best, "log": objective.log, "extra": extra}
+    if args.verify:
+        report["ga"] = verify(gains, extra)
+    if args.json is not None:
+        args.json.write_text(json.dumps(report, indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
