@@ -190,7 +190,8 @@ def load_geometry(robot: RobotModel, kind: str) -> pin.GeometryModel:
             missing.append(match.group(1))
             logger.warning(
                 "warning: mesh '%s' of %s (%s geometry) was not found; the page shows the "
-                "robot without it (give its folder as a package dir)",
+                "robot without it (for package:// paths, add the folder that holds the "
+                "package to ROS_PACKAGE_PATH)",
                 match.group(1),
                 robot.name,
                 kind,
