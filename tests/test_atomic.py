@@ -185,35 +185,57 @@ _RUNNER = (
 def _start_plan(tmp_path: Path, *argv: str) -> subprocess.Popen:
     # A non-interactive shell starts background jobs with SIGINT ignored, and children
     # inherit that; restore the default so Python turns SIGINT into KeyboardInterrupt.
+    # The run gets its own process group, which a terminal's Ctrl-C signals as a whole.
     return subprocess.Popen(
         [sys.executable, "-c", _RUNNER, "--urdf", str(PLANAR3), *argv],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 
-def test_sigint_mid_run_leaves_the_earlier_result_intact(tmp_path):
-    """A real process, a long GA, Ctrl-C (SIGINT) in the middle of the search."""
+def _group_gone(pgid: int, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize(
+    "workers, whole_group",
+    [("1", False), ("2", True)],
+    ids=["serial, SIGINT to the process", "2 workers, Ctrl-C to the process group"],
+)
+def test_sigint_mid_run_leaves_the_earlier_result_intact(tmp_path, workers, whole_group):
+    """A real process, a long GA, SIGINT in the middle of the search."""
     out = tmp_path / "out.json"
     out.write_text(GOOD)
-    proc = _start_plan(tmp_path, "--generations", "500", "--json", "out.json")
+    proc = _start_plan(tmp_path, "--generations", "500", "--workers", workers,
+                       "--json", "out.json")
     try:
         assert proc.stderr.readline() == "imported\n"
         time.sleep(3.0)
         assert proc.poll() is None
-        proc.send_signal(signal.SIGINT)
+        if whole_group:
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == EXIT_INTERRUPTED
-    assert stderr.strip().splitlines()[-1] == "plan: interrupted; no file was left half-written"
-    assert "Traceback" not in stderr
+    assert stderr == "plan: interrupted; no file was left half-written\n"
     assert stdout == ""
+    assert _group_gone(proc.pid), "worker processes outlived the run"
     assert out.read_text() == GOOD
     assert leftovers(tmp_path, {"out.json"}) == []
 
