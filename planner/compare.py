@@ -385,7 +385,7 @@ def bar_chart(rows: Sequence[Row], path: str | Path) -> None:
         r.toppra_bound if r.toppra_bound is not None and math.isfinite(r.toppra_bound) else 0.0
         for r in rows
     ]
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.75 * len(rows) + 2.0), 4.5), dpi=110)
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.6 * len(rows) + 2.0), 5.0), dpi=110)
     try:
         width = 0.4
         colors = ["tab:blue" if r.status == "planned" else "tab:orange" for r in rows]
@@ -399,8 +399,8 @@ def bar_chart(rows: Sequence[Row], path: str | Path) -> None:
             elif r.status != "planned":
                 ax.text(k - width / 2, t_f[k], r.status, rotation=90, ha="center",
                         va="bottom", color="tab:orange", fontsize=8)
-        labels = [f"{r.robot}\n{ORDER_NAMES.get(r.order, r.order)}" for r in rows]
-        ax.set_xticks(x, labels, fontsize=8)
+        labels = [f"{r.robot} {ORDER_NAMES.get(r.order, r.order)}" for r in rows]
+        ax.set_xticks(x, labels, fontsize=8, rotation=35, ha="right", rotation_mode="anchor")
         ax.set_ylabel("motion time [s]")
         ax.set_title("Minimum motion time T_f (closed loop) and TOPP-RA bound of the same path")
         ax.set_ylim(0, 1.15 * top)
