@@ -366,6 +366,8 @@ def test_non_numeric_gain_in_a_config_file(capsys, tmp_path):
         (["--limit", "joint1.effort=strong"], "'strong' is not a number"),
         (["--limit", "joint1.effort=-2"], "joint1.effort = -2.0 must be a positive number"),
         (["--lock", "joint1"], "expected JOINT=VALUE"),
+        (["--workers", "0"], "--workers 0: give a positive number of processes"),
+        (["--workers", "two"], "argument --workers: invalid int value: 'two'"),
     ],
 )
 def test_other_bad_numbers(capsys, argv, expected):

@@ -44,12 +44,19 @@ def test_the_seed_drives_the_search(reference_run):
     assert other.search.evaluated != reference_run.search.evaluated
 
 
+def test_parallel_evaluation_gives_the_serial_history(reference_run):
+    par = _solve(workers=2)
+    assert par.search.evaluated == reference_run.search.evaluated
+    assert par.search.best_duration == reference_run.search.best_duration
+    assert (par.rollout.q == reference_run.rollout.q).all()
+
+
 def test_same_seed_same_t_f_in_a_fresh_interpreter(reference_run, tmp_path):
-    """A separate `plan` process (different PYTHONHASHSEED) writes the same T_f to JSON;
-    JSON floats round-trip exactly."""
+    """A separate `plan` process (another PYTHONHASHSEED, 2 worker processes) writes the
+    T_f of the serial in-process run to JSON; JSON floats round-trip exactly."""
     out = tmp_path / "r.json"
     args = ["--population", "6", "--generations", "3", "--elites", "2", "--t-min", "1.0",
-            "--t-max", "3.0", "--seed", "7"]
+            "--t-max", "3.0", "--seed", "7", "--workers", "2"]
     env = {**os.environ, "PYTHONHASHSEED": "12345"}
     res = subprocess.run([sys.executable, "-m", "planner", "--urdf", str(PLANAR3), *args,
                           "--quiet", "--json", str(out)], capture_output=True, text=True,
