@@ -98,7 +98,8 @@ def export_html(
         result: a solved plan.
         path: output HTML file.
         geometry: ``"visual"`` or ``"collision"`` URDF elements; ``None`` picks visual
-            unless its meshes exceed :data:`LEAN_MESH_BYTES` (then collision).
+            unless its meshes exceed :data:`LEAN_MESH_BYTES` and the collision meshes
+            are lighter (see :func:`choose_geometry`).
 
     Returns:
         The path written.
