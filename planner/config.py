@@ -80,7 +80,8 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     """
     p = Path(path)
     if not p.is_file():
-        raise ConfigError(f"configuration file '{p}' does not exist")
+        state = "is not a regular file" if p.exists() else "does not exist"
+        raise ConfigError(f"configuration file '{p}' {state}")
     try:
         raw = tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:

@@ -139,6 +139,8 @@ class RobotModel:
             raise URDFError(path, "no such file; check the path")
         if os.path.isdir(path):
             raise URDFError(path, "this is a folder, not a URDF file")
+        if not os.path.isfile(path):
+            raise URDFError(path, "this is not a regular file (a device or a pipe?)")
         try:
             text = Path(path).read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:

@@ -77,6 +77,11 @@ def test_urdf_path_is_a_folder(capsys, tmp_path):
     assert "folder, not a URDF file" in line
 
 
+def test_urdf_path_is_a_device(capsys):
+    """Not read at all: reading /dev/zero as text would never end."""
+    assert "not a regular file" in fails(capsys, "--urdf", "/dev/zero")
+
+
 @pytest.mark.parametrize(
     "content, expected",
     [
@@ -372,6 +377,13 @@ def test_non_numeric_gain_in_a_config_file(capsys, tmp_path):
 )
 def test_other_bad_numbers(capsys, argv, expected):
     assert expected in fails(capsys, *URDF, *argv)
+
+
+def test_config_file_missing_or_a_folder(capsys, tmp_path):
+    line = fails(capsys, *URDF, "--config", str(tmp_path / "plan.toml"))
+    assert f"configuration file '{tmp_path / 'plan.toml'}' does not exist" in line
+    line = fails(capsys, *URDF, "--config", str(tmp_path))
+    assert f"configuration file '{tmp_path}' is not a regular file" in line
 
 
 def test_config_file_errors_name_the_valid_keys(capsys, tmp_path):
