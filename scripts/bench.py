@@ -1,0 +1,278 @@
+"""Benchmark of the fast simulation paths against a plain per-step reference loop.
+
+Measures, in one run and on one machine:
+
+1. rollouts per second: the planner's path (one GA-like generation of 15 motion times in
+   lockstep, with early stop) and the single-run path, against the plain loop below;
+2. wall time of the whole planning (GA with the paper's settings) for planar3 at order 5
+   and for the UR5 default task, with 1 and with 2 worker processes, and with the plain
+   loop as the evaluator (serial, every run simulated in full);
+3. that the fast and the plain paths give the same T_f (within the polish resolution,
+   the finest step the search resolves) and the same limit margins.
+
+The plain loop exists only here, for the comparison. Timings are the best of
+``--repeat`` runs (the machine is shared; the best run is the least disturbed one).
+
+    python scripts/bench.py                 # everything (about two minutes)
+    python scripts/bench.py --skip-plain-plan   # no GA run with the plain loop
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from planner import config  # noqa: E402
+from planner.problem import PlanningProblem  # noqa: E402
+from planner.robots import resolve_robot  # noqa: E402
+from planner.simulator import Rollout, simulate  # noqa: E402
+from planner.solve import solve  # noqa: E402
+
+
+def plain_rollout(problem: PlanningProblem, duration: float) -> Rollout:
+    """The closed loop written the plain way: per step frame Jacobian, frame placement,
+    base transform, gravity, eq. 2 on the selected rows, ABA, pinocchio.integrate."""
+    robot, s = problem.robot, problem.settings
+    model, data = robot.model, robot.model.createData()
+    n = s.n_ticks(duration) + 1
+    h = s.dt / s.substeps
+    ref = problem.reference(duration)
+    p_d, R_d, _ = ref.sample(s.dt, n)
+    rows = problem.task.indices
+    g = problem.gains
+    Rt = robot.base_placement.rotation.T
+    v_blowup = 100.0 * robot.limits.velocity
+    q, v = problem.q0.copy(), np.zeros(robot.nv)
+    Q, V, TAU = np.empty((n, model.nq)), np.empty((n, robot.nv)), np.empty((n, robot.nv))
+    last, diverged = n, False
+    for k in range(n):
+        J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        pin.framesForwardKinematics(model, data, q)
+        M = robot.base_placement.actInv(data.oMf[robot.frame_id])
+        J = np.vstack((Rt @ J[:3], Rt @ J[3:]))[rows]
+        e = np.concatenate([p_d[k] - M.translation, pin.log3(R_d[k] @ M.rotation.T)])[rows]
+        tau = J.T @ (g.kp * e - g.kd * (J @ v)) + pin.computeGeneralizedGravity(model, data, q)
+        if robot.nv > len(rows) and g.null_damping > 0:
+            tau = tau - g.null_damping * ((np.eye(robot.nv) - np.linalg.pinv(J) @ J) @ v)
+        Q[k], V[k], TAU[k] = q, v, tau
+        if not (np.all(np.isfinite(tau)) and np.all(np.abs(v) < v_blowup)):
+            last, diverged = k + 1, True
+            break
+        if k == n - 1:
+            break
+        for _ in range(s.substeps):
+            v = v + h * pin.aba(model, data, q, v, tau)
+            q = pin.integrate(model, q, h * v)
+    Q, V, TAU = Q[:last], V[:last], TAU[:last]
+    e_pos, e_rot = (float("inf"),) * 2
+    if not diverged:
+        e_pos, e_rot = problem.task.split_error(robot.frame_pose(Q[-1]), pin.SE3(R_d[-1], p_d[-1]))
+    return Rollout(np.arange(last) * s.dt, robot.dofs_from_q(Q), V, TAU, duration, diverged,
+                   e_pos, e_rot)
+
+
+def plain_evaluator(problem: PlanningProblem):
+    """GA evaluator with the plain loop: serial, cached, every run in full."""
+    cache: dict[float, np.ndarray] = {}
+
+    def evaluate(durations):
+        out = []
+        for d in durations:
+            d = float(d)
+            if d not in cache:
+                cache[d] = problem.check(plain_rollout(problem, d)).g
+            out.append((d, cache[d]))
+        return out
+
+    evaluate.cache = cache
+    return evaluate
+
+
+def best_of(fn, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def spec_for(robot: str, order: int | None = None) -> dict:
+    if robot == "planar3":
+        layers = [config.load_toml(config.task_file("planar3")),
+                  {"robot.urdf": str(ROOT / "urdf" / "planar3.urdf")}]
+    else:
+        src = resolve_robot(robot)
+        task = config.task_file(robot)
+        if task is None:
+            raise SystemExit(f"no default task file for {robot}")
+        layers = [config.load_toml(task),
+                  {"robot.urdf": src.urdf, "robot.package_dirs": src.package_dirs}]
+    if order is not None:
+        layers.append({"task.order": order})
+    return config.merge(*layers)
+
+
+def generation(problem_spec: dict, n: int = 15, seed: int = 0) -> list[float]:
+    """Motion times like a mid-run GA generation: most near the optimum, a few far."""
+    plan = config.build(problem_spec)
+    s = plan.search
+    rng = np.random.default_rng(seed)
+    centre = s.t_min + 0.3 * (s.t_max - s.t_min)
+    t = np.clip(centre * np.exp(rng.normal(0.0, 0.35, n)), s.t_min, s.t_max)
+    return [float(x) for x in t]
+
+
+def bench_rollouts(robot: str, repeat: int) -> dict:
+    spec = spec_for(robot)
+    durations = generation(spec)
+    plain_problem = config.build(spec).problem
+
+    def plain():
+        for d in durations:
+            plain_rollout(plain_problem, d)
+
+    def fresh_problem():
+        return config.build(spec).problem
+
+    problems = [fresh_problem() for _ in range(repeat)]
+    lock_iter = iter(problems)
+
+    def lockstep():
+        next(lock_iter).evaluate_many(durations)
+
+    single_problem = config.build(spec).problem
+
+    def single():
+        for d in durations:
+            simulate(single_problem.controller, single_problem.reference(d),
+                     single_problem.q0, single_problem.settings)
+
+    steps = sum(plain_problem.settings.n_ticks(d) + 1 for d in durations)
+    t_plain = best_of(plain, repeat)
+    t_lock = best_of(lockstep, repeat)
+    t_single = best_of(single, repeat)
+    n = len(durations)
+    return {
+        "robot": robot,
+        "rollouts": n,
+        "ticks_full": steps,
+        "plain_rollouts_per_s": n / t_plain,
+        "lockstep_rollouts_per_s": n / t_lock,
+        "single_rollouts_per_s": n / t_single,
+        "plain_us_per_tick": 1e6 * t_plain / steps,
+        "single_us_per_tick": 1e6 * t_single / steps,
+        "lockstep_ratio": t_plain / t_lock,
+        "single_ratio": t_plain / t_single,
+        "early_stopped": sum(e.early_stop for e in problems[0].evaluate_many(durations)),
+    }
+
+
+def run_plan_cli(args: list[str]) -> tuple[float, float, float]:
+    """Wall time of the `plan` process, its own reported planning time, and T_f."""
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "planner", *args, "--quiet"], cwd=ROOT,
+                         capture_output=True, text=True, check=True).stdout
+    wall = time.perf_counter() - t0
+    t_f = float(out.split("T_f = ")[1].split()[0])
+    solve_wall = float(out.split(" simulations, ")[1].split()[0])
+    return wall, solve_wall, t_f
+
+
+def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> dict:
+    spec = spec_for(robot, order)
+    cli = (["--urdf", "urdf/planar3.urdf"] if robot == "planar3" else ["--robot", robot])
+    if order is not None:
+        cli += ["--order", str(order)]
+    res: dict = {"robot": robot, "order": order or config.build(spec).problem.order}
+    for w in (1, 2):
+        runs = [run_plan_cli([*cli, "--workers", str(w)]) for _ in range(repeat)]
+        res[f"cli_wall_w{w}"] = min(r[0] for r in runs)
+        res[f"solve_wall_w{w}"] = min(r[1] for r in runs)
+        res[f"t_f_w{w}"] = runs[0][2]
+    plan = config.build(spec)
+    fast = solve(plan)
+    res["t_f_fast"] = fast.duration
+    res["simulations_fast"] = plan.problem.n_simulations
+    res["fast_solve_in_process"] = fast.wall_time
+    if plain_plan:
+        plan_ref = config.build(spec)
+        ev = plain_evaluator(plan_ref.problem)
+        t0 = time.perf_counter()
+        ref = solve(plan_ref, evaluator=ev)
+        res["plain_solve_wall"] = time.perf_counter() - t0
+        res["t_f_plain"] = ref.duration
+        res["simulations_plain"] = len(ev.cache)
+        res["delta_t_f"] = abs(ref.duration - fast.duration)
+        res["polish_resolution"] = plan.search.polish_resolution
+    # Same margins: the plan's chosen T_f simulated by the plain loop.
+    plain_check = plan.problem.check(plain_rollout(plan.problem, fast.duration))
+    res["max_margin_difference"] = float(np.max(np.abs(plain_check.g - fast.feasibility.g)))
+    res["same_active"] = plain_check.active.joint == fast.feasibility.active.joint and (
+        plain_check.active.quantity == fast.feasibility.active.quantity)
+    return res
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--repeat", type=int, default=3, help="runs per timing (best is kept)")
+    p.add_argument("--skip-plain-plan", action="store_true",
+                   help="do not run the GA with the plain loop (saves about a minute)")
+    p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    a = p.parse_args()
+    info = {
+        "cpus": os.cpu_count(),
+        "load_before": os.getloadavg(),
+        "python": platform.python_version(),
+        "pinocchio": pin.__version__,
+        "numpy": np.__version__,
+        "machine": platform.machine(),
+        "date": time.strftime("%Y-%m-%d %H:%M"),
+    }
+    results = {"machine": info, "rollouts": [], "plans": []}
+    for robot in ("planar3", "ur5"):
+        r = bench_rollouts(robot, a.repeat)
+        results["rollouts"].append(r)
+        print(f"{robot}: plain {r['plain_rollouts_per_s']:.1f} rollouts/s "
+              f"({r['plain_us_per_tick']:.1f} us/tick), lockstep+early stop "
+              f"{r['lockstep_rollouts_per_s']:.1f}/s ({r['lockstep_ratio']:.2f}x), single "
+              f"{r['single_rollouts_per_s']:.1f}/s ({r['single_ratio']:.2f}x), "
+              f"{r['early_stopped']}/{r['rollouts']} stopped early", flush=True)
+    for robot, order in (("planar3", 5), ("ur5", None)):
+        r = bench_plan(robot, order, a.repeat, not a.skip_plain_plan)
+        results["plans"].append(r)
+        line = (f"plan {robot} order {r['order']}: CLI wall {r['cli_wall_w1']:.2f} s (1 worker) "
+                f"/ {r['cli_wall_w2']:.2f} s (2 workers); search {r['solve_wall_w1']:.2f} / "
+                f"{r['solve_wall_w2']:.2f} s; T_f {r['t_f_fast']:.6f} s")
+        if "plain_solve_wall" in r:
+            line += (f"; plain loop search {r['plain_solve_wall']:.2f} s, T_f "
+                     f"{r['t_f_plain']:.6f} s (|dT_f| = {r['delta_t_f']:.2e} s)")
+        line += f"; margins differ by {r['max_margin_difference']:.1e}"
+        print(line, flush=True)
+        assert r["t_f_w1"] == r["t_f_w2"], "1 and 2 workers disagree"
+        if "delta_t_f" in r:
+            assert r["delta_t_f"] <= r["polish_resolution"], "fast and plain T_f differ"
+        assert r["max_margin_difference"] < 1e-6 and r["same_active"], "margins differ"
+    info["load_after"] = os.getloadavg()
+    print(f"machine: {info}")
+    if a.json:
+        from planner.io import atomic_write_text
+
+        atomic_write_text(a.json, json.dumps(results, indent=2, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
