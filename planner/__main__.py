@@ -283,7 +283,7 @@ def _assignments(items: Sequence[str], option: str, dotted: bool) -> dict:
 def spec_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """Merged plan specification (dotted keys) from parsed arguments."""
     from . import config
-    from .robots import resolve_robot
+    from .robots import registered_name, resolve_robot
 
     ns = vars(args)
     layers: list[dict[str, Any]] = []
@@ -293,16 +293,16 @@ def spec_from_args(args: argparse.Namespace) -> dict[str, Any]:
         source = resolve_robot(ns["robot"])
         cli["robot.urdf"] = source.urdf
         cli["robot.package_dirs"] = source.package_dirs
-        robot_name = source.name
+        cli["robot.name"] = robot_name = source.name
     if "urdf" in ns:
         cli["robot.urdf"] = ns["urdf"]
-        robot_name = _urdf_robot_name(ns["urdf"])
+        robot_name = registered_name(ns["urdf"])
     user = config.load_toml(ns["config"]) if "config" in ns else {}
     if robot_name is None and user.get("robot.urdf"):
-        robot_name = _urdf_robot_name(user["robot.urdf"])
+        robot_name = registered_name(user["robot.urdf"])
     default = config.task_file(robot_name) if robot_name else None
     if default is not None:
-        layers.append(config.load_toml(default))
+        layers.append({**config.load_toml(default), "robot.name": robot_name})
     layers.append(user)
     if "limits" in ns:
         lim = config.load_toml(ns["limits"])
@@ -330,15 +330,6 @@ def _cores() -> int:
     import os
 
     return os.cpu_count() or 1
-
-
-def _urdf_robot_name(path: str) -> str | None:
-    import xml.etree.ElementTree as ET
-
-    try:
-        return ET.parse(path).getroot().get("name")
-    except (OSError, ET.ParseError):
-        return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:

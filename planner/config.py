@@ -220,6 +220,11 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         raise ConfigError("give the start either as --q0 or as --start-pose, not both")
     if spec.get("task.goal") is not None and spec.get("task.goal_q") is not None:
         raise ConfigError("give the goal either as --goal or as --goal-q, not both")
+    if spec.get("robot.name"):
+        robot.name = str(spec["robot.name"])
+        if task_file(robot.name):
+            notes.append(f"default task of '{robot.name}': planner/tasks/{robot.name}.toml")
+    no_task = "" if task_file(robot.name) else f" (no default task for '{robot.name}')"
     lim = robot.limits
 
     # Task components are inferred at the start (or neutral) configuration.
@@ -251,7 +256,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         q0_dofs = probe_dofs
     else:
         raise ConfigError(
-            f"no start configuration for robot '{robot.name}'; give --q0 with {robot.nv} "
+            f"no start configuration for robot '{robot.name}'{no_task}; give --q0 with {robot.nv} "
             f"values ({', '.join(lim.names)}) or --start-pose"
         )
     robot.check_within_limits(q0_dofs, "start configuration")
@@ -275,7 +280,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         )
     else:
         raise ConfigError(
-            f"no goal for robot '{robot.name}'; give --goal with {task.dim} values "
+            f"no goal for robot '{robot.name}'{no_task}; give --goal with {task.dim} values "
             f"({', '.join(task.components)}) or --goal-q with {robot.nv} joint values"
         )
 

@@ -510,6 +510,11 @@ def _collect_limits(
             )
         iv, iq = model.idx_vs[j], model.idx_qs[j]
         o = overrides.get(name, {})
+        v = o.get("velocity", float(model.velocityLimit[iv]))
+        e = o.get("effort", float(model.effortLimit[iv]))
+        for quantity, value in (("velocity", v), ("effort", e)):
+            if not (math.isfinite(value) and value > 0):
+                raise MissingLimit(name, quantity, value)
         if joint.nq == 2:
             lo, hi = -math.inf, math.inf
         else:
@@ -520,11 +525,6 @@ def _collect_limits(
                     f"joint '{name}': lower position limit {lo:g} is not below the upper "
                     f"limit {hi:g}; fix the URDF or --limit {name}.lower/upper"
                 )
-        v = o.get("velocity", float(model.velocityLimit[iv]))
-        e = o.get("effort", float(model.effortLimit[iv]))
-        for quantity, value in (("velocity", v), ("effort", e)):
-            if not (math.isfinite(value) and value > 0):
-                raise MissingLimit(name, quantity, value)
         names.append(name)
         lower.append(lo)
         upper.append(hi)

@@ -18,7 +18,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .exceptions import FloatingBaseError, UnknownName, URDFError
+from .exceptions import FloatingBaseError, PlannerError, UnknownName, URDFError
 
 REPO_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 LOCAL_ROBOTS = {"planar3": REPO_URDF_DIR / "planar3.urdf"}
@@ -123,3 +123,30 @@ def robot_layer(name: str) -> dict[str, Any]:
         "robot.urdf": source.urdf,
         "robot.package_dirs": list(source.package_dirs),
     }
+
+
+def registered_name(urdf: str) -> str | None:
+    """Name of the robot with a default task whose URDF is the file ``urdf``, if any.
+
+    The match is by file. The ``<robot name>`` inside a file counts only for this
+    project's own robots (a modified copy of ``planar3.urdf`` keeps the paper's task):
+    example-robot-data names are not unique (its ``ur3`` loader even reads the UR5 file).
+    """
+    import os
+    import xml.etree.ElementTree as ET
+
+    try:
+        target = os.path.realpath(urdf)
+    except (OSError, ValueError):
+        return None
+    for name in robots_with_default_task():
+        try:
+            if os.path.realpath(resolve_robot(name).urdf) == target:
+                return name
+        except PlannerError:
+            continue
+    try:
+        inner = ET.parse(target).getroot().get("name")
+    except (OSError, ET.ParseError):
+        return None
+    return inner if inner in LOCAL_ROBOTS else None
