@@ -357,6 +357,12 @@ def _prepare_xml(
         child = joint.find("child")
         if child is not None:
             children.add(child.get("link"))
+        for end in ("parent", "child"):
+            tag = joint.find(end)
+            if tag is not None and tag.get("link") not in links:
+                raise URDFError(
+                    path, f"joint '{name}' names an unknown {end} link {tag.get('link')!r}"
+                )
         if kind in ("floating", "planar") and not allow_floating:
             raise FloatingBaseError(name, kind)
         if kind not in _SUPPORTED_JOINTS | {"floating", "planar"}:
@@ -366,7 +372,6 @@ def _prepare_xml(
     if len(roots) != 1:
         raise URDFError(path, f"expected one root link, found {sorted(map(str, roots))}")
     xml = ET.tostring(root, encoding="unicode")
-    _validate_with_yourdfpy(path, xml)  # as patched with the limit overrides
     return xml, root.get("name") or Path(path).stem, joint_types
 
 
@@ -412,6 +417,8 @@ def _complete_limit_tag(
 
 
 def _validate_with_yourdfpy(path: str, text: str) -> None:
+    """Raise :class:`URDFError` with yourdfpy's reading of a file Pinocchio rejected
+    (imported only then: yourdfpy and trimesh take most of a second to import)."""
     import yourdfpy
 
     log = logging.getLogger("yourdfpy")
@@ -442,7 +449,8 @@ def _build_pinocchio_model(path: str, xml: str) -> pin.Model:
             return pin.buildModelFromXML(xml)
     except ValueError:
         detail = " ".join(err.getvalue().split())
-        raise URDFError(path, detail or "Pinocchio rejected it") from None
+    _validate_with_yourdfpy(path, xml)  # as patched with the limit overrides
+    raise URDFError(path, detail or "Pinocchio rejected it")
 
 
 @contextlib.contextmanager
