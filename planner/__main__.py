@@ -388,7 +388,7 @@ def _run(argv: list[str]) -> int:
 
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
         result = solve(plan, progress=progress, workers=getattr(args, "workers", _cores()))
-    print(result.summary())
+    _print_stdout(result.summary())
     if json_path:
         atomic_write_text(json_path, result.to_json())
         if not quiet:
@@ -404,8 +404,21 @@ def _run(argv: list[str]) -> int:
 
         written = export_plots(result, plots_dir)
         if not quiet:
-            print(f"wrote {len(written)} figures to {plots_dir}", file=sys.stderr)
+            print(f"wrote {len(written)} files to {plots_dir}", file=sys.stderr)
     return EXIT_OK
+
+
+def _print_stdout(text: str) -> None:
+    """Print to stdout; if the reader has gone (``plan ... | head``), carry on writing
+    the output files instead of dying on a broken pipe."""
+    import os
+
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
 
 
 if __name__ == "__main__":

@@ -88,3 +88,19 @@ def test_defaults_reproduce_the_paper_task(planar3):
     np.testing.assert_allclose(zf, [-1.2, 0.78, 2.618], atol=1e-9)
     np.testing.assert_allclose(planar3.frame_pose(planar3.q_from_dofs(plan.goal_q_dofs))
                                .translation[:2], [-1.2, 0.78], atol=1e-6)
+
+
+def test_closed_stdout_does_not_lose_the_json(tmp_path):
+    """`plan ... | head -1`: the reader goes away, the result file is still written."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "r.json"
+    cmd = [sys.executable, "-m", "planner", "--urdf", str(PLANAR3), "--json", str(out),
+           "--workers", "1", *QUICK]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # gone before the summary is printed: the print gets EPIPE
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err
+    assert json.loads(out.read_text())["result"]["feasible"] is True
