@@ -8,19 +8,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import traceback
 from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from . import __version__
-from .exceptions import (
-    EXIT_INTERNAL,
-    EXIT_INTERRUPTED,
-    EXIT_OK,
-    ConfigError,
-    NoFeasiblePlan,
-    PlannerError,
-)
+from .cli_errors import run_guarded
+from .exceptions import EXIT_OK, ConfigError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -334,32 +327,7 @@ def _cores() -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``plan``; returns the exit code."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv
-    try:
-        return _run(argv)
-    except KeyboardInterrupt:
-        print("plan: interrupted; no file was left half-written", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except NoFeasiblePlan as exc:
-        if debug:
-            traceback.print_exc()
-        print(f"plan: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except PlannerError as exc:
-        if debug:
-            traceback.print_exc()
-        print(f"plan: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except Exception as exc:  # noqa: BLE001 - last line of defence for users
-        if debug:
-            traceback.print_exc()
-        print(
-            f"plan: internal error: {type(exc).__name__}: {exc} (rerun with --debug for "
-            "the traceback)",
-            file=sys.stderr,
-        )
-        return EXIT_INTERNAL
+    return run_guarded("plan", _run, argv)
 
 
 def _run(argv: list[str]) -> int:

@@ -25,7 +25,6 @@ import io
 import math
 import sys
 import time
-import traceback
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -34,9 +33,8 @@ from typing import Any, NoReturn
 import numpy as np
 
 from . import __version__
+from .cli_errors import run_guarded
 from .exceptions import (
-    EXIT_INTERNAL,
-    EXIT_INTERRUPTED,
     EXIT_OK,
     ConfigError,
     InputError,
@@ -556,27 +554,7 @@ def select_mapper(args: argparse.Namespace) -> Mapper:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``compare``; returns the exit code."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv
-    try:
-        return _run(argv)
-    except KeyboardInterrupt:
-        print("compare: interrupted; no output was written", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except PlannerError as exc:
-        if debug:
-            traceback.print_exc()
-        print(f"compare: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except Exception as exc:  # noqa: BLE001 - last line of defence for users
-        if debug:
-            traceback.print_exc()
-        print(
-            f"compare: internal error: {type(exc).__name__}: {exc} (rerun with --debug for "
-            "the traceback)",
-            file=sys.stderr,
-        )
-        return EXIT_INTERNAL
+    return run_guarded("compare", _run, argv)
 
 
 def _run(argv: list[str]) -> int:

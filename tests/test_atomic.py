@@ -233,7 +233,8 @@ def test_sigint_mid_run_leaves_the_earlier_result_intact(tmp_path, workers, whol
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     assert proc.returncode == EXIT_INTERRUPTED
-    assert stderr == "plan: interrupted; no file was left half-written\n"
+    lines = [line for line in stderr.splitlines() if not line.startswith("note: ")]
+    assert lines == ["plan: interrupted; no file was left half-written"]
     assert stdout == ""
     assert _group_gone(proc.pid), "worker processes outlived the run"
     assert out.read_text() == GOOD

@@ -1,0 +1,39 @@
+"""Shared exit-code handling of the ``plan`` and ``compare`` commands.
+
+Every failure becomes one line on stderr and a documented exit code
+(``docs/errors.md``); ``--debug`` adds the Python traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+
+from .exceptions import EXIT_INTERNAL, EXIT_INTERRUPTED, NoFeasiblePlan, PlannerError
+
+
+def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] | None) -> int:
+    """Call ``run(argv)`` and turn every exception into a message and an exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        return run(argv)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; no file was left half-written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except PlannerError as exc:
+        if debug:
+            traceback.print_exc()
+        prefix = "" if isinstance(exc, NoFeasiblePlan) else "error: "
+        print(f"{prog}: {prefix}{exc}", file=sys.stderr)
+        return exc.exit_code
+    except Exception as exc:  # noqa: BLE001 - last line of defence for users
+        if debug:
+            traceback.print_exc()
+        print(
+            f"{prog}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for "
+            "the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
