@@ -33,6 +33,10 @@ bound is |q' sigma'| <= T q_dot_max, and the position bound does not depend on T
 Feasibility is therefore exactly monotone in T (infeasible below one T*, feasible
 above it), and T* follows in closed form from the smallest admissible u and the
 largest velocity ratio; :func:`open_loop_check` re-checks any T directly.
+
+TOPP-RA grid. The duration converges from above as the grid of s is refined (on the
+planar3 case 0.976 s with 201 points, 0.958 s with 2001, the default); the re-sampled
+profile keeps the torque limits to about 1e-5 relative.
 """
 
 from __future__ import annotations

@@ -31,8 +31,8 @@ for both orders with the fitted gains and reports its T_f next to the scan's.
 
 Examples::
 
-    python scripts/calibrate_gains.py --start 400 60 400 20
-    python scripts/calibrate_gains.py --gains 430 62 380 21 --verify   # no fit, check only
+    python scripts/calibrate_gains.py                       # the fit (about 4 min)
+    python scripts/calibrate_gains.py --gains 5000 380 500 38 --verify   # check only
 """
 
 from __future__ import annotations
