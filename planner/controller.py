@@ -287,7 +287,8 @@ class JtPDController:
         tau = np.matmul(J.transpose(0, 2, 1), F[:, :, None])[:, :, 0]
         if not self.gravity_free:
             zero = np.zeros((robot.nv, B), order="F")
-            tau += pin.rneaInParallel(1, self._model_pool(), Q.T, zero, zero).T
+            g_batch = pin.rneaInParallel(1, self._model_pool(), Q.T, zero, zero)
+            tau += g_batch.reshape(robot.nv, -1).T
         if self._null:
             N = np.eye(robot.nv) - np.matmul(np.linalg.pinv(J), J)
             tau -= g.null_damping * np.matmul(N, V[:, :, None])[:, :, 0]

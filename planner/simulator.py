@@ -449,7 +449,8 @@ def simulate_batch(
                         break
                 k0, check_at = k + 1, min(k + CHECK_EVERY, n_max - 1)
             for _ in range(substeps):
-                V = V + h * aba(1, pool, Q.T, V.T, TAU.T).T
+                # reshape: Pinocchio returns a flat array when nv = 1
+                V = V + h * aba(1, pool, Q.T, V.T, TAU.T).reshape(nv, -1).T
                 if euclidean:
                     Q = Q + h * V
                 else:

@@ -104,3 +104,17 @@ def test_closed_stdout_does_not_lose_the_json(tmp_path):
     assert proc.wait(timeout=120) == 0, err
     assert "Traceback" not in err and "BrokenPipe" not in err
     assert json.loads(out.read_text())["result"]["feasible"] is True
+
+
+@pytest.mark.parametrize("axis", ["0 0 1", "0 1 0"], ids=["horizontal", "under gravity"])
+def test_single_joint_arm_plans(urdf_factory, axis, capsys):
+    """nv = 1: Pinocchio hands back flat arrays from its batch calls; the plan still works,
+    with and without gravity torque."""
+    path = urdf_factory([{"axis": axis, "limit": {"lower": -2, "upper": 2, "velocity": 3,
+                                                   "effort": 20}}])
+    comp = "rz" if axis == "0 0 1" else "ry"
+    code = main(["--urdf", str(path), "--q0", "0", "--goal", "1.0", "--components", comp,
+                 "--kp", "50", "--kd", "5", "--workers", "1", *QUICK])
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert "robot test_arm (1 DOF)" in out.out
