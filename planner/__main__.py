@@ -46,12 +46,20 @@ def get_argument_parser() -> argparse.ArgumentParser:
     src.add_argument(
         "--robot",
         metavar="NAME",
-        help="robot by name (planar3 or an example-robot-data arm); see docs",
+        help="robot by name (planar3 or an example-robot-data arm, with its default "
+        "task); see docs/robots.md",
     )
     g.add_argument(
         "--config",
         metavar="TOML",
         help="configuration file (docs/configuration.md); command-line options override it",
+    )
+    g.add_argument(
+        "--package-dir",
+        metavar="DIR",
+        action="append",
+        help="folder searched for package:// meshes of the URDF (repeatable; only the "
+        "HTML export reads meshes)",
     )
     g.add_argument(
         "--frame",
@@ -290,6 +298,8 @@ def spec_from_args(args: argparse.Namespace) -> dict[str, Any]:
     if "urdf" in ns:
         cli["robot.urdf"] = ns["urdf"]
         robot_name = registered_name(ns["urdf"])
+    if "package_dir" in ns:
+        cli["robot.package_dirs"] = [*ns["package_dir"], *cli.get("robot.package_dirs", [])]
     user = config.load_toml(ns["config"]) if "config" in ns else {}
     if robot_name is None and user.get("robot.urdf"):
         robot_name = registered_name(user["robot.urdf"])

@@ -39,6 +39,7 @@ DEFAULTS: dict[str, Any] = {
     "robot.base_frame": None,
     "robot.components": None,
     "robot.lock": {},
+    "robot.package_dirs": None,
     "limits": {},
     "task.order": 5,
     "task.q0": None,

@@ -556,3 +556,28 @@ def test_missing_mesh_warns_once_in_the_html_export_only(tmp_path):
     assert lines[0].startswith(f"warning: mesh '{mesh}'") and "not found" in lines[0]
     assert page.stat().st_size > 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.html", "variant.urdf"]
+
+
+@pytest.mark.parametrize("with_option", [True, False])
+def test_package_dir_finds_the_mesh(tmp_path, with_option):
+    """--package-dir points package:// paths at a folder: the mesh is found (no warning)
+    and embedded; without it the same URDF warns (checked in a real process, where the
+    warning reaches the user)."""
+    from planner.robots import resolve_robot
+
+    ur5 = Path(resolve_robot("ur5").urdf).parent.parent / "meshes" / "ur5" / "collision"
+    stl = sorted(ur5.glob("*.stl"))[0]
+    packages = tmp_path / "packages"  # not the URDF's own folder, which is searched anyway
+    (packages / "mypkg" / "meshes").mkdir(parents=True)
+    (packages / "mypkg" / "meshes" / "base.stl").write_bytes(stl.read_bytes())
+    path = planar3_variant(tmp_path, '<geometry><box size="0.2 0.2 0.1"/></geometry>',
+                           '<geometry><mesh filename="package://mypkg/meshes/base.stl"/>'
+                           "</geometry>")
+    page = tmp_path / "plan.html"
+    option = ["--package-dir", str(packages)] if with_option else []
+    res = _plan("--urdf", str(path), *option, "--population", "4", "--generations", "1",
+                "--elites", "1", "--t-min", "2.5", "--t-max", "3", "--quiet", "--workers",
+                "1", "--html", str(page))
+    assert res.returncode == 0, res.stderr
+    assert ("warning: mesh" in res.stderr) != with_option
+    assert page.stat().st_size > 0

@@ -192,7 +192,7 @@ def load_geometry(robot: RobotModel, kind: str) -> pin.GeometryModel:
             logger.warning(
                 "warning: mesh '%s' of %s (%s geometry) was not found; the page shows the "
                 "robot without it (for package:// paths, add the folder that holds the "
-                "package to ROS_PACKAGE_PATH)",
+                "package with --package-dir or to ROS_PACKAGE_PATH)",
                 match.group(1),
                 robot.name,
                 kind,
