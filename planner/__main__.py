@@ -175,6 +175,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
         metavar="V",
         help="at-rest joint speed tolerance [rad/s or m/s] [default: 0.05]",
     )
+    g.add_argument(
+        "--backend",
+        choices=("auto", "python", "compiled"),
+        help="rollout simulation: the compiled kernel if built (auto), the Python path, or "
+        "the compiled kernel or an error [default: auto; see docs/performance.md]",
+    )
 
     g = p.add_argument_group("search (genetic algorithm)")
     g.add_argument("--t-min", type=float, metavar="S", help="lower bound of T_f [s] [default: 0.2]")
@@ -357,6 +363,10 @@ def _run(argv: list[str]) -> int:
         check_writable(html_path, "--html")
     if plots_dir:
         check_writable_dir(plots_dir, "--plots")
+    if getattr(args, "backend", None):
+        from . import _kernel
+
+        _kernel.set_backend(args.backend)
     spec = spec_from_args(args)
     plan = config.build(spec)
     if not quiet:

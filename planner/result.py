@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, _kernel
 from .config import Plan
 from .constraints import Feasibility, Margin
 from .optimizer import SearchResult
@@ -87,7 +87,8 @@ class PlanResult:
         lines.append(
             f"final error: {1e3 * self.rollout.final_position_error:.3f} mm, "
             f"{self.rollout.final_orientation_error:.2e} rad; "
-            f"{p.n_simulations} simulations, {self.wall_time:.2f} s wall"
+            f"{p.n_simulations} simulations, {self.wall_time:.2f} s wall, "
+            f"{_kernel.backend_name(p.controller)} rollouts"
         )
         return "\n".join(lines)
 

@@ -20,16 +20,22 @@ where it would have ended had it been checked at every tick.
 :func:`simulate` runs one motion; :func:`simulate_batch` runs several motions of the
 same robot in lockstep, with Pinocchio's ``abaInParallel`` for the dynamics, and gives
 each the same samples as :func:`simulate` up to rounding (about 1e-12 relative).
+
+Both hand their runs to the compiled kernel (:mod:`planner._kernel`) when it is built and
+chosen: the same steps as one row of :func:`simulate_batch` in C++, agreeing with the
+Python path to rounding (about 1e-14 relative), the same end ticks.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
+from . import _kernel
 from .controller import JtPDController
 from .exceptions import ConfigError
 from .reference import PoseReference
@@ -265,6 +271,50 @@ def task_coordinates(robot: RobotModel, task, qs: np.ndarray) -> np.ndarray:
     return z
 
 
+def _run_compiled(kernel, reference: PoseReference, q0, settings: SimulationSettings):
+    """Reference samples and one compiled run (planner._kernel): the steps of one row of
+    :func:`simulate_batch` with the same stop rules. Touches no shared Pinocchio data,
+    so runs may go on in several threads (the kernel releases the GIL)."""
+    n = settings.n_ticks(reference.duration) + 1
+    p_d, R_d, z_d = reference.sample(settings.dt, n)
+    motion_end = _motion_ticks(reference.duration, settings.rate)
+    return kernel.run(p_d, R_d, q0, motion_end), pin.SE3(R_d[-1], p_d[-1]), z_d
+
+
+def _simulate_compiled(
+    controller: JtPDController,
+    references: Sequence[PoseReference],
+    q0: np.ndarray,
+    settings: SimulationSettings,
+    record: bool,
+    stop: EarlyStop | None,
+) -> list[Rollout]:
+    """The runs of :func:`simulate_batch` through the compiled kernel, spread over
+    ``planner._kernel.threads()`` threads, each with its own kernel. A run's numbers
+    depend only on its own reference, never on the thread or the other runs."""
+    threads = min(_kernel.threads(), len(references))
+    kernels = [
+        _kernel.kernel_for(controller, settings.rate, settings.substeps, stop, slot=i)
+        for i in range(threads)
+    ]
+    raw: list = [None] * len(references)
+
+    def work(i: int) -> None:
+        for b in range(i, len(references), threads):
+            raw[b] = _run_compiled(kernels[i], references[b], q0, settings)
+
+    if threads == 1:
+        work(0)
+    else:
+        with ThreadPoolExecutor(threads) as pool:
+            list(pool.map(work, range(threads)))
+    robot = controller.robot
+    return [
+        _finish(robot, r.task, r, settings, qs, vs, taus, diverged, stopped, record, goal, z_d)
+        for r, ((qs, vs, taus, diverged, stopped), goal, z_d) in zip(references, raw, strict=True)
+    ]
+
+
 def simulate(
     controller: JtPDController,
     reference: PoseReference,
@@ -288,6 +338,8 @@ def simulate(
     Returns:
         The sampled :class:`Rollout`. A run that diverges stops there and is flagged.
     """
+    if _kernel.kernel_for(controller, settings.rate, settings.substeps, stop) is not None:
+        return _simulate_compiled(controller, [reference], q0, settings, record, stop)[0]
     robot = controller.robot
     model, data = robot.model, robot.data
     n = settings.n_ticks(reference.duration) + 1
@@ -378,6 +430,8 @@ def simulate_batch(
     B = len(references)
     if B == 0:
         return []
+    if _kernel.kernel_for(controller, settings.rate, settings.substeps, stop) is not None:
+        return _simulate_compiled(controller, references, q0, settings, record, stop)
     dt = settings.dt
     substeps = settings.substeps
     h = dt / substeps

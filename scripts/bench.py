@@ -2,18 +2,23 @@
 
 Measures, in one run and on one machine:
 
-1. rollouts per second: the planner's path (one GA-like generation of 15 motion times in
-   lockstep, with early stop) and the single-run path, against the plain loop below;
+1. rollouts per second: the planner's Python path (one GA-like generation of 15 motion
+   times in lockstep, with early stop), its single-run path and the compiled kernel
+   (planner/_kernel, the same generation with early stop, and single runs), against the
+   plain loop below;
 2. wall time of the whole planning (GA with the paper's settings) for planar3 at order 5
-   and for the UR5 default task, with 1 and with 2 worker processes, and with the plain
-   loop as the evaluator (serial, every run simulated in full);
-3. that the fast and the plain paths give the same T_f (within the polish resolution,
-   the finest step the search resolves) and the same limit margins.
+   and for the UR5 default task: the `plan` process with the Python backend (1 worker)
+   and the compiled one (1 and 2 workers), and the GA with the plain loop as the
+   evaluator (serial, every run simulated in full);
+3. that the compiled, the Python and the plain paths give the same T_f (within the
+   polish resolution, the finest step the search resolves) and the same limit margins.
+
+Without a built kernel the compiled columns are left out.
 
 The plain loop exists only here, for the comparison. Timings are the best of
 ``--repeat`` runs (the machine is shared; the best run is the least disturbed one).
 
-    python scripts/bench.py                 # everything (about two minutes)
+    python scripts/bench.py                 # everything (about five minutes)
     python scripts/bench.py --skip-plain-plan   # no GA run with the plain loop
 """
 
@@ -34,7 +39,7 @@ import pinocchio as pin
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from planner import config  # noqa: E402
+from planner import _kernel, config  # noqa: E402
 from planner.problem import PlanningProblem  # noqa: E402
 from planner.robots import resolve_robot  # noqa: E402
 from planner.simulator import Rollout, simulate  # noqa: E402
@@ -147,24 +152,41 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
     def fresh_problem():
         return config.build(spec).problem
 
-    problems = [fresh_problem() for _ in range(repeat)]
-    lock_iter = iter(problems)
+    def generation_on(backend):
+        problems = [fresh_problem() for _ in range(repeat)]
+        it = iter(problems)
+        _kernel.set_backend(backend)
+        t = best_of(lambda: next(it).evaluate_many(durations), repeat)
+        return t, problems[0]
 
-    def lockstep():
-        next(lock_iter).evaluate_many(durations)
-
-    single_problem = config.build(spec).problem
-
-    def single():
-        for d in durations:
-            simulate(single_problem.controller, single_problem.reference(d),
-                     single_problem.q0, single_problem.settings)
+    def single_on(backend):
+        p = config.build(spec).problem
+        _kernel.set_backend(backend)
+        return best_of(lambda: [simulate(p.controller, p.reference(d), p.q0, p.settings)
+                                for d in durations], repeat)
 
     steps = sum(plain_problem.settings.n_ticks(d) + 1 for d in durations)
     t_plain = best_of(plain, repeat)
-    t_lock = best_of(lockstep, repeat)
-    t_single = best_of(single, repeat)
+    t_lock, lock_problem = generation_on("python")
+    t_single = single_on("python")
     n = len(durations)
+    compiled = {}
+    if _kernel.available():
+        t_cc, cc_problem = generation_on("compiled")
+        t_cc_single = single_on("compiled")
+        same = all(a.feasibility.g.tobytes() == b.feasibility.g.tobytes() for a, b in zip(
+            lock_problem.evaluate_many(durations), cc_problem.evaluate_many(durations),
+            strict=True))
+        compiled = {
+            "compiled_rollouts_per_s": n / t_cc,
+            "compiled_single_rollouts_per_s": n / t_cc_single,
+            "compiled_us_per_tick": 1e6 * t_cc_single / steps,
+            "compiled_ratio": t_plain / t_cc,
+            "compiled_single_ratio": t_plain / t_cc_single,
+            "compiled_over_python": t_lock / t_cc,
+            "compiled_same_verdicts_bitwise": same,
+        }
+    _kernel.set_backend("auto")
     return {
         "robot": robot,
         "rollouts": n,
@@ -176,7 +198,8 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
         "single_us_per_tick": 1e6 * t_single / steps,
         "lockstep_ratio": t_plain / t_lock,
         "single_ratio": t_plain / t_single,
-        "early_stopped": sum(e.early_stop for e in problems[0].evaluate_many(durations)),
+        "early_stopped": sum(e.early_stop for e in lock_problem.evaluate_many(durations)),
+        **compiled,
     }
 
 
@@ -197,16 +220,36 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
     if order is not None:
         cli += ["--order", str(order)]
     res: dict = {"robot": robot, "order": order or config.build(spec).problem.order}
-    for w in (1, 2):
-        runs = [run_plan_cli([*cli, "--workers", str(w)]) for _ in range(repeat)]
-        res[f"cli_wall_w{w}"] = min(r[0] for r in runs)
-        res[f"solve_wall_w{w}"] = min(r[1] for r in runs)
-        res[f"t_f_w{w}"] = runs[0][2]
-    plan = config.build(spec)
-    fast = solve(plan)
-    res["t_f_fast"] = fast.duration
-    res["simulations_fast"] = plan.problem.n_simulations
-    res["fast_solve_in_process"] = fast.wall_time
+    variants = [("python", 1), ("compiled", 1), ("compiled", 2)]
+    if not _kernel.available():
+        variants = [("python", 1), ("python", 2)]
+    for backend, w in variants:
+        args = [*cli, "--workers", str(w), "--backend", backend]
+        runs = [run_plan_cli(args) for _ in range(repeat)]
+        key = f"{backend}_w{w}"
+        res[f"cli_wall_{key}"] = min(r[0] for r in runs)
+        res[f"solve_wall_{key}"] = min(r[1] for r in runs)
+        res[f"t_f_{key}"] = runs[0][2]
+    backends = ["python", "compiled"] if _kernel.available() else ["python"]
+    results = {}
+    for backend in backends:
+        _kernel.set_backend(backend)
+        plan = config.build(spec)
+        results[backend] = solve(plan)
+        res[f"t_f_{backend}"] = results[backend].duration
+        res[f"simulations_{backend}"] = plan.problem.n_simulations
+        res[f"solve_in_process_{backend}"] = results[backend].wall_time
+    _kernel.set_backend("auto")
+    fast = results["python"]
+    if "compiled" in results:
+        cc = results["compiled"]
+        res["compiled_t_f_bitwise_equal"] = cc.duration == fast.duration
+        res["compiled_delta_t_f"] = abs(cc.duration - fast.duration)
+        res["compiled_max_margin_difference"] = float(
+            np.max(np.abs(cc.feasibility.g - fast.feasibility.g)))
+        res["compiled_same_active"] = (cc.active.joint, cc.active.quantity) == (
+            fast.active.joint, fast.active.quantity)
+    res["polish_resolution"] = fast.plan.search.polish_resolution
     if plain_plan:
         plan_ref = config.build(spec)
         ev = plain_evaluator(plan_ref.problem)
@@ -216,9 +259,9 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
         res["t_f_plain"] = ref.duration
         res["simulations_plain"] = len(ev.cache)
         res["delta_t_f"] = abs(ref.duration - fast.duration)
-        res["polish_resolution"] = plan.search.polish_resolution
     # Same margins: the plan's chosen T_f simulated by the plain loop.
-    plain_check = plan.problem.check(plain_rollout(plan.problem, fast.duration))
+    problem = fast.plan.problem
+    plain_check = problem.check(plain_rollout(problem, fast.duration))
     res["max_margin_difference"] = float(np.max(np.abs(plain_check.g - fast.feasibility.g)))
     res["same_active"] = plain_check.active.joint == fast.feasibility.active.joint and (
         plain_check.active.quantity == fast.feasibility.active.quantity)
@@ -245,26 +288,42 @@ def main() -> int:
     for robot in ("planar3", "ur5"):
         r = bench_rollouts(robot, a.repeat)
         results["rollouts"].append(r)
-        print(f"{robot}: plain {r['plain_rollouts_per_s']:.1f} rollouts/s "
-              f"({r['plain_us_per_tick']:.1f} us/tick), lockstep+early stop "
-              f"{r['lockstep_rollouts_per_s']:.1f}/s ({r['lockstep_ratio']:.2f}x), single "
-              f"{r['single_rollouts_per_s']:.1f}/s ({r['single_ratio']:.2f}x), "
-              f"{r['early_stopped']}/{r['rollouts']} stopped early", flush=True)
+        line = (f"{robot}: plain {r['plain_rollouts_per_s']:.1f} rollouts/s "
+                f"({r['plain_us_per_tick']:.1f} us/tick); Python lockstep+early stop "
+                f"{r['lockstep_rollouts_per_s']:.1f}/s ({r['lockstep_ratio']:.2f}x), single "
+                f"{r['single_rollouts_per_s']:.1f}/s ({r['single_ratio']:.2f}x)")
+        if "compiled_ratio" in r:
+            line += (f"; compiled +early stop {r['compiled_rollouts_per_s']:.1f}/s "
+                     f"({r['compiled_ratio']:.2f}x), single "
+                     f"{r['compiled_single_rollouts_per_s']:.1f}/s "
+                     f"({r['compiled_single_ratio']:.2f}x, {r['compiled_us_per_tick']:.2f} "
+                     f"us/tick); verdicts bit-equal to Python: "
+                     f"{r['compiled_same_verdicts_bitwise']}")
+        print(line + f"; {r['early_stopped']}/{r['rollouts']} stopped early", flush=True)
     for robot, order in (("planar3", 5), ("ur5", None)):
         r = bench_plan(robot, order, a.repeat, not a.skip_plain_plan)
         results["plans"].append(r)
-        line = (f"plan {robot} order {r['order']}: CLI wall {r['cli_wall_w1']:.2f} s (1 worker) "
-                f"/ {r['cli_wall_w2']:.2f} s (2 workers); search {r['solve_wall_w1']:.2f} / "
-                f"{r['solve_wall_w2']:.2f} s; T_f {r['t_f_fast']:.6f} s")
+        walls = ", ".join(
+            f"{k[9:]} {r[k]:.2f} s (search {r['solve_wall_' + k[9:]]:.2f} s)"
+            for k in r if k.startswith("cli_wall_"))
+        line = f"plan {robot} order {r['order']}: CLI wall {walls}; T_f {r['t_f_python']:.6f} s"
+        if "t_f_compiled" in r:
+            line += (f"; compiled T_f {r['t_f_compiled']:.6f} s (bit-equal: "
+                     f"{r['compiled_t_f_bitwise_equal']}, margins differ by "
+                     f"{r['compiled_max_margin_difference']:.1e})")
         if "plain_solve_wall" in r:
             line += (f"; plain loop search {r['plain_solve_wall']:.2f} s, T_f "
                      f"{r['t_f_plain']:.6f} s (|dT_f| = {r['delta_t_f']:.2e} s)")
-        line += f"; margins differ by {r['max_margin_difference']:.1e}"
+        line += f"; plain-loop margins differ by {r['max_margin_difference']:.1e}"
         print(line, flush=True)
-        assert r["t_f_w1"] == r["t_f_w2"], "1 and 2 workers disagree"
+        t_fs = {r[k] for k in r if k.startswith("t_f_") and k != "t_f_plain"}
+        assert max(t_fs) - min(t_fs) <= r["polish_resolution"], "backends/workers disagree"
         if "delta_t_f" in r:
             assert r["delta_t_f"] <= r["polish_resolution"], "fast and plain T_f differ"
         assert r["max_margin_difference"] < 1e-6 and r["same_active"], "margins differ"
+        if "compiled_same_active" in r:
+            assert r["compiled_same_active"], "compiled path: other active constraint"
+            assert r["compiled_max_margin_difference"] < 1e-6, "compiled margins differ"
     info["load_after"] = os.getloadavg()
     print(f"machine: {info}")
     if a.json:

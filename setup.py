@@ -1,0 +1,52 @@
+"""Builds the optional compiled rollout kernel, planner/_kernel/rollout.cpp.
+
+Everything else about the package is in pyproject.toml. The kernel needs a C++17
+compiler, Python's headers and the Pinocchio, Boost and Eigen headers of the cmeel
+wheels (``pin`` and ``cmeel-eigen``, build requirements in pyproject.toml). It is
+optional: when any of that is missing, or PLANNER_NO_KERNEL is set, the install still
+succeeds and the planner simulates with its Python path (planner/_kernel/__init__.py).
+Building it takes about 2 minutes and 4 GB of memory (one file, heavy templates).
+"""
+
+import os
+import sys
+from pathlib import Path
+
+from setuptools import Extension, setup
+
+
+def cmeel_prefix() -> Path | None:
+    """The cmeel.prefix folder that holds include/pinocchio and include/eigen3."""
+    for entry in sys.path:
+        prefix = Path(entry) / "cmeel.prefix"
+        if (prefix / "include" / "pinocchio").is_dir() and (prefix / "include" / "eigen3").is_dir():
+            return prefix
+    return None
+
+
+def kernel_extensions() -> list[Extension]:
+    prefix = cmeel_prefix()
+    if os.environ.get("PLANNER_NO_KERNEL") or prefix is None:
+        print("planner: not building the compiled rollout kernel", file=sys.stderr)
+        return []
+    return [
+        Extension(
+            "planner._kernel._rollout",
+            sources=["planner/_kernel/rollout.cpp"],
+            include_dirs=[str(prefix / "include"), str(prefix / "include" / "eigen3")],
+            define_macros=[
+                # as Pinocchio's own CMake targets (lib/cmake/pinocchio)
+                ("BOOST_MPL_LIMIT_LIST_SIZE", "30"),
+                ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+                ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
+                ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
+                ("NDEBUG", None),
+            ],
+            extra_compile_args=["-std=c++17", "-O3", "-g0", "-Wno-deprecated-declarations"],
+            language="c++",
+            optional=True,
+        )
+    ]
+
+
+setup(ext_modules=kernel_extensions())
