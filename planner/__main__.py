@@ -347,13 +347,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(argv: list[str]) -> int:
-    from . import config
-    from .io import atomic_write_text, check_writable, check_writable_dir
-    from .solve import solve
+    from .io import check_writable, check_writable_dir
 
     parser = get_argument_parser()
     args = parser.parse_args(argv)
-    quiet = getattr(args, "quiet", False)
     json_path = getattr(args, "json", None)
     html_path = getattr(args, "html", None)
     plots_dir = getattr(args, "plots", None)
@@ -363,10 +360,18 @@ def _run(argv: list[str]) -> int:
         check_writable(html_path, "--html")
     if plots_dir:
         check_writable_dir(plots_dir, "--plots")
-    if getattr(args, "backend", None):
-        from . import _kernel
+    from . import _kernel
 
-        _kernel.set_backend(args.backend)
+    with _kernel.using_backend(getattr(args, "backend", None)):
+        return _plan(args, json_path, html_path, plots_dir)
+
+
+def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
+    from . import config
+    from .io import atomic_write_text
+    from .solve import solve
+
+    quiet = getattr(args, "quiet", False)
     spec = spec_from_args(args)
     plan = config.build(spec)
     if not quiet:

@@ -132,6 +132,22 @@ def rotation_error_batch(R_d: np.ndarray, R: np.ndarray) -> np.ndarray:
     return w
 
 
+def null_projector(J: np.ndarray) -> np.ndarray:
+    """I - J^+ J for one Jacobian (m, n) or a stack (B, m, n).
+
+    A non-finite Jacobian (a diverged run) gives a NaN projector, so the torque turns
+    non-finite and the simulator flags the run as diverged, instead of the SVD failing.
+    """
+    n = J.shape[-1]
+    finite = np.isfinite(J).all(axis=(-2, -1))
+    if np.all(finite):
+        return np.eye(n) - np.matmul(np.linalg.pinv(J), J)
+    N = np.full(J.shape[:-2] + (n, n), np.nan)
+    if J.ndim == 3 and finite.any():
+        N[finite] = np.eye(n) - np.matmul(np.linalg.pinv(J[finite]), J[finite])
+    return N
+
+
 class JtPDController:
     """Computes eq. 2 at one controller tick, for one state or for a batch of states.
 
@@ -195,7 +211,7 @@ class JtPDController:
         npos, dim = pos.size, self.task.dim
         kp, kd = self.gains.kp, self.gains.kd
         all_rows, add_gravity, null = self._all_rows, not self.gravity_free, self._null
-        d_null, eye = self.gains.null_damping, np.eye(robot.nv)
+        d_null = self.gains.null_damping
         frame = data.oMf[fid]
         world = self.world_base
         p_w, R_w = frame.translation, frame.rotation  # live views, updated by jacobian()
@@ -227,7 +243,7 @@ class JtPDController:
             if add_gravity:
                 tau += gravity(model, data, q)
             if null:
-                tau -= d_null * ((eye - np.linalg.pinv(J) @ J) @ v)
+                tau -= d_null * (null_projector(J) @ v)
             return tau
 
         return law
@@ -290,7 +306,7 @@ class JtPDController:
             g_batch = pin.rneaInParallel(1, self._model_pool(), Q.T, zero, zero)
             tau += g_batch.reshape(robot.nv, -1).T
         if self._null:
-            N = np.eye(robot.nv) - np.matmul(np.linalg.pinv(J), J)
+            N = null_projector(J)
             tau -= g.null_damping * np.matmul(N, V[:, :, None])[:, :, 0]
         return tau
 

@@ -62,3 +62,20 @@ def test_six_dof_arm_tracks_a_slow_reference_with_gravity(ur5):
     assert ro.final_position_error < 1e-3 and ro.final_orientation_error < 1e-3
     # gravity compensation holds the arm still at the start: no drift in the first tick
     np.testing.assert_allclose(ro.v[1], 0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("backend", ["python", "auto"])
+def test_diverging_redundant_arm_is_flagged_not_raised(backend):
+    """Null-space damping needs J^+; a blown-up Jacobian must give a diverged run (an
+    infeasible individual), not an SVD error, on single and lockstep runs."""
+    from planner import _kernel, config
+    from planner.robots import robot_layer
+
+    spec = config.merge(config.load_toml(config.task_file("panda")), robot_layer("panda"),
+                        {"controller.kp": 1e7, "controller.kd": 1e5})
+    plan = config.build(spec)
+    assert plan.problem.controller.redundant
+    with _kernel.using_backend(backend):
+        assert plan.problem.rollout(1.0).diverged
+        evaluations = plan.problem.evaluate_many([1.1, 1.7])
+    assert all(e.feasibility.diverged and not e.feasible for e in evaluations)

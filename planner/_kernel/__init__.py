@@ -13,7 +13,9 @@ the ``PLANNER_BACKEND`` environment variable: ``auto`` (the kernel when it is th
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -81,6 +83,19 @@ def set_backend(name: str) -> None:
             "reinstall with a C++ compiler (pip install -e .) or use --backend python"
         )
     _choice = name
+
+
+@contextlib.contextmanager
+def using_backend(name: str | None) -> Iterator[None]:
+    """:func:`set_backend` for the duration of a ``with`` block (None: leave it)."""
+    global _choice
+    before = _choice
+    if name is not None:
+        set_backend(name)
+    try:
+        yield
+    finally:
+        _choice = before
 
 
 def backend_name(controller) -> str:
