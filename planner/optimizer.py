@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.callback import Callback
+from pymoo.core.duplicate import DefaultDuplicateElimination
 from pymoo.core.population import Population
 from pymoo.core.problem import Problem
 from pymoo.core.survival import Survival
@@ -155,6 +156,22 @@ class EliteSurvival(Survival):
         return merged[self._rank(merged)]
 
 
+class NumpyDuplicateElimination(DefaultDuplicateElimination):
+    """pymoo's default duplicate test (Euclidean distance <= 1e-16) computed with NumPy.
+
+    The same decisions as pymoo's, without its import of ``scipy.spatial`` (a third of a
+    second, a fifth of a planar3 plan with the compiled kernel).
+    """
+
+    def calc_dist(self, pop, other=None):
+        X = self.func(pop)
+        Y = X if other is None else self.func(other)
+        D = np.sqrt(np.sum((X[:, None, :] - Y[None, :, :]) ** 2, axis=-1))
+        if other is None:
+            D[np.triu_indices(len(X))] = np.inf
+        return D
+
+
 class _MotionTimeProblem(Problem):
     def __init__(self, settings: GASettings, n_constr: int, evaluator: Evaluator, log: list):
         super().__init__(
@@ -213,7 +230,7 @@ def search(
         pop_size=settings.population,
         n_offsprings=settings.population - settings.elites if settings.elites else None,
         survival=EliteSurvival(settings.elites),
-        eliminate_duplicates=True,
+        eliminate_duplicates=NumpyDuplicateElimination(),
     )
     termination = DefaultSingleObjectiveTermination(
         xtol=0.0,

@@ -70,3 +70,22 @@ def test_infeasible_everywhere_reports_least_violation():
 def test_bad_settings_are_rejected(kwargs):
     with pytest.raises(ConfigError):
         GASettings(**kwargs)
+
+
+def test_duplicate_test_matches_pymoos():
+    """The NumPy duplicate test makes pymoo's decisions (distance <= 1e-16)."""
+    from pymoo.core.duplicate import DefaultDuplicateElimination
+    from pymoo.core.population import Population
+
+    from planner.optimizer import NumpyDuplicateElimination
+
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.uniform(0.2, 5.0, 30), [1.0, 1.0, np.nextafter(1.0, 2.0), 0.2,
+                                                     np.nextafter(0.2, 1.0)]])
+    pop = Population.new(X=x[:, None])
+    other = Population.new(X=np.concatenate([x[:5], [7.0]])[:, None])
+    for args in ((pop,), (pop, other)):
+        ours = NumpyDuplicateElimination().calc_dist(*args)
+        theirs = DefaultDuplicateElimination().calc_dist(*args)
+        np.testing.assert_array_equal(ours <= 1e-16, theirs <= 1e-16)
+        np.testing.assert_allclose(ours, theirs, rtol=1e-15)
