@@ -87,8 +87,16 @@ class PoseReference:
     def sample(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Target positions (n, 3), rotations (n, 3, 3) and controlled coordinates (n, m)
         at t = 0, dt, ..., (n - 1) dt."""
-        z = self.poly.evaluate(np.arange(n) * dt)
-        R = exp3_batch(z[:, 3:] - self.task.rho0) @ self.task.R0
+        t = np.arange(n) * dt
+        # From the first tick at or after T on, the reference holds its end value: compute
+        # it once and repeat it (the same numbers evaluate() gives for clamped times).
+        k = min(int(np.searchsorted(t, self.poly.duration)) + 1, n)
+        z = np.empty((n, 6))
+        z[:k] = self.poly.evaluate(t[:k])
+        z[k:] = z[k - 1]
+        R = np.empty((n, 3, 3))
+        R[:k] = exp3_batch(z[:k, 3:] - self.task.rho0) @ self.task.R0
+        R[k:] = R[k - 1]
         return z[:, :3].copy(), R, z[:, self.task.indices]
 
 
