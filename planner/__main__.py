@@ -211,8 +211,9 @@ def get_argument_parser() -> argparse.ArgumentParser:
                    help="write PNG (and SVG) figures of joints, torques, end effector and GA "
                    "convergence into DIR")
     g.add_argument("--workers", type=int, metavar="N",
-                   help="processes evaluating the population in parallel [default: number "
-                   "of cores]")
+                   help="processes evaluating the population in parallel [default: one per "
+                   "core; with the compiled kernel one process, whose rollouts already run "
+                   "on one thread per core]")
     g.add_argument("--quiet", action="store_true", help="print only the result summary")
     g.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     return p
@@ -335,9 +336,17 @@ def spec_from_args(args: argparse.Namespace) -> dict[str, Any]:
     return config.merge(*layers)
 
 
-def _cores() -> int:
+def _workers(args: argparse.Namespace, plan) -> int:
+    """``--workers``, or its default: one process per core on the Python backend, one
+    process when the compiled kernel spreads each batch over the cores itself."""
     import os
 
+    from . import _kernel
+
+    if "workers" in vars(args):
+        return args.workers
+    if _kernel.backend_name(plan.problem.controller) == "compiled":
+        return 1
     return os.cpu_count() or 1
 
 
@@ -380,7 +389,7 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
     from .progress import ga_progress
 
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
-        result = solve(plan, progress=progress, workers=getattr(args, "workers", _cores()))
+        result = solve(plan, progress=progress, workers=_workers(args, plan))
     _print_stdout(result.summary())
     if json_path:
         atomic_write_text(json_path, result.to_json())
