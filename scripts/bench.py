@@ -174,9 +174,11 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
     if _kernel.available():
         t_cc, cc_problem = generation_on("compiled")
         t_cc_single = single_on("compiled")
-        same = all(a.feasibility.g.tobytes() == b.feasibility.g.tobytes() for a, b in zip(
-            lock_problem.evaluate_many(durations), cc_problem.evaluate_many(durations),
-            strict=True))
+        pairs = list(zip(lock_problem.evaluate_many(durations),
+                         cc_problem.evaluate_many(durations), strict=True))
+        same = all(a.feasibility.g.tobytes() == b.feasibility.g.tobytes() for a, b in pairs)
+        same_feasible = all(a.feasible == b.feasible for a, b in pairs)
+        dg = max(float(np.max(np.abs(a.feasibility.g - b.feasibility.g))) for a, b in pairs)
         compiled = {
             "compiled_rollouts_per_s": n / t_cc,
             "compiled_single_rollouts_per_s": n / t_cc_single,
@@ -185,6 +187,8 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
             "compiled_single_ratio": t_plain / t_cc_single,
             "compiled_over_python": t_lock / t_cc,
             "compiled_same_verdicts_bitwise": same,
+            "compiled_same_feasibility": same_feasible,
+            "compiled_max_constraint_difference": dg,
         }
     _kernel.set_backend("auto")
     return {
@@ -297,8 +301,10 @@ def main() -> int:
                      f"({r['compiled_ratio']:.2f}x), single "
                      f"{r['compiled_single_rollouts_per_s']:.1f}/s "
                      f"({r['compiled_single_ratio']:.2f}x, {r['compiled_us_per_tick']:.2f} "
-                     f"us/tick); verdicts bit-equal to Python: "
-                     f"{r['compiled_same_verdicts_bitwise']}")
+                     f"us/tick); same feasibility as Python: "
+                     f"{r['compiled_same_feasibility']} (constraints bit-equal: "
+                     f"{r['compiled_same_verdicts_bitwise']}, largest difference "
+                     f"{r['compiled_max_constraint_difference']:.1e})")
         print(line + f"; {r['early_stopped']}/{r['rollouts']} stopped early", flush=True)
     for robot, order in (("planar3", 5), ("ur5", None)):
         r = bench_plan(robot, order, a.repeat, not a.skip_plain_plan)
