@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from typing import Any, NoReturn
 
 from . import __version__
-from .cli_errors import run_guarded
+from .cli_errors import print_stdout, run_guarded
 from .exceptions import EXIT_OK, ConfigError
 
 
@@ -390,7 +390,7 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
 
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
         result = solve(plan, progress=progress, workers=_workers(args, plan))
-    _print_stdout(result.summary())
+    print_stdout(result.summary())
     if json_path:
         atomic_write_text(json_path, result.to_json())
         if not quiet:
@@ -408,19 +408,6 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
         if not quiet:
             print(f"wrote {len(written)} files to {plots_dir}", file=sys.stderr)
     return EXIT_OK
-
-
-def _print_stdout(text: str) -> None:
-    """Print to stdout; if the reader has gone (``plan ... | head``), carry on writing
-    the output files instead of dying on a broken pipe."""
-    import os
-
-    try:
-        print(text, flush=True)
-    except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ Every failure becomes one line on stderr and a documented exit code
 
 from __future__ import annotations
 
+import os
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -37,3 +38,14 @@ def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] 
             file=sys.stderr,
         )
         return EXIT_INTERNAL
+
+
+def print_stdout(text: str) -> None:
+    """Print to stdout; if the reader has gone (``plan ... | head``), carry on (the
+    output files are still written) instead of dying on a broken pipe."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)

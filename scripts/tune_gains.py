@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import textwrap
 from collections.abc import Sequence
@@ -52,6 +51,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner import config
+from planner.cli_errors import print_stdout
 from planner.exceptions import EXIT_BAD_INPUT, ConfigError, PlannerError, UnknownName
 from planner.robot import RobotModel
 from planner.robots import robot_layer, robots_with_default_task
@@ -497,16 +497,6 @@ def get_argument_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _emit(text: str) -> None:
-    """Print to stdout; a reader that has gone (``--check | head``) is not an error."""
-    try:
-        print(text, flush=True)
-    except BrokenPipeError:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``--check`` or ``--write``; returns the exit code."""
     args = get_argument_parser().parse_args(argv)
@@ -534,7 +524,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             blocks.append("\n".join(report(tuning, rows, rule)) + "\n")
     if args.write:
-        _emit("\n".join(blocks))
+        print_stdout("\n".join(blocks))
         return EXIT_AGREE
     bad = [f"{t.robot} {r.component} {r.gain}" for t, rows in results for r in rows
            if not r.agrees]
@@ -545,7 +535,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         n = sum(len(rows) for _, rows in results)
         blocks.append(f"all {n} gains of {len(results)} robot(s) agree with the task files "
                       "(each is the recomputed gain rounded to 2 significant digits)")
-    _emit("\n".join(blocks))
+    print_stdout("\n".join(blocks))
     return EXIT_DIFFER if bad else EXIT_AGREE
 
 

@@ -29,6 +29,24 @@ def planar3() -> RobotModel:
     return RobotModel.from_urdf(PLANAR3)
 
 
+def ur5_problem(settle: float = 1.0):
+    """A UR5 task with stiff 6-D gains, used to compare simulation paths."""
+    from planner.controller import Gains
+    from planner.problem import PlanningProblem
+    from planner.robots import resolve_robot
+    from planner.simulator import SimulationSettings
+    from planner.task_space import TaskSpace
+
+    src = resolve_robot("ur5")
+    robot = RobotModel.from_urdf(src.urdf, frame="tool0", package_dirs=src.package_dirs)
+    q0 = robot.q_from_dofs([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
+    goal = robot.frame_pose(robot.q_from_dofs([0.6, -1.0, 1.2, -1.6, -1.2, 0.4]))
+    task = TaskSpace.create(["x", "y", "z", "rx", "ry", "rz"], robot.frame_pose(q0).rotation)
+    gains = Gains.create([3000, 3000, 3000, 300, 300, 30], [200, 200, 200, 20, 20, 2], 6)
+    return PlanningProblem(robot, task, gains, q0, goal, order=5,
+                           settings=SimulationSettings(settle=settle))
+
+
 def planar3_spec(**overrides) -> dict:
     """The planar3 default task merged with ``overrides`` (dotted keys)."""
     task = config.load_toml(config.task_file("planar3"))

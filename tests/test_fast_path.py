@@ -15,11 +15,10 @@ from planner import config
 from planner.controller import Gains, gravity_vanishes, rotation_error_batch
 from planner.problem import PlanningProblem
 from planner.robot import RobotModel
-from planner.robots import resolve_robot
 from planner.simulator import EarlyStop, SimulationSettings, simulate, simulate_batch
 from planner.task_space import TaskSpace
 
-from .conftest import Q0_PAPER, planar3_spec
+from .conftest import Q0_PAPER, planar3_spec, ur5_problem
 
 
 def plain_rollout(problem: PlanningProblem, duration: float):
@@ -70,16 +69,9 @@ def planar3_problem():
     return config.build(spec).problem
 
 
-@pytest.fixture(scope="module")
-def ur5_problem():
-    src = resolve_robot("ur5")
-    robot = RobotModel.from_urdf(src.urdf, frame="tool0", package_dirs=src.package_dirs)
-    q0 = robot.q_from_dofs([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
-    goal = robot.frame_pose(robot.q_from_dofs([0.6, -1.0, 1.2, -1.6, -1.2, 0.4]))
-    task = TaskSpace.create(["x", "y", "z", "rx", "ry", "rz"], robot.frame_pose(q0).rotation)
-    gains = Gains.create([3000, 3000, 3000, 300, 300, 30], [200, 200, 200, 20, 20, 2], 6)
-    return PlanningProblem(robot, task, gains, q0, goal, order=5,
-                           settings=SimulationSettings(settle=0.3))
+@pytest.fixture(scope="module", name="ur5_problem")
+def _ur5_problem():
+    return ur5_problem(settle=0.3)
 
 
 @pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
