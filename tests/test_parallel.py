@@ -68,7 +68,9 @@ def test_dask_local_cluster_gives_the_local_rows():
         dashboard_address=None,
     ) as cluster, distributed.Client(cluster) as client:
         remote = compare.run_suite(jobs, parallel.dask_mapper(client))
-        assert parallel.dask_mapper(cluster.scheduler_address)(abs, [-1, 2]) == [1, 2]
+        by_address = parallel.dask_mapper(cluster.scheduler_address)
+        assert by_address(abs, [-1, 2]) == [1, 2]
+        by_address.client.close()
 
     def strip(row):
         return {k: v for k, v in dataclasses.asdict(row).items() if k != "wall_time"}
