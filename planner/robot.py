@@ -222,11 +222,6 @@ class RobotModel:
         """Boolean mask of the continuous (nq = 2) degrees of freedom."""
         return self._continuous
 
-    @property
-    def frame_names(self) -> list[str]:
-        """Names of all frames of the model."""
-        return [f.name for f in self.model.frames]
-
     def _dof_joint_ids(self) -> list[int]:
         return [j for j in range(1, self.model.njoints) if self.model.joints[j].nv == 1]
 
@@ -541,14 +536,6 @@ def _collect_limits(
     if not names:
         raise ConfigError("the robot has no movable joint left")
     return JointLimits(tuple(names), np.array(lower), np.array(upper), np.array(vel), np.array(eff))
-
-
-def _frame_depth(model: pin.Model, frame_id: int) -> int:
-    depth, j = 0, model.frames[frame_id].parentJoint
-    while j > 0:
-        depth += 1
-        j = model.parents[j]
-    return depth
 
 
 def tip_frame(model: pin.Model) -> int:
