@@ -1,7 +1,7 @@
 """Command line: ``plan --urdf urdf/planar3.urdf --order 5``.
 
 Exit codes: 0 plan found, 1 internal error, 2 bad input, 3 no feasible T_f in the
-search interval, 130 interrupted.
+search interval, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
 
 from __future__ import annotations
@@ -35,7 +35,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
             "T_f. Lists of numbers may be given space- or comma-separated."
         ),
         epilog="Exit codes: 0 plan found, 1 internal error, 2 bad input, "
-        "3 no feasible T_f in the search interval, 130 interrupted.",
+        "3 no feasible T_f in the search interval, 130 interrupted (Ctrl-C), "
+        "143 terminated (SIGTERM).",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         argument_default=argparse.SUPPRESS,
     )

@@ -6,12 +6,43 @@ Every failure becomes one line on stderr and a documented exit code
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import sys
 import traceback
 from collections.abc import Callable, Sequence
 
-from .exceptions import EXIT_INTERNAL, EXIT_INTERRUPTED, NoFeasiblePlan, PlannerError
+from .exceptions import (
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_TERMINATED,
+    NoFeasiblePlan,
+    PlannerError,
+)
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwind like Ctrl-C, so that no temporary file is left behind."""
+
+
+@contextlib.contextmanager
+def _sigterm_unwinds():
+    """While the command runs, SIGTERM raises :class:`Terminated` in the main thread
+    (worker processes reset it to the default in their initializer)."""
+
+    def handler(signum, frame):
+        raise Terminated
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: leave SIGTERM alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] | None) -> int:
@@ -19,10 +50,14 @@ def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] 
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:
-        return run(argv)
+        with _sigterm_unwinds():
+            return run(argv)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; no file was left half-written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except Terminated:
+        print(f"{prog}: terminated; no file was left half-written", file=sys.stderr)
+        return EXIT_TERMINATED
     except PlannerError as exc:
         if debug:
             traceback.print_exc()

@@ -14,7 +14,7 @@ is seeded per job), never on which jobs ran before it or where; only the wall ti
 differs between runs.
 
 Exit codes: 0 files written (skipped or infeasible robots are rows, not failures),
-1 internal error, 2 bad input, 130 interrupted.
+1 internal error, 2 bad input, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
 
 from __future__ import annotations
@@ -454,7 +454,8 @@ def get_argument_parser() -> argparse.ArgumentParser:
             "the same path. Robots that cannot be planned are rows with the reason."
         ),
         epilog="Exit codes: 0 files written (skipped or infeasible robots included), "
-        "1 internal error, 2 bad input, 130 interrupted. See docs/robots.md.",
+        "1 internal error, 2 bad input, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM). "
+        "See docs/robots.md.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")

@@ -72,6 +72,7 @@ def _init_worker(spec: dict[str, Any], q0: np.ndarray, goal: np.ndarray) -> None
     from . import config
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends the pool
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the pool's terminate() must kill
     plan = config.build(spec)
     problem = plan.problem
     if not (np.array_equal(problem.q0, q0) and np.array_equal(problem.goal.homogeneous, goal)):

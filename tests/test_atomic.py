@@ -16,7 +16,7 @@ import pytest
 
 import planner.solve
 from planner.__main__ import main
-from planner.exceptions import EXIT_INFEASIBLE, EXIT_INTERRUPTED, ConfigError
+from planner.exceptions import EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_TERMINATED, ConfigError
 from planner.io import atomic_path, atomic_write_bytes, atomic_write_text
 
 from .conftest import PLANAR3
@@ -209,12 +209,15 @@ def _group_gone(pgid: int, timeout: float = 10.0) -> bool:
 
 
 @pytest.mark.parametrize(
-    "workers, whole_group",
-    [("1", False), ("2", True)],
-    ids=["serial, SIGINT to the process", "2 workers, Ctrl-C to the process group"],
+    "workers, whole_group, signum",
+    [("1", False, signal.SIGINT), ("2", True, signal.SIGINT), ("1", False, signal.SIGTERM),
+     ("2", False, signal.SIGTERM)],
+    ids=["serial, SIGINT to the process", "2 workers, Ctrl-C to the process group",
+         "serial, SIGTERM to the process", "2 workers, SIGTERM to the process"],
 )
-def test_sigint_mid_run_leaves_the_earlier_result_intact(tmp_path, workers, whole_group):
-    """A real process, a long GA, SIGINT in the middle of the search."""
+def test_signal_mid_run_leaves_the_earlier_result_intact(tmp_path, workers, whole_group,
+                                                         signum):
+    """A real process, a long GA, SIGINT or SIGTERM in the middle of the search."""
     out = tmp_path / "out.json"
     out.write_text(GOOD)
     proc = _start_plan(tmp_path, "--generations", "500", "--workers", workers,
@@ -224,17 +227,19 @@ def test_sigint_mid_run_leaves_the_earlier_result_intact(tmp_path, workers, whol
         time.sleep(3.0)
         assert proc.poll() is None
         if whole_group:
-            os.killpg(proc.pid, signal.SIGINT)
+            os.killpg(proc.pid, signum)
         else:
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(signum)
         stdout, stderr = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    assert proc.returncode == EXIT_INTERRUPTED
+    code, word = ((EXIT_INTERRUPTED, "interrupted") if signum == signal.SIGINT
+                  else (EXIT_TERMINATED, "terminated"))
+    assert proc.returncode == code
     lines = [line for line in stderr.splitlines() if not line.startswith("note: ")]
-    assert lines == ["plan: interrupted; no file was left half-written"]
+    assert lines == [f"plan: {word}; no file was left half-written"]
     assert stdout == ""
     assert _group_gone(proc.pid), "worker processes outlived the run"
     assert out.read_text() == GOOD
