@@ -73,7 +73,7 @@ class PlanResult:
         )
         a = self.active
         lines.append(
-            f"active constraint: {a.joint} {a.quantity}, margin {100 * a.margin:.2f} % "
+            f"active constraint: {a.joint} {a.quantity}, margin {100 * a.margin:.3g} % "
             f"at t = {a.time:.3f} s"
         )
         lines.append("reference (t in s):")
