@@ -9,23 +9,16 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from typing import Any, NoReturn
+from typing import Any
 
 from . import __version__
-from .cli_errors import print_stdout, run_guarded
+from .cli_errors import OneLineParser, print_stdout, run_guarded
 from .exceptions import EXIT_OK, ConfigError
-
-
-class _Parser(argparse.ArgumentParser):
-    """Argument parser whose errors are one line and raise :class:`ConfigError`."""
-
-    def error(self, message: str) -> NoReturn:
-        raise ConfigError(f"{message} (see '{self.prog} --help')")
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
     """The parser of the ``plan`` command."""
-    p = _Parser(
+    p = OneLineParser(
         prog="plan",
         description=(
             "Find the minimum motion time T_f of a polynomial end-effector trajectory that "

@@ -6,20 +6,31 @@ Every failure becomes one line on stderr and a documented exit code
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import signal
 import sys
 import traceback
 from collections.abc import Callable, Sequence
+from typing import NoReturn
 
 from .exceptions import (
     EXIT_INTERNAL,
     EXIT_INTERRUPTED,
     EXIT_TERMINATED,
+    ConfigError,
     NoFeasiblePlan,
     PlannerError,
 )
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """Argument parser whose errors are one line and raise :class:`ConfigError` (exit 2
+    through :func:`run_guarded`), instead of argparse's usage dump."""
+
+    def error(self, message: str) -> NoReturn:
+        raise ConfigError(f"{message} (see '{self.prog} --help')")
 
 
 class Terminated(BaseException):

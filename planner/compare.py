@@ -28,12 +28,12 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 
 from . import __version__
-from .cli_errors import run_guarded
+from .cli_errors import OneLineParser, run_guarded
 from .exceptions import (
     EXIT_OK,
     ConfigError,
@@ -436,16 +436,9 @@ def write_outputs(rows: Sequence[Row], out_dir: str | Path, header: str = "") ->
 # ------------------------------------------------------------------ command line
 
 
-class _Parser(argparse.ArgumentParser):
-    """Argument parser whose errors are one line and raise :class:`ConfigError`."""
-
-    def error(self, message: str) -> NoReturn:
-        raise ConfigError(f"{message} (see '{self.prog} --help')")
-
-
 def get_argument_parser() -> argparse.ArgumentParser:
     """The parser of the ``compare`` command."""
-    p = _Parser(
+    p = OneLineParser(
         prog="compare",
         description=(
             "Plan the minimum motion time T_f of every robot's default task "
