@@ -47,6 +47,40 @@ def ur5_problem(settle: float = 1.0):
                            settings=SimulationSettings(settle=settle))
 
 
+def rotated_base_problem(urdf_factory, third_axis: str, substeps: int):
+    """A 4-DOF arm on a rotated mount used as the base frame, with a continuous joint
+    (nq != nv), gravity torques and null-space damping (x, y, z only: redundant)."""
+    import pinocchio as pin
+
+    from planner.controller import Gains
+    from planner.problem import PlanningProblem
+    from planner.simulator import SimulationSettings
+    from planner.task_space import TaskSpace
+
+    mount = (
+        '<link name="mount"/><joint name="mount_joint" type="fixed"><parent link="base"/>'
+        '<child link="mount"/><origin xyz="0.1 -0.2 0.05" rpy="0.3 -0.2 0.7"/></joint>'
+    )
+    path = urdf_factory(
+        [
+            {"axis": "0 0 1"},
+            {"type": "continuous", "axis": "0 1 0", "limit": {"velocity": 3, "effort": 50}},
+            {"axis": third_axis},
+            {"axis": "1 0 0"},
+        ],
+        extra=mount,
+    )
+    robot = RobotModel.from_urdf(path, base_frame="mount")
+    q0 = robot.q_from_dofs([0.2, 0.4, -0.6, 0.3])
+    start = robot.frame_pose(q0)
+    task = TaskSpace.create(["x", "y", "z"], start.rotation)
+    goal = pin.SE3(start.rotation, start.translation + np.array([0.05, -0.04, 0.03]))
+    return PlanningProblem(
+        robot, task, Gains.create(400, 40, 3, null_damping=0.5), q0, goal, order=3,
+        settings=SimulationSettings(rate=500, substeps=substeps, settle=0.2),
+    )
+
+
 def planar3_spec(**overrides) -> dict:
     """The planar3 default task merged with ``overrides`` (dotted keys)."""
     task = config.load_toml(config.task_file("planar3"))

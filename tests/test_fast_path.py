@@ -12,13 +12,12 @@ import pinocchio as pin
 import pytest
 
 from planner import config
-from planner.controller import Gains, gravity_vanishes, rotation_error_batch
+from planner.controller import gravity_vanishes, rotation_error_batch
 from planner.problem import PlanningProblem
 from planner.robot import RobotModel
-from planner.simulator import EarlyStop, SimulationSettings, simulate, simulate_batch
-from planner.task_space import TaskSpace
+from planner.simulator import EarlyStop, simulate, simulate_batch
 
-from .conftest import Q0_PAPER, planar3_spec, ur5_problem
+from .conftest import Q0_PAPER, planar3_spec, rotated_base_problem, ur5_problem
 
 
 def plain_rollout(problem: PlanningProblem, duration: float):
@@ -116,30 +115,9 @@ def test_batch_rows_do_not_depend_on_the_rest_of_the_batch(planar3_problem):
 def test_batch_with_base_frame_continuous_joint_and_null_damping(urdf_factory):
     """Non-world base frame, a continuous joint (nq != nv) and a redundant arm with
     null-space damping, with substeps: both paths still follow the plain loop."""
-    mount = (
-        '<link name="mount"/><joint name="mount_joint" type="fixed"><parent link="base"/>'
-        '<child link="mount"/><origin xyz="0.1 -0.2 0.05" rpy="0.3 -0.2 0.7"/></joint>'
-    )
-    path = urdf_factory(
-        [
-            {"axis": "0 0 1"},
-            {"type": "continuous", "axis": "0 1 0",
-             "limit": {"velocity": 3, "effort": 50}},
-            {"axis": "0 1 0"},
-            {"axis": "1 0 0"},
-        ],
-        extra=mount,
-    )
-    robot = RobotModel.from_urdf(path, base_frame="mount")
+    problem = rotated_base_problem(urdf_factory, "0 1 0", substeps=2)
+    robot, q0 = problem.robot, problem.q0
     assert robot.nq == robot.nv + 1
-    q0 = robot.q_from_dofs([0.2, 0.4, -0.6, 0.3])
-    start = robot.frame_pose(q0)
-    task = TaskSpace.create(["x", "y", "z"], start.rotation)
-    goal = pin.SE3(start.rotation, start.translation + np.array([0.05, -0.04, 0.03]))
-    problem = PlanningProblem(
-        robot, task, Gains.create(400, 40, 3, null_damping=0.5), q0, goal, order=3,
-        settings=SimulationSettings(rate=500, substeps=2, settle=0.2),
-    )
     assert not problem.controller.gravity_free
     single = simulate(problem.controller, problem.reference(0.6), q0, problem.settings)
     assert_same_run(problem, single, 0.6)

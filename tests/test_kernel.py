@@ -9,18 +9,15 @@ it), in which case the first test fails: the kernel was expected.
 import os
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 from planner import _kernel, config
 from planner.controller import Gains
 from planner.problem import PlanningProblem
-from planner.robot import RobotModel
 from planner.simulator import EarlyStop, SimulationSettings, simulate, simulate_batch
 from planner.solve import solve
-from planner.task_space import TaskSpace
 
-from .conftest import planar3_spec, ur5_problem
+from .conftest import planar3_spec, rotated_base_problem, ur5_problem
 
 needs_kernel = pytest.mark.skipif(
     not _kernel.available(), reason=f"compiled rollout kernel: {_kernel.why_missing()}"
@@ -123,28 +120,8 @@ def test_diverging_run_ends_at_the_same_tick(planar3_problem, backend):
 
 @needs_kernel
 def test_base_frame_continuous_joint_gravity_null_damping_substeps(urdf_factory, backend):
-    mount = (
-        '<link name="mount"/><joint name="mount_joint" type="fixed"><parent link="base"/>'
-        '<child link="mount"/><origin xyz="0.1 -0.2 0.05" rpy="0.3 -0.2 0.7"/></joint>'
-    )
-    path = urdf_factory(
-        [
-            {"axis": "0 0 1"},
-            {"type": "continuous", "axis": "0 1 0", "limit": {"velocity": 3, "effort": 50}},
-            {"axis": "0 0.6 0.8"},
-            {"axis": "1 0 0"},
-        ],
-        extra=mount,
-    )
-    robot = RobotModel.from_urdf(path, base_frame="mount")
-    q0 = robot.q_from_dofs([0.2, 0.4, -0.6, 0.3])
-    start = robot.frame_pose(q0)
-    task = TaskSpace.create(["x", "y", "z"], start.rotation)
-    goal = pin.SE3(start.rotation, start.translation + np.array([0.05, -0.04, 0.03]))
-    problem = PlanningProblem(
-        robot, task, Gains.create(400, 40, 3, null_damping=0.5), q0, goal, order=3,
-        settings=SimulationSettings(rate=500, substeps=3, settle=0.2),
-    )
+    problem = rotated_base_problem(urdf_factory, "0 0.6 0.8", substeps=3)
+    q0 = problem.q0
     assert not problem.controller.gravity_free and problem.controller._null
 
     def run():
