@@ -14,10 +14,29 @@ from typing import Any
 from . import __version__
 from .cli_errors import OneLineParser, print_stdout, run_guarded
 from .exceptions import EXIT_OK, ConfigError
+from .options import OPTIONS, Option, help_text
+
+_GROUPS = {"robot": "robot", "task": "task", "controller and simulation": "controller and simulation",
+           "search": "search (genetic algorithm)"}
+
+
+def _add_option(group: argparse._ArgumentGroup, o: Option) -> None:
+    kw: dict[str, Any] = {"help": help_text(o)}
+    if o.kind in ("float", "int"):
+        kw.update(type=float if o.kind == "float" else int, metavar=o.metavar)
+    elif o.kind == "floats":
+        kw.update(nargs="+", metavar=o.metavar)
+    elif o.kind in ("assign", "limits", "dirs"):
+        kw.update(action="append", metavar=o.metavar)
+    elif o.kind == "choice":
+        kw.update(choices=o.choices)
+    else:
+        kw.update(metavar=o.metavar)
+    group.add_argument(o.flag, **kw)
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
-    """The parser of the ``plan`` command."""
+    """The parser of the ``plan`` command (its options: :data:`planner.options.OPTIONS`)."""
     p = OneLineParser(
         prog="plan",
         description=(
@@ -30,11 +49,11 @@ def get_argument_parser() -> argparse.ArgumentParser:
         epilog="Exit codes: 0 plan found, 1 internal error, 2 bad input, "
         "3 no feasible T_f in the search interval, 130 interrupted (Ctrl-C), "
         "143 terminated (SIGTERM).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
         argument_default=argparse.SUPPRESS,
     )
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    g = p.add_argument_group("robot")
+    groups = {key: p.add_argument_group(title) for key, title in _GROUPS.items()}
+    g = groups["robot"]
     src = g.add_mutually_exclusive_group()
     src.add_argument("--urdf", metavar="PATH", help="URDF file of a fixed-base arm")
     src.add_argument(
@@ -49,150 +68,10 @@ def get_argument_parser() -> argparse.ArgumentParser:
         help="configuration file (docs/configuration.md); command-line options override it",
     )
     g.add_argument(
-        "--package-dir",
-        metavar="DIR",
-        action="append",
-        help="folder searched for package:// meshes of the URDF (repeatable; only the "
-        "HTML export reads meshes)",
-    )
-    g.add_argument(
-        "--frame",
-        metavar="NAME",
-        help="end-effector frame (default: the tip of the kinematic chain)",
-    )
-    g.add_argument(
-        "--base-frame",
-        metavar="NAME",
-        help="frame fixed to the world in which the task is expressed (default: world)",
-    )
-    g.add_argument(
-        "--components",
-        metavar="LIST",
-        help="controlled components, a subset of x,y,z,rx,ry,rz (default: inferred; "
-        "planar arm about z -> x,y,rz, else all six)",
-    )
-    g.add_argument(
-        "--lock",
-        metavar="JOINT=VALUE",
-        action="append",
-        help="lock a joint at VALUE [rad or m] (repeatable)",
-    )
-    g.add_argument(
-        "--limit",
-        metavar="JOINT.QUANTITY=VALUE",
-        action="append",
-        help="override a URDF limit; QUANTITY is lower, upper [rad or m], "
-        "velocity [rad/s or m/s] or effort [N·m or N] (repeatable)",
-    )
-    g.add_argument(
         "--limits", metavar="TOML", help="file of [limits.JOINT] tables overriding URDF limits"
     )
-
-    g = p.add_argument_group("task")
-    g.add_argument(
-        "--order", type=int, help="polynomial order: 3 (cubic) or 5 (quintic) [default: 5]"
-    )
-    g.add_argument(
-        "--q0", nargs="+", metavar="Q", help="start configuration, one value per joint [rad or m]"
-    )
-    g.add_argument(
-        "--start-pose",
-        nargs="+",
-        metavar="Z",
-        help="start pose, one value per component [m, rad]; solved by IK",
-    )
-    g.add_argument(
-        "--goal",
-        nargs="+",
-        metavar="Z",
-        help="goal pose, one value per component [m, rad] (all three angles: rotation vector)",
-    )
-    g.add_argument(
-        "--goal-q",
-        nargs="+",
-        metavar="Q",
-        help="goal as a joint configuration [rad or m]; its forward kinematics gives the goal pose",
-    )
-    for name, unit in (("v0", "unit/s"), ("vf", "unit/s"), ("a0", "unit/s^2"), ("af", "unit/s^2")):
-        g.add_argument(
-            f"--{name}",
-            nargs="+",
-            metavar="X",
-            help=f"reference boundary {'velocity' if name[0] == 'v' else 'acceleration'} "
-            f"per component [{unit}] [default: 0]",
-        )
-
-    g = p.add_argument_group("controller and simulation")
-    g.add_argument(
-        "--kp",
-        nargs="+",
-        metavar="K",
-        help="stiffness per component [N/m, N·m/rad]; one value for all [default: 200]",
-    )
-    g.add_argument(
-        "--kd",
-        nargs="+",
-        metavar="K",
-        help="damping per component [N·s/m, N·m·s/rad] [default: 30]",
-    )
-    g.add_argument(
-        "--null-damping",
-        type=float,
-        metavar="D",
-        help="null-space joint damping for redundant arms [N·m·s/rad] [default: 1]",
-    )
-    g.add_argument("--rate", type=float, metavar="HZ", help="controller rate [Hz] [default: 1000]")
-    g.add_argument(
-        "--substeps",
-        type=int,
-        metavar="N",
-        help="integrator steps per controller period [default: 1]",
-    )
-    g.add_argument(
-        "--settle",
-        type=float,
-        metavar="S",
-        help="time simulated after T_f with the goal held [s] [default: 1]",
-    )
-    g.add_argument(
-        "--pos-tol", type=float, metavar="M", help="arrival position tolerance [m] [default: 0.005]"
-    )
-    g.add_argument(
-        "--rot-tol",
-        type=float,
-        metavar="RAD",
-        help="arrival orientation tolerance [rad] [default: 0.01]",
-    )
-    g.add_argument(
-        "--vel-tol",
-        type=float,
-        metavar="V",
-        help="at-rest joint speed tolerance [rad/s or m/s] [default: 0.05]",
-    )
-    g.add_argument(
-        "--backend",
-        choices=("auto", "python", "compiled"),
-        help="rollout simulation: the compiled kernel if built (auto), the Python path, or "
-        "the compiled kernel or an error [default: auto; see docs/performance.md]",
-    )
-
-    g = p.add_argument_group("search (genetic algorithm)")
-    g.add_argument("--t-min", type=float, metavar="S", help="lower bound of T_f [s] [default: 0.2]")
-    g.add_argument("--t-max", type=float, metavar="S", help="upper bound of T_f [s] [default: 5]")
-    g.add_argument("--population", type=int, metavar="N", help="population size [default: 20]")
-    g.add_argument("--generations", type=int, metavar="N", help="generations [default: 20]")
-    g.add_argument("--elites", type=int, metavar="N", help="elite individuals [default: 5]")
-    g.add_argument(
-        "--tolerance", type=float, metavar="S", help="function tolerance on T_f [s] [default: 1e-8]"
-    )
-    g.add_argument("--seed", type=int, metavar="N", help="random seed [default: 1]")
-    g.add_argument(
-        "--polish-resolution",
-        type=float,
-        metavar="S",
-        help="bisect the GA's last bracket down to this width [s]; 0 = pure GA [default: 1e-4]",
-    )
-
+    for o in OPTIONS:
+        _add_option(groups[o.group], o)
     g = p.add_argument_group("output")
     g.add_argument("--json", metavar="PATH", help="write the full result (docs/result-json.md)")
     g.add_argument("--html", metavar="PATH",
@@ -204,50 +83,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
     g.add_argument("--plots", metavar="DIR",
                    help="write PNG (and SVG) figures of joints, torques, end effector and GA "
                    "convergence into DIR")
-    g.add_argument("--workers", type=int, metavar="N",
-                   help="processes evaluating the population in parallel [default: one per "
-                   "core; with the compiled kernel one process, whose rollouts already run "
-                   "on one thread per core]")
     g.add_argument("--quiet", action="store_true", help="print only the result summary")
     g.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     return p
 
 
-_KEYS = {
-    "frame": "robot.frame",
-    "base_frame": "robot.base_frame",
-    "order": "task.order",
-    "null_damping": "controller.null_damping",
-    "rate": "controller.rate",
-    "substeps": "simulation.substeps",
-    "settle": "simulation.settle",
-    "pos_tol": "arrival.position",
-    "rot_tol": "arrival.orientation",
-    "vel_tol": "arrival.velocity",
-    "t_min": "search.t_min",
-    "t_max": "search.t_max",
-    "population": "search.population",
-    "generations": "search.generations",
-    "elites": "search.elites",
-    "tolerance": "search.tolerance",
-    "seed": "search.seed",
-    "polish_resolution": "search.polish_resolution",
-}
-_LISTS = {
-    "q0": "task.q0",
-    "start_pose": "task.start_pose",
-    "goal": "task.goal",
-    "goal_q": "task.goal_q",
-    "v0": "task.v0",
-    "vf": "task.vf",
-    "a0": "task.a0",
-    "af": "task.af",
-    "kp": "controller.kp",
-    "kd": "controller.kd",
-}
-
-
-def parse_numbers(tokens: Sequence[str], option: str) -> list[float]:
+def parse_numbers(tokens: Sequence[str], flag: str) -> list[float]:
     """Numbers from tokens separated by spaces and/or commas."""
     out = []
     for token in tokens:
@@ -255,93 +96,66 @@ def parse_numbers(tokens: Sequence[str], option: str) -> list[float]:
             try:
                 out.append(float(part))
             except ValueError:
-                raise ConfigError(f"--{option}: '{part}' is not a number") from None
+                raise ConfigError(f"{flag}: '{part}' is not a number") from None
     if not out:
-        raise ConfigError(f"--{option} needs at least one number")
+        raise ConfigError(f"{flag} needs at least one number")
     return out
 
 
-def _assignments(items: Sequence[str], option: str, dotted: bool) -> dict:
+def _assignments(items: Sequence[str], flag: str, dotted: bool) -> dict:
     out: dict = {}
+    form = "JOINT.QUANTITY=VALUE" if dotted else "JOINT=VALUE"
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
-            form = "JOINT.QUANTITY=VALUE" if dotted else "JOINT=VALUE"
-            raise ConfigError(f"--{option} {item!r}: expected {form}")
+            raise ConfigError(f"{flag} {item!r}: expected {form}")
         try:
             number = float(value)
         except ValueError:
-            raise ConfigError(f"--{option} {item!r}: '{value}' is not a number") from None
+            raise ConfigError(f"{flag} {item!r}: '{value}' is not a number") from None
         if dotted:
             joint, dot, quantity = key.rpartition(".")
             if not dot or not joint:
-                raise ConfigError(f"--{option} {item!r}: expected JOINT.QUANTITY=VALUE")
+                raise ConfigError(f"{flag} {item!r}: expected {form}")
             out.setdefault(joint, {})[quantity] = number
         else:
             out[key] = number
     return out
 
 
-def spec_from_args(args: argparse.Namespace) -> dict[str, Any]:
-    """Merged plan specification (dotted keys) from parsed arguments."""
-    from . import config
-    from .robots import registered_name, resolve_robot
-
+def keywords_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """:func:`planner.plan` keywords from parsed ``plan`` arguments."""
     ns = vars(args)
-    layers: list[dict[str, Any]] = []
-    cli: dict[str, Any] = {}
-    robot_name = None
-    if "robot" in ns:
-        source = resolve_robot(ns["robot"])
-        cli["robot.urdf"] = source.urdf
-        cli["robot.package_dirs"] = source.package_dirs
-        cli["robot.name"] = robot_name = source.name
-    if "urdf" in ns:
-        cli["robot.urdf"] = ns["urdf"]
-        robot_name = registered_name(ns["urdf"])
-    if "package_dir" in ns:
-        cli["robot.package_dirs"] = [*ns["package_dir"], *cli.get("robot.package_dirs", [])]
-    user = config.load_toml(ns["config"]) if "config" in ns else {}
-    if robot_name is None and user.get("robot.urdf"):
-        robot_name = registered_name(user["robot.urdf"])
-    default = config.task_file(robot_name) if robot_name else None
-    if default is not None:
-        layers.append({**config.load_toml(default), "robot.name": robot_name})
-    layers.append(user)
+    kw: dict[str, Any] = {}
+    if "config" in ns:
+        kw["config"] = ns["config"]
+    limits: dict = {}
     if "limits" in ns:
-        lim = config.load_toml(ns["limits"])
-        extra = set(lim) - {"limits"}
+        from . import config
+
+        file = config.load_toml(ns["limits"])
+        extra = set(file) - {"limits"}
         if extra:
             raise ConfigError(f"--limits file may only hold [limits.JOINT] tables, found {extra}")
-        layers.append(lim)
-    for name, key in _KEYS.items():
-        if name in ns:
-            cli[key] = ns[name]
-    for name, key in _LISTS.items():
-        if name in ns:
-            cli[key] = parse_numbers(ns[name], name.replace("_", "-"))
-    if "components" in ns:
-        cli["robot.components"] = [c for c in ns["components"].split(",") if c.strip()]
-    if "lock" in ns:
-        cli["robot.lock"] = _assignments(ns["lock"], "lock", dotted=False)
-    if "limit" in ns:
-        cli["limits"] = _assignments(ns["limit"], "limit", dotted=True)
-    layers.append(cli)
-    return config.merge(*layers)
-
-
-def _workers(args: argparse.Namespace, plan) -> int:
-    """``--workers``, or its default: one process per core on the Python backend, one
-    process when the compiled kernel spreads each batch over the cores itself."""
-    import os
-
-    from . import _kernel
-
-    if "workers" in vars(args):
-        return args.workers
-    if _kernel.backend_name(plan.problem.controller) == "compiled":
-        return 1
-    return os.cpu_count() or 1
+        limits = file.get("limits", {})
+    for o in OPTIONS:
+        if o.name not in ns:
+            continue
+        value = ns[o.name]
+        if o.kind == "floats":
+            kw[o.name] = parse_numbers(value, o.flag)
+        elif o.kind == "assign":
+            kw[o.name] = _assignments(value, o.flag, dotted=False)
+        elif o.kind == "limits":
+            for joint, values in _assignments(value, o.flag, dotted=True).items():
+                limits.setdefault(joint, {}).update(values)
+        elif o.kind == "dirs":
+            kw["package_dirs"] = list(value)
+        else:
+            kw[o.name] = value
+    if limits:
+        kw["limits"] = limits
+    return kw
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -363,30 +177,27 @@ def _run(argv: list[str]) -> int:
         check_writable(html_path, "--html")
     if plots_dir:
         check_writable_dir(plots_dir, "--plots")
-    from . import _kernel
-
-    with _kernel.using_backend(getattr(args, "backend", None)):
-        return _plan(args, json_path, html_path, plots_dir)
+    return _plan(args, json_path, html_path, plots_dir)
 
 
 def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
-    from . import config
-    from .io import atomic_write_text
+    from .api import build_plan, default_workers
+    from .progress import ga_progress
     from .solve import solve
 
     quiet = getattr(args, "quiet", False)
-    spec = spec_from_args(args)
-    plan = config.build(spec)
+    kw = keywords_from_args(args)
+    workers = kw.pop("workers", None)
+    plan = build_plan(getattr(args, "robot", None) or getattr(args, "urdf", None), **kw)
     if not quiet:
         for note in plan.notes:
             print(f"note: {note}", file=sys.stderr)
-    from .progress import ga_progress
-
+    n = default_workers(plan) if workers is None else workers
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
-        result = solve(plan, progress=progress, workers=_workers(args, plan))
+        result = solve(plan, progress=progress, workers=n)
     print_stdout(result.summary())
     if json_path:
-        atomic_write_text(json_path, result.to_json())
+        result.write_json(json_path)
         if not quiet:
             print(f"wrote {json_path}", file=sys.stderr)
     if html_path:

@@ -73,7 +73,7 @@ def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] 
         if debug:
             traceback.print_exc()
         prefix = "" if isinstance(exc, NoFeasiblePlan) else "error: "
-        print(f"{prog}: {prefix}{exc}", file=sys.stderr)
+        print(f"{prog}: {prefix}{exc.cli_message()}", file=sys.stderr)
         return exc.exit_code
     except Exception as exc:  # noqa: BLE001 - last line of defence for users
         if debug:

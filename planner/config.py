@@ -24,7 +24,7 @@ else:  # pragma: no cover
 
 from .constraints import ArrivalTolerance
 from .controller import Gains
-from .exceptions import ConfigError, UnknownName, UnstableGains
+from .exceptions import ConfigError, UnknownName, UnstableGains, option
 from .ik import solve_ik
 from .optimizer import GASettings
 from .problem import PlanningProblem
@@ -56,6 +56,7 @@ DEFAULTS: dict[str, Any] = {
     "controller.rate": 1000.0,
     "simulation.substeps": 1,
     "simulation.settle": 1.0,
+    "simulation.backend": "auto",
     "arrival.position": 5e-3,
     "arrival.orientation": 1e-2,
     "arrival.velocity": 5e-2,
@@ -204,11 +205,14 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         spec: dotted keys (see :data:`DEFAULTS`), already merged.
         robot: a loaded robot; if None it is loaded from ``robot.urdf``.
     """
+    unknown = sorted(set(spec) - set(DEFAULTS))
+    if unknown:
+        raise UnknownName("specification key", unknown[0], sorted(DEFAULTS))
     spec = merge(DEFAULTS, spec)
     notes: list[str] = []
     if robot is None:
         if not spec.get("robot.urdf"):
-            raise ConfigError("no robot given; use --urdf PATH or --robot NAME")
+            raise ConfigError(f"no robot given; give {option('urdf', 'PATH')} or {option('robot', 'NAME')}")
         robot = RobotModel.from_urdf(
             spec["robot.urdf"],
             frame=spec.get("robot.frame"),
@@ -218,9 +222,9 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
             package_dirs=spec.get("robot.package_dirs"),
         )
     if spec.get("task.q0") is not None and spec.get("task.start_pose") is not None:
-        raise ConfigError("give the start either as --q0 or as --start-pose, not both")
+        raise ConfigError(f"give the start either as {option('q0')} or as {option('start_pose')}, not both")
     if spec.get("task.goal") is not None and spec.get("task.goal_q") is not None:
-        raise ConfigError("give the goal either as --goal or as --goal-q, not both")
+        raise ConfigError(f"give the goal either as {option('goal')} or as {option('goal_q')}, not both")
     if spec.get("robot.name"):
         robot.name = str(spec["robot.name"])
         if task_file(robot.name):
@@ -252,13 +256,13 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         )
         what = f"the start pose of frame '{robot.frame_name}'"
         q0_dofs = solve_ik(robot, pose_task, target, [probe_dofs], what=what)
-        notes.append("start configuration solved by IK from --start-pose")
+        notes.append("start configuration solved by IK from the start pose")
     elif spec.get("task.q0") is not None:
         q0_dofs = probe_dofs
     else:
         raise ConfigError(
-            f"no start configuration for robot '{robot.name}'{no_task}; give --q0 with {robot.nv} "
-            f"values ({', '.join(lim.names)}) or --start-pose"
+            f"no start configuration for robot '{robot.name}'{no_task}; give {option('q0')} with "
+            f"{robot.nv} values ({', '.join(lim.names)}) or {option('start_pose')}"
         )
     robot.check_within_limits(q0_dofs, "start configuration")
     q0 = robot.q_from_dofs(q0_dofs)
@@ -267,7 +271,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
     if task.dim > robot.nv:
         raise ConfigError(
             f"{task.dim} task components ({', '.join(task.components)}) but only {robot.nv} "
-            "joints; control fewer components with --components"
+            f"joints; control fewer components with {option('components')}"
         )
 
     if spec.get("task.goal_q") is not None:
@@ -281,8 +285,9 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         )
     else:
         raise ConfigError(
-            f"no goal for robot '{robot.name}'{no_task}; give --goal with {task.dim} values "
-            f"({', '.join(task.components)}) or --goal-q with {robot.nv} joint values"
+            f"no goal for robot '{robot.name}'{no_task}; give {option('goal')} with {task.dim} "
+            f"values ({', '.join(task.components)}) or {option('goal_q')} with {robot.nv} joint "
+            "values"
         )
 
     gains = Gains.create(
@@ -321,7 +326,10 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         value = spec.get(f"task.{key}")
         boundary[key] = None if value is None else _floats(value, key, task.dim, task.components)
     if order == 3 and (boundary["a0"] is not None or boundary["af"] is not None):
-        raise ConfigError("boundary accelerations (--a0/--af) need --order 5")
+        raise ConfigError(f"boundary accelerations ({option('a0')}/{option('af')}) need {option('order')} 5")
+    from . import _kernel  # TEMP until the backends merge
+
+    _kernel.set_backend(spec["simulation.backend"])
     problem = PlanningProblem(
         robot=robot,
         task=task,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 from collections.abc import Sequence
 
 EXIT_OK = 0
@@ -24,10 +25,59 @@ def _shown(names: Sequence[str], limit: int = 80) -> str:
     return ", ".join(names[:limit]) + (", ..." if len(names) > limit else "")
 
 
+_REF = re.compile("\x1f([a-z_0-9]+)\x1f([^\x1e]*)\x1e")
+
+
+def option(name: str, value: str = "") -> str:
+    """Name an option inside an exception message.
+
+    ``str(exc)`` shows it as the keyword of :func:`planner.plan` (``t_max``,
+    ``limits['joint1']['effort']``); the command line shows it as its flag (``--t-max``,
+    ``--limit joint1.effort=VALUE``), through :meth:`PlannerError.cli_message`.
+
+    Args:
+        name: the keyword, snake_case (``t_max``, ``limit``, ``lock``).
+        value: what follows the flag on the command line (``joint1.effort=VALUE``).
+    """
+    return f"\x1f{name}\x1f{value}\x1e"
+
+
+def _as_keyword(m: re.Match) -> str:
+    name, value = m.group(1), m.group(2)
+    if name == "limit" and value:
+        joint, _, rest = value.partition(".")
+        quantity = rest.split("=")[0]
+        return f"limits['{joint}']['{quantity}']"
+    if name == "lock" and value:
+        return f"lock['{value.split('=')[0]}']"
+    return name
+
+
+def _as_flag(m: re.Match) -> str:
+    name, value = m.group(1), m.group(2)
+    return f"--{name.replace('_', '-')}" + (f" {value}" if value else "")
+
+
+def render(message: str, cli: bool = False) -> str:
+    """A message with its option references shown as keywords, or as flags (``cli``)."""
+    return _REF.sub(_as_flag if cli else _as_keyword, message)
+
+
 class PlannerError(Exception):
-    """Base class of all planner exceptions."""
+    """Base class of all planner exceptions.
+
+    Messages name options with :func:`option`: as keywords in ``str(exc)``, as command-line
+    flags in :meth:`cli_message`.
+    """
 
     exit_code = EXIT_INTERNAL
+
+    def __str__(self) -> str:
+        return render(super().__str__())
+
+    def cli_message(self) -> str:
+        """The message with options shown as ``plan`` flags."""
+        return render(super().__str__(), cli=True)
 
 
 class InputError(PlannerError):
@@ -95,7 +145,7 @@ class MissingLimit(InputError):
         found = "missing" if missing else f"{value:g}"
         what = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
         plural = "limits are" if len(names) > 1 else "limit is"
-        flags = " ".join(f"--limit {joint}.{q}=VALUE" for q in names)
+        flags = " ".join(option("limit", f"{joint}.{q}=VALUE") for q in names)
         super().__init__(
             f"joint '{joint}': {what} {plural} {found}; give "
             f"{'them' if len(names) > 1 else 'it'} in the URDF <limit> tag or with {flags}"
@@ -167,7 +217,7 @@ class UnstableGains(InputError):
         super().__init__(
             f"the closed loop diverges at t = {time:.3g} s even for the slowest motion "
             f"(T_f = t-max = {duration:g} s): gains up to Kp = {kp:g}, Kd = {kd:g} are too "
-            f"high for the {rate:g} Hz controller rate; lower --kp/--kd or raise --rate"
+            f"high for the {rate:g} Hz controller rate; lower {option('kp')}/{option('kd')} or raise {option('rate')}"
         )
 
 
@@ -184,5 +234,5 @@ class NoFeasiblePlan(PlannerError):
         self.result = result
         super().__init__(
             f"no feasible T_f in [{t_lo:g}, {t_hi:g}] s; the closest individual, "
-            f"T_f = {best_t:.6g} s, broke {broken}; widen --t-max or lower the gains"
+            f"T_f = {best_t:.6g} s, broke {broken}; widen {option('t_max')} or lower the gains"
         )

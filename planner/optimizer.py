@@ -28,7 +28,7 @@ from pymoo.core.survival import Survival
 from pymoo.optimize import minimize
 from pymoo.termination.default import DefaultSingleObjectiveTermination
 
-from .exceptions import ConfigError
+from .exceptions import ConfigError, option
 
 Evaluator = Callable[[Iterable[float]], list[tuple[float, np.ndarray]]]
 
@@ -66,12 +66,12 @@ class GASettings:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ConfigError(
-                    f"{name.replace('_', '-')} = {value!r} s must be a positive number"
+                    f"{option(name)} = {value!r} s must be a positive number"
                 )
         if self.t_min >= self.t_max:
             raise ConfigError(
                 f"search interval [{self.t_min:g}, {self.t_max:g}] s is empty or inverted; "
-                "give --t-min below --t-max"
+                f"give {option('t_min')} below {option('t_max')}"
             )
         if self.population < 2:
             raise ConfigError(f"population {self.population} must be at least 2")

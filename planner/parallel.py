@@ -20,7 +20,7 @@ Workers are forked on Linux (they inherit the imported modules, so they start in
 few milliseconds); elsewhere they are spawned.
 
 :func:`dask_mapper` turns a ``dask.distributed`` scheduler address into the ``mapper``
-that :func:`planner.compare.run_suite` takes, so a suite runs on a cluster with rows
+that :func:`planner.suite.run_suite` takes, so a suite runs on a cluster with rows
 identical to a local run (every job is seeded and independent).
 """
 
@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from .exceptions import ConfigError
+from .exceptions import ConfigError, option
 
 _PLAN = None  # the worker's own plan, built by _init_worker
 
@@ -46,7 +46,7 @@ def check_workers(workers: int) -> int:
         ConfigError: not a positive integer.
     """
     if isinstance(workers, bool) or int(workers) != workers or workers < 1:
-        raise ConfigError(f"--workers {workers!r}: give a positive number of processes")
+        raise ConfigError(f"{option('workers')} {workers!r}: give a positive number of processes")
     return int(workers)
 
 
@@ -171,7 +171,7 @@ def dask_mapper(address: str | Any) -> Mapper:
             client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
             raise ConfigError(
-                f"--scheduler {address}: cannot reach the dask scheduler ({exc}); start "
+                f"{option('scheduler')} {address}: cannot reach the dask scheduler ({exc}); start "
                 "one with 'dask scheduler' and give its tcp://HOST:PORT address"
             ) from None
 

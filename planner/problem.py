@@ -94,6 +94,11 @@ class PlanningProblem:
         self._cache: dict[float, Evaluation] = {}
         self._stop = EarlyStop.from_robot(self.robot)
         self._best: tuple[float, Rollout] | None = None
+        from types import SimpleNamespace  # TEMP until the backends merge
+
+        from . import _kernel
+
+        self.backend = SimpleNamespace(name=_kernel.backend_name(self.controller))
 
     def reference(self, duration: float) -> PoseReference:
         """The polynomial reference for motion time ``duration`` in [s]."""

@@ -5,16 +5,18 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
-from dataclasses import dataclass
+import os
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from . import __version__, _kernel
+from . import __version__
 from .config import Plan
-from .constraints import Feasibility, Margin
+from .constraints import DIVERGED, Feasibility, Margin
 from .optimizer import SearchResult
 from .simulator import Rollout
+from .trajectory import ORDER_NAMES
 
 SCHEMA = "cl-planner/plan-result"
 SCHEMA_VERSION = 1
@@ -22,39 +24,113 @@ SCHEMA_VERSION = 1
 
 @dataclass
 class PlanResult:
-    """The best motion time found and its simulated motion.
+    """The best motion time found and its simulated closed-loop motion.
+
+    Build it with :meth:`create`. The arrays hold one row per controller tick,
+    t_k = k / rate, from 0 to T_f + settle (fewer after a divergence).
 
     Attributes:
+        t_f: best motion time T_f in [s] (the reference's duration).
+        feasible: every limit and arrival constraint holds on the simulated motion.
+        active: the tightest constraint.
+        margins: every constraint's margin, peak, limit and time.
+        backend: the simulation backend that ran, ``python`` or ``compiled``.
+        wall_time_s: time spent planning in [s].
+        t: tick times in [s], (N,).
+        q: joint positions in [rad] or [m], (N, nv) (continuous joints unwrapped).
+        v: joint velocities in [rad/s] or [m/s], (N, nv).
+        tau: controller torques in [N·m] or [N], (N, nv); tau[k] is held on [t_k, t_k+1).
+        z: measured controlled coordinates [m, rad], (N, m).
+        z_d: reference controlled coordinates [m, rad], (N, m).
+        joint_names: joint of each column of q, v and tau.
+        components: controlled component of each column of z and z_d.
+        notes: remarks on how the inputs were completed (defaults, IK, ...).
         plan: the resolved inputs.
         search: the GA outcome.
-        rollout: the recorded closed-loop motion at ``search.best_duration``.
-        feasibility: its limit and arrival checks.
-        wall_time: seconds spent planning.
+        rollout: the recorded rollout behind the arrays.
+        feasibility: its constraint checks.
     """
 
-    plan: Plan
-    search: SearchResult
-    rollout: Rollout
-    feasibility: Feasibility
-    wall_time: float
+    t_f: float
+    feasible: bool
+    active: Margin
+    margins: tuple[Margin, ...]
+    backend: str
+    wall_time_s: float
+    t: np.ndarray = field(repr=False)
+    q: np.ndarray = field(repr=False)
+    v: np.ndarray = field(repr=False)
+    tau: np.ndarray = field(repr=False)
+    z: np.ndarray = field(repr=False)
+    z_d: np.ndarray = field(repr=False)
+    joint_names: tuple[str, ...] = field(repr=False)
+    components: tuple[str, ...] = field(repr=False)
+    notes: list[str] = field(repr=False)
+    plan: Plan = field(repr=False)
+    search: SearchResult = field(repr=False)
+    rollout: Rollout = field(repr=False)
+    feasibility: Feasibility = field(repr=False)
 
-    @property
-    def duration(self) -> float:
-        """Best motion time T_f in [s]."""
-        return self.search.best_duration
+    @classmethod
+    def create(
+        cls,
+        plan: Plan,
+        search: SearchResult,
+        rollout: Rollout,
+        feasibility: Feasibility,
+        wall_time: float,
+    ) -> PlanResult:
+        """The result of a search: its best T_f and the recorded rollout of it."""
+        problem = plan.problem
+        return cls(
+            t_f=float(search.best_duration),
+            feasible=feasibility.feasible,
+            active=feasibility.active if feasibility.margins else _diverged(rollout),
+            margins=feasibility.margins,
+            backend=problem.backend.name,
+            wall_time_s=float(wall_time),
+            t=rollout.t,
+            q=rollout.q,
+            v=rollout.v,
+            tau=rollout.tau,
+            z=rollout.z,
+            z_d=rollout.z_d,
+            joint_names=tuple(problem.robot.dof_names),
+            components=tuple(problem.task.components),
+            notes=list(plan.notes),
+            plan=plan,
+            search=search,
+            rollout=rollout,
+            feasibility=feasibility,
+        )
 
     def is_feasible(self) -> bool:
         """Re-check: every margin of the recorded motion is non-negative."""
         return self.feasibility.feasible
 
-    @property
-    def active(self) -> Margin:
-        """The tightest constraint of the best motion."""
-        return self.feasibility.active
+    def sample(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint positions, velocities and torques at time(s) ``t`` in [s].
+
+        q and v are interpolated linearly between ticks; tau is the torque held at that
+        time (zero-order hold, as the simulated controller applies it). Times are clamped
+        to the simulated interval.
+
+        Returns:
+            (q, v, tau), each (nv,) for a scalar ``t``, else (len(t), nv).
+        """
+        ts = np.atleast_1d(np.asarray(t, dtype=float))
+        tt = np.clip(ts, self.t[0], self.t[-1])
+        q = np.stack([np.interp(tt, self.t, self.q[:, j]) for j in range(self.q.shape[1])], 1)
+        v = np.stack([np.interp(tt, self.t, self.v[:, j]) for j in range(self.v.shape[1])], 1)
+        k = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, len(self.t) - 1)
+        tau = self.tau[k]
+        if np.ndim(t) == 0:
+            return q[0], v[0], tau[0]
+        return q, v, tau
 
     def polynomials(self, digits: int = 4) -> list[str]:
         """The reference polynomials in powers of t."""
-        return self.plan.problem.reference(self.duration).format(digits)
+        return self.plan.problem.reference(self.t_f).format(digits)
 
     # ------------------------------------------------------------------ text
     def summary(self) -> str:
@@ -62,13 +138,13 @@ class PlanResult:
         p = self.plan.problem
         lines = []
         status = "feasible" if self.is_feasible() else "INFEASIBLE"
-        order = {3: "cubic", 5: "quintic"}[p.order]
+        order = ORDER_NAMES[p.order]
         lines.append(
             f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
             f"components {', '.join(p.task.components)}, {order} reference"
         )
         lines.append(
-            f"T_f = {self.duration:.6f} s  ({status}; {self.search.polish_steps} polish "
+            f"T_f = {self.t_f:.6f} s  ({status}; {self.search.polish_steps} polish "
             f"steps after GA best {self.search.ga_best_duration:.6f} s)"
         )
         a = self.active
@@ -87,8 +163,8 @@ class PlanResult:
         lines.append(
             f"final error: {1e3 * self.rollout.final_position_error:.3f} mm, "
             f"{self.rollout.final_orientation_error:.2e} rad; "
-            f"{p.n_simulations} simulations, {self.wall_time:.2f} s wall, "
-            f"{_kernel.backend_name(p.controller)} rollouts"
+            f"{p.n_simulations} simulations, {self.wall_time_s:.2f} s wall, "
+            f"{self.backend} rollouts"
         )
         return "\n".join(lines)
 
@@ -97,7 +173,7 @@ class PlanResult:
         """The full result as plain data (schema ``cl-planner/plan-result`` v1)."""
         p = self.plan.problem
         robot, task = p.robot, p.task
-        coeffs = p.reference(self.duration).coefficients()
+        coeffs = p.reference(self.t_f).coefficients()
         ro = self.rollout
         spec = self.plan.spec
         return {
@@ -151,7 +227,7 @@ class PlanResult:
             },
             "result": {
                 "feasible": self.is_feasible(),
-                "t_f": self.duration,
+                "t_f": self.t_f,
                 "ga_t_f": _num(self.search.ga_best_duration),
                 "polish_steps": self.search.polish_steps,
                 "active": self.active.to_dict(),
@@ -166,7 +242,8 @@ class PlanResult:
                 },
                 "polynomials": self.polynomials(),
                 "simulations": p.n_simulations,
-                "wall_time_s": self.wall_time,
+                "wall_time_s": self.wall_time_s,
+                "backend": self.backend,
             },
             "history": [
                 {
@@ -190,6 +267,18 @@ class PlanResult:
     def to_json(self) -> str:
         """JSON text of :meth:`to_dict`."""
         return json.dumps(self.to_dict(), indent=1, allow_nan=False)
+
+    def write_json(self, path: str | os.PathLike) -> None:
+        """Write :meth:`to_json` to ``path`` atomically (a failure leaves any earlier file
+        untouched)."""
+        from .io import atomic_write_text
+
+        atomic_write_text(path, self.to_json())
+
+
+def _diverged(rollout: Rollout) -> Margin:
+    t = float(rollout.t[-1]) if rollout.n_samples else 0.0
+    return Margin("simulation", "diverged", float("inf"), float("inf"), t, DIVERGED)
 
 
 def _num(x: float) -> float | None:

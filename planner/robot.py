@@ -29,6 +29,7 @@ from .exceptions import (
     NotWithinLimits,
     UnknownName,
     URDFError,
+    option,
 )
 
 LIMIT_QUANTITIES = ("lower", "upper", "velocity", "effort")
@@ -156,6 +157,52 @@ class RobotModel:
             xml,
             pkg,
             full_model,
+            joint_types,
+            frame=frame,
+            base_frame=base_frame,
+            locked=dict(locked or {}),
+            overrides=overrides,
+        )
+
+    @classmethod
+    def from_model(
+        cls,
+        model: pin.Model,
+        *,
+        name: str | None = None,
+        frame: str | None = None,
+        base_frame: str | None = None,
+        locked: Mapping[str, float] | None = None,
+        limit_overrides: Mapping[str, Mapping[str, float]] | None = None,
+    ) -> RobotModel:
+        """Wrap a Pinocchio model built elsewhere (``example_robot_data.load``,
+        ``pinocchio.buildModelFromUrdf``, a model built in code).
+
+        Its limits are the model's ``lowerPositionLimit``, ``upperPositionLimit``,
+        ``velocityLimit`` and ``effortLimit``, overridden by ``limit_overrides``. It has no
+        URDF text, so the HTML export cannot draw it.
+
+        Args:
+            model: a fixed-base model whose joints have one degree of freedom each (a
+                continuous joint has nq = 2, nv = 1).
+            name: the robot's name; default ``model.name``.
+            frame, base_frame, locked, limit_overrides: as in :meth:`from_urdf`.
+
+        Raises:
+            FloatingBaseError, MissingLimit, UnknownName, ConfigError.
+        """
+        if not isinstance(model, pin.Model):
+            raise ConfigError(f"expected a pinocchio.Model, got {type(model).__name__}")
+        overrides = _check_overrides(limit_overrides or {})
+        joint_types = {
+            model.names[j]: model.joints[j].shortname() for j in range(1, model.njoints)
+        }
+        return cls._from_model(
+            name or model.name or "robot",
+            "",
+            "",
+            [],
+            model.copy(),
             joint_types,
             frame=frame,
             base_frame=base_frame,
@@ -392,7 +439,7 @@ def _complete_limit_tag(
         except ValueError:
             raise ConfigError(
                 f"joint '{name}': <limit {q}=\"{raw}\"> is not a number; fix the URDF "
-                f"or give --limit {name}.{q}=VALUE"
+                f"or give {option('limit', f'{name}.{q}=VALUE')}"
             ) from None
         if value < 0 or math.isnan(value):
             raise MissingLimit(name, q, value)
@@ -509,7 +556,7 @@ def _collect_limits(
                 raise FloatingBaseError(name, kind)
             raise ConfigError(
                 f"joint '{name}' ({kind}) has {joint.nv} DOF: only 1-DOF joints "
-                "are supported; lock it with --lock"
+                f"are supported; lock it with {option('lock', f'{name}=VALUE')}"
             )
         iv, iq = model.idx_vs[j], model.idx_qs[j]
         o = overrides.get(name, {})
@@ -526,7 +573,7 @@ def _collect_limits(
             if lo >= hi:
                 raise ConfigError(
                     f"joint '{name}': lower position limit {lo:g} is not below the upper "
-                    f"limit {hi:g}; fix the URDF or --limit {name}.lower/upper"
+                    f"limit {hi:g}; fix the URDF or give {option('limit', f'{name}.lower=VALUE')}"
                 )
         names.append(name)
         lower.append(lo)
@@ -558,7 +605,7 @@ def tip_frame(model: pin.Model) -> int:
         names = sorted(model.frames[i].name for i in candidates)
         raise ConfigError(
             f"the kinematic tree has {len(tips)} branches of equal depth; "
-            f"choose the end effector with --frame (for example {', '.join(names[:6])})"
+            f"choose the end effector with {option('frame')} (for example {', '.join(names[:6])})"
         )
     if not candidates:
         return max(i for i, f in enumerate(model.frames) if f.parentJoint in tips)

@@ -67,7 +67,9 @@ def solve(
             pool.close()
     rollout = problem.rollout(outcome.best_duration, record=True)
     feasibility = problem.check(rollout)
-    result = PlanResult(plan, outcome, rollout, feasibility, time.perf_counter() - start)
+    result = PlanResult.create(
+        plan, outcome, rollout, feasibility, time.perf_counter() - start
+    )
     if not outcome.feasible:
         raise NoFeasiblePlan(
             plan.search.t_min,

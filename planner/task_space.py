@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import ConfigError, UnknownName
+from .exceptions import ConfigError, UnknownName, option
 from .robot import RobotModel
 
 COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
@@ -145,11 +145,11 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
                 return _PLANAR[k]
             raise ConfigError(
                 f"the arm is planar with normal {np.round(n, 4).tolist()}, which is not a base "
-                "axis; give --components or a --base-frame whose axis matches"
+                f"axis; give {option('components')} or a {option('base_frame')} whose axis matches"
             )
     if robot.nv >= 6:
         return COMPONENTS
     raise ConfigError(
-        f"cannot infer the task components of this {robot.nv}-DOF arm; give --components, "
+        f"cannot infer the task components of this {robot.nv}-DOF arm; give {option('components')}, "
         f"a comma-separated subset of {','.join(COMPONENTS)}"
     )

@@ -15,6 +15,7 @@ import numpy as np
 from .exceptions import ConfigError
 
 SUPPORTED_ORDERS = (3, 5)
+ORDER_NAMES = {3: "cubic", 5: "quintic"}
 
 
 @dataclass(frozen=True)

@@ -155,11 +155,11 @@ class Objective:
                 self.args.scan_step,
                 self.args.resolution,
             )
-            out["t_f"][order] = res.duration
-            out["residual"][order] = res.duration / PAPER_T[order] - 1.0
+            out["t_f"][order] = res.t_f
+            out["residual"][order] = res.t_f / PAPER_T[order] - 1.0
             out["evaluations"] += res.evaluations
-            if np.isfinite(res.duration):
-                active = problem.evaluate(round(res.duration, 9)).feasibility.active
+            if np.isfinite(res.t_f):
+                active = problem.evaluate(round(res.t_f, 9)).feasibility.active
                 out.setdefault("active", {})[order] = f"{active.joint} {active.quantity}"
         return out
 
@@ -186,14 +186,14 @@ def verify(gains: Sequence[float], extra: Mapping[str, Any]) -> dict[int, dict[s
         result = solve(plan)
         a = result.active
         out[order] = {
-            "t_f": result.duration,
-            "residual": result.duration / PAPER_T[order] - 1.0,
+            "t_f": result.t_f,
+            "residual": result.t_f / PAPER_T[order] - 1.0,
             "active": f"{a.joint} {a.quantity}",
             "simulations": plan.problem.n_simulations,
             "wall_s": time.perf_counter() - t0,
         }
         print(
-            f"GA order {order}: T_f = {result.duration:.6f} s "
+            f"GA order {order}: T_f = {result.t_f:.6f} s "
             f"(paper {PAPER_T[order]:.6f} s, {100 * out[order]['residual']:+.3f} %), "
             f"active {a.joint} {a.quantity}",
             flush=True,

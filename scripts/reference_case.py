@@ -25,6 +25,7 @@ from planner.exporters.plots import export_plots
 from planner.io import atomic_path, atomic_write_text
 from planner.result import PlanResult
 from planner.solve import solve
+from planner.trajectory import ORDER_NAMES
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF = ROOT / "urdf" / "planar3.urdf"
@@ -43,7 +44,7 @@ PAPER_POLY = {
         "theta = 1.0472 + 3.7628 t^3 - 3.5054 t^4 + 0.8708 t^5",
     ],
 }
-NAME = {3: "cubic", 5: "quintic"}
+NAME = ORDER_NAMES
 
 
 def paper_spec(order: int, **overrides: Any) -> dict[str, Any]:
@@ -77,12 +78,12 @@ def motion_numbers(result: PlanResult) -> dict[str, Any]:
     """Peaks, ranges, tracking and final errors of the recorded best motion."""
     ro = result.rollout
     lim = result.plan.problem.robot.limits
-    moving = ro.t <= result.duration + 1e-12
+    moving = ro.t <= result.t_f + 1e-12
     e = ro.z_d - ro.z
     e_pos = np.linalg.norm(e[:, :2], axis=1)
     along, cross = track_errors(ro)
     return {
-        "t_f": result.duration,
+        "t_f": result.t_f,
         "ga_t_f": result.search.ga_best_duration,
         "simulations": result.plan.problem.n_simulations,
         "active": f"{result.active.joint} {result.active.quantity}",

@@ -10,7 +10,7 @@ import pickle
 import pytest
 
 from planner import config
-from planner.compare import (
+from planner.suite import (
     CSV_COLUMNS,
     FILE_NAMES,
     Job,

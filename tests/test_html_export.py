@@ -313,7 +313,7 @@ def test_robot_moves_later_in_the_animation(result, planar3_page, start_shot, tm
     """#t=T freezes the recorded pose of time T: link1 is drawn where the camera projects
     its simulated position, at t = 0 and at t = T_f."""
     commands = scene_commands(planar3_page.read_text(encoding="utf-8"))
-    t_late = round(result.duration, 3)
+    t_late = round(result.t_f, 3)
     late = screenshot(planar3_page, f"#t={t_late}", tmp_path / "late.png")
     orange = LINK_RGB["link1"]
     centres = []

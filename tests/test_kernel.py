@@ -142,7 +142,7 @@ def test_ga_finds_the_same_plan(backend):
         return solve(config.build(spec))
 
     py, cc = both(backend, run)
-    assert abs(cc.duration - py.duration) <= 1e-4
+    assert abs(cc.t_f - py.t_f) <= 1e-4
     assert (cc.active.joint, cc.active.quantity) == (py.active.joint, py.active.quantity)
     np.testing.assert_allclose(cc.feasibility.g, py.feasibility.g, rtol=0, atol=1e-8)
 

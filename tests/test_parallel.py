@@ -57,7 +57,7 @@ def test_process_evaluator_matches_in_process_evaluation():
 
 def test_dask_local_cluster_gives_the_local_rows():
     distributed = pytest.importorskip("distributed")
-    from planner import compare
+    from planner import suite as compare
 
     overrides = {"search.population": 4, "search.generations": 2, "search.elites": 1,
                  "search.seed": 3}
@@ -89,7 +89,7 @@ def test_unreachable_scheduler_is_a_clear_error(monkeypatch):
 def test_compare_scheduler_option_reaches_the_cluster(tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
     monkeypatch.setattr(parallel, "CONNECT_TIMEOUT", "1s")
-    from planner import compare
+    from planner import suite as compare
 
     with distributed.LocalCluster(
         n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1", protocol="tcp://",

@@ -32,7 +32,8 @@ def test_missing_velocity_limit_names_the_joint(urdf_factory):
     with pytest.raises(MissingLimit) as exc:
         RobotModel.from_urdf(path)
     assert exc.value.joint == "j1" and exc.value.quantity == "velocity"
-    assert "--limit j1.velocity=" in str(exc.value)
+    assert "--limit j1.velocity=" in exc.value.cli_message()
+    assert "limits['j1']['velocity']" in str(exc.value)
 
 
 def test_override_fixes_missing_limit(urdf_factory):
@@ -69,7 +70,7 @@ def test_kinova_continuous_joints_load():
 
 def test_panda_fingers_can_be_locked():
     src = resolve_robot("panda")
-    with pytest.raises(ConfigError, match="--frame"):
+    with pytest.raises(ConfigError, match="with frame "):
         RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs)
     full = RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs, frame="panda_hand")
     fingers = [n for n in full.dof_names if "finger" in n]
@@ -93,7 +94,7 @@ def test_planar_about_y_is_inferred(urdf_factory):
 def test_spatial_arm_with_few_joints_needs_components(urdf_factory):
     path = urdf_factory([{"axis": "0 0 1"}, {"axis": "0 1 0"}])
     robot = RobotModel.from_urdf(path)
-    with pytest.raises(ConfigError, match="--components"):
+    with pytest.raises(ConfigError, match="give components, "):
         infer_components(robot, robot.q_from_dofs([0.0, 0.0]))
 
 

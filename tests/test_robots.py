@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from planner import config
-from planner.compare import SUITE
+from planner.suite import SUITE
 from planner.exceptions import FloatingBaseError, UnknownName
 from planner.robots import (
     available_robots,

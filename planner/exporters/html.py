@@ -33,8 +33,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import ConfigError
+from ..exceptions import ConfigError, option
 from ..io import atomic_write_text
+from ..trajectory import ORDER_NAMES
 
 if TYPE_CHECKING:
     from ..result import PlanResult
@@ -80,12 +81,12 @@ class Motion:
         problem = result.plan.problem
         robot = problem.robot
         ro = result.rollout
-        n = min(MAX_PATH_POINTS, max(2, int(math.ceil(result.duration * FPS * 4)) + 1))
-        dt = result.duration / (n - 1)
-        p_base, _, _ = problem.reference(result.duration).sample(dt, n)
+        n = min(MAX_PATH_POINTS, max(2, int(math.ceil(result.t_f * FPS * 4)) + 1))
+        dt = result.t_f / (n - 1)
+        p_base, _, _ = problem.reference(result.t_f).sample(dt, n)
         R, p = robot.base_placement.rotation, robot.base_placement.translation
-        order = {3: "cubic", 5: "quintic"}.get(problem.order, f"order {problem.order}")
-        caption = f"{robot.name}: T_f = {result.duration:.4f} s, {order} reference"
+        order = ORDER_NAMES.get(problem.order, f"order {problem.order}")
+        caption = f"{robot.name}: T_f = {result.t_f:.4f} s, {order} reference"
         return cls(ro.t, ro.q, p_base @ R.T + p, caption)
 
 
@@ -140,7 +141,7 @@ def choose_geometry(robot: RobotModel, geometry: str | None) -> tuple[str, pin.G
     """
     if geometry is not None and geometry not in GEOMETRY_KINDS:
         raise ConfigError(
-            f"--html-geometry '{geometry}' is not known; choose {' or '.join(GEOMETRY_KINDS)}"
+            f"{option('html_geometry')} '{geometry}' is not known; choose {' or '.join(GEOMETRY_KINDS)}"
         )
     if geometry is not None:
         chosen = load_geometry(robot, geometry)
@@ -192,7 +193,7 @@ def load_geometry(robot: RobotModel, kind: str) -> pin.GeometryModel:
             logger.warning(
                 "warning: mesh '%s' of %s (%s geometry) was not found; the page shows the "
                 "robot without it (for package:// paths, add the folder that holds the "
-                "package with --package-dir or to ROS_PACKAGE_PATH)",
+                "package with --package-dir, package_dirs in Python, or to ROS_PACKAGE_PATH)",
                 match.group(1),
                 robot.name,
                 kind,

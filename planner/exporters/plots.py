@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..io import atomic_path
+from ..trajectory import ORDER_NAMES
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -56,7 +57,7 @@ def export_plots(result: PlanResult, out_dir: str | os.PathLike) -> list[Path]:
     out = Path(out_dir)
     out.mkdir(exist_ok=True)
     problem = result.plan.problem
-    order = {3: "cubic", 5: "quintic"}.get(problem.order, f"order{problem.order}")
+    order = ORDER_NAMES.get(problem.order, f"order{problem.order}")
     stem = f"{problem.robot.name}-{order}"
     figures = {
         "joint-angles": joint_figure(result, "position"),
@@ -94,8 +95,8 @@ def _new_figure(rows: int, title: str) -> tuple[Figure, list]:
 
 def _title(result: PlanResult, what: str) -> str:
     problem = result.plan.problem
-    order = {3: "cubic", 5: "quintic"}.get(problem.order, f"order {problem.order}")
-    return f"{problem.robot.name}, {order} reference, T_f = {result.duration:.4f} s: {what}"
+    order = ORDER_NAMES.get(problem.order, f"order {problem.order}")
+    return f"{problem.robot.name}, {order} reference, T_f = {result.t_f:.4f} s: {what}"
 
 
 def _dof_units(result: PlanResult) -> list[str]:
@@ -137,7 +138,7 @@ def joint_figure(result: PlanResult, quantity: str) -> Figure:
         bounds = _bounds(quantity, lim, k)
         for i, b in enumerate(bounds):
             ax.axhline(b, label="limit" if i == 0 else None, **_LIMIT)
-        ax.axvline(result.duration, label="T_f (end of the reference)", **_TF)
+        ax.axvline(result.t_f, label="T_f (end of the reference)", **_TF)
         name = lim.names[k]
         if active.joint == name and active.quantity == quantity:
             at = int(np.clip(np.searchsorted(ro.t, active.time), 0, len(ro.t) - 1))
@@ -181,7 +182,7 @@ def end_effector_figure(result: PlanResult) -> Figure:
     for i, ax in enumerate(axes):
         ax.plot(ro.t, z_d[:, i], "--", color="#c2188f", linewidth=1.3, label="reference")
         ax.plot(ro.t, z[:, i], color="#202020", linewidth=1.1, label="simulated")
-        ax.axvline(result.duration, label="T_f (end of the reference)", **_TF)
+        ax.axvline(result.t_f, label="T_f (end of the reference)", **_TF)
         ax.set_ylabel(f"{task.components[i]} [{task.units[i]}]")
     _figure_legend(fig, axes)
     axes[-1].set_xlabel("time t [s]")
@@ -197,7 +198,7 @@ def convergence_figure(result: PlanResult) -> Figure:
     fig, (ax_t, ax_s) = _new_figure(2, _title(result, "GA convergence"))
     ax_t.plot(gen, best, "o-", markersize=4, linewidth=1.2, label="best feasible T_f of the GA")
     if result.search.polish_steps:
-        ax_t.axhline(result.duration, color="#2e7d32", linestyle="--", linewidth=1.0,
+        ax_t.axhline(result.t_f, color="#2e7d32", linestyle="--", linewidth=1.0,
                      label=f"after {result.search.polish_steps} bisection steps")
     ax_t.set_ylabel("T_f [s]")
     ax_t.legend(loc="upper right", fontsize=8)

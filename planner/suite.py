@@ -41,7 +41,9 @@ from .exceptions import (
     NoFeasiblePlan,
     PlannerError,
     UnknownName,
+    option,
 )
+from .trajectory import ORDER_NAMES
 
 SUITE = (
     "planar3",
@@ -56,7 +58,7 @@ SUITE = (
     "talos",
 )
 ORDERS = (3, 5)
-ORDER_NAMES = {3: "cubic", 5: "quintic"}
+PROG = "plan-compare"
 FILE_NAMES = {"markdown": "compare.md", "csv": "compare.csv", "chart": "compare.png"}
 
 Mapper = Callable[[Callable[["Job"], "Row"], Iterable["Job"]], Iterable["Row"]]
@@ -227,7 +229,7 @@ def _measure(result) -> dict[str, Any]:
     ro = result.rollout
     active = result.active
     return {
-        "t_f": float(result.duration),
+        "t_f": float(result.t_f),
         "active": f"{active.joint} {active.quantity}",
         "active_margin": float(active.margin),
         "effort_ratio": float(np.max(np.abs(ro.tau) / limits.effort)),
@@ -235,7 +237,7 @@ def _measure(result) -> dict[str, Any]:
         "position_error": float(ro.final_position_error),
         "orientation_error": float(ro.final_orientation_error),
         "simulations": int(problem.n_simulations),
-        "wall_time": float(result.wall_time),
+        "wall_time": float(result.wall_time_s),
     }
 
 
@@ -439,7 +441,7 @@ def write_outputs(rows: Sequence[Row], out_dir: str | Path, header: str = "") ->
 def get_argument_parser() -> argparse.ArgumentParser:
     """The parser of the ``compare`` command."""
     p = OneLineParser(
-        prog="compare",
+        prog=PROG,
         description=(
             "Plan the minimum motion time T_f of every robot's default task "
             "(planner/tasks/ROBOT.toml) for each polynomial order, and write a Markdown "
@@ -496,15 +498,24 @@ def get_argument_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _split(text: str, option: str) -> list[str]:
-    items = [t.strip() for t in text.split(",") if t.strip()]
-    if not items:
-        raise ConfigError(f"--{option} needs at least one value")
-    return list(dict.fromkeys(items))
+def suite_jobs(
+    robots: Sequence[str],
+    orders: Sequence[int] = ORDERS,
+    *,
+    population: int = 20,
+    generations: int = 20,
+    elites: int | None = None,
+    seed: int = 1,
+    bounds: bool = True,
+) -> list[Job]:
+    """The jobs of a suite, checked before anything runs.
 
-
-def jobs_from_args(args: argparse.Namespace) -> list[Job]:
-    """The jobs the parsed arguments ask for, checked before anything runs.
+    Args:
+        robots: robot names (planar3 or example-robot-data names).
+        orders: polynomial orders, 3 and/or 5.
+        population, generations, seed: GA settings of every job.
+        elites: elite individuals; default a quarter of the population, at least 1.
+        bounds: also compute the perfect-tracking bounds of each path.
 
     Raises:
         UnknownName: a robot name is unknown.
@@ -514,26 +525,49 @@ def jobs_from_args(args: argparse.Namespace) -> list[Job]:
     from .robots import available_robots
 
     known = set(available_robots())
-    robots = _split(args.robots, "robots")
     for name in robots:
         if name not in known:
-            raise UnknownName("robot in --robots", name, available_robots())
-    orders = []
-    for item in _split(args.orders, "orders"):
-        if item not in ("3", "5"):
-            raise ConfigError(f"--orders: unsupported order '{item}'; choose 3 or 5")
-        orders.append(int(item))
-    elites = args.elites if args.elites is not None else max(1, round(args.population / 4))
+            raise UnknownName(f"robot in {option('robots')}", name, available_robots())
+    for order in orders:
+        if order not in ORDER_NAMES:
+            raise ConfigError(f"{option('orders')}: unsupported order '{order}'; choose 3 or 5")
+    elites = max(1, round(population / 4)) if elites is None else elites
+    GASettings(population=population, generations=generations, elites=elites, seed=seed)
     overrides = {
-        "search.population": args.population,
-        "search.generations": args.generations,
+        "search.population": population,
+        "search.generations": generations,
         "search.elites": elites,
-        "search.seed": args.seed,
+        "search.seed": seed,
     }
-    GASettings(
-        population=args.population, generations=args.generations, elites=elites, seed=args.seed
+    return make_jobs(robots, orders, overrides, bounds=bounds)
+
+
+def jobs_from_args(args: argparse.Namespace) -> list[Job]:
+    """The jobs the parsed ``plan-compare`` arguments ask for (see :func:`suite_jobs`)."""
+    return suite_jobs(
+        _split(args.robots, "robots"),
+        _orders(args.orders),
+        population=args.population,
+        generations=args.generations,
+        elites=args.elites,
+        seed=args.seed,
+        bounds=not args.no_bounds,
     )
-    return make_jobs(robots, orders, overrides, bounds=not args.no_bounds)
+
+
+def _split(text: str, option_name: str) -> list[str]:
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items:
+        raise ConfigError(f"{option(option_name)} needs at least one value")
+    return list(dict.fromkeys(items))
+
+
+def _orders(text: str) -> list[int]:
+    items = _split(text, "orders")
+    bad = [i for i in items if i not in ("3", "5")]
+    if bad:
+        raise ConfigError(f"{option('orders')}: unsupported order '{bad[0]}'; choose 3 or 5")
+    return [int(i) for i in items]
 
 
 def select_mapper(args: argparse.Namespace) -> Mapper:
@@ -548,7 +582,7 @@ def select_mapper(args: argparse.Namespace) -> Mapper:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``compare``; returns the exit code."""
-    return run_guarded("compare", _run, argv)
+    return run_guarded(PROG, _run, argv)
 
 
 def _run(argv: list[str]) -> int:
@@ -574,7 +608,7 @@ def _run(argv: list[str]) -> int:
 
     rows = run_suite(jobs, mapper, progress)
     header = (
-        f"Generated by `compare {' '.join(argv)}` (cl-planner {__version__}); "
+        f"Generated by `{PROG} {' '.join(argv)}` (cl-planner {__version__}); "
         f"{len(rows)} jobs in {time.perf_counter() - start:.0f} s wall time."
     )
     written = write_outputs(rows, args.out, header)

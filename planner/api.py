@@ -1,0 +1,238 @@
+"""The library's entry points: :func:`plan`, :func:`build_plan`, :func:`compare`.
+
+::
+
+    import planner
+    result = planner.plan("urdf/planar3.urdf", order=5)
+    print(result.t_f, result.active)
+
+A robot is a URDF path, a robot name (``"planar3"``, ``"ur5"``, ...: its default task
+file applies, as with ``plan --robot``), a ``pinocchio.Model`` or a
+:class:`~planner.robot.RobotModel`. Every keyword mirrors a ``plan`` option
+(:mod:`planner.options`) with the same default; the ``plan`` command is a thin layer
+over these functions and gives the same T_f bit for bit.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pinocchio as pin
+
+from . import config
+from .exceptions import ConfigError, option
+from .optimizer import GenerationRecord
+from .options import BY_NAME, check_keywords
+from .result import PlanResult
+from .robot import RobotModel
+
+logger = logging.getLogger("planner")
+
+RobotLike = str | os.PathLike | pin.Model | RobotModel
+
+
+def _robot_layers(robot: RobotLike) -> tuple[list[dict[str, Any]], RobotModel | None]:
+    """Specification layers that load ``robot`` (its default task first), or a model."""
+    from .robots import LOCAL_ROBOTS, available_robots, registered_name, robot_layer
+
+    if isinstance(robot, RobotModel):
+        return [{"robot.name": robot.name}], robot
+    if isinstance(robot, pin.Model):
+        return [], None
+    if not isinstance(robot, (str, os.PathLike)):
+        raise ConfigError(
+            f"robot must be a URDF path, a robot name or a pinocchio.Model, "
+            f"not {type(robot).__name__}"
+        )
+    text = os.fspath(robot)
+    is_name = not os.path.exists(text) and os.sep not in text and not text.endswith(".urdf")
+    if is_name and (text in LOCAL_ROBOTS or text in available_robots()):
+        layer = robot_layer(text)
+        name = text
+    else:
+        if is_name:
+            from .exceptions import UnknownName
+
+            raise UnknownName("robot", text, available_robots())
+        layer = {"robot.urdf": text}
+        name = registered_name(text)
+    layers = []
+    task = config.task_file(name) if name else None
+    if task is not None:
+        layers.append({**config.load_toml(task), "robot.name": name})
+    layers.append(layer)
+    return layers, None
+
+
+def options_to_spec(options: Mapping[str, Any]) -> dict[str, Any]:
+    """Dotted specification keys from :func:`plan` keywords (already checked)."""
+    spec: dict[str, Any] = {}
+    for name, value in options.items():
+        if value is None or name in ("config", "progress", "workers"):
+            continue
+        if name == "limits":
+            spec["limits"] = {j: dict(v) for j, v in value.items()}
+        elif name == "package_dirs":
+            spec["robot.package_dirs"] = [str(d) for d in value]
+        elif name == "name":
+            spec["robot.name"] = str(value)
+        elif name == "components" and isinstance(value, str):
+            spec["robot.components"] = [c for c in value.split(",") if c.strip()]
+        else:
+            spec[BY_NAME[name].key] = value
+    return spec
+
+
+def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
+    """Resolve a robot and options into a :class:`~planner.config.Plan`, without searching.
+
+    Args:
+        robot: URDF path, robot name, ``pinocchio.Model`` or RobotModel; None takes
+            ``robot.urdf`` of the ``config`` file.
+        **options: the keywords of :func:`plan` except ``progress`` and ``workers``.
+
+    Raises:
+        TypeError: an unknown keyword (the message names the closest valid one).
+        InputError: a bad value (a subclass of :class:`~planner.exceptions.PlannerError`).
+    """
+    check_keywords(options, "planner.build_plan()")
+    user = config.load_toml(options["config"]) if options.get("config") is not None else {}
+    if robot is None:
+        robot = user.get("robot.urdf")
+        if robot is None:
+            raise ConfigError(
+                f"no robot given; give {option('urdf', 'PATH')} or {option('robot', 'NAME')}"
+            )
+    layers, model = _robot_layers(robot)
+    spec = config.merge(*layers, user, options_to_spec(options))
+    if options.get("package_dirs") is not None:
+        robot_dirs = next((x["robot.package_dirs"] for x in layers if "robot.package_dirs" in x), [])
+        spec["robot.package_dirs"] = [*map(str, options["package_dirs"]), *robot_dirs]
+    if isinstance(robot, pin.Model):
+        model = RobotModel.from_model(
+            robot,
+            name=spec.get("robot.name"),
+            frame=spec.get("robot.frame"),
+            base_frame=spec.get("robot.base_frame"),
+            locked={k: float(v) for k, v in spec.get("robot.lock", {}).items()},
+            limit_overrides=spec.get("limits", {}),
+        )
+    plan = config.build(spec, robot=model)
+    for note in plan.notes:
+        logger.info("%s", note)
+    return plan
+
+
+def default_workers(plan: config.Plan) -> int:
+    """Processes for the population: one per core on the Python backend, one when the
+    compiled kernel already spreads each generation over the cores."""
+    if plan.problem.backend.name == "compiled":
+        return 1
+    return os.cpu_count() or 1
+
+
+def plan(
+    robot: RobotLike | None = None,
+    *,
+    progress: Callable[[GenerationRecord], None] | None = None,
+    workers: int | None = None,
+    **options: Any,
+) -> PlanResult:
+    """Find the minimum motion time T_f of a robot's end-effector trajectory under closed-
+    loop control.
+
+    Args:
+        robot: URDF path, robot name (``"planar3"``, ``"ur5"``, ...), ``pinocchio.Model``
+            or :class:`~planner.robot.RobotModel`.
+        progress: called after every GA generation with a
+            :class:`~planner.optimizer.GenerationRecord`.
+        workers: processes evaluating the population; default: one per core on the
+            Python backend, one with the compiled kernel.
+        **options: the ``plan`` options in snake_case (``order``, ``q0``, ``goal``,
+            ``goal_q``, ``frame``, ``kp``, ``kd``, ``t_max``, ``population``, ``seed``,
+            ``backend``, ...; see ``docs/api.md``), plus ``config`` (a TOML file),
+            ``limits`` (``{joint: {quantity: value}}``), ``lock`` (``{joint: value}``),
+            ``package_dirs`` and ``name``.
+
+    Returns:
+        The best feasible T_f and its simulated motion.
+
+    Raises:
+        TypeError: an unknown keyword.
+        InputError: a bad robot, task or option value.
+        NoFeasiblePlan: no T_f in [t_min, t_max] passed; ``exc.result`` holds the
+            least-violating one.
+    """
+    from .solve import solve
+
+    check_keywords({**options, "progress": progress, "workers": workers})
+    resolved = build_plan(robot, **options)
+    n = default_workers(resolved) if workers is None else workers
+    return solve(resolved, progress=progress, workers=n)
+
+
+def compare(
+    robots: Sequence[str],
+    orders: Sequence[int] = (3, 5),
+    *,
+    population: int = 20,
+    generations: int = 20,
+    elites: int | None = None,
+    seed: int = 1,
+    bounds: bool = True,
+    mapper: Callable | None = None,
+    progress: Callable | None = None,
+) -> list:
+    """Plan every (robot, order) pair on the robots' default tasks.
+
+    Args:
+        robots: robot names with a default task file (``planner/tasks/NAME.toml``).
+        orders: polynomial orders, 3 and/or 5.
+        population, generations, seed: GA settings of every job.
+        elites: elite individuals; default a quarter of the population, at least 1.
+        bounds: also compute the TOPP-RA and open-loop bounds of each path.
+        mapper: ``mapper(fn, jobs)`` running the jobs (builtin ``map`` by default; see
+            :func:`planner.parallel.dask_mapper` for a cluster).
+        progress: called with (1-based count, row) as each row arrives.
+
+    Returns:
+        One :class:`planner.suite.Row` per job, robots outermost. A robot that cannot
+        be planned is a row with its reason, never an exception.
+    """
+    from .suite import run_suite, suite_jobs
+
+    jobs = suite_jobs(
+        list(robots),
+        [int(o) for o in orders],
+        population=population,
+        generations=generations,
+        elites=elites,
+        seed=seed,
+        bounds=bounds,
+    )
+    return run_suite(jobs, mapper or map, progress)
+
+
+def task_options(name: str) -> dict[str, Any]:
+    """The default task of a named robot as :func:`plan` keywords, to reuse on a model
+    loaded elsewhere: ``planner.plan(model, **planner.task_options("ur5"))``."""
+    path = config.task_file(name)
+    if path is None:
+        from .exceptions import UnknownName
+        from .robots import robots_with_default_task
+
+        raise UnknownName("robot with a default task", name, robots_with_default_task())
+    by_key = {o.key: o.name for o in BY_NAME.values() if o.key}
+    out: dict[str, Any] = {}
+    for key, value in config.load_toml(Path(path)).items():
+        if key == "limits":
+            out["limits"] = value
+        elif key == "robot.package_dirs":
+            out["package_dirs"] = value
+        elif key in by_key:
+            out[by_key[key]] = value
+    return out
