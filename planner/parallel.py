@@ -1,9 +1,10 @@
 """Evaluating the GA population in parallel, and running suites on a dask cluster.
 
 :class:`ProcessEvaluator` is an :data:`~planner.optimizer.Evaluator` backed by a pool
-of worker processes. Each worker rebuilds the plan from its picklable specification
-(:func:`planner.config.build` on ``plan.spec``) once, when the pool starts, and then
-simulates its share of every generation in lockstep
+of worker processes. Forked workers (Linux) inherit the parent's plan, so a plan built
+by hand from a ``pinocchio.Model`` runs in parallel too; spawned workers (elsewhere)
+rebuild it from its specification (:func:`planner.config.build` on ``plan.spec``). Each
+then simulates its share of every generation in lockstep
 (:meth:`~planner.problem.PlanningProblem.evaluate_many`). A generation is split by
 expected cost (T_f + settle time) so that the workers finish together.
 
@@ -67,17 +68,19 @@ def partition(costs: Sequence[float], n: int) -> list[list[int]]:
     return [sorted(g) for g in groups if g]
 
 
-def _init_worker(spec: dict[str, Any], q0: np.ndarray, goal: np.ndarray) -> None:
+def _init_worker(spec: dict[str, Any] | None, q0: np.ndarray, goal: np.ndarray) -> None:
+    """Worker start: forked workers already hold the parent's plan (``_PLAN``, set before
+    the fork); spawned ones rebuild it from its specification."""
     global _PLAN
-    from . import config
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends the pool
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the pool's terminate() must kill
-    plan = config.build(spec)
-    problem = plan.problem
+    if spec is not None:
+        from . import config
+
+        _PLAN = config.build(spec)
+    problem = _PLAN.problem
     if not (np.array_equal(problem.q0, q0) and np.array_equal(problem.goal.homogeneous, goal)):
         raise RuntimeError("a worker rebuilt a different problem from the plan specification")
-    _PLAN = plan
 
 
 def _evaluate_chunk(durations: list[float]):
@@ -96,7 +99,7 @@ class ProcessEvaluator:
     """GA evaluator over ``workers`` processes (use as a context manager, or close()).
 
     Args:
-        plan: the resolved plan; ``plan.spec`` must rebuild it (:func:`config.build`).
+        plan: the resolved plan (where workers are spawned, ``plan.spec`` must rebuild it).
         workers: number of worker processes (>= 1).
     """
 
@@ -106,10 +109,16 @@ class ProcessEvaluator:
         method = "fork" if sys.platform.startswith("linux") else "spawn"
         ctx = mp.get_context(method)
         problem = plan.problem
+        global _PLAN
+        _PLAN = plan  # inherited by forked workers, so a plan built by hand runs too
         self._pool = ctx.Pool(
             self.workers,
             initializer=_init_worker,
-            initargs=(dict(plan.spec), problem.q0, problem.goal.homogeneous),
+            initargs=(
+                None if method == "fork" else dict(plan.spec),
+                problem.q0,
+                problem.goal.homogeneous,
+            ),
         )
 
     def __call__(self, durations: Iterable[float]) -> list[tuple[float, np.ndarray]]:
@@ -130,8 +139,10 @@ class ProcessEvaluator:
 
     def close(self) -> None:
         """Stop the worker processes."""
+        global _PLAN
         self._pool.terminate()
         self._pool.join()
+        _PLAN = None
 
     def __enter__(self) -> ProcessEvaluator:
         return self

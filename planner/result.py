@@ -54,7 +54,7 @@ class PlanResult:
     t_f: float
     feasible: bool
     active: Margin
-    margins: tuple[Margin, ...]
+    margins: tuple[Margin, ...] = field(repr=False)
     backend: str
     wall_time_s: float
     t: np.ndarray = field(repr=False)
