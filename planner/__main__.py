@@ -16,8 +16,12 @@ from .cli_errors import OneLineParser, print_stdout, run_guarded
 from .exceptions import EXIT_OK, ConfigError
 from .options import OPTIONS, Option, help_text
 
-_GROUPS = {"robot": "robot", "task": "task", "controller and simulation": "controller and simulation",
-           "search": "search (genetic algorithm)"}
+_GROUPS = {
+    "robot": "robot",
+    "task": "task",
+    "controller and simulation": "controller and simulation",
+    "search": "search (genetic algorithm)",
+}
 
 
 def _add_option(group: argparse._ArgumentGroup, o: Option) -> None:

@@ -110,7 +110,9 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
     layers, model = _robot_layers(robot)
     spec = config.merge(*layers, user, options_to_spec(options))
     if options.get("package_dirs") is not None:
-        robot_dirs = next((x["robot.package_dirs"] for x in layers if "robot.package_dirs" in x), [])
+        robot_dirs = next(
+            (x["robot.package_dirs"] for x in layers if "robot.package_dirs" in x), []
+        )
         spec["robot.package_dirs"] = [*map(str, options["package_dirs"]), *robot_dirs]
     if isinstance(robot, pin.Model):
         model = RobotModel.from_model(

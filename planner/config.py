@@ -212,7 +212,9 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
     notes: list[str] = []
     if robot is None:
         if not spec.get("robot.urdf"):
-            raise ConfigError(f"no robot given; give {option('urdf', 'PATH')} or {option('robot', 'NAME')}")
+            raise ConfigError(
+                f"no robot given; give {option('urdf', 'PATH')} or {option('robot', 'NAME')}"
+            )
         robot = RobotModel.from_urdf(
             spec["robot.urdf"],
             frame=spec.get("robot.frame"),
@@ -222,9 +224,13 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
             package_dirs=spec.get("robot.package_dirs"),
         )
     if spec.get("task.q0") is not None and spec.get("task.start_pose") is not None:
-        raise ConfigError(f"give the start either as {option('q0')} or as {option('start_pose')}, not both")
+        raise ConfigError(
+            f"give the start either as {option('q0')} or as {option('start_pose')}, not both"
+        )
     if spec.get("task.goal") is not None and spec.get("task.goal_q") is not None:
-        raise ConfigError(f"give the goal either as {option('goal')} or as {option('goal_q')}, not both")
+        raise ConfigError(
+            f"give the goal either as {option('goal')} or as {option('goal_q')}, not both"
+        )
     if spec.get("robot.name"):
         robot.name = str(spec["robot.name"])
         if task_file(robot.name):
@@ -326,7 +332,9 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         value = spec.get(f"task.{key}")
         boundary[key] = None if value is None else _floats(value, key, task.dim, task.components)
     if order == 3 and (boundary["a0"] is not None or boundary["af"] is not None):
-        raise ConfigError(f"boundary accelerations ({option('a0')}/{option('af')}) need {option('order')} 5")
+        raise ConfigError(
+            f"boundary accelerations ({option('a0')}/{option('af')}) need {option('order')} 5"
+        )
     from . import _kernel  # TEMP until the backends merge
 
     _kernel.set_backend(spec["simulation.backend"])

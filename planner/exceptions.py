@@ -217,7 +217,8 @@ class UnstableGains(InputError):
         super().__init__(
             f"the closed loop diverges at t = {time:.3g} s even for the slowest motion "
             f"(T_f = t-max = {duration:g} s): gains up to Kp = {kp:g}, Kd = {kd:g} are too "
-            f"high for the {rate:g} Hz controller rate; lower {option('kp')}/{option('kd')} or raise {option('rate')}"
+            f"high for the {rate:g} Hz controller rate; lower {option('kp')}/{option('kd')} "
+            f"or raise {option('rate')}"
         )
 
 

@@ -150,6 +150,7 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
     if robot.nv >= 6:
         return COMPONENTS
     raise ConfigError(
-        f"cannot infer the task components of this {robot.nv}-DOF arm; give {option('components')}, "
+        f"cannot infer the task components of this {robot.nv}-DOF arm; give "
+        f"{option('components')}, "
         f"a comma-separated subset of {','.join(COMPONENTS)}"
     )

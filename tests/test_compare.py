@@ -10,6 +10,7 @@ import pickle
 import pytest
 
 from planner import config
+from planner.robots import robot_layer
 from planner.suite import (
     CSV_COLUMNS,
     FILE_NAMES,
@@ -24,7 +25,6 @@ from planner.suite import (
     run_job,
     run_suite,
 )
-from planner.robots import robot_layer
 
 SMALL = ["--population", "6", "--generations", "3", "--seed", "3"]
 SUBSET = ["--robots", "planar3,ur5", "--orders", "5", *SMALL]

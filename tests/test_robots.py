@@ -11,7 +11,6 @@ import pinocchio as pin
 import pytest
 
 from planner import config
-from planner.suite import SUITE
 from planner.exceptions import FloatingBaseError, UnknownName
 from planner.robots import (
     available_robots,
@@ -20,6 +19,7 @@ from planner.robots import (
     robot_layer,
     robots_with_default_task,
 )
+from planner.suite import SUITE
 
 PLANNED = [n for n in SUITE if config.task_file(n) is not None]
 SPATIAL = [n for n in PLANNED if n != "planar3"]

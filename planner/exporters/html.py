@@ -141,7 +141,8 @@ def choose_geometry(robot: RobotModel, geometry: str | None) -> tuple[str, pin.G
     """
     if geometry is not None and geometry not in GEOMETRY_KINDS:
         raise ConfigError(
-            f"{option('html_geometry')} '{geometry}' is not known; choose {' or '.join(GEOMETRY_KINDS)}"
+            f"{option('html_geometry')} '{geometry}' is not known; choose "
+            f"{' or '.join(GEOMETRY_KINDS)}"
         )
     if geometry is not None:
         chosen = load_geometry(robot, geometry)
