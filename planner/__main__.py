@@ -13,7 +13,7 @@ from typing import Any
 
 from . import __version__
 from .cli_errors import OneLineParser, print_stdout, run_guarded
-from .exceptions import EXIT_OK, ConfigError
+from .exceptions import EXIT_OK, ConfigError, render
 from .options import OPTIONS, Option, help_text
 
 _GROUPS = {
@@ -195,7 +195,7 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
     plan = build_plan(getattr(args, "robot", None) or getattr(args, "urdf", None), **kw)
     if not quiet:
         for note in plan.notes:
-            print(f"note: {note}", file=sys.stderr)
+            print(f"note: {render(note, cli=True)}", file=sys.stderr)
     n = default_workers(plan) if workers is None else workers
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
         result = solve(plan, progress=progress, workers=n)

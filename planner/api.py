@@ -24,7 +24,7 @@ from typing import Any
 import pinocchio as pin
 
 from . import config
-from .exceptions import ConfigError, option
+from .exceptions import ConfigError, option, render
 from .optimizer import GenerationRecord
 from .options import BY_NAME, check_keywords
 from .result import PlanResult
@@ -125,7 +125,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
         )
     plan = config.build(spec, robot=model)
     for note in plan.notes:
-        logger.info("%s", note)
+        logger.info("%s", render(note))
     return plan
 
 

@@ -235,6 +235,12 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         robot.name = str(spec["robot.name"])
         if task_file(robot.name):
             notes.append(f"default task of '{robot.name}': planner/tasks/{robot.name}.toml")
+    if robot.auto_locked:
+        names = ", ".join(f"{j} = {v:g}" for j, v in robot.auto_locked.items())
+        notes.append(
+            f"joints that cannot move frame '{robot.frame_name}' are locked: {names} "
+            f"(lock them elsewhere with {option('lock', 'JOINT=VALUE')})"
+        )
     no_task = "" if task_file(robot.name) else f" (no default task for '{robot.name}')"
     lim = robot.limits
 

@@ -124,32 +124,52 @@ class FloatingBaseError(InputError):
 
 
 class MissingLimit(InputError):
-    """A joint has no usable velocity, effort or position limit.
+    """One or more joints have no usable velocity, effort or position limit.
 
     Attributes:
-        joint: joint name.
-        quantity: the first missing quantity ("effort", "velocity", "lower", "upper").
-        quantities: every missing quantity.
-        value: the unusable value found (zero, negative or infinite), None if absent.
+        joint: the first joint named.
+        quantity: its first missing quantity ("effort", "velocity", "lower", "upper").
+        quantities: every missing quantity of that joint.
+        value: the unusable value found for it (zero, negative or infinite; or a text such
+            as "an empty range [0, 0]"), None if absent.
+        problems: every (joint, quantities, value) found, in joint order.
     """
 
     def __init__(
-        self, joint: str, quantity: str | Sequence[str], value: float | None = None
+        self,
+        joint: str,
+        quantity: str | Sequence[str],
+        value: float | None = None,
+        more: Sequence[tuple[str, Sequence[str], float | None]] = (),
     ):
         names = [quantity] if isinstance(quantity, str) else list(quantity)
         self.joint = joint
         self.quantity = names[0]
         self.quantities = names
         self.value = value
-        missing = value is None or not math.isfinite(value)
-        found = "missing" if missing else f"{value:g}"
-        what = names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
-        plural = "limits are" if len(names) > 1 else "limit is"
-        flags = " ".join(option("limit", f"{joint}.{q}=VALUE") for q in names)
+        self.problems = [(joint, names, value), *((j, list(q), v) for j, q, v in more)]
+        parts, flags = [], []
+        for j, qs, v in self.problems:
+            if isinstance(v, str):
+                found = v
+            else:
+                found = "missing" if v is None or not math.isfinite(v) else f"{v:g}"
+            what = qs[0] if len(qs) == 1 else ", ".join(qs[:-1]) + " and " + qs[-1]
+            plural = "limits are" if len(qs) > 1 else "limit is"
+            parts.append(f"joint '{j}': {what} {plural} {found}")
+            flags += [option("limit", f"{j}.{q}=VALUE") for q in qs]
+        several = len(flags) > 1
         super().__init__(
-            f"joint '{joint}': {what} {plural} {found}; give "
-            f"{'them' if len(names) > 1 else 'it'} in the URDF <limit> tag or with {flags}"
+            f"{'; '.join(parts)}; give {'them' if several else 'it'} in the URDF <limit> "
+            f"tag{'s' if len(self.problems) > 1 else ''} or with {' '.join(flags)}"
         )
+
+    @classmethod
+    def raise_all(cls, problems: Sequence[tuple[str, Sequence[str], float | None]]) -> None:
+        """Raise one exception naming every (joint, quantities, value) problem, if any."""
+        if problems:
+            (joint, quantities, value), *more = problems
+            raise cls(joint, list(quantities), value, more)
 
 
 class UnknownName(InputError):

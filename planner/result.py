@@ -14,6 +14,7 @@ import numpy as np
 from . import __version__
 from .config import Plan
 from .constraints import DIVERGED, Feasibility, Margin
+from .exceptions import render
 from .optimizer import SearchResult
 from .simulator import Rollout
 from .trajectory import ORDER_NAMES
@@ -97,7 +98,7 @@ class PlanResult:
             z_d=rollout.z_d,
             joint_names=tuple(problem.robot.dof_names),
             components=tuple(problem.task.components),
-            notes=list(plan.notes),
+            notes=[render(n) for n in plan.notes],
             plan=plan,
             search=search,
             rollout=rollout,

@@ -97,6 +97,7 @@ class RobotModel:
     q_lock_reference: np.ndarray | None = None
     base_frame: str = "world"
     base_placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
+    auto_locked: dict[str, float] = field(default_factory=dict)
     data: pin.Data = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -147,7 +148,9 @@ class RobotModel:
         except (OSError, UnicodeDecodeError) as exc:
             raise URDFError(path, f"cannot read it as UTF-8 text ({exc})") from None
         overrides = _check_overrides(limit_overrides or {})
-        xml, robot_name, joint_types = _prepare_xml(path, text, overrides, allow_floating)
+        xml, robot_name, joint_types, mimics = _prepare_xml(
+            path, text, overrides, allow_floating
+        )
         full_model = _build_pinocchio_model(path, xml)
         pkg = list(package_dirs or [])
         pkg.append(str(Path(path).resolve().parent))
@@ -162,6 +165,7 @@ class RobotModel:
             base_frame=base_frame,
             locked=dict(locked or {}),
             overrides=overrides,
+            mimics=mimics,
         )
 
     @classmethod
@@ -224,14 +228,28 @@ class RobotModel:
         base_frame: str | None,
         locked: dict[str, float],
         overrides: Mapping[str, Mapping[str, float]],
+        mimics: Mapping[str, str] | None = None,
     ) -> RobotModel:
         for unknown in set(overrides) - set(joint_types):
             raise UnknownName("joint in a limit override", unknown, list(joint_types))
         model, lock_ids, q_ref = _lock_joints(full_model, locked)
-        limits = _collect_limits(model, joint_types, overrides)
         frame_name, frame_id = _resolve_frame(model, frame)
+        idle = _idle_joints(model, frame_id, overrides)
+        if idle:
+            locked = {**locked, **idle}
+            model, lock_ids, q_ref = _lock_joints(full_model, locked)
+            frame_id = [f.name for f in model.frames].index(frame_name)
+        for joint, mimicked in (mimics or {}).items():
+            if model.existJointName(joint):
+                raise ConfigError(
+                    f"joint '{joint}' mimics joint '{mimicked}' (<mimic>), which Pinocchio "
+                    f"ignores, and it moves frame '{frame_name}'; lock it with "
+                    f"{option('lock', f'{joint}=VALUE')} or remove the <mimic> tag"
+                )
+        limits = _collect_limits(model, joint_types, overrides)
+        _check_inertia(model, path or name)
         base_name, base_placement = _resolve_base(model, base_frame)
-        return cls(
+        robot = cls(
             name=name,
             urdf_path=path,
             urdf_xml=xml,
@@ -246,7 +264,9 @@ class RobotModel:
             q_lock_reference=q_ref,
             base_frame=base_name,
             base_placement=base_placement,
+            auto_locked=idle,
         )
+        return robot
 
     # --------------------------------------------------------------- properties
     @property
@@ -339,7 +359,7 @@ class RobotModel:
 
     def joint_axes(self, q: np.ndarray) -> list[tuple[str, np.ndarray]]:
         """Kind ("revolute" or "prismatic") and unit axis in the base frame of every DOF."""
-        J = pin.computeJointJacobians(self.model, self.data, q)
+        J = np.reshape(pin.computeJointJacobians(self.model, self.data, q), (6, self.nv))
         R_base_T = self.base_placement.rotation.T
         out = []
         for k in range(self.nv):
@@ -376,10 +396,11 @@ def _check_overrides(overrides: Mapping[str, Mapping[str, float]]) -> dict[str, 
 
 def _prepare_xml(
     path: str, text: str, overrides: Mapping[str, Mapping[str, float]], allow_floating: bool
-) -> tuple[str, str, dict[str, str]]:
+) -> tuple[str, str, dict[str, str], dict[str, str]]:
     """Check the URDF's structure and patch missing ``<limit>`` tags from overrides.
 
-    Returns the XML text, the robot name and the type of every joint.
+    Returns the XML text, the robot name, the type of every joint and the joint each
+    ``<mimic>`` joint follows.
     """
     try:
         root = ET.fromstring(text)
@@ -390,15 +411,26 @@ def _prepare_xml(
     links = {e.get("name") for e in root.findall("link")}
     if not links:
         raise URDFError(path, "it has no <link> elements")
+    _check_inertials(path, root)
     joint_types: dict[str, str] = {}
-    children = set()
+    parent_joint: dict[str, str] = {}
+    mimics: dict[str, str] = {}
+    problems: list = []
     for joint in root.findall("joint"):
         name = joint.get("name") or "?"
         kind = joint.get("type") or "?"
         joint_types[name] = kind
         child = joint.find("child")
         if child is not None:
-            children.add(child.get("link"))
+            link = child.get("link")
+            if link in parent_joint:
+                raise URDFError(
+                    path,
+                    f"link '{link}' has two parents (joints '{parent_joint[link]}' and "
+                    f"'{name}'): a closed kinematic loop, which this planner cannot simulate; "
+                    "remove one of the joints",
+                )
+            parent_joint[str(link)] = name
         for end in ("parent", "child"):
             tag = joint.find(end)
             if tag is not None and tag.get("link") not in links:
@@ -409,23 +441,29 @@ def _prepare_xml(
             raise FloatingBaseError(name, kind)
         if kind not in _SUPPORTED_JOINTS | {"floating", "planar"}:
             raise URDFError(path, f"joint '{name}' has unknown type '{kind}'")
-        _complete_limit_tag(joint, name, kind, overrides.get(name, {}))
-    roots = links - children
+        mimic = joint.find("mimic")
+        if mimic is not None:
+            mimics[name] = str(mimic.get("joint"))
+        problems += _complete_limit_tag(joint, name, kind, overrides.get(name, {}))
+    MissingLimit.raise_all(problems)
+    roots = links - set(parent_joint)
     if len(roots) != 1:
         raise URDFError(path, f"expected one root link, found {sorted(map(str, roots))}")
     xml = ET.tostring(root, encoding="unicode")
-    return xml, root.get("name") or Path(path).stem, joint_types
+    return xml, root.get("name") or Path(path).stem, joint_types, mimics
 
 
 def _complete_limit_tag(
     joint: ET.Element, name: str, kind: str, given: Mapping[str, float]
-) -> None:
-    """Fill a joint's missing ``<limit>`` values from the overrides ``given``, or raise
-    :class:`MissingLimit` naming every value that is still missing (urdfdom's own error
-    for a ``<limit>`` without effort or velocity does not say how to fix it, and
-    Pinocchio rejects a negative one without saying which)."""
+) -> list[tuple[str, list[str], float | None]]:
+    """Fill a joint's missing ``<limit>`` values from the overrides ``given``, and return
+    the values still missing or unusable as (joint, quantities, value) for
+    :class:`MissingLimit` (urdfdom's own error for a ``<limit>`` without effort or velocity
+    does not say how to fix it, and Pinocchio rejects a negative one without saying
+    which)."""
     if kind not in ("revolute", "prismatic", "continuous"):
-        return
+        return []
+    problems: list[tuple[str, list[str], float | None]] = []
     limit = joint.find("limit")
     for q in ("velocity", "effort"):
         raw = None if limit is None else limit.get(q)
@@ -442,20 +480,54 @@ def _complete_limit_tag(
                 f"or give {option('limit', f'{name}.{q}=VALUE')}"
             ) from None
         if value < 0 or math.isnan(value):
-            raise MissingLimit(name, q, value)
+            problems.append((name, [q], value))
     if limit is not None or kind == "continuous":
         needed = ("velocity", "effort")
     else:
         needed = ("lower", "upper", "velocity", "effort")
     present = {} if limit is None else limit.attrib
     missing = [q for q in needed if q not in present and q not in given]
-    if missing:
-        raise MissingLimit(name, missing)
+    if missing or problems:
+        return problems + ([(name, missing, None)] if missing else [])
     if limit is None:
         limit = ET.SubElement(joint, "limit")
     for q in needed:
         if q not in present:
             limit.set(q, repr(float(given[q])))
+    return []
+
+
+def _check_inertials(path: str, root: ET.Element) -> None:
+    """Refuse what urdfdom lets through: a NaN, infinite or negative mass (NaN becomes 0)
+    and non-finite inertia values, naming the link."""
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        name = link.get("name")
+        mass = inertial.find("mass")
+        raw = None if mass is None else mass.get("value")
+        if raw is not None:
+            try:
+                m = float(raw)
+            except ValueError:
+                m = math.nan
+            if not math.isfinite(m) or m < 0:
+                raise URDFError(
+                    path,
+                    f"link '{name}' has mass {raw!r}; give a finite mass >= 0 [kg] in its "
+                    "<inertial><mass value=...>",
+                )
+        tensor = inertial.find("inertia")
+        for key, raw in ({} if tensor is None else tensor.attrib).items():
+            try:
+                finite = math.isfinite(float(raw))
+            except ValueError:
+                finite = False
+            if not finite:
+                raise URDFError(
+                    path, f"link '{name}': inertia {key}={raw!r} is not a finite number [kg m^2]"
+                )
 
 
 def _validate_with_yourdfpy(path: str, text: str) -> None:
@@ -516,6 +588,61 @@ def _capture_fd2(sink: io.StringIO):
             sink.write(tmp.read().decode(errors="replace"))
 
 
+def _idle_joints(
+    model: pin.Model, frame_id: int, overrides: Mapping[str, Mapping[str, float]]
+) -> dict[str, float]:
+    """Movable joints that cannot move the frame (not among its ancestors), each with the
+    value it is locked at: 0, or mid-range where 0 is outside its limits."""
+    moving = set()
+    j = model.frames[frame_id].parentJoint
+    while j > 0:
+        moving.add(j)
+        j = model.parents[j]
+    idle = {}
+    for j in range(1, model.njoints):
+        if j in moving or model.joints[j].nv != 1:
+            continue
+        name = model.names[j]
+        value = 0.0
+        if model.joints[j].nq == 1:
+            iq = model.idx_qs[j]
+            lo = overrides.get(name, {}).get("lower", float(model.lowerPositionLimit[iq]))
+            hi = overrides.get(name, {}).get("upper", float(model.upperPositionLimit[iq]))
+            if math.isfinite(lo) and math.isfinite(hi) and not lo <= 0.0 <= hi:
+                value = 0.5 * (lo + hi)
+        idle[name] = value
+    return idle
+
+
+def _check_inertia(model: pin.Model, source: str) -> None:
+    """Refuse a model whose joint-space inertia M(q) is singular at the neutral
+    configuration (a joint that moves no mass, such as a zero-mass last link): ABA would
+    divide by zero and every run would diverge."""
+    data = model.createData()
+    with np.errstate(all="ignore"):
+        M = pin.crba(model, data, pin.neutral(model))
+    M = np.triu(M) + np.triu(M, 1).T
+    diag = np.diag(M)
+    scale = max(1.0, float(np.max(np.abs(diag)))) if diag.size else 1.0
+    dof = [j for j in range(1, model.njoints) if model.joints[j].nv == 1]
+    for k, j in enumerate(dof):
+        if not diag[k] > 1e-12 * scale:
+            child = [f.name for f in model.frames if f.parentJoint == j and f.type == pin.BODY]
+            link = f" (link '{child[0]}' and the links after it)" if child else ""
+            raise URDFError(
+                source,
+                f"joint '{model.names[j]}' moves no mass{link}: zero mass or inertia about "
+                "its axis makes the dynamics singular; give those links an <inertial> with "
+                "positive mass and inertia, or lock the joint",
+            )
+    if diag.size and not np.linalg.eigvalsh(M)[0] > 1e-12 * scale:
+        raise URDFError(
+            source,
+            "the joint-space inertia matrix is singular at the neutral configuration; give "
+            "every moving link positive mass and inertia",
+        )
+
+
 def _lock_joints(
     model: pin.Model, locked: Mapping[str, float]
 ) -> tuple[pin.Model, list[int], np.ndarray | None]:
@@ -547,6 +674,7 @@ def _collect_limits(
     overrides: Mapping[str, Mapping[str, float]],
 ) -> JointLimits:
     names, lower, upper, vel, eff = [], [], [], [], []
+    problems: list = []
     for j in range(1, model.njoints):
         joint = model.joints[j]
         name = model.names[j]
@@ -564,22 +692,20 @@ def _collect_limits(
         e = o.get("effort", float(model.effortLimit[iv]))
         for quantity, value in (("velocity", v), ("effort", e)):
             if not (math.isfinite(value) and value > 0):
-                raise MissingLimit(name, quantity, value)
+                problems.append((name, [quantity], value))
         if joint.nq == 2:
             lo, hi = -math.inf, math.inf
         else:
             lo = o.get("lower", float(model.lowerPositionLimit[iq]))
             hi = o.get("upper", float(model.upperPositionLimit[iq]))
-            if lo >= hi:
-                raise ConfigError(
-                    f"joint '{name}': lower position limit {lo:g} is not below the upper "
-                    f"limit {hi:g}; fix the URDF or give {option('limit', f'{name}.lower=VALUE')}"
-                )
+            if not lo < hi:
+                problems.append((name, ["lower", "upper"], f"an empty range [{lo:g}, {hi:g}]"))
         names.append(name)
         lower.append(lo)
         upper.append(hi)
         vel.append(v)
         eff.append(e)
+    MissingLimit.raise_all(problems)
     if not names:
         raise ConfigError("the robot has no movable joint left")
     return JointLimits(tuple(names), np.array(lower), np.array(upper), np.array(vel), np.array(eff))

@@ -128,8 +128,10 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
     """Task components implied by the joint axes at configuration ``q``.
 
     All revolute axes parallel to one base axis (and prismatic axes perpendicular to
-    it) make a planar arm: (x, y, rz) for axes along z. An arm with six or more DOF
-    that is not planar gets all six components. Anything else is ambiguous.
+    it) make a planar arm: (x, y, rz) for axes along z, its first two position components
+    with two joints, the heading alone (rz) with one. An arm of prismatic joints along
+    base axes controls those axes. An arm with six or more DOF that is not planar gets
+    all six components. Anything else is ambiguous.
     """
     axes = robot.joint_axes(q)
     revolute = [a for kind, a in axes if kind == "revolute"]
@@ -142,15 +144,25 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
         if planar:
             k = int(np.argmax(np.abs(n)))
             if abs(abs(n[k]) - 1.0) < 1e-6:
+                first, second, heading = _PLANAR[k]
+                if robot.nv == 1:
+                    return (heading,)
+                if robot.nv == 2:
+                    return (first, second)
                 return _PLANAR[k]
             raise ConfigError(
                 f"the arm is planar with normal {np.round(n, 4).tolist()}, which is not a base "
-                f"axis; give {option('components')} or a {option('base_frame')} whose axis matches"
+                f"axis; give {option('components')} or a {option('base_frame')} whose axis "
+                "matches"
             )
+    elif prismatic:
+        along = [int(np.argmax(np.abs(a))) for a in prismatic]
+        aligned = all(abs(abs(a[k]) - 1.0) < 1e-6 for a, k in zip(prismatic, along, strict=True))
+        if aligned and len(set(along)) == len(along):
+            return tuple(COMPONENTS[k] for k in sorted(along))
     if robot.nv >= 6:
         return COMPONENTS
     raise ConfigError(
         f"cannot infer the task components of this {robot.nv}-DOF arm; give "
-        f"{option('components')}, "
-        f"a comma-separated subset of {','.join(COMPONENTS)}"
+        f"{option('components')}, a comma-separated subset of {','.join(COMPONENTS)}"
     )

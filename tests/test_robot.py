@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.exceptions import ConfigError, MissingLimit, UnknownName
+from planner.exceptions import ConfigError, MissingLimit, UnknownName, URDFError
 from planner.robot import RobotModel
 from planner.robots import resolve_robot
 from planner.task_space import COMPONENTS, infer_components
@@ -72,12 +72,14 @@ def test_panda_fingers_can_be_locked():
     src = resolve_robot("panda")
     with pytest.raises(ConfigError, match="with frame "):
         RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs)
-    full = RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs, frame="panda_hand")
-    fingers = [n for n in full.dof_names if "finger" in n]
-    assert fingers
+    # the fingers cannot move the hand frame: locked automatically (at 0, inside limits)
+    hand = RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs, frame="panda_hand")
+    fingers = ["panda_finger_joint1", "panda_finger_joint2"]
+    assert hand.auto_locked == dict.fromkeys(fingers, 0.0)
+    assert hand.nv == 7 and not set(fingers) & set(hand.dof_names)
     robot = RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs,
                                  locked={n: 0.02 for n in fingers})
-    assert robot.nv == full.nv - len(fingers) == 7
+    assert robot.nv == 7 and robot.auto_locked == {}
     assert infer_components(robot, robot.q_from_dofs(robot.neutral_dofs())) == COMPONENTS
 
 
@@ -86,9 +88,9 @@ def test_planar_arm_components_are_inferred(planar3):
 
 
 def test_planar_about_y_is_inferred(urdf_factory):
-    path = urdf_factory([{"axis": "0 1 0"}, {"axis": "0 1 0"}])
+    path = urdf_factory([{"axis": "0 1 0"}, {"axis": "0 1 0"}, {"axis": "0 1 0"}])
     robot = RobotModel.from_urdf(path)
-    assert infer_components(robot, robot.q_from_dofs([0.0, 0.0])) == ("x", "z", "ry")
+    assert infer_components(robot, robot.q_from_dofs([0.0, 0.0, 0.0])) == ("x", "z", "ry")
 
 
 def test_spatial_arm_with_few_joints_needs_components(urdf_factory):
@@ -105,3 +107,81 @@ def test_base_frame_must_be_fixed(planar3):
     q = robot.q_from_dofs([0.1, 0.2, 0.3])
     np.testing.assert_allclose(robot.frame_pose(q).translation,
                                planar3.frame_pose(q).translation)
+
+
+# ---------------------------------------------------------------- URDF content checks
+
+
+def _tweak(path, old, new):
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+@pytest.mark.parametrize("mass", ["nan", "-1", "inf"])
+def test_bad_mass_names_the_link(urdf_factory, mass):
+    path = _tweak(urdf_factory([{}, {}]), '<mass value="1"/>', f'<mass value="{mass}"/>')
+    with pytest.raises(URDFError, match=rf"link 'l1' has mass '{mass}'"):
+        RobotModel.from_urdf(path)
+
+
+def test_zero_mass_last_link_is_refused(urdf_factory):
+    path = urdf_factory([{}, {}])
+    text = path.read_text()
+    last = text.rindex("<inertial>")
+    end = text.index("</inertial>", last)
+    path.write_text(text[:last] + text[end + len("</inertial>"):])  # l2 without <inertial>
+    with pytest.raises(URDFError, match="joint 'j2' moves no mass .*link 'l2'"):
+        RobotModel.from_urdf(path)
+
+
+def test_link_with_two_parents_is_a_closed_loop(urdf_factory):
+    loop = ('<joint name="loop" type="fixed"><parent link="base"/><child link="l2"/>'
+            '</joint>')
+    path = urdf_factory([{}, {}], extra=loop)
+    with pytest.raises(URDFError, match="link 'l2' has two parents .*'j2' and 'loop'"):
+        RobotModel.from_urdf(path)
+
+
+def test_mimic_joint_on_the_chain_is_refused_and_lockable(urdf_factory):
+    path = _tweak(urdf_factory([{}, {}, {}]), '<joint name="j3" type="revolute">',
+                  '<joint name="j3" type="revolute"><mimic joint="j2" multiplier="1"/>')
+    with pytest.raises(ConfigError) as exc:
+        RobotModel.from_urdf(path)
+    assert "joint 'j3' mimics joint 'j2'" in str(exc.value)
+    assert "--lock j3=VALUE" in exc.value.cli_message()
+    assert RobotModel.from_urdf(path, locked={"j3": 0.0}).nv == 2
+
+
+def test_every_missing_limit_is_reported_at_once(urdf_factory):
+    path = urdf_factory([{"limit": {"lower": -1, "upper": 1, "velocity": 0, "effort": 5}},
+                         {"limit": None}, {"limit": {"lower": 0, "upper": 0, "velocity": 1,
+                                                     "effort": 0}}])
+    with pytest.raises(MissingLimit) as exc:
+        RobotModel.from_urdf(path)
+    text = exc.value.cli_message()
+    assert [p[0] for p in exc.value.problems] == ["j2"] or "j2" in text
+    with pytest.raises(MissingLimit) as exc:
+        RobotModel.from_urdf(path, limit_overrides={"j2": {"lower": -1, "upper": 1,
+                                                           "velocity": 1, "effort": 1}})
+    text = exc.value.cli_message()
+    for fragment in ("joint 'j1': velocity limit is 0", "joint 'j3': lower and upper limits "
+                     "are an empty range [0, 0]", "joint 'j3': effort limit is 0",
+                     "--limit j1.velocity=VALUE", "--limit j3.effort=VALUE"):
+        assert fragment in text
+
+
+@pytest.mark.parametrize(
+    "joints, expected",
+    [
+        ([{"axis": "0 0 1"}], ("rz",)),
+        ([{"axis": "0 0 1"}, {"axis": "0 0 1"}], ("x", "y")),
+        ([{"axis": "0 1 0"}, {"axis": "0 1 0"}], ("x", "z")),
+        ([{"type": "prismatic", "axis": "1 0 0"}, {"type": "prismatic", "axis": "0 0 1"}],
+         ("x", "z")),
+    ],
+)
+def test_components_of_one_and_two_joint_arms(urdf_factory, joints, expected):
+    robot = RobotModel.from_urdf(urdf_factory(joints))
+    assert infer_components(robot, robot.q_from_dofs(robot.neutral_dofs())) == expected
