@@ -17,6 +17,7 @@ from .constraints import DIVERGED, Feasibility, Margin
 from .exceptions import render
 from .optimizer import SearchResult
 from .simulator import Rollout
+from .tracking import Tracking, measure
 from .trajectory import ORDER_NAMES
 
 SCHEMA = "cl-planner/plan-result"
@@ -50,6 +51,7 @@ class PlanResult:
         search: the GA outcome.
         rollout: the recorded rollout behind the arrays.
         feasibility: its constraint checks.
+        tracking: arrival time and overshoot of the recorded motion.
     """
 
     t_f: float
@@ -71,6 +73,14 @@ class PlanResult:
     search: SearchResult = field(repr=False)
     rollout: Rollout = field(repr=False)
     feasibility: Feasibility = field(repr=False)
+    tracking: Tracking = field(repr=False)
+
+    @property
+    def arrival_time(self) -> float | None:
+        """Seconds from the start until the end effector is within the arrival tolerances
+        with every joint at rest, and stays so to the end of the horizon (None: it never
+        settles within the simulated horizon)."""
+        return self.tracking.arrival_time
 
     @classmethod
     def create(
@@ -103,6 +113,9 @@ class PlanResult:
             search=search,
             rollout=rollout,
             feasibility=feasibility,
+            tracking=measure(problem, rollout)
+            if not rollout.diverged and rollout.n_samples
+            else Tracking(None, {}, float("nan")),
         )
 
     def is_feasible(self) -> bool:
@@ -153,6 +166,15 @@ class PlanResult:
             f"active constraint: {a.joint} {a.quantity}, margin {100 * a.margin:.3g} % "
             f"at t = {a.time:.3f} s"
         )
+        tr = self.tracking
+        if tr.arrival_time is None:
+            arrival = "not arrived within the simulated horizon"
+        else:
+            arrival = f"{tr.arrival_time:.3f} s (T_f + {tr.arrival_time - self.t_f:.3f} s)"
+        over = ", ".join(
+            f"{c} {100 * v:.2f} %" for c, v in tr.overshoot.items() if math.isfinite(v)
+        )
+        lines.append(f"arrival: {arrival}; overshoot: {over or 'n/a'}")
         lines.append("reference (t in s):")
         lines += ["  " + s for s in self.polynomials()]
         lines.append("margins (fraction of the limit still free; peak / limit, time):")
@@ -231,6 +253,7 @@ class PlanResult:
                 "t_f": self.t_f,
                 "ga_t_f": _num(self.search.ga_best_duration),
                 "polish_steps": self.search.polish_steps,
+                **self.tracking.to_dict(),
                 "active": self.active.to_dict(),
                 "margins": [m.to_dict() for m in self.feasibility.margins],
                 "final_error": {
