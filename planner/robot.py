@@ -238,7 +238,7 @@ class RobotModel:
         if idle:
             locked = {**locked, **idle}
             model, lock_ids, q_ref = _lock_joints(full_model, locked)
-            frame_id = [f.name for f in model.frames].index(frame_name)
+            frame_id = _frame_index(model, frame_name)
         for joint, mimicked in (mimics or {}).items():
             if model.existJointName(joint):
                 raise ConfigError(
@@ -664,8 +664,32 @@ def _lock_joints(
         else:
             raise ConfigError(f"cannot lock joint '{name}': only 1-DOF joints can be locked")
         ids.append(j)
-    reduced = pin.buildReducedModel(model, ids, q_ref)
+    reduced = _reduce(model, ids, q_ref)
     return reduced, ids, q_ref
+
+
+_CLASH = "@link"
+
+
+def _reduce(model: pin.Model, ids: list[int], q_ref: np.ndarray) -> pin.Model:
+    """``pinocchio.buildReducedModel``, also when a link and a joint share a name (its
+    frame lookup by name then fails): such links are renamed for the call only."""
+    joints = set(model.names)
+    clash = [i for i, f in enumerate(model.frames) if f.type != pin.FrameType.JOINT
+             and f.name in joints]
+    if not clash:
+        return pin.buildReducedModel(model, ids, q_ref)
+    work = model.copy()
+    for i in clash:
+        frame = work.frames[i]
+        frame.name += _CLASH
+        work.frames[i] = frame
+    reduced = pin.buildReducedModel(work, ids, q_ref)
+    for i, frame in enumerate(reduced.frames):
+        if frame.name.endswith(_CLASH):
+            frame.name = frame.name[: -len(_CLASH)]
+            reduced.frames[i] = frame
+    return reduced
 
 
 def _collect_limits(
@@ -753,7 +777,14 @@ def _resolve_frame(model: pin.Model, frame: str | None) -> tuple[str, int]:
     names = [f.name for f in model.frames]
     if frame not in names:
         raise UnknownName("frame", frame, names)
-    return frame, names.index(frame)
+    return frame, _frame_index(model, frame)
+
+
+def _frame_index(model: pin.Model, name: str) -> int:
+    """Index of the frame ``name``; where a link and a joint share it, the link's."""
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    links = [i for i in matches if model.frames[i].type in (pin.BODY, pin.OP_FRAME)]
+    return (links or matches)[0]
 
 
 def _resolve_base(model: pin.Model, base_frame: str | None) -> tuple[str, pin.SE3]:

@@ -130,8 +130,9 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
     All revolute axes parallel to one base axis (and prismatic axes perpendicular to
     it) make a planar arm: (x, y, rz) for axes along z, its first two position components
     with two joints, the heading alone (rz) with one. An arm of prismatic joints along
-    base axes controls those axes. An arm with six or more DOF that is not planar gets
-    all six components. Anything else is ambiguous.
+    base axes controls those axes. A spatial arm with six or more DOF gets all six
+    components, one with three to five the position (x, y, z). Anything else is
+    ambiguous.
     """
     axes = robot.joint_axes(q)
     revolute = [a for kind, a in axes if kind == "revolute"]
@@ -162,6 +163,8 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
             return tuple(COMPONENTS[k] for k in sorted(along))
     if robot.nv >= 6:
         return COMPONENTS
+    if robot.nv >= 3:
+        return COMPONENTS[:3]
     raise ConfigError(
         f"cannot infer the task components of this {robot.nv}-DOF arm; give "
         f"{option('components')}, a comma-separated subset of {','.join(COMPONENTS)}"

@@ -1,6 +1,7 @@
 """Loading URDFs: limits, frames, continuous joints, locking, overrides."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from planner.exceptions import ConfigError, MissingLimit, UnknownName, URDFError
@@ -185,3 +186,20 @@ def test_every_missing_limit_is_reported_at_once(urdf_factory):
 def test_components_of_one_and_two_joint_arms(urdf_factory, joints, expected):
     robot = RobotModel.from_urdf(urdf_factory(joints))
     assert infer_components(robot, robot.q_from_dofs(robot.neutral_dofs())) == expected
+
+
+def test_a_link_and_a_joint_may_share_a_name(urdf_factory):
+    # so100's "gripper" is both a joint and a link: locking it used to fail in Pinocchio
+    path = _tweak(urdf_factory([{}, {}, {}]), '<link name="l3">', '<link name="j3">')
+    text = path.read_text().replace('<child link="l3"/>', '<child link="j3"/>').replace(
+        '<parent link="l3"/>', '<parent link="j3"/>')
+    path.write_text(text)
+    robot = RobotModel.from_urdf(path, locked={"j3": 0.1}, frame="j3")
+    assert robot.nv == 2
+    assert robot.model.frames[robot.frame_id].type == pin.FrameType.BODY
+
+
+def test_a_spatial_arm_with_three_to_five_joints_controls_position(urdf_factory):
+    robot = RobotModel.from_urdf(urdf_factory([{"axis": "0 0 1"}, {"axis": "0 1 0"},
+                                               {"axis": "0 1 0"}, {"axis": "1 0 0"}]))
+    assert infer_components(robot, robot.q_from_dofs(robot.neutral_dofs())) == ("x", "y", "z")
