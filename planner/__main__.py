@@ -199,7 +199,7 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
     n = default_workers(plan) if workers is None else workers
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
         result = solve(plan, progress=progress, workers=n)
-    print_stdout(result.summary())
+    print_stdout(result.summary(cli=True))
     if json_path:
         result.write_json(json_path)
         if not quiet:

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -24,7 +25,7 @@ else:  # pragma: no cover
 
 from .constraints import ArrivalTolerance
 from .controller import Gains
-from .exceptions import ConfigError, UnknownName, UnstableGains, option
+from .exceptions import ConfigError, PostureBeyondLimit, UnknownName, UnstableGains, option
 from .ik import solve_ik
 from .optimizer import GASettings
 from .problem import PlanningProblem
@@ -277,6 +278,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
             f"{robot.nv} values ({', '.join(lim.names)}) or {option('start_pose')}"
         )
     robot.check_within_limits(q0_dofs, "start configuration")
+    check_holding_torque(robot, q0_dofs, "start configuration")
     q0 = robot.q_from_dofs(q0_dofs)
     start = robot.frame_pose(q0)
     task = TaskSpace.create(comps, start.rotation)
@@ -302,6 +304,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
             "values"
         )
 
+    check_holding_torque(robot, goal_dofs, "goal configuration")
     gains = Gains.create(
         spec["controller.kp"],
         spec["controller.kd"],
@@ -356,6 +359,18 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         **boundary,
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs, notes)
+
+
+def check_holding_torque(robot: RobotModel, dofs: np.ndarray, what: str) -> None:
+    """Raise :class:`PostureBeyondLimit` when gravity alone needs more than a joint's effort
+    limit at ``dofs`` (one value per DOF, [rad] or [m])."""
+    q = robot.q_from_dofs(dofs)
+    g = np.reshape(pin.computeGeneralizedGravity(robot.model, robot.data, q), -1)
+    over = np.abs(g) > robot.limits.effort
+    if over.any():
+        k = int(np.argmax(np.abs(g) / robot.limits.effort))
+        raise PostureBeyondLimit(what, robot.dof_names[k], float(g[k]),
+                                 float(robot.limits.effort[k]))
 
 
 def check_stable(plan: Plan) -> None:

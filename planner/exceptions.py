@@ -199,6 +199,30 @@ class NotWithinLimits(InputError):
         )
 
 
+class PostureBeyondLimit(InputError):
+    """Holding the arm still at a configuration already needs more torque than a joint's
+    effort limit: no motion from (or to) there can be feasible.
+
+    Attributes:
+        what: "start configuration" or "goal configuration".
+        joint: the joint.
+        torque: the gravity torque needed there in [N·m] or [N].
+        limit: its effort limit.
+    """
+
+    def __init__(self, what: str, joint: str, torque: float, limit: float):
+        self.what = what
+        self.joint = joint
+        self.torque = torque
+        self.limit = limit
+        fix = option("q0") if what.startswith("start") else option("goal")
+        super().__init__(
+            f"{what}: holding the arm still there already needs {abs(torque):.4g} at joint "
+            f"'{joint}' against gravity, beyond its effort limit {limit:.4g}; choose another "
+            f"{fix} or raise the limit with {option('limit', f'{joint}.effort=VALUE')}"
+        )
+
+
 class UnreachablePose(InputError):
     """Inverse kinematics found no configuration within limits for a pose."""
 

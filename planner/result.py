@@ -14,8 +14,8 @@ import numpy as np
 from . import __version__
 from .config import Plan
 from .constraints import DIVERGED, Feasibility, Margin
-from .exceptions import render
-from .optimizer import SearchResult
+from .exceptions import option, render
+from .optimizer import GASettings, SearchResult
 from .simulator import Rollout
 from .tracking import Tracking, measure
 from .trajectory import ORDER_NAMES
@@ -74,6 +74,12 @@ class PlanResult:
     rollout: Rollout = field(repr=False)
     feasibility: Feasibility = field(repr=False)
     tracking: Tracking = field(repr=False)
+    raw_warnings: list[str] = field(default_factory=list, repr=False)
+
+    @property
+    def warnings(self) -> list[str]:
+        """Doubts about the answer (a T_f at an end of the search interval, ...)."""
+        return [render(w) for w in self.raw_warnings]
 
     @property
     def arrival_time(self) -> float | None:
@@ -116,6 +122,7 @@ class PlanResult:
             tracking=measure(problem, rollout)
             if not rollout.diverged and rollout.n_samples
             else Tracking(None, {}, float("nan")),
+            raw_warnings=edge_warnings(plan.search, float(search.best_duration)),
         )
 
     def is_feasible(self) -> bool:
@@ -147,7 +154,7 @@ class PlanResult:
         return self.plan.problem.reference(self.t_f).format(digits)
 
     # ------------------------------------------------------------------ text
-    def summary(self) -> str:
+    def summary(self, cli: bool = False) -> str:
         """A short human-readable report."""
         p = self.plan.problem
         lines = []
@@ -175,6 +182,7 @@ class PlanResult:
             f"{c} {100 * v:.2f} %" for c, v in tr.overshoot.items() if math.isfinite(v)
         )
         lines.append(f"arrival: {arrival}; overshoot: {over or 'n/a'}")
+        lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
         lines.append("reference (t in s):")
         lines += ["  " + s for s in self.polynomials()]
         lines.append("margins (fraction of the limit still free; peak / limit, time):")
@@ -254,6 +262,7 @@ class PlanResult:
                 "ga_t_f": _num(self.search.ga_best_duration),
                 "polish_steps": self.search.polish_steps,
                 **self.tracking.to_dict(),
+                "warnings": list(self.warnings),
                 "active": self.active.to_dict(),
                 "margins": [m.to_dict() for m in self.feasibility.margins],
                 "final_error": {
@@ -298,6 +307,26 @@ class PlanResult:
         from .io import atomic_write_text
 
         atomic_write_text(path, self.to_json())
+
+
+def edge_warnings(search: GASettings, t_f: float) -> list[str]:
+    """Warnings for a T_f within a polish step (or 0.1 %) of the search interval's ends:
+    the true minimum may lie outside it. Messages name options with
+    :func:`~planner.exceptions.option`."""
+    step = max(search.polish_resolution, 1e-3 * t_f)
+    out = []
+    if t_f - search.t_min <= step:
+        out.append(
+            f"T_f is at the lower end of the search interval ({option('t_min')} = "
+            f"{search.t_min:g} s): the limits may allow a shorter motion; lower "
+            f"{option('t_min')} and check the limits are real"
+        )
+    if search.t_max - t_f <= step:
+        out.append(
+            f"T_f is at the upper end of the search interval ({option('t_max')} = "
+            f"{search.t_max:g} s): only the slowest motions passed; raise {option('t_max')}"
+        )
+    return out
 
 
 def _diverged(rollout: Rollout) -> Margin:

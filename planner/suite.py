@@ -105,6 +105,9 @@ class Row:
         open_loop_bound: smallest T_f of the same polynomial with perfect tracking in [s].
         simulations: closed-loop simulations run by the search.
         wall_time: planning time (search and final rollout) in [s].
+        arrival_time: when the end effector has arrived and the arm is at rest, in [s]
+            from the start (None: not within the simulated horizon).
+        warning: doubts about a planned T_f (at an end of the search interval).
         error: exception class behind a skipped or failed row.
         reason: why the row is skipped, failed or infeasible, or why a bound is missing.
     """
@@ -124,6 +127,8 @@ class Row:
     open_loop_bound: float | None = None
     simulations: int | None = None
     wall_time: float | None = None
+    arrival_time: float | None = None
+    warning: str = ""
     error: str = ""
     reason: str = ""
 
@@ -238,6 +243,8 @@ def _measure(result) -> dict[str, Any]:
         "orientation_error": float(ro.final_orientation_error),
         "simulations": int(problem.n_simulations),
         "wall_time": float(result.wall_time_s),
+        "arrival_time": result.arrival_time,
+        "warning": "; ".join(result.warnings),
     }
 
 
@@ -284,6 +291,7 @@ TABLE_COLUMNS = (
     "DOF",
     "order",
     "T_f [s]",
+    "arrival [s]",
     "active constraint",
     "peak abs(tau)/tau_max",
     "peak abs(qdot)/qdot_max",
@@ -322,7 +330,7 @@ def markdown_table(rows: Sequence[Row]) -> str:
     lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "|" + "---|" * len(TABLE_COLUMNS)]
     for r in rows:
         if r.status == "planned":
-            status = "planned"
+            status = f"planned; warning: {_short(r.warning)}" if r.warning else "planned"
         else:
             why = _short(r.reason) if r.reason else ""
             status = f"{r.status}: {why}" if why else r.status
@@ -331,6 +339,7 @@ def markdown_table(rows: Sequence[Row]) -> str:
             _fmt(r.dof, "d"),
             ORDER_NAMES.get(r.order, str(r.order)),
             _fmt(r.t_f, ".4f"),
+            _fmt(r.arrival_time, ".3f"),
             r.active or "n/a",
             _fmt(r.effort_ratio, ".3f"),
             _fmt(r.velocity_ratio, ".3f"),

@@ -164,3 +164,21 @@ def test_help_defaults_come_from_the_defaults_table(capsys):
     for flag, key in (("--t-max", "search.t_max"), ("--kp", "controller.kp")):
         value = config.DEFAULTS[key]
         assert re.search(re.escape(flag) + r".*?\[default: " + f"{value:g}" + r"\]", text)
+
+
+def test_a_start_posture_beyond_an_effort_limit_is_an_input_error(urdf_factory):
+    weak = {"lower": -2, "upper": 2, "velocity": 3, "effort": 1}
+    path = urdf_factory([{"axis": "0 1 0", "limit": weak}, {"axis": "0 1 0", "limit": weak}])
+    with pytest.raises(planner.InputError) as exc:
+        planner.build_plan(path, components="x,z", q0=[0.0, 0.0], goal_q=[-0.3, 0.2])
+    assert "start configuration: holding the arm still there already needs" in str(exc.value)
+    assert exc.value.joint == "j1" and abs(exc.value.torque) > exc.value.limit == 1.0
+    assert "--limit j1.effort=VALUE" in exc.value.cli_message()
+
+
+def test_a_t_f_at_the_lower_end_of_the_interval_is_flagged():
+    r = planner.plan("planar3", order=5, population=8, generations=3, elites=2, t_min=1.6,
+                     t_max=3.0)
+    assert r.t_f == 1.6
+    assert any("lower end of the search interval (t_min = 1.6 s)" in w for w in r.warnings)
+    assert "--t-min" in r.summary(cli=True) and r.to_dict()["result"]["warnings"]
