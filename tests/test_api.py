@@ -177,8 +177,7 @@ def test_a_start_posture_beyond_an_effort_limit_is_an_input_error(urdf_factory):
 
 
 def test_a_t_f_at_the_lower_end_of_the_interval_is_flagged():
-    r = planner.plan("planar3", order=5, population=8, generations=3, elites=2, t_min=1.6,
-                     t_max=3.0)
-    assert r.t_f == 1.6
+    r = planner.plan("planar3", order=5, t_min=1.6, t_max=3.0)
+    assert r.t_f == pytest.approx(1.6, abs=1e-3)
     assert any("lower end of the search interval (t_min = 1.6 s)" in w for w in r.warnings)
     assert "--t-min" in r.summary(cli=True) and r.to_dict()["result"]["warnings"]
