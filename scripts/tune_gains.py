@@ -1,24 +1,11 @@
 """Recompute the controller gains of the default task files from the task-space inertia.
 
-The gains of ``planner/tasks/<robot>.toml`` for the spatial arms follow one rule
-(docs/robots.md, "Gains"). With exact gravity compensation the closed loop near a
-configuration is Lambda z'' + Kd z' + Kp e = 0 per task direction, Lambda =
-(J M^-1 J^T)^-1 the task-space inertia. Per component i:
-
-    Kp_i = Lambda_i w_i^2     [N/m] or [N m/rad]
-    Kd_i = 2 zeta Lambda_i w_i  [N s/m] or [N m s/rad]
-
-with zeta = 0.7, w_i = 40 rad/s to start with, and Lambda_i the geometric mean of the
-smallest and largest diagonal entry Lambda_ii over 21 equally spaced configurations of
-the joint line from ``q0`` to ``goal_q`` (in [kg] for x, y, z and [kg m^2] for rx, ry,
-rz). Kp and Kd are each rounded to two significant digits.
-
-Stability budget: the torque is held for one controller period h = 1 / rate [s] and the
-velocity update is explicit, so the mode of M^-1 (J^T Kd J + d N) with eigenvalue l
-[1/s] decays by the factor 1 - h l per tick (N = I - J^+ J, d the task file's null-space
-damping, present only on redundant arms). While the largest h l along the line exceeds
-0.8, the w of the component with the largest share Kd_i (J_i v)^2 / (v^T M v) of that
-mode (v its eigenvector) is multiplied by 0.95 and the rounded gains are recomputed.
+The gains of ``planner/tasks/<robot>.toml`` for the spatial arms follow one rule,
+:func:`planner.gains.auto_gains` (its module docstring and docs/robots.md, "Gains"):
+Kp_i = Lambda_i w_i^2, Kd_i = 2 zeta Lambda_i w_i with Lambda_i sampled along the joint
+line from ``q0`` to ``goal_q``, w lowered per component until h * l_max <= 0.8 at the
+task file's controller rate and null-space damping, both rounded to two significant
+digits. This script is its command line over the task files.
 
 ``--check`` recomputes the gains of every robot task file (all but planar3, whose gains
 are fitted to the paper by scripts/calibrate_gains.py) and prints them next to the file's
@@ -28,7 +15,7 @@ rounding tolerance), i.e. when it is that gain correctly rounded. ``--write`` pr
 ``[controller]`` table to paste into a task file; it never edits files.
 
 Exit codes: 0 every gain agrees (or ``--write`` printed), 1 a gain differs beyond the
-rounding tolerance, 2 bad input (unknown robot, unreadable task file).
+rounding tolerance, 2 bad input (unknown robot, unreadable task file, bad rule value).
 
 Examples::
 
@@ -40,162 +27,30 @@ Examples::
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import textwrap
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from planner import config
 from planner.cli_errors import print_stdout
-from planner.exceptions import EXIT_BAD_INPUT, ConfigError, PlannerError, UnknownName
-from planner.robot import RobotModel
+from planner.exceptions import ConfigError, PlannerError, UnknownName
+from planner.gains import (
+    DEFAULT_RULE,
+    GainCheck,
+    GainRule,
+    GainTuning,
+    auto_gains,
+    check_gains,
+)
 from planner.robots import robot_layer, robots_with_default_task
 
 EXIT_AGREE = 0
 EXIT_DIFFER = 1
 # planar3 holds the paper's fitted gains (scripts/calibrate_gains.py), not this rule.
 NOT_TUNED = ("planar3",)
-
-
-@dataclass(frozen=True)
-class Rule:
-    """The tuning rule of the task files.
-
-    Attributes:
-        omega: starting natural frequency of every component in [rad/s].
-        zeta: damping ratio [-].
-        budget: largest allowed h * l_max [-] (explicit damping diverges at 2).
-        step: factor applied to one component's omega per reduction step [-].
-        samples: configurations on the joint line q0 -> goal_q, ends included.
-        max_steps: reduction steps before giving up.
-        digits: significant digits of the written gains.
-    """
-
-    omega: float = 40.0
-    zeta: float = 0.7
-    budget: float = 0.8
-    step: float = 0.95
-    samples: int = 21
-    max_steps: int = 200
-    digits: int = 2
-
-
-@dataclass(frozen=True)
-class Sample:
-    """Dynamics at one configuration of the joint line.
-
-    Attributes:
-        s: line parameter in [0, 1] (0 = q0, 1 = goal_q).
-        M: joint-space inertia matrix, nv x nv, in [kg m^2] (revolute joints).
-        J: task Jacobian of the controlled components, dim x nv, in [m/rad] and [rad/rad].
-    """
-
-    s: float
-    M: np.ndarray
-    J: np.ndarray
-
-
-@dataclass(frozen=True)
-class Mode:
-    """The fastest damped mode along the line.
-
-    Attributes:
-        hl: h * l_max [-], its decay per controller tick.
-        s: line parameter where it occurs.
-        share: each component's part of hl [-] (the null-space part is not included).
-    """
-
-    hl: float
-    s: float
-    share: np.ndarray
-
-
-@dataclass(frozen=True)
-class NullSpace:
-    """Self-motion of a redundant arm along the line.
-
-    Attributes:
-        inertia: smallest and largest n^T M n in [kg m^2] (n the unit null vector of J).
-        decay: longest time constant n^T M n / d in [s].
-        hl: largest h d l_max(M^-1 N) [-].
-    """
-
-    inertia: tuple[float, float]
-    decay: float
-    hl: float
-
-
-@dataclass(frozen=True)
-class Tuning:
-    """Gains recomputed for one task.
-
-    Attributes:
-        robot: robot name.
-        components: controlled components.
-        inertia: Lambda_i per component in [kg] or [kg m^2] (unrounded).
-        inertia_range: (min, max) of Lambda_ii along the line per component.
-        omega: final natural frequency per component in [rad/s].
-        kp_raw, kd_raw: gains before rounding, in the units of :class:`Gains`.
-        kp, kd: gains rounded to ``Rule.digits`` significant digits.
-        null_damping: d in [N m s/rad] included in the budget (0 if not redundant).
-        worst: the fastest damped mode with the final gains.
-        worst_start: the same at the starting omega.
-        steps: reduction steps taken.
-        dt: controller period h in [s].
-        null: self-motion figures (redundant arms only).
-    """
-
-    robot: str
-    components: tuple[str, ...]
-    inertia: np.ndarray
-    inertia_range: tuple[np.ndarray, np.ndarray]
-    omega: np.ndarray
-    kp_raw: np.ndarray
-    kd_raw: np.ndarray
-    kp: np.ndarray
-    kd: np.ndarray
-    null_damping: float
-    worst: Mode
-    worst_start: Mode
-    steps: int
-    dt: float
-    null: NullSpace | None
-
-
-@dataclass(frozen=True)
-class Row:
-    """One gain of one component: recomputed against the task file.
-
-    Attributes:
-        component: component name.
-        gain: "kp" or "kd".
-        raw: recomputed value before rounding.
-        rounded: recomputed value rounded as in the files.
-        file: the task file's value.
-        tolerance: largest accepted |file - raw| (half a unit of the last kept digit).
-        digits: significant digits a file value may have.
-    """
-
-    component: str
-    gain: str
-    raw: float
-    rounded: float
-    file: float
-    tolerance: float
-    digits: int = 2
-
-    @property
-    def agrees(self) -> bool:
-        """The file value is the raw value correctly rounded: it has at most ``digits``
-        significant digits and lies within ``tolerance`` of ``raw`` (at an exact tie
-        both neighbours pass)."""
-        representable = float(f"{self.file:.{self.digits}g}") == self.file
-        return representable and abs(self.file - self.raw) <= self.tolerance * (1 + 1e-9)
 
 
 def tuned_robots() -> list[str]:
@@ -227,196 +82,32 @@ def load_plan(name: str, path: Path | None = None) -> config.Plan:
     return config.build(config.merge(task, robot_layer(name)))
 
 
-def mass_matrix(robot: RobotModel, q: np.ndarray) -> np.ndarray:
-    """Joint-space inertia M(q) from ``pin.crba`` (which fills the upper triangle)."""
-    M = pin.crba(robot.model, robot.data, q)
-    return np.triu(M) + np.triu(M, 1).T
-
-
-def task_inertia(M: np.ndarray, J: np.ndarray) -> np.ndarray:
-    """Task-space inertia Lambda = (J M^-1 J^T)^-1, in [kg] / [kg m^2] on the diagonal."""
-    return np.linalg.inv(J @ np.linalg.solve(M, J.T))
-
-
-def line_samples(plan: config.Plan, n: int) -> list[Sample]:
-    """M and the task Jacobian at ``n`` configurations from q0 to goal_q (per-DOF
-    interpolation, so continuous joints move along the plain angle)."""
-    robot, rows = plan.problem.robot, plan.problem.task.indices
-    out = []
-    for s in np.linspace(0.0, 1.0, n):
-        q = robot.q_from_dofs((1 - s) * plan.q0_dofs + s * plan.goal_q_dofs)
-        out.append(Sample(float(s), mass_matrix(robot, q), robot.frame_jacobian(q)[rows]))
-    return out
-
-
-def round_significant(values: np.ndarray, digits: int) -> np.ndarray:
-    """Each value rounded to ``digits`` significant digits."""
-    return np.array([float(f"{x:.{digits}g}") for x in values])
-
-
-def rounding_tolerance(value: float, digits: int) -> float:
-    """Half a unit of the last of ``digits`` significant digits of ``value``."""
-    if value == 0:
-        return 0.0
-    return 0.5 * 10.0 ** (math.floor(math.log10(abs(value))) - digits + 1)
-
-
-def gains_for(
-    inertia: np.ndarray, omega: np.ndarray, zeta: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Unrounded (Kp, Kd) = (Lambda w^2, 2 zeta Lambda w) per component."""
-    return inertia * omega**2, 2.0 * zeta * inertia * omega
-
-
-def null_projector(J: np.ndarray) -> np.ndarray:
-    """N = I - J^+ J, the projector on the null space of J (as the controller uses it)."""
-    return np.eye(J.shape[1]) - np.linalg.pinv(J) @ J
-
-
-def fastest_mode(samples: Sequence[Sample], kd: np.ndarray, null_damping: float, dt: float) -> Mode:
-    """Largest h l over the line, l the eigenvalues of M^-1 (J^T Kd J + d N) in [1/s].
-
-    Args:
-        samples: the line's dynamics.
-        kd: damping gains per component.
-        null_damping: d in [N m s/rad]; 0 for a non-redundant arm.
-        dt: controller period h in [s].
-    """
-    best = Mode(0.0, 0.0, np.zeros(kd.size))
-    for smp in samples:
-        D = smp.J.T @ np.diag(kd) @ smp.J
-        if null_damping:
-            D = D + null_damping * null_projector(smp.J)
-        values, vectors = np.linalg.eig(np.linalg.solve(smp.M, D))
-        i = int(np.argmax(values.real))
-        hl = dt * float(values[i].real)
-        if hl > best.hl:
-            v = vectors[:, i].real
-            share = dt * kd * (smp.J @ v) ** 2 / float(v @ smp.M @ v)
-            best = Mode(hl, smp.s, share)
-    return best
-
-
-def null_space(samples: Sequence[Sample], null_damping: float, dt: float) -> NullSpace:
-    """Self-motion inertia, decay time and damping step of a redundant arm's null space."""
-    inertias, hls = [], []
-    for smp in samples:
-        n = np.linalg.svd(smp.J)[2][-1]
-        inertias.append(float(n @ smp.M @ n))
-        rates = np.linalg.eigvals(np.linalg.solve(smp.M, null_projector(smp.J))).real
-        hls.append(dt * null_damping * float(rates.max()))
-    lo, hi = min(inertias), max(inertias)
-    decay = hi / null_damping if null_damping > 0 else math.inf
-    return NullSpace((lo, hi), decay, max(hls))
-
-
-def tune(plan: config.Plan, rule: Rule = Rule()) -> Tuning:
-    """Recompute the gains of one task by the rule (see the module docstring).
+def tune(plan: config.Plan, rule: GainRule = DEFAULT_RULE) -> GainTuning:
+    """The rule's gains for a task plan (its robot, task, joint line, rate and null damping).
 
     Raises:
-        ConfigError: the budget is still exceeded after ``rule.max_steps`` steps (the
-            budget is too tight, or the null damping alone exceeds it).
+        ConfigError: see :func:`planner.gains.auto_gains`.
     """
     problem = plan.problem
-    robot, task = problem.robot, problem.task
-    dt = problem.settings.dt
-    samples = line_samples(plan, rule.samples)
-    diagonals = np.array([np.diag(task_inertia(smp.M, smp.J)) for smp in samples])
-    lo, hi = diagonals.min(axis=0), diagonals.max(axis=0)
-    inertia = np.sqrt(lo * hi)
-    redundant = robot.nv > task.dim
-    d = problem.gains.null_damping if redundant else 0.0
-
-    omega = np.full(task.dim, rule.omega)
-    kd = round_significant(gains_for(inertia, omega, rule.zeta)[1], rule.digits)
-    start = worst = fastest_mode(samples, kd, d, dt)
-    steps = 0
-    while worst.hl > rule.budget:
-        if steps == rule.max_steps:
-            raise ConfigError(
-                f"{robot.name}: h*l_max is still {worst.hl:.3f} > budget {rule.budget:g} "
-                f"after {steps} omega reductions; raise --budget or lower the task file's "
-                "null_damping"
-            )
-        omega[int(np.argmax(worst.share))] *= rule.step
-        kd = round_significant(gains_for(inertia, omega, rule.zeta)[1], rule.digits)
-        worst = fastest_mode(samples, kd, d, dt)
-        steps += 1
-    kp_raw, kd_raw = gains_for(inertia, omega, rule.zeta)
-    return Tuning(
-        robot=robot.name,
-        components=tuple(task.components),
-        inertia=inertia,
-        inertia_range=(lo, hi),
-        omega=omega,
-        kp_raw=kp_raw,
-        kd_raw=kd_raw,
-        kp=round_significant(kp_raw, rule.digits),
-        kd=round_significant(kd_raw, rule.digits),
-        null_damping=d,
-        worst=worst,
-        worst_start=start,
-        steps=steps,
-        dt=dt,
-        null=null_space(samples, d, dt) if redundant else None,
+    return auto_gains(
+        problem.robot, problem.task, plan.q0_dofs, plan.goal_q_dofs,
+        problem.settings.rate, problem.gains.null_damping, rule,
     )
 
 
-def compare(tuning: Tuning, plan: config.Plan, digits: int = Rule.digits) -> list[Row]:
-    """Rows of recomputed against file gains, Kp then Kd per component."""
-    gains = plan.problem.gains
-    rows = []
-    for i, comp in enumerate(tuning.components):
-        for name, raw, rounded, file in (
-            ("kp", tuning.kp_raw, tuning.kp, gains.kp),
-            ("kd", tuning.kd_raw, tuning.kd, gains.kd),
-        ):
-            value = float(raw[i])
-            rows.append(
-                Row(comp, name, value, float(rounded[i]), float(file[i]),
-                    rounding_tolerance(value, digits), digits)
-            )
-    return rows
-
-
 def check_robot(
-    name: str, rule: Rule = Rule(), path: Path | None = None
-) -> tuple[Tuning, list[Row]]:
-    """Recompute robot ``name``'s gains and compare them with its task file (or ``path``)."""
+    name: str, rule: GainRule = DEFAULT_RULE, path: Path | None = None
+) -> tuple[GainTuning, list[GainCheck]]:
+    """Recompute robot ``name``'s gains and check them against its task file (or ``path``)."""
     plan = load_plan(name, path)
     tuning = tune(plan, rule)
-    return tuning, compare(tuning, plan, rule.digits)
+    return tuning, check_gains(tuning, plan.problem.gains.kp, plan.problem.gains.kd)
 
 
-def _numbers(values: np.ndarray, fmt: str = ".3g") -> str:
-    return " ".join(f"{x:{fmt}}" for x in values)
-
-
-def describe(tuning: Tuning, rule: Rule) -> list[str]:
-    """Summary lines of a tuning: inertia, omega, the stability budget, null space."""
-    lines = [
-        f"Lambda_i [kg | kg m^2]: {_numbers(tuning.inertia)}"
-        f" (range along the line {_numbers(tuning.inertia_range[0])} .. "
-        f"{_numbers(tuning.inertia_range[1])})",
-        f"omega [rad/s]: {_numbers(tuning.omega, '.1f')} ({tuning.steps} reduction steps)",
-        f"worst h*l_max along the line: {tuning.worst.hl:.3f} at s = {tuning.worst.s:.2f}"
-        f" (at omega = {rule.omega:g} rad/s: {tuning.worst_start.hl:.3f}; budget "
-        f"{rule.budget}; h = {tuning.dt * 1e3:g} ms)",
-    ]
-    if tuning.null is not None:
-        ns = tuning.null
-        lines.append(
-            f"null space (d = {tuning.null_damping:g} N m s/rad from the task file): n^T M n "
-            f"{ns.inertia[0]:.3g}-{ns.inertia[1]:.3g} kg m^2, decay <= {ns.decay:.3f} s, "
-            f"h d l_max(M^-1 N) <= {ns.hl:.3f}"
-        )
-    return lines
-
-
-def report(tuning: Tuning, rows: Sequence[Row], rule: Rule) -> list[str]:
+def report(tuning: GainTuning, rows: Sequence[GainCheck]) -> list[str]:
     """The ``--check`` table of one robot."""
     lines = [f"{tuning.robot} ({task_path(tuning.robot).name})"]
-    lines += ["  " + line for line in describe(tuning, rule)]
+    lines += ["  " + line for line in tuning.describe()]
     lines.append(
         f"  {'comp':<5}{'gain':<5}{'recomputed':>13}{'rounded':>10}{'task file':>11}"
         f"{'tolerance':>11}  status"
@@ -424,14 +115,16 @@ def report(tuning: Tuning, rows: Sequence[Row], rule: Rule) -> list[str]:
     for r in rows:
         status = "ok" if r.agrees else "DIFFERS"
         lines.append(
-            f"  {r.component:<5}{r.gain:<5}{r.raw:>13.5g}{r.rounded:>10.6g}{r.file:>11.6g}"
+            f"  {r.component:<5}{r.gain:<5}{r.raw:>13.5g}{r.rounded:>10.6g}{r.given:>11.6g}"
             f"{r.tolerance:>11.3g}  {status}"
         )
     return lines
 
 
-def controller_snippet(tuning: Tuning, rule: Rule) -> str:
+def controller_snippet(tuning: GainTuning) -> str:
     """The ``[controller]`` table of a task file with the recomputed gains."""
+    rule = tuning.rule
+
     def arr(a: np.ndarray) -> str:
         return "[" + ", ".join(repr(float(x)) for x in a) + "]"
 
@@ -488,11 +181,11 @@ def get_argument_parser() -> argparse.ArgumentParser:
         "robots", nargs="*", metavar="ROBOT",
         help=f"robots to tune (default: all with a task file: {', '.join(tuned_robots())})",
     )
-    parser.add_argument("--omega", type=float, default=Rule.omega,
+    parser.add_argument("--omega", type=float, default=GainRule.omega,
                         help="starting natural frequency [rad/s] (default %(default)s)")
-    parser.add_argument("--zeta", type=float, default=Rule.zeta,
+    parser.add_argument("--zeta", type=float, default=GainRule.zeta,
                         help="damping ratio [-] (default %(default)s)")
-    parser.add_argument("--budget", type=float, default=Rule.budget,
+    parser.add_argument("--budget", type=float, default=GainRule.budget,
                         help="largest h * l_max [-] (default %(default)s)")
     return parser
 
@@ -500,15 +193,9 @@ def get_argument_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``--check`` or ``--write``; returns the exit code."""
     args = get_argument_parser().parse_args(argv)
-    for name, value in (("--omega", args.omega), ("--zeta", args.zeta),
-                        ("--budget", args.budget)):
-        if not (math.isfinite(value) and value > 0):
-            print(f"tune_gains.py: error: {name} = {value!r} must be a positive number",
-                  file=sys.stderr)
-            return EXIT_BAD_INPUT
-    rule = Rule(omega=args.omega, zeta=args.zeta, budget=args.budget)
     names = args.robots or tuned_robots()
     try:
+        rule = GainRule(omega=args.omega, zeta=args.zeta, budget=args.budget)
         for name in names:
             task_path(name)
         results = [check_robot(name, rule) for name in names]
@@ -519,10 +206,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     for tuning, rows in results:
         if args.write:
             blocks.append(f"# {tuning.robot}: planner/tasks/{task_path(tuning.robot).name}")
-            blocks.append("# " + "\n# ".join(describe(tuning, rule)))
-            blocks.append(controller_snippet(tuning, rule) + "\n")
+            blocks.append("# " + "\n# ".join(tuning.describe()))
+            blocks.append(controller_snippet(tuning) + "\n")
         else:
-            blocks.append("\n".join(report(tuning, rows, rule)) + "\n")
+            blocks.append("\n".join(report(tuning, rows)) + "\n")
     if args.write:
         print_stdout("\n".join(blocks))
         return EXIT_AGREE

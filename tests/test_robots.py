@@ -12,6 +12,7 @@ import pytest
 
 from planner import config
 from planner.exceptions import FloatingBaseError, UnknownName
+from planner.gains import damping_mode
 from planner.robots import (
     available_robots,
     fixed_base_robots,
@@ -72,30 +73,18 @@ def test_locked_grippers_and_continuous_joints(plans):
         assert joint in robot.locked and joint not in robot.dof_names
 
 
-def _mass_matrix(robot, q):
-    M = pin.crba(robot.model, robot.data, q)
-    return np.triu(M) + np.triu(M, 1).T
-
-
 @pytest.mark.parametrize("name", SPATIAL)
 def test_gains_stay_inside_the_damping_budget_of_the_controller_rate(plans, name):
     """Semi-implicit Euler with the torque held for h = 1 / rate damps the mode of
     M^-1 (J^T Kd J + d N) with eigenvalue l by the factor 1 - h l per tick: it diverges
     for h l > 2 and chatters for h l > 1. The task files keep h l <= 0.8 along the joint
-    line from q0 to goal_q (docs/robots.md)."""
+    line from q0 to goal_q (docs/robots.md; the figure is checked against forward
+    dynamics in tests/test_tune_gains.py)."""
     plan = plans[name]
     p = plan.problem
-    robot, h = p.robot, 1.0 / p.settings.rate
-    worst = 0.0
-    for s in np.linspace(0.0, 1.0, 11):
-        q = robot.q_from_dofs((1 - s) * plan.q0_dofs + s * plan.goal_q_dofs)
-        J = robot.frame_jacobian(q)[p.task.indices]
-        D = J.T @ np.diag(p.gains.kd) @ J
-        if robot.nv > p.task.dim:
-            D += p.gains.null_damping * (np.eye(robot.nv) - np.linalg.pinv(J) @ J)
-        rates = np.linalg.eigvals(np.linalg.solve(_mass_matrix(robot, q), D)).real
-        worst = max(worst, h * rates.max())
-    assert worst <= 0.8 + 1e-3
+    mode = damping_mode(p.robot, p.task, plan.q0_dofs, plan.goal_q_dofs, p.settings.rate,
+                        p.gains.kd, p.gains.null_damping)
+    assert 0.1 < mode.hl <= 0.8
 
 
 @pytest.mark.parametrize("name", ["panda", "xarm7"])
