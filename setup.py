@@ -6,6 +6,10 @@ wheels (``pin`` and ``cmeel-eigen``, build requirements in pyproject.toml). It i
 optional: when any of that is missing, or PLANNER_NO_KERNEL is set, the install still
 succeeds and the planner simulates with its Python path (planner/_kernel/__init__.py).
 Building it takes about 2 minutes and 4 GB of memory (one file, heavy templates).
+
+The project's own robot descriptions stay in ``urdf/`` at the top level; the build
+copies them into the package (``planner/data/``, found by planner/robots.py), so a
+wheel ships them. An editable install reads them from the checkout instead.
 """
 
 import os
@@ -13,6 +17,35 @@ import sys
 from pathlib import Path
 
 from setuptools import Extension, setup
+from setuptools.command.build_py import build_py
+
+URDF_DIR = Path("urdf")
+PACKAGED_URDF_DIR = Path("planner") / "data"
+
+
+class BuildPyWithURDF(build_py):
+    """build_py that also copies ``urdf/*.urdf`` into the built package."""
+
+    def _urdf_targets(self) -> list[tuple[str, str]]:
+        sources = sorted(URDF_DIR.glob("*.urdf"))
+        if not sources:
+            raise FileNotFoundError(f"no URDF files in {URDF_DIR.resolve()}")
+        target = Path(self.build_lib) / PACKAGED_URDF_DIR
+        return [(str(src), str(target / src.name)) for src in sources]
+
+    def run(self) -> None:
+        super().run()
+        if getattr(self, "editable_mode", False):
+            return
+        for src, dst in self._urdf_targets():
+            self.mkpath(str(Path(dst).parent))
+            self.copy_file(src, dst)
+
+    def get_outputs(self, include_bytecode: bool = True) -> list[str]:
+        outputs = super().get_outputs(include_bytecode)
+        if getattr(self, "editable_mode", False):
+            return outputs
+        return outputs + [dst for _, dst in self._urdf_targets()]
 
 
 def cmeel_prefix() -> Path | None:
@@ -49,4 +82,4 @@ def kernel_extensions() -> list[Extension]:
     ]
 
 
-setup(ext_modules=kernel_extensions())
+setup(ext_modules=kernel_extensions(), cmdclass={"build_py": BuildPyWithURDF})

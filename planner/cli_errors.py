@@ -1,4 +1,4 @@
-"""Shared exit-code handling of the ``plan`` and ``compare`` commands.
+"""Shared exit-code handling of the ``plan`` and ``plan-compare`` commands.
 
 Every failure becomes one line on stderr and a documented exit code
 (``docs/errors.md``); ``--debug`` adds the Python traceback.

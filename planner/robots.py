@@ -9,6 +9,10 @@ holds it. The URDFs name their meshes ``package://example-robot-data/robots/...`
 folder two levels up (``.../share``) is the package folder handed to Pinocchio. The model
 itself is always built by :class:`planner.robot.RobotModel` from the URDF file (see
 ``docs/robots.md``).
+
+The project's own robots (``planar3``) are described in ``urdf/`` at the top of the
+repository. A built package ships a copy in ``planner/data/`` (setup.py), found through
+:mod:`importlib.resources`; a checkout (editable install) reads ``urdf/`` directly.
 """
 
 from __future__ import annotations
@@ -21,7 +25,26 @@ from typing import Any
 from .exceptions import FloatingBaseError, PlannerError, UnknownName, URDFError
 
 REPO_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
-LOCAL_ROBOTS = {"planar3": REPO_URDF_DIR / "planar3.urdf"}
+LOCAL_ROBOTS = ("planar3",)
+
+
+def local_urdf(name: str) -> Path:
+    """The URDF of this project's robot ``name``: the copy shipped in the package
+    (``planner/data/``), else the checkout's ``urdf/`` folder.
+
+    Raises:
+        URDFError: neither file exists (a package built without its data).
+    """
+    shipped = resources.files("planner") / "data" / f"{name}.urdf"
+    if shipped.is_file():
+        return Path(str(shipped))
+    path = REPO_URDF_DIR / f"{name}.urdf"
+    if not path.is_file():
+        raise URDFError(
+            f"{name}.urdf", "not shipped in planner/data/ and no checkout urdf/ folder; "
+            "reinstall cl-planner from a wheel or a clone of its repository"
+        )
+    return path
 
 
 @dataclass(frozen=True)
@@ -83,7 +106,7 @@ def resolve_robot(name: str, allow_floating: bool = False) -> RobotSource:
             look for them.
     """
     if name in LOCAL_ROBOTS:
-        return RobotSource(name, str(LOCAL_ROBOTS[name]))
+        return RobotSource(name, str(local_urdf(name)))
     loader = _loaders().get(name)
     if loader is None:
         raise UnknownName("robot", name, available_robots())

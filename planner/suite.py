@@ -1,6 +1,6 @@
-"""Command line: ``compare`` -- the same planner on several robots, in one table.
+"""Command line: ``plan-compare`` -- the same planner on several robots, in one table.
 
-``compare --robots planar3,ur5 --orders 5 --out results`` plans every (robot, order)
+``plan-compare --robots planar3,ur5 --orders 5 --out results`` plans every (robot, order)
 pair of the suite on the robot's default task (``planner/tasks/<robot>.toml``) and
 writes ``compare.md`` (Markdown table), ``compare.csv`` and ``compare.png`` (bar chart)
 into the output folder, each atomically. A robot that cannot be planned (no limits in
@@ -439,7 +439,7 @@ def write_outputs(rows: Sequence[Row], out_dir: str | Path, header: str = "") ->
 
 
 def get_argument_parser() -> argparse.ArgumentParser:
-    """The parser of the ``compare`` command."""
+    """The parser of the ``plan-compare`` command."""
     p = OneLineParser(
         prog=PROG,
         description=(
@@ -581,7 +581,7 @@ def select_mapper(args: argparse.Namespace) -> Mapper:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``compare``; returns the exit code."""
+    """Run ``plan-compare``; returns the exit code."""
     return run_guarded(PROG, _run, argv)
 
 

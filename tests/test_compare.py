@@ -1,4 +1,4 @@
-"""`compare`: the suite on a small subset (planar3 and ur5, quintic, small GA)."""
+"""`plan-compare`: the suite on a small subset (planar3 and ur5, quintic, small GA)."""
 
 from __future__ import annotations
 
