@@ -22,20 +22,17 @@ from planner.robots import (
 )
 from planner.suite import SUITE
 
+from .conftest import default_task_plan
+
 PLANNED = [n for n in SUITE if config.task_file(n) is not None]
 SPATIAL = [n for n in PLANNED if n != "planar3"]
 EXPECTED_DOF = {"planar3": 3, "ur5": 6, "ur10": 6, "panda": 7, "kinova": 6, "xarm7": 7,
                 "z1": 6, "talos_arm": 6}
 
 
-def _plan(name: str) -> config.Plan:
-    spec = config.merge(config.load_toml(config.task_file(name)), robot_layer(name))
-    return config.build(spec)
-
-
 @pytest.fixture(scope="module")
 def plans() -> dict[str, config.Plan]:
-    return {name: _plan(name) for name in PLANNED}
+    return {name: default_task_plan(name) for name in PLANNED}
 
 
 def test_the_suite_has_a_task_for_every_plannable_robot():
