@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner import config
+from planner import build_plan, config
 from planner.cli_errors import print_stdout
 from planner.exceptions import ConfigError, PlannerError, UnknownName
 from planner.gains import (
@@ -45,7 +45,7 @@ from planner.gains import (
     auto_gains,
     check_gains,
 )
-from planner.robots import robot_layer, robots_with_default_task
+from planner.robots import robots_with_default_task
 
 EXIT_AGREE = 0
 EXIT_DIFFER = 1
@@ -77,9 +77,9 @@ def task_path(name: str) -> Path:
 
 
 def load_plan(name: str, path: Path | None = None) -> config.Plan:
-    """Build the plan of robot ``name`` from its task file (or from ``path``)."""
-    task = config.load_toml(task_path(name) if path is None else path)
-    return config.build(config.merge(task, robot_layer(name)))
+    """Build the plan of robot ``name`` from its task file (``path`` on top of it, if given)."""
+    task_path(name)
+    return build_plan(name, config=path)
 
 
 def tune(plan: config.Plan, rule: GainRule = DEFAULT_RULE) -> GainTuning:

@@ -81,14 +81,6 @@ def rotated_base_problem(urdf_factory, third_axis: str, substeps: int):
     )
 
 
-def default_task_plan(name: str, task_path: Path | None = None) -> config.Plan:
-    """The plan of robot ``name``'s default task file (or of the file ``task_path``)."""
-    from planner.robots import robot_layer
-
-    task = config.load_toml(task_path or config.task_file(name))
-    return config.build(config.merge(task, robot_layer(name)))
-
-
 def planar3_spec(**overrides) -> dict:
     """The planar3 default task merged with ``overrides`` (dotted keys)."""
     task = config.load_toml(config.task_file("planar3"))

@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import config
+from planner import build_plan, config
 from planner.exceptions import FloatingBaseError, UnknownName
 from planner.gains import damping_mode
 from planner.robots import (
@@ -22,8 +22,6 @@ from planner.robots import (
 )
 from planner.suite import SUITE
 
-from .conftest import default_task_plan
-
 PLANNED = [n for n in SUITE if config.task_file(n) is not None]
 SPATIAL = [n for n in PLANNED if n != "planar3"]
 EXPECTED_DOF = {"planar3": 3, "ur5": 6, "ur10": 6, "panda": 7, "kinova": 6, "xarm7": 7,
@@ -32,7 +30,7 @@ EXPECTED_DOF = {"planar3": 3, "ur5": 6, "ur10": 6, "panda": 7, "kinova": 6, "xar
 
 @pytest.fixture(scope="module")
 def plans() -> dict[str, config.Plan]:
-    return {name: default_task_plan(name) for name in PLANNED}
+    return {name: build_plan(name) for name in PLANNED}
 
 
 def test_the_suite_has_a_task_for_every_plannable_robot():

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import config
+from planner import build_plan, config
 from planner.exceptions import ConfigError
 from planner.gains import (
     DEFAULT_RULE,
@@ -31,7 +31,7 @@ from planner.gains import (
     task_inertia,
 )
 
-from .conftest import ROOT, default_task_plan
+from .conftest import ROOT
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -55,7 +55,7 @@ def _script_main():
 
 @pytest.fixture(scope="module", params=FAST)
 def checked(request):
-    plan = default_task_plan(request.param)
+    plan = build_plan(request.param)
     tuning = _tune(plan)
     return request.param, tuning, check_gains(tuning, plan.problem.gains.kp,
                                               plan.problem.gains.kd)
@@ -90,7 +90,7 @@ def test_the_tuned_gains_keep_the_damping_budget(checked):
 def test_task_inertia_matches_forward_dynamics(name):
     """With gravity off and the arm at rest, tau = J^T f gives the end effector the
     acceleration J qdd = Lambda^-1 f (pin.aba, independent of the CRBA mass matrix)."""
-    plan = default_task_plan(name)
+    plan = build_plan(name)
     robot = plan.problem.robot
     rows = plan.problem.task.indices
     model = pin.Model(robot.model)
@@ -111,7 +111,7 @@ def test_the_budget_figure_is_the_decay_of_one_explicit_damped_step():
     eigenvector v, one tick of h with the damping torque -(J^T Kd J + d N) v held and the
     velocity updated explicitly by forward dynamics (pin.aba, gravity off) leaves
     (1 - h l) v, the figure the rule budgets."""
-    plan = default_task_plan("panda")
+    plan = build_plan("panda")
     p = plan.problem
     robot, h = p.robot, 1.0 / p.settings.rate
     mode = damping_mode(robot, p.task, plan.q0_dofs, plan.goal_q_dofs, p.settings.rate,
@@ -141,7 +141,7 @@ def test_an_edited_gain_is_reported(tmp_path):
     edited.write_text(
         text.replace(kp, kp.replace("12000.0", "13000.0")).replace(kd, kd.replace("0.96", "0.961"))
     )
-    plan = default_task_plan("ur5", edited)
+    plan = build_plan("ur5", config=edited)
     rows = check_gains(_tune(plan), plan.problem.gains.kp, plan.problem.gains.kd)
     assert {(r.component, r.gain) for r in rows if not r.agrees} == {("x", "kp"), ("rz", "kd")}
 
