@@ -51,9 +51,10 @@ DEFAULTS: dict[str, Any] = {
     "task.vf": None,
     "task.a0": None,
     "task.af": None,
-    "controller.kp": 200.0,
-    "controller.kd": 30.0,
-    "controller.null_damping": 1.0,
+    "controller.gains": "auto",
+    "controller.kp": None,
+    "controller.kd": None,
+    "controller.null_damping": None,
     "controller.rate": 1000.0,
     "simulation.substeps": 1,
     "simulation.settle": 1.0,
@@ -189,6 +190,7 @@ class Plan:
         q0_dofs: start joint values per DOF.
         goal_q_dofs: joint values reaching the goal (given, or found by IK).
         notes: human-readable remarks (defaults applied, IK used, ...).
+        tuning: the :class:`~planner.gains.GainTuning` behind automatic gains, else None.
     """
 
     problem: PlanningProblem
@@ -197,6 +199,7 @@ class Plan:
     q0_dofs: np.ndarray
     goal_q_dofs: np.ndarray
     notes: list[str] = field(default_factory=list)
+    tuning: Any = None
 
 
 def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
@@ -305,18 +308,22 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         )
 
     check_holding_torque(robot, goal_dofs, "goal configuration")
-    gains = Gains.create(
-        spec["controller.kp"],
-        spec["controller.kd"],
-        task.dim,
-        _number(spec, "controller.null_damping"),
-        task.components,
-    )
+    rate = _number(spec, "controller.rate")
+    null_damping = _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)
+    kp, kd, tuning = _choose_gains(spec, robot, task, q0_dofs, goal_dofs, rate, null_damping)
+    if tuning is not None:
+        notes.append(
+            f"automatic gains (omega {', '.join(f'{w:.3g}' for w in tuning.omega)} rad/s, "
+            f"zeta {tuning.zeta:g}, h*l_max {tuning.hl_max:.2f} at {rate:g} Hz): "
+            f"Kp {', '.join(f'{k:.3g}' for k in tuning.kp)}, "
+            f"Kd {', '.join(f'{k:.3g}' for k in tuning.kd)}"
+        )
+    gains = Gains.create(kp, kd, task.dim, null_damping, task.components)
     order = spec["task.order"]
     if order not in (3, 5):
         raise ConfigError(f"unsupported order {order!r}; choose 3 (cubic) or 5 (quintic)")
     settings = SimulationSettings(
-        rate=_number(spec, "controller.rate"),
+        rate=rate,
         substeps=_number(spec, "simulation.substeps", int),
         settle=_number(spec, "simulation.settle"),
     )
@@ -358,7 +365,60 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         arrival=arrival,
         **boundary,
     )
-    return Plan(problem, search, spec, q0_dofs, goal_dofs, notes)
+    return Plan(problem, search, spec, q0_dofs, goal_dofs, notes, tuning)
+
+
+GAIN_MODES = ("auto", "manual")
+NULL_DAMPING = 1.0  # [N m s/rad] when not given, capped by the budget under automatic gains
+
+
+def _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate: float, notes: list) -> float:
+    """The given null-space damping, else 1 N m s/rad, lowered under automatic gains to what
+    the stability budget allows for this arm (:func:`planner.gains.null_damping_limit`)."""
+    if spec.get("controller.null_damping") is not None:
+        return _number(spec, "controller.null_damping")
+    if robot.nv <= task.dim or spec["controller.gains"] != "auto" or (
+        spec.get("controller.kp") is not None
+    ):
+        return NULL_DAMPING
+    from .gains import null_damping_limit
+
+    if not (np.isfinite(rate) and rate > 0):
+        raise ConfigError(f"controller rate {rate!r} Hz must be positive")
+    cap = null_damping_limit(robot, task, q0_dofs, goal_dofs, rate)
+    if cap >= NULL_DAMPING:
+        return NULL_DAMPING
+    d = float(f"{cap:.2g}")
+    notes.append(f"null-space damping {d:g} N m s/rad (the stability budget of this arm)")
+    return d
+
+
+def _choose_gains(spec, robot, task, q0_dofs, goal_dofs, rate: float, null_damping: float):
+    """(Kp, Kd, tuning): given gains win; without them ``controller.gains = auto``
+    computes them with :func:`planner.gains.auto_gains` (tuning is then its result)."""
+    mode = spec["controller.gains"]
+    if mode not in GAIN_MODES:
+        raise ConfigError(f"gains {mode!r}: choose one of {', '.join(GAIN_MODES)}")
+    kp, kd = spec.get("controller.kp"), spec.get("controller.kd")
+    if (kp is None) != (kd is None):
+        given, missing = ("kp", "kd") if kd is None else ("kd", "kp")
+        raise ConfigError(
+            f"{option(given)} is given without {option(missing)}; give both, or neither for "
+            f"automatic gains"
+        )
+    if kp is not None:
+        return kp, kd, None
+    if mode == "manual":
+        raise ConfigError(
+            f"{option('gains')} manual needs {option('kp')} and {option('kd')}; give them, or "
+            f"use {option('gains')} auto"
+        )
+    from .gains import auto_gains
+
+    if not (np.isfinite(rate) and rate > 0):
+        raise ConfigError(f"controller rate {rate!r} Hz must be positive")
+    tuning = auto_gains(robot, task, q0_dofs, goal_dofs, rate, null_damping)
+    return tuning.kp, tuning.kd, tuning
 
 
 def check_holding_torque(robot: RobotModel, dofs: np.ndarray, what: str) -> None:

@@ -456,6 +456,26 @@ def auto_gains(
     )
 
 
+def null_damping_limit(
+    robot: RobotModel,
+    task: TaskSpace,
+    q0_dofs: Sequence[float],
+    goal_q_dofs: Sequence[float],
+    rate: float,
+    rule: GainRule = DEFAULT_RULE,
+) -> float:
+    """Largest null-space damping d [N m s/rad] whose mode alone uses half the stability
+    budget: h d max eig(M^-1 N) = budget / 2 over the joint line (inf if the arm is not
+    redundant). A light arm cannot take the 1 N m s/rad that suits an industrial one."""
+    if robot.nv <= task.dim:
+        return math.inf
+    q0, goal = _check_inputs(robot, q0_dofs, goal_q_dofs, rate, 0.0)
+    line = _line(robot, task, q0, goal, rule.samples)
+    rates = np.linalg.eigvals(np.linalg.solve(line.M, line.N)).real.max(axis=1)
+    top = float(rates.max())
+    return math.inf if not top > 0 else 0.5 * rule.budget * rate / top
+
+
 def check_gains(
     tuning: GainTuning, kp: Sequence[float], kd: Sequence[float]
 ) -> list[GainCheck]:

@@ -91,12 +91,19 @@ OPTIONS: tuple[Option, ...] = (
            "floats", "X"),
     Option("af", "task.af", TASK, "reference end acceleration per component [unit/s^2]",
            "floats", "X"),
+    Option("gains", "controller.gains", CONTROL,
+           "auto: Kp and Kd from the task-space inertia along the task, within the stability "
+           "budget of the controller rate (docs/modelling.md); manual: only --kp/--kd. Given "
+           "--kp/--kd (or a task file's) always win", "choice", None, ("auto", "manual")),
     Option("kp", "controller.kp", CONTROL,
-           "stiffness per component [N/m, N·m/rad]; one value for all", "floats", "K"),
+           "stiffness per component [N/m, N·m/rad]; one value for all (default: automatic)",
+           "floats", "K"),
     Option("kd", "controller.kd", CONTROL,
-           "damping per component [N·s/m, N·m·s/rad]; one value for all", "floats", "K"),
+           "damping per component [N·s/m, N·m·s/rad]; one value for all (default: automatic)",
+           "floats", "K"),
     Option("null_damping", "controller.null_damping", CONTROL,
-           "null-space joint damping for redundant arms [N·m·s/rad]", "float", "D"),
+           "null-space joint damping for redundant arms [N·m·s/rad] (default: 1, lowered "
+           "to the stability budget of a light arm under automatic gains)", "float", "D"),
     Option("rate", "controller.rate", CONTROL, "controller rate [Hz]", "float", "HZ"),
     Option("substeps", "simulation.substeps", CONTROL,
            "integrator steps per controller period", "int", "N"),

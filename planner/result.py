@@ -177,11 +177,17 @@ class PlanResult:
         if tr.arrival_time is None:
             arrival = "not arrived within the simulated horizon"
         else:
-            arrival = f"{tr.arrival_time:.3f} s (T_f + {tr.arrival_time - self.t_f:.3f} s)"
+            arrival = f"{tr.arrival_time:.3f} s (T_f {tr.arrival_time - self.t_f:+.3f} s)"
         over = ", ".join(
             f"{c} {100 * v:.2f} %" for c, v in tr.overshoot.items() if math.isfinite(v)
         )
         lines.append(f"arrival: {arrival}; overshoot: {over or 'n/a'}")
+        g = p.gains
+        source = "automatic" if self.plan.tuning is not None else "given"
+        lines.append(
+            f"gains ({source}): Kp {', '.join(f'{k:.4g}' for k in g.kp)}; "
+            f"Kd {', '.join(f'{k:.4g}' for k in g.kd)}"
+        )
         lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
         lines.append("reference (t in s):")
         lines += ["  " + s for s in self.polynomials()]
@@ -241,6 +247,10 @@ class PlanResult:
                     "law": "tau = J^T (Kp (z_d - z) - Kd z_dot) + G(q)",
                     **p.gains.to_dict(),
                     "rate_hz": p.settings.rate,
+                    "gains_source": "auto" if self.plan.tuning is not None else "given",
+                    "auto_gains": None
+                    if self.plan.tuning is None
+                    else self.plan.tuning.to_dict(),
                 },
                 "simulation": {
                     "integrator": "semi-implicit Euler, torque held between controller ticks",

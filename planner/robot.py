@@ -351,7 +351,7 @@ class RobotModel:
         into the base frame. Also updates ``data.oMf[frame_id]``."""
         J = pin.computeFrameJacobian(
             self.model, self.data, q, self.frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
+        ).reshape(6, self.nv)
         if self.base_frame != "world":
             Rt = self.base_placement.rotation.T
             J = np.vstack((Rt @ J[:3], Rt @ J[3:]))

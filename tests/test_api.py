@@ -161,7 +161,7 @@ def test_help_defaults_come_from_the_defaults_table(capsys):
     with pytest.raises(SystemExit):
         plan_main(["--help"])
     text = " ".join(capsys.readouterr().out.split())
-    for flag, key in (("--t-max", "search.t_max"), ("--kp", "controller.kp")):
+    for flag, key in (("--t-max", "search.t_max"), ("--rate", "controller.rate")):
         value = config.DEFAULTS[key]
         assert re.search(re.escape(flag) + r".*?\[default: " + f"{value:g}" + r"\]", text)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from planner import bounds, config
-from planner.exceptions import ConfigError
+from planner.exceptions import ConfigError, PostureBeyondLimit
 from planner.robot import RobotModel
 
 from .conftest import planar3_spec
@@ -55,8 +55,11 @@ def test_rotor_speed_limited_bound_coasts(urdf_factory):
     assert bounds.open_loop_bound(plan.problem) == pytest.approx(1.5 * STROKE / v_max, rel=1e-6)
 
 
-def test_gravity_beyond_the_limit_makes_every_timing_infeasible(urdf_factory):
+def test_gravity_beyond_the_limit_makes_every_timing_infeasible(urdf_factory, monkeypatch):
     # Axis along y: the rotor lifts its link against gravity; m g c = 1.47 N m > 0.1 N m.
+    with pytest.raises(PostureBeyondLimit, match="needs 1.472 at joint 'j1'"):
+        rotor_plan(urdf_factory, 3, axis="0 1 0")
+    monkeypatch.setattr(config, "check_holding_torque", lambda *args: None)
     plan = rotor_plan(urdf_factory, 3, axis="0 1 0")
     assert bounds.open_loop_bound(plan.problem) == math.inf
     assert bounds.toppra_bound(plan.problem) == math.inf
