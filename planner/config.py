@@ -41,6 +41,9 @@ DEFAULTS: dict[str, Any] = {
     "robot.components": None,
     "robot.lock": {},
     "robot.package_dirs": None,
+    "robot.chain": None,
+    "robot.srdf": None,
+    "robot.group": None,
     "limits": {},
     "task.order": 5,
     "task.q0": None,
@@ -226,6 +229,9 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
             locked={k: float(v) for k, v in spec.get("robot.lock", {}).items()},
             limit_overrides=spec.get("limits", {}),
             package_dirs=spec.get("robot.package_dirs"),
+            chain=spec.get("robot.chain"),
+            srdf=spec.get("robot.srdf"),
+            group=spec.get("robot.group"),
         )
     if spec.get("task.q0") is not None and spec.get("task.start_pose") is not None:
         raise ConfigError(

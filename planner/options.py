@@ -62,6 +62,14 @@ OPTIONS: tuple[Option, ...] = (
     Option("components", "robot.components", ROBOT,
            "controlled components, a subset of x,y,z,rx,ry,rz (default: inferred; planar "
            "arm about z -> x,y,rz, else all six)", "str", "LIST"),
+    Option("chain", "robot.chain", ROBOT,
+           "plan only the joints from link ROOT to frame TIP (one arm of a multi-arm robot); "
+           "the others are locked, TIP is the default frame", "str", "ROOT..TIP"),
+    Option("srdf", "robot.srdf", ROBOT, "SRDF file whose --group names the joints to plan",
+           "str", "FILE"),
+    Option("group", "robot.group", ROBOT,
+           "SRDF group to plan (its joints; the tip of its chain is the default frame)",
+           "str", "NAME"),
     Option("lock", "robot.lock", ROBOT, "lock a joint at VALUE [rad or m] (repeatable)",
            "assign", "JOINT=VALUE"),
     Option("limit", "limits", ROBOT,

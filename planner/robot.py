@@ -15,7 +15,7 @@ import logging
 import math
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -118,6 +118,9 @@ class RobotModel:
         limit_overrides: Mapping[str, Mapping[str, float]] | None = None,
         package_dirs: Sequence[str] | None = None,
         allow_floating: bool = False,
+        chain: str | None = None,
+        srdf: str | os.PathLike | None = None,
+        group: str | None = None,
     ) -> RobotModel:
         """Load a URDF file.
 
@@ -132,6 +135,10 @@ class RobotModel:
                 :data:`LIMIT_QUANTITIES`.
             package_dirs: folders searched for ``package://`` meshes.
             allow_floating: accept a floating root joint (never used by the planner).
+            chain: ``"ROOT_LINK..TIP_FRAME"``: plan the joints between the two only (the
+                others are locked at 0 or mid-range); the tip is the default frame.
+            srdf, group: plan the joints of this SRDF group only (its chain's tip link is
+                the default frame).
 
         Raises:
             URDFError, FloatingBaseError, MissingLimit, UnknownName, ConfigError.
@@ -154,6 +161,7 @@ class RobotModel:
         full_model = _build_pinocchio_model(path, xml)
         pkg = list(package_dirs or [])
         pkg.append(str(Path(path).resolve().parent))
+        keep, frame = _selection(chain, srdf, group, frame, full_model)
         return cls._from_model(
             robot_name,
             path,
@@ -166,6 +174,7 @@ class RobotModel:
             locked=dict(locked or {}),
             overrides=overrides,
             mimics=mimics,
+            keep=keep,
         )
 
     @classmethod
@@ -229,12 +238,16 @@ class RobotModel:
         locked: dict[str, float],
         overrides: Mapping[str, Mapping[str, float]],
         mimics: Mapping[str, str] | None = None,
+        keep: Callable[[pin.Model], Iterable[str]] | None = None,
     ) -> RobotModel:
         for unknown in set(overrides) - set(joint_types):
             raise UnknownName("joint in a limit override", unknown, list(joint_types))
+        if keep is not None:
+            locked = {**locks_outside(full_model, keep(full_model), overrides), **locked}
         model, lock_ids, q_ref = _lock_joints(full_model, locked)
         frame_name, frame_id = _resolve_frame(model, frame)
-        idle = _idle_joints(model, frame_id, overrides)
+        moving = _ancestors(model, model.frames[frame_id].parentJoint)
+        idle = locks_outside(model, moving, overrides)
         if idle:
             locked = {**locked, **idle}
             model, lock_ids, q_ref = _lock_joints(full_model, locked)
@@ -588,21 +601,47 @@ def _capture_fd2(sink: io.StringIO):
             sink.write(tmp.read().decode(errors="replace"))
 
 
-def _idle_joints(
-    model: pin.Model, frame_id: int, overrides: Mapping[str, Mapping[str, float]]
+def _selection(
+    chain: str | None,
+    srdf: str | os.PathLike | None,
+    group: str | None,
+    frame: str | None,
+    model: pin.Model,
+) -> tuple[Callable[[pin.Model], Iterable[str]] | None, str | None]:
+    """The joints to keep (as a function of the model) and the default frame of a
+    ``chain`` or an SRDF ``group``."""
+    if chain is not None and (srdf is not None or group is not None):
+        raise ConfigError(f"give {option('chain')} or {option('srdf')}/{option('group')}, not both")
+    if chain is not None:
+        root, sep, tip = str(chain).partition("..")
+        if not sep or not root or not tip:
+            raise ConfigError(
+                f"{option('chain')} {chain!r}: expected ROOT_LINK..TIP_FRAME, for example "
+                "left_arm_mount..left_gripper"
+            )
+        names = chain_joints(model, root, tip)
+        return (lambda m: names), frame or tip
+    if (srdf is None) != (group is None):
+        raise ConfigError(f"{option('srdf')} and {option('group')} go together; give both")
+    if srdf is None:
+        return None, frame
+    from .srdf import read_group
+
+    chosen = read_group(srdf, str(group), model)
+    return (lambda m: chosen.joints), frame or chosen.tip
+
+
+def locks_outside(
+    model: pin.Model, keep: Iterable[str], overrides: Mapping[str, Mapping[str, float]]
 ) -> dict[str, float]:
-    """Movable joints that cannot move the frame (not among its ancestors), each with the
-    value it is locked at: 0, or mid-range where 0 is outside its limits."""
-    moving = set()
-    j = model.frames[frame_id].parentJoint
-    while j > 0:
-        moving.add(j)
-        j = model.parents[j]
-    idle = {}
+    """Every movable joint not in ``keep``, with the value it is locked at: 0, or
+    mid-range where 0 is outside its (overridden) position limits."""
+    keep = set(keep)
+    out = {}
     for j in range(1, model.njoints):
-        if j in moving or model.joints[j].nv != 1:
-            continue
         name = model.names[j]
+        if name in keep or model.joints[j].nv != 1:
+            continue
         value = 0.0
         if model.joints[j].nq == 1:
             iq = model.idx_qs[j]
@@ -610,8 +649,46 @@ def _idle_joints(
             hi = overrides.get(name, {}).get("upper", float(model.upperPositionLimit[iq]))
             if math.isfinite(lo) and math.isfinite(hi) and not lo <= 0.0 <= hi:
                 value = 0.5 * (lo + hi)
-        idle[name] = value
-    return idle
+        out[name] = value
+    return out
+
+
+def _ancestors(model: pin.Model, joint: int) -> list[str]:
+    names = []
+    while joint > 0:
+        names.append(model.names[joint])
+        joint = model.parents[joint]
+    return names
+
+
+def find_frame(model: pin.Model, name: str) -> pin.Frame:
+    """The link (or fixed frame) called ``name``.
+
+    Raises:
+        UnknownName: no such link or frame.
+    """
+    for frame in model.frames:
+        if frame.name == name and frame.type in (pin.BODY, pin.OP_FRAME, pin.FIXED_JOINT):
+            return frame
+    raise UnknownName("link", name, [f.name for f in model.frames if f.type == pin.BODY])
+
+
+def chain_joints(model: pin.Model, root: str, tip: str) -> list[str]:
+    """Movable joints between link ``root`` and frame ``tip``, root side first.
+
+    Raises:
+        UnknownName: a name that is not a link or frame of the model.
+        ConfigError: ``tip`` is not below ``root``.
+    """
+    top = find_frame(model, root).parentJoint
+    j = find_frame(model, tip).parentJoint
+    path = []
+    while j > 0 and j != top:
+        path.append(j)
+        j = model.parents[j]
+    if j != top:
+        raise ConfigError(f"frame '{tip}' is not below link '{root}'; no chain joins them")
+    return [model.names[k] for k in reversed(path)]
 
 
 def _check_inertia(model: pin.Model, source: str) -> None:

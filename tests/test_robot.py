@@ -203,3 +203,35 @@ def test_a_spatial_arm_with_three_to_five_joints_controls_position(urdf_factory)
     robot = RobotModel.from_urdf(urdf_factory([{"axis": "0 0 1"}, {"axis": "0 1 0"},
                                                {"axis": "0 1 0"}, {"axis": "1 0 0"}]))
     assert infer_components(robot, robot.q_from_dofs(robot.neutral_dofs())) == ("x", "y", "z")
+
+
+BRANCH = ('<link name="side"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" '
+          'iyy="0.01" iyz="0" izz="0.01"/></inertial></link><joint name="side_joint" '
+          'type="revolute"><parent link="base"/><child link="side"/><axis xyz="0 0 1"/>'
+          '<limit lower="0.5" upper="1.5" velocity="1" effort="10"/></joint>')
+
+
+def test_a_chain_keeps_the_joints_between_root_and_tip(urdf_factory):
+    path = urdf_factory([{}, {}, {}], extra=BRANCH)
+    robot = RobotModel.from_urdf(path, chain="base..l2")
+    assert robot.dof_names == ("j1", "j2") and robot.frame_name == "l2"
+    assert robot.locked == {"j3": 0.0, "side_joint": 1.0}  # mid-range where 0 is outside
+    with pytest.raises(ConfigError, match="expected ROOT_LINK..TIP_FRAME"):
+        RobotModel.from_urdf(path, chain="base-l2")
+    with pytest.raises(ConfigError, match="frame 'l1' is not below link 'l2'"):
+        RobotModel.from_urdf(path, chain="l2..l1")
+
+
+def test_an_srdf_group_names_the_joints(urdf_factory, tmp_path):
+    path = urdf_factory([{}, {}, {}], extra=BRANCH)
+    srdf = tmp_path / "arm.srdf"
+    srdf.write_text('<robot name="test_arm"><group name="arm"><chain base_link="base" '
+                    'tip_link="l2"/></group><group name="wrist"><joint name="prefix/j3"/>'
+                    '</group><group name="both"><group name="arm"/><group name="wrist"/>'
+                    '</group></robot>')
+    arm = RobotModel.from_urdf(path, srdf=srdf, group="arm")
+    assert arm.dof_names == ("j1", "j2") and arm.frame_name == "l2"
+    both = RobotModel.from_urdf(path, srdf=srdf, group="both", frame="tool")
+    assert both.dof_names == ("j1", "j2", "j3")
+    with pytest.raises(UnknownName, match="unknown group in .* 'hand'.*arm, both, wrist"):
+        RobotModel.from_urdf(path, srdf=srdf, group="hand")
