@@ -79,21 +79,29 @@ DEFAULTS: dict[str, Any] = {
 _SECTIONS = sorted({k.split(".")[0] for k in DEFAULTS})
 
 
-def load_toml(path: str | Path) -> dict[str, Any]:
-    """Read a TOML configuration into dotted keys.
+def read_toml_document(path: str | Path) -> dict[str, Any]:
+    """A TOML file as nested tables.
 
     Raises:
-        ConfigError: missing file, bad TOML, or an unknown section or key.
+        ConfigError: missing or not a regular file, or bad TOML.
     """
     p = Path(path)
     if not p.is_file():
         state = "is not a regular file" if p.exists() else "does not exist"
         raise ConfigError(f"configuration file '{p}' {state}")
     try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+        return tomllib.loads(p.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"configuration file '{p}' is not valid TOML: {exc}") from None
-    return flatten(raw, str(p))
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    """Read a TOML configuration into dotted keys.
+
+    Raises:
+        ConfigError: missing file, bad TOML, or an unknown section or key.
+    """
+    return flatten(read_toml_document(path), str(path))
 
 
 def flatten(raw: Mapping[str, Any], source: str) -> dict[str, Any]:

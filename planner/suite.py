@@ -74,12 +74,16 @@ class Job:
         overrides: dotted specification keys applied over the robot's default task, as
             sorted (key, value) pairs (a tuple keeps the job hashable and picklable).
         bounds: also compute the perfect-tracking bounds of the path.
+        task: a task file (a configuration TOML naming its robot: ``[robot] urdf = ...``
+            relative to the file, or ``name = "ur5"``) used instead of the robot's
+            default task; ``robot`` is then its label.
     """
 
     robot: str
     order: int
     overrides: tuple[tuple[str, Any], ...] = ()
     bounds: bool = True
+    task: str | None = None
 
 
 @dataclass(frozen=True)
@@ -207,6 +211,10 @@ def _build(job: Job):
     from .robots import robot_layer
 
     try:
+        if job.task is not None:
+            return config.build(
+                config.merge(task_spec(job.task), {"task.order": job.order}, dict(job.overrides))
+            )
         layer = robot_layer(job.robot)
         task = config.task_file(job.robot)
         if task is None:
@@ -225,6 +233,39 @@ def _build(job: Job):
         return config.build(spec)
     except InputError as exc:
         raise _Skip(type(exc).__name__, str(exc)) from None
+
+
+def task_spec(path: str | Path) -> dict[str, Any]:
+    """A user's task file as a specification: its URDF path made absolute (relative to the
+    file), or its ``robot.name`` loaded by name with that robot's default task beneath.
+
+    Raises:
+        ConfigError: the file names no robot.
+    """
+    from . import config
+    from .robots import available_robots, robot_layer
+
+    spec = config.load_toml(path)
+    urdf = spec.get("robot.urdf")
+    if urdf:
+        spec["robot.urdf"] = str((Path(path).parent / str(urdf)).resolve())
+        return spec
+    name = spec.get("robot.name")
+    if name in available_robots():
+        default = config.task_file(name)
+        base = config.load_toml(default) if default else {}
+        return config.merge(base, robot_layer(name), spec)
+    raise ConfigError(
+        f"task file '{path}' names no robot: give [robot] urdf = \"PATH\" (relative to the "
+        "file) or name = \"ROBOT\" (planar3 or an example-robot-data name)"
+    )
+
+
+def task_label(path: str | Path) -> str:
+    """A task file's label in the table: its ``robot.name``, else the file's stem."""
+    from . import config
+
+    return str(config.load_toml(path).get("robot.name") or Path(path).stem)
 
 
 def _measure(result) -> dict[str, Any]:
@@ -466,8 +507,20 @@ def get_argument_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--robots",
         metavar="LIST",
-        default=",".join(SUITE),
-        help="comma-separated robot names (planar3 or example-robot-data names)",
+        help="comma-separated robot names (planar3 or example-robot-data names) "
+        f"[default: {','.join(SUITE)}, unless --task or --suite is given]",
+    )
+    p.add_argument(
+        "--task",
+        metavar="TOML",
+        action="append",
+        help="a task file of your own robot (a configuration naming [robot] urdf or name, "
+        "docs/robots.md); repeatable",
+    )
+    p.add_argument(
+        "--suite",
+        metavar="TOML",
+        help="a suite file: robots = [names], tasks = [task files relative to it]",
     )
     p.add_argument(
         "--orders",
@@ -516,6 +569,7 @@ def suite_jobs(
     elites: int | None = None,
     seed: int = 1,
     bounds: bool = True,
+    tasks: Sequence[str | Path] = (),
 ) -> list[Job]:
     """The jobs of a suite, checked before anything runs.
 
@@ -525,6 +579,7 @@ def suite_jobs(
         population, generations, seed: GA settings of every job.
         elites: elite individuals; default a quarter of the population, at least 1.
         bounds: also compute the perfect-tracking bounds of each path.
+        tasks: the user's task files (see :class:`Job`), planned after ``robots``.
 
     Raises:
         UnknownName: a robot name is unknown.
@@ -548,19 +603,56 @@ def suite_jobs(
         "search.elites": elites,
         "search.seed": seed,
     }
-    return make_jobs(robots, orders, overrides, bounds=bounds)
+    jobs = make_jobs(robots, orders, overrides, bounds=bounds)
+    frozen = tuple(sorted(overrides.items()))
+    for path in tasks:
+        task_spec(path)  # checked now: a bad file is an input error, not a row
+        label, file = task_label(path), str(Path(path).resolve())
+        jobs += [Job(label, int(o), frozen, bounds, file) for o in orders]
+    return jobs
+
+
+def suite_file(path: str | Path) -> tuple[list[str], list[str]]:
+    """Robot names and task files (relative to the suite file) of a suite TOML::
+
+        robots = ["planar3", "ur5"]
+        tasks = ["arms/my_arm.toml"]
+
+    Raises:
+        ConfigError: unreadable, or another key or a value of the wrong type.
+    """
+    from .config import read_toml_document
+
+    doc = read_toml_document(path)
+    extra = set(doc) - {"robots", "tasks"}
+    if extra:
+        raise UnknownName(f"key of suite file '{path}'", sorted(extra)[0], ["robots", "tasks"])
+    robots, tasks = doc.get("robots", []), doc.get("tasks", [])
+    for key, value in (("robots", robots), ("tasks", tasks)):
+        if not (isinstance(value, list) and all(isinstance(v, str) for v in value)):
+            raise ConfigError(f"{path}: '{key}' must be a list of strings")
+    return list(robots), [str(Path(path).parent / t) for t in tasks]
 
 
 def jobs_from_args(args: argparse.Namespace) -> list[Job]:
     """The jobs the parsed ``plan-compare`` arguments ask for (see :func:`suite_jobs`)."""
+    robots = _split(args.robots, "robots") if args.robots is not None else []
+    tasks = list(args.task or [])
+    if args.suite:
+        more_robots, more_tasks = suite_file(args.suite)
+        robots += [r for r in more_robots if r not in robots]
+        tasks += more_tasks
+    if args.robots is None and not tasks and not args.suite:
+        robots = list(SUITE)
     return suite_jobs(
-        _split(args.robots, "robots"),
+        robots,
         _orders(args.orders),
         population=args.population,
         generations=args.generations,
         elites=args.elites,
         seed=args.seed,
         bounds=not args.no_bounds,
+        tasks=tasks,
     )
 
 

@@ -182,3 +182,29 @@ def test_default_suite_covers_the_issue_robots():
     assert all(dict(j.overrides)["search.elites"] < dict(j.overrides)["search.population"]
                for j in jobs)
     assert robot_layer("talos_arm")["robot.name"] == "talos_arm"
+
+
+def test_user_tasks_and_suite_files_become_rows(tmp_path, urdf_factory):
+    urdf = urdf_factory([{"axis": "0 0 1"}, {"axis": "0 0 1"}], name="my_arm")
+    (tmp_path / "tasks").mkdir()
+    task = tmp_path / "tasks" / "mine.toml"
+    task.write_text(f"[robot]\nname = \"mine\"\nurdf = \"{urdf}\"\n[task]\nq0 = [0.3, 0.8]\n"
+                    "goal_q = [1.0, 0.4]\n[search]\nt_min = 0.05\nt_max = 3.0\n")
+    suite = tmp_path / "suite.toml"
+    suite.write_text('robots = ["planar3"]\ntasks = ["tasks/mine.toml"]\n')
+    out = tmp_path / "out"
+    assert main(["--suite", str(suite), "--orders", "5", "--no-bounds", "--out", str(out),
+                 *SMALL, "--quiet"]) == 0
+    rows = {r["robot"]: r for r in _csv_rows(out / FILE_NAMES["csv"])}
+    assert set(rows) == {"planar3", "mine"}
+    assert rows["mine"]["status"] == "planned" and rows["mine"]["dof"] == "2"
+    jobs = jobs_from_args(get_argument_parser().parse_args(["--task", str(task)]))
+    assert [(j.robot, j.order, j.task) for j in jobs] == [("mine", 3, str(task)),
+                                                          ("mine", 5, str(task))]
+
+
+def test_a_task_file_without_a_robot_is_an_input_error(tmp_path, capsys):
+    task = tmp_path / "bad.toml"
+    task.write_text("[task]\nq0 = [0.0]\n")
+    assert main(["--task", str(task), "--out", str(tmp_path)]) == 2
+    assert "names no robot" in capsys.readouterr().err
