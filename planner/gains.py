@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from .controller import null_projector
-from .exceptions import ConfigError
+from .exceptions import ConfigError, option
 from .robot import RobotModel
 from .task_space import TaskSpace
 
@@ -426,10 +426,19 @@ def auto_gains(
     steps = 0
     while worst.hl > rule.budget:
         if steps == rule.max_steps:
+            spread = hi / lo
+            k = int(np.argmax(spread))
+            why = (
+                f"the task-space inertia of {task.components[k]} ranges over "
+                f"{lo[k]:.3g} .. {hi[k]:.3g} along the path, which passes near a singular "
+                "configuration; choose a start and goal away from it"
+                if spread[k] > 100.0
+                else "raise the controller rate or lower the null-space damping"
+            )
             raise ConfigError(
-                f"{robot.name}: h*l_max is still {worst.hl:.3f} > budget {rule.budget:g} "
-                f"after {steps} omega reductions; raise the budget or lower the null-space "
-                "damping"
+                f"{robot.name}: automatic gains stay beyond the stability budget (h*l_max "
+                f"{worst.hl:.3g} > {rule.budget:g} after {steps} reductions): {why}; or give "
+                f"{option('kp')} and {option('kd')}"
             )
         omega[int(np.argmax(worst.share))] *= rule.step
         kd = round_significant(pd_gains(inertia, omega, rule.zeta)[1], rule.digits)
