@@ -157,7 +157,7 @@ def test_bad_inputs_raise_config_errors(planar3):
     # Stretched out straight, the planar arm cannot move its tip radially.
     with pytest.raises(ConfigError, match="singular"):
         auto_gains(planar3, task, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], 1000.0, 0.0)
-    with pytest.raises(ConfigError, match="after 0 omega reductions"):
+    with pytest.raises(ConfigError, match="after 0 reductions"):
         auto_gains(planar3, task, [0.5, 0.5, 0.5], [0.6, 0.4, 0.5], 1000.0, 0.0,
                    GainRule(omega=1e4, max_steps=0))
 
