@@ -78,6 +78,10 @@ def get_argument_parser() -> argparse.ArgumentParser:
         _add_option(groups[o.group], o)
     g = p.add_argument_group("output")
     g.add_argument("--json", metavar="PATH", help="write the full result (docs/result-json.md)")
+    g.add_argument("--trajectory", metavar="FILE",
+                   help="write the simulated joint trajectory (t, q, q̇, q̈, τ per "
+                   "controller tick): FILE.csv, or FILE.json as a ROS JointTrajectory "
+                   "(docs/result-json.md)")
     g.add_argument("--html", metavar="PATH",
                    help="write a standalone animated meshcat page of the simulated motion")
     g.add_argument("--html-geometry", choices=("visual", "collision"),
@@ -175,16 +179,22 @@ def _run(argv: list[str]) -> int:
     json_path = getattr(args, "json", None)
     html_path = getattr(args, "html", None)
     plots_dir = getattr(args, "plots", None)
+    traj_path = getattr(args, "trajectory", None)
     if json_path:
         check_writable(json_path, "--json")
+    if traj_path:
+        from .exporters.trajectory import trajectory_format
+
+        trajectory_format(traj_path, "--trajectory")
+        check_writable(traj_path, "--trajectory")
     if html_path:
         check_writable(html_path, "--html")
     if plots_dir:
         check_writable_dir(plots_dir, "--plots")
-    return _plan(args, json_path, html_path, plots_dir)
+    return _plan(args, json_path, html_path, plots_dir, traj_path)
 
 
-def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
+def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=None) -> int:
     from .api import build_plan, default_workers
     from .progress import ga_progress
     from .solve import solve
@@ -204,6 +214,10 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir) -> int:
         result.write_json(json_path)
         if not quiet:
             print(f"wrote {json_path}", file=sys.stderr)
+    if traj_path:
+        result.write_trajectory(traj_path)
+        if not quiet:
+            print(f"wrote {traj_path}", file=sys.stderr)
     if html_path:
         from .exporters.html import export_html
 

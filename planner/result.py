@@ -318,6 +318,14 @@ class PlanResult:
 
         atomic_write_text(path, self.to_json())
 
+    def write_trajectory(self, path: str | os.PathLike) -> None:
+        """Write the joint trajectory (t, q, q̇, q̈, τ per tick) atomically: CSV for a
+        ``.csv`` name, ROS JointTrajectory JSON for ``.json``
+        (:mod:`planner.exporters.trajectory`)."""
+        from .exporters.trajectory import export_trajectory
+
+        export_trajectory(self, path)
+
 
 def edge_warnings(search: GASettings, t_f: float) -> list[str]:
     """Warnings for a T_f within a polish step (or 0.1 %) of the search interval's ends:
