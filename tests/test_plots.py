@@ -85,8 +85,13 @@ def _horizontal_levels(ax) -> set[float]:
     return levels
 
 
+def _off_scale(ax) -> list[str]:
+    return [t.get_text() for t in ax.texts if t.get_gid() == "off-scale-limit"]
+
+
 @pytest.mark.parametrize("quantity", ["position", "velocity", "effort"])
-def test_joint_figures_draw_the_urdf_limits_and_the_recorded_series(result, quantity):
+def test_joint_figures_show_every_urdf_limit_and_the_recorded_series(result, quantity):
+    """Each limit is a line inside the view or named at the edge it lies beyond."""
     fig = plots.joint_figure(result, quantity)
     lim = result.plan.problem.robot.limits
     series = {"position": result.rollout.q, "velocity": result.rollout.v,
@@ -99,11 +104,57 @@ def test_joint_figures_draw_the_urdf_limits_and_the_recorded_series(result, quan
         else:
             bound = lim.velocity[k] if quantity == "velocity" else lim.effort[k]
             expected = {-bound, bound}
-        assert {round(float(b), 9) for b in expected} <= _horizontal_levels(ax)
+        lo, hi = ax.get_ylim()
+        lines, texts = _horizontal_levels(ax), _off_scale(ax)
+        for b in expected:
+            if lo <= b <= hi:
+                assert round(float(b), 9) in lines
+            else:
+                arrow = "\u2191" if b > hi else "\u2193"
+                assert any(t.startswith(f"{arrow} limit {b:.4g} ") for t in texts), texts
+        assert len(texts) + len(lines & {round(float(b), 9) for b in expected}) == 2
         data = ax.get_lines()[0]
         np.testing.assert_allclose(data.get_ydata(), series[:, k])
         np.testing.assert_allclose(data.get_xdata(), result.rollout.t)
+        assert lo <= np.min(series[:, k]) and np.max(series[:, k]) <= hi
         assert lim.names[k] in ax.get_ylabel()
+
+
+def test_the_active_limit_is_drawn_as_a_line(result):
+    a = result.active  # planar3 quick plan: joint1 effort
+    assert a.quantity in ("position", "velocity", "effort") and a.joint in result.joint_names
+    ax = plots.joint_figure(result, a.quantity).axes[result.joint_names.index(a.joint)]
+    assert round(abs(float(a.limit)), 9) in {abs(x) for x in _horizontal_levels(ax)}
+
+
+@pytest.fixture(scope="module")
+def wide_limits_result():
+    """planar3 with joint2 limited at ±2π, like the UR5's joints: far from its motion."""
+    spec = planar3_spec(**QUICK_SEARCH)
+    spec["limits"] = {**spec.get("limits", {}), "joint2": {"lower": -6.2832, "upper": 6.2832}}
+    return solve(config.build(spec))
+
+
+def test_joint_angle_axes_fit_the_motion_not_far_limits(wide_limits_result):
+    r = wide_limits_result
+    ax = plots.joint_figure(r, "position").axes[1]
+    q = r.rollout.q[:, 1]
+    lo, hi = ax.get_ylim()
+    assert (q.max() - q.min()) / (hi - lo) > 0.8  # was about 0.2 with the ±2π lines
+    assert not _horizontal_levels(ax) & {6.2832, -6.2832}
+    assert sorted(_off_scale(ax)) == ["\u2191 limit 6.283 rad", "\u2193 limit -6.283 rad"]
+
+
+def test_view_range_rules():
+    motion = np.array([0.0, 1.0])
+    lo, hi, inside = plots.view_range(motion, [-0.5, 6.3])
+    assert inside == [-0.5]  # within one motion range of it; 6.3 is not
+    assert lo == pytest.approx(-0.5 - 0.06 * 1.5) and hi == pytest.approx(1.0 + 0.06 * 1.5)
+    assert plots.view_range(motion, [-0.5, 6.3], keep=6.3)[2] == [-0.5, 6.3]
+    lo, hi, inside = plots.view_range(np.full(5, 2.0), [-10.0, 10.0])  # a joint at rest
+    assert inside == [] and hi - lo == pytest.approx(0.2 * 1.12) and lo < 2.0 < hi
+    lo, hi, _ = plots.view_range(np.array([np.nan, 1.0, 2.0]), [])
+    assert lo < 1.0 and hi > 2.0
 
 
 def test_every_axis_has_a_unit(result):

@@ -10,6 +10,9 @@ Each figure is written as PNG and SVG, atomically, into one folder, named
   (Fig. 7 and 11);
 - ``ga-convergence``: best feasible T_f and feasible share per generation.
 
+Joint axes fit the motion (:func:`view_range`): a limit far from it is not drawn as a
+line but named at the axis' edge ("↑ limit 6.283 rad").
+
 Every figure is :data:`WIDTH_IN` x (:data:`HEADER_IN` + rows x :data:`ROW_IN`) inches
 at :data:`DPI`, so its pixel size is known in advance.
 """
@@ -136,8 +139,6 @@ def joint_figure(result: PlanResult, quantity: str) -> Figure:
             ax.plot(ro.t, values[:, k], linewidth=1.2, label=symbol)
         unit += per_s if quantity == "velocity" else ""
         bounds = _bounds(quantity, lim, k)
-        for i, b in enumerate(bounds):
-            ax.axhline(b, label="limit" if i == 0 else None, **_LIMIT)
         ax.axvline(result.t_f, label="T_f (end of the reference)", **_TF)
         name = lim.names[k]
         if active.joint == name and active.quantity == quantity:
@@ -145,14 +146,84 @@ def joint_figure(result: PlanResult, quantity: str) -> Figure:
             ax.plot([ro.t[at]], [values[at, k]], "o", color=_LIMIT["color"], markersize=5,
                     label="active constraint")
         ax.set_ylabel(f"{name}\n{symbol} [{unit}]")
-        if bounds:
-            span = max(bounds) - min(bounds) if len(bounds) > 1 else abs(bounds[0])
-            data_lo, data_hi = float(np.min(values[:, k])), float(np.max(values[:, k]))
-            pad = 0.06 * max(span, data_hi - data_lo, 1e-9)
-            ax.set_ylim(min(data_lo, *bounds) - pad, max(data_hi, *bounds) + pad)
+        keep = _active_bound(bounds, values[:, k]) if active.joint == name and (
+            active.quantity == quantity) else None
+        lo, hi, inside = view_range(values[:, k], bounds, keep)
+        for i, b in enumerate(inside):
+            ax.axhline(b, label="limit" if i == 0 else None, **_LIMIT)
+        for b in bounds:
+            if b not in inside:
+                _mark_off_scale(ax, b, unit, b > hi, _free_side(values[:, k], lo, hi, b > hi))
+        ax.set_ylim(lo, hi)
     _figure_legend(fig, axes)
     axes[-1].set_xlabel("time t [s]")
     return fig
+
+
+PAD = 0.06  # of the shown range, above and below
+FLOOR = 0.01  # smallest shown range, as a fraction of the limit range
+
+
+def view_range(
+    values: np.ndarray, bounds: Sequence[float], keep: float | None = None
+) -> tuple[float, float, list[float]]:
+    """The y range of a joint axis and the limits drawn inside it.
+
+    The view fits the motion: a limit is inside it only when it is no farther from the
+    motion's range than that range is wide (so ±2π limits do not flatten a 0.5 rad
+    motion), or when it is ``keep`` (the active constraint). A motion narrower than
+    :data:`FLOOR` of the limit range is shown over that much, centred.
+
+    Returns:
+        (low, high, limits inside the view).
+    """
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        finite = np.asarray(bounds or [0.0], dtype=float)
+    lo, hi = float(finite.min()), float(finite.max())
+    scale = (max(bounds) - min(bounds)) if len(bounds) > 1 else (abs(bounds[0]) if bounds else 0)
+    floor = FLOOR * scale if scale > 0 else 1e-3 * max(1.0, abs(lo), abs(hi))
+    if hi - lo < floor:
+        mid = 0.5 * (lo + hi)
+        lo, hi = mid - 0.5 * floor, mid + 0.5 * floor
+    span = hi - lo
+    inside = [b for b in bounds if b == keep or (lo - span <= b <= hi + span)]
+    lo, hi = min([lo, *inside]), max([hi, *inside])
+    pad = PAD * (hi - lo)
+    return lo - pad, hi + pad, inside
+
+
+def _active_bound(bounds: Sequence[float], values: np.ndarray) -> float | None:
+    """The limit of ``bounds`` nearest to the motion (the one the active margin is on)."""
+    finite = values[np.isfinite(values)]
+    if not bounds or finite.size == 0:
+        return None
+    return min(bounds, key=lambda b: float(np.min(np.abs(finite - b))))
+
+
+def _free_side(values: np.ndarray, lo: float, hi: float, top: bool) -> str:
+    """"left" or "right": the end of the axis where the curve keeps farther from the
+    top (or bottom) edge, for a label there."""
+    n = max(1, len(values) // 6)
+    ends = {"left": values[:n], "right": values[-n:]}
+    room = {}
+    for side, v in ends.items():
+        v = v[np.isfinite(v)]
+        room[side] = (hi - v.max() if top else v.min() - lo) if v.size else hi - lo
+    return "right" if room["right"] >= room["left"] else "left"
+
+
+def _mark_off_scale(ax, value: float, unit: str, above: bool, side: str = "right") -> None:
+    """Name a limit beyond the view at the axis' top or bottom edge, on ``side``."""
+    arrow = "\u2191" if above else "\u2193"
+    ax.annotate(
+        f"{arrow} limit {value:.4g} {unit}",
+        xy=(0.995 if side == "right" else 0.005, 0.97 if above else 0.03),
+        xycoords="axes fraction", ha=side, va="top" if above else "bottom", fontsize=8,
+        color=_LIMIT["color"],
+        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+        gid="off-scale-limit",
+    )
 
 
 def _figure_legend(fig: Figure, axes: list) -> None:
