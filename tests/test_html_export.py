@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import base64
 import colorsys
+import json
 import logging
 import os
 import re
@@ -136,7 +137,7 @@ def test_camera_is_placed_and_the_scene_centred(planar3_page):
     offset = np.array(shift["matrix"]).reshape(4, 4).T[:3, 3]
     # planar3 sweeps x in about [-1.3, 1.8] m and y in [-0.1, 1.7] m around its base.
     assert 0.0 < -offset[0] < 0.6 and 0.4 < -offset[1] < 1.2
-    assert 2.0 < np.linalg.norm(cam["value"]) < 8.0
+    assert 1.0 < np.linalg.norm(cam["value"]) < 8.0
 
 
 def test_unknown_geometry_kind_is_a_config_error(result, tmp_path):
@@ -250,8 +251,11 @@ def _hue_mask(img: np.ndarray, rgb: tuple[float, float, float]) -> np.ndarray:
     return (dh < 12 / 360) & (hsv[..., 1] > 0.45) & (hsv[..., 2] > 0.2)
 
 
+VIEW = (SIZE[0], SIZE[1] - page.BAR_PX)  # the 3-D view above the page's control bar
+
+
 def _canvas(img: np.ndarray) -> np.ndarray:
-    return img[30:540]  # without meshcat's control bar and the caption
+    return img[30:VIEW[1]]  # without meshcat's "Open Controls" bar and the page's bar
 
 
 @needs_chromium
@@ -293,25 +297,27 @@ def _project(points: np.ndarray, commands: list[dict]) -> np.ndarray:
     d = points + offset - eye
     depth = d @ forward
     f = 1.0 / np.tan(np.radians(page.FOV_DEG) / 2)
-    x_ndc = f * (d @ right) / depth / (SIZE[0] / SIZE[1])
+    x_ndc = f * (d @ right) / depth / (VIEW[0] / VIEW[1])
     y_ndc = f * (d @ up) / depth
-    return np.stack([(1 - y_ndc) / 2 * SIZE[1], (x_ndc + 1) / 2 * SIZE[0]], axis=1)
+    return np.stack([(1 - y_ndc) / 2 * VIEW[1], (x_ndc + 1) / 2 * VIEW[0]], axis=1)
 
 
-def _link1_middle(result, t: float) -> np.ndarray:
-    """World position in [m] of the middle of link1 in the recorded motion at time t."""
+def _link1_points(result, t: float) -> np.ndarray:
+    """World positions in [m] along link1's axis (0 to 1 m) in the recorded motion at t."""
     robot = result.plan.problem.robot
     k = int(round(t / (result.rollout.t[1] - result.rollout.t[0])))
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, robot.q_from_dofs(result.rollout.q[k]))
-    return data.oMi[robot.model.getJointId("joint1")].act(np.array([0.5, 0.0, 0.0]))
+    M = data.oMi[robot.model.getJointId("joint1")]
+    return np.array([M.act(np.array([s, 0.0, 0.0])) for s in np.linspace(0, 1, 41)])
 
 
 @needs_chromium
 @pytest.mark.browser
 def test_robot_moves_later_in_the_animation(result, planar3_page, start_shot, tmp_path):
     """#t=T freezes the recorded pose of time T: link1 is drawn where the camera projects
-    its simulated position, at t = 0 and at t = T_f."""
+    its simulated position, at t = 0 and at t = T_f (every orange pixel within a few
+    pixels of the projected axis; the drawn link covers most of it)."""
     commands = scene_commands(planar3_page.read_text(encoding="utf-8"))
     t_late = round(result.t_f, 3)
     late = screenshot(planar3_page, f"#t={t_late}", tmp_path / "late.png")
@@ -320,25 +326,151 @@ def test_robot_moves_later_in_the_animation(result, planar3_page, start_shot, tm
     for img, t in ((start_shot, 0.0), (_canvas(late), t_late)):
         mask = _hue_mask(img, orange)
         assert mask.sum() > 100
-        seen = np.argwhere(mask).mean(axis=0) + [30, 0]  # undo the canvas crop
-        expected = _project(_link1_middle(result, t)[None], commands)[0]
-        assert np.linalg.norm(seen - expected) < 15, (t, seen, expected)
-        centres.append(seen)
+        seen = np.argwhere(mask) + [30, 0]  # undo the canvas crop
+        axis = _project(_link1_points(result, t), commands)
+        gap = np.min(np.linalg.norm(seen[:, None] - axis[None], axis=2), axis=1)
+        assert np.percentile(gap, 95) < 12, (t, np.percentile(gap, 95))
+        covered = np.min(np.linalg.norm(axis[:, None] - seen[None], axis=2), axis=1) < 6
+        assert covered.mean() > 0.8, (t, covered.mean())
+        centres.append(seen.mean(axis=0))
     assert np.linalg.norm(centres[0] - centres[1]) > 40  # pixels: the arm moved
+
+
+def _scene_mask(img: np.ndarray) -> np.ndarray:
+    """Pixels of the robot, the paths and the goal: clearly unlike the background and
+    the faint floor grid."""
+    bg = np.asarray(page.BACKGROUND)
+    grid = np.array([(page.GRID_RGB >> s & 255) / 255 for s in (16, 8, 0)])
+    far_bg = np.abs(img - bg).max(axis=2) > 2 * np.abs(grid - bg).max()
+    return far_bg
+
+
+def _span(mask: np.ndarray) -> float:
+    """Share of the image width between the 1st and 99th percentile columns of mask."""
+    cols = np.nonzero(mask)[1]
+    lo, hi = np.percentile(cols, [1, 99])
+    return float(hi - lo) / mask.shape[1]
+
+
+@pytest.fixture(scope="module")
+def ur5_result():
+    import planner
+
+    return planner.plan("ur5", population=6, generations=2, elites=2)
 
 
 @needs_chromium
 @pytest.mark.browser
-def test_ur5_meshes_render(tmp_path):
+def test_ur5_meshes_render_in_their_collada_colours(ur5_result, tmp_path):
+    """Default page (collision STL meshes) coloured like the visual Collada files: the
+    UR5's steel blue, not Pinocchio's light grey, with clear contrast to the background."""
+    path = page.export_html(ur5_result, tmp_path / "ur5.html")
+    img = _canvas(screenshot(path, "#t=0.3", tmp_path / "ur5.png"))
+    robot = _scene_mask(img)
+    assert robot.sum() > 0.1 * robot.size
+    blue = _hue_mask(img, (0.31, 0.43, 0.51)) | (
+        (img[..., 2] > img[..., 0] + 0.05) & (img.max(axis=2) < 0.7))
+    assert blue.sum() > 0.05 * robot.size
+    luminance = img @ [0.2126, 0.7152, 0.0722]
+    bg = np.asarray(page.BACKGROUND) @ [0.2126, 0.7152, 0.0722]
+    assert np.median(bg - luminance[robot]) > 0.35  # dark robot on a near-white page
+
+
+@needs_chromium
+@pytest.mark.browser
+@pytest.mark.parametrize("which", ["planar3", "ur5"])
+def test_robot_path_and_goal_span_half_the_view(which, result, planar3_page, ur5_result,
+                                                tmp_path):
+    path = planar3_page if which == "planar3" else page.export_html(
+        ur5_result, tmp_path / "ur5.html")
+    r = result if which == "planar3" else ur5_result
+    for t in (0.0, round(r.t_f, 3)):
+        img = _canvas(screenshot(path, f"#t={t}", tmp_path / f"{which}-{t}.png"))
+        mask = _scene_mask(img)
+        assert _span(mask) > 0.5, (which, t, _span(mask))
+        rows, cols = np.nonzero(mask)
+        assert cols.min() > 2 and cols.max() < img.shape[1] - 3  # not cut at the sides
+    magenta = _hue_mask(img, (0.76, 0.09, 0.56))
+    assert magenta.sum() > 300  # the reference tube and the goal marker
+
+
+def dump_dom(html: Path, fragment: str, budget_ms: int) -> str:
+    """The page's DOM after ``budget_ms`` of virtual time in headless Chromium."""
+    with tempfile.TemporaryDirectory() as profile:
+        proc = subprocess.run(
+            [CHROMIUM, "--headless", "--no-sandbox", "--enable-unsafe-swiftshader",
+             "--disable-background-networking", "--no-first-run",
+             "--host-resolver-rules=MAP * ~NOTFOUND", f"--user-data-dir={profile}",
+             f"--window-size={SIZE[0]},{SIZE[1]}", f"--virtual-time-budget={budget_ms}",
+             "--dump-dom", f"{html.resolve().as_uri()}{fragment}"],
+            capture_output=True, timeout=180, env={**os.environ, "HOME": profile},
+        )
+    return proc.stdout.decode()
+
+
+def _shown_time(dom: str) -> float:
+    return float(re.search(r'<span id="time">([0-9.]+)</span>', dom).group(1))
+
+
+@needs_chromium
+@pytest.mark.browser
+def test_player_readout_follows_the_page_clock_and_the_fragment(result, planar3_page):
+    t_f = result.t_f
+    frozen = dump_dom(planar3_page, "#t=1.2", 1500)
+    assert _shown_time(frozen) == pytest.approx(1.2)
+    assert "motion, T_f = " in frozen and "active constraint: joint1 effort" in frozen
+    settling = dump_dom(planar3_page, f"#t={t_f + 0.3:.3f}", 1500)
+    assert "settle (goal held since T_f" in settling
+    # Playing: the shown time advances with the page's (virtual) clock.
+    early, late = (_shown_time(dump_dom(planar3_page, "", ms)) for ms in (1200, 2200))
+    assert 0.5 < late - early < 1.5 or late < early  # one second later, or looped
+
+
+def test_page_carries_the_player_settings(result, planar3_page):
+    html = planar3_page.read_text(encoding="utf-8")
+    player = json.loads(re.search(r"var player = (\{.*?\});", html).group(1))
+    assert player["t_f"] == pytest.approx(result.t_f)
+    assert player["end"] == pytest.approx(result.rollout.t[-1])
+    # The settle phase is cut once the arm is at rest, so the loop is mostly motion.
+    assert player["t_f"] < player["loop_end"] < player["end"]
+    assert player["active_time"] == pytest.approx(result.active.time)
+    for element in ('id="play"', 'id="slider"', 'id="time"', 'id="speed"'):
+        assert element in html
+
+
+def test_link_colours_come_from_urdf_then_collada():
     source = resolve_robot("ur5")
     robot = RobotModel.from_urdf(source.urdf, package_dirs=source.package_dirs)
-    path = tmp_path / "ur5.html"
-    path.write_text(page.render_page(robot, _synthetic_motion(robot)), encoding="utf-8")
-    img = _canvas(screenshot(path, "#t=0.5", tmp_path / "ur5.png"))
-    value = img.max(axis=2)
-    spread = img.max(axis=2) - img.min(axis=2)
-    # The grey meshes (meshColor 0.9) are lit brighter or darker than the blue-grey
-    # background, and unsaturated.
-    bg = np.asarray(page.BACKGROUND)
-    grey = (spread < 0.03) & (np.abs(value - bg.max()) > 0.05)
-    assert grey.sum() > 3000
+    collision = page.load_geometry(robot, "collision")
+    colours = page.geometry_colours(robot, collision, "collision")
+    by_link = {o.name: c for o, c in zip(collision.geometryObjects, colours, strict=True)}
+    rgba, source_kind = by_link["shoulder_link_0"]
+    assert source_kind == "visual"  # from the link's visual Collada mesh
+    np.testing.assert_allclose(rgba, (0.3136, 0.4344, 0.512, 1.0))  # its "blau" material
+    planar = RobotModel.from_urdf(PLANAR3)
+    visual = page.load_geometry(planar, "visual")
+    colours = dict(zip([o.name for o in visual.geometryObjects],
+                       page.geometry_colours(planar, visual, "visual"), strict=True))
+    assert colours["link1_0"] == ((0.95, 0.45, 0.10, 1.0), "urdf")  # a named material
+
+
+def test_collada_meshes_keep_their_material_colours():
+    pytest.importorskip("collada")
+    source = resolve_robot("ur5")
+    robot = RobotModel.from_urdf(source.urdf, package_dirs=source.package_dirs)
+    visual = page.load_geometry(robot, "visual")
+    (upper,) = [o for o in visual.geometryObjects if o.name == "upper_arm_link_0"]
+    parts = page.collada_parts(upper)
+    assert len(parts) >= 3  # blue caps, dark rings, grey tube
+    greys = [c for _, _, c in parts if abs(c[0] - c[2]) < 0.01]
+    assert any(c[0] > 0.35 for c in greys)  # the light tube ("Rohr")
+
+
+def test_tube_follows_its_polyline():
+    pts = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [1, 1, 1]])
+    vertices, faces = page.tube_mesh(pts, 0.05)
+    assert vertices.shape == (4 * 8, 3) and faces.max() < len(vertices)
+    for k, p in enumerate(pts):
+        ring = vertices[8 * k:8 * k + 8]
+        np.testing.assert_allclose(np.linalg.norm(ring - p, axis=1), 0.05, rtol=1e-9)
+    assert page.tube_mesh(np.zeros((3, 3)), 0.05) is None

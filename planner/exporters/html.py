@@ -19,6 +19,7 @@ Opening ``page.html#t=1.2`` freezes the animation at t = 1.2 s of the motion.
 from __future__ import annotations
 
 import base64
+import json
 import logging
 import math
 import os
@@ -51,12 +52,16 @@ FPS = 30.0
 MAX_FRAMES = 1800
 MAX_PATH_POINTS = 600
 FOV_DEG = 75.0  # vertical field of view of meshcat's default camera
-ASPECT = 4.0 / 3.0  # window shape the camera is framed for; wider windows add room
-BACKGROUND = (0.84, 0.87, 0.91)
+ASPECT = 1.45  # shape of the 3-D view the camera is framed for (800 x 600 window less
+# the control bar: 1.49); wider windows add room at the sides
+BACKGROUND = (0.97, 0.97, 0.96)  # near white: the URDF and Collada colours stand out
 REFERENCE_RGB = 0xC2188F
-ACTUAL_RGB = 0x202020
-GRID_RGB = 0x9DA3AC
-DEFAULT_RGBA = (0.75, 0.75, 0.78, 1.0)
+ACTUAL_RGB = 0x1F1F1F
+GRID_RGB = 0xD2D4D8  # faint against the background
+DEFAULT_RGBA = (0.55, 0.58, 0.62, 1.0)  # no colour in the URDF or the mesh: mid grey
+PATH_RADIUS = 0.004  # path tubes, as a fraction of the scene's diagonal
+FILL = 0.9  # the camera frames the swept volume in this fraction of the view
+BAR_PX = 64  # height of the page's control bar below the 3-D view
 
 
 @dataclass(frozen=True)
@@ -68,12 +73,18 @@ class Motion:
         q: joint values per DOF at those times in [rad] or [m], shape (len(t), nv).
         reference: reference end-effector positions in the world frame in [m], (n, 3).
         caption: one line shown on the page.
+        t_f: end of the reference motion in [s]; the rest is the settle phase.
+        active: the active constraint, as text for the page.
+        active_time: when the active constraint peaks in [s].
     """
 
     t: np.ndarray
     q: np.ndarray
     reference: np.ndarray
     caption: str = ""
+    t_f: float | None = None
+    active: str = ""
+    active_time: float | None = None
 
     @classmethod
     def from_result(cls, result: PlanResult) -> Motion:
@@ -87,7 +98,24 @@ class Motion:
         R, p = robot.base_placement.rotation, robot.base_placement.translation
         order = ORDER_NAMES.get(problem.order, f"order {problem.order}")
         caption = f"{robot.name}: T_f = {result.t_f:.4f} s, {order} reference"
-        return cls(ro.t, ro.q, p_base @ R.T + p, caption)
+        a = result.active
+        active = f"{a.joint} {a.quantity}, margin {100 * a.margin:.3g} % at t = {a.time:.3f} s"
+        at = float(a.time) if math.isfinite(a.time) else None
+        return cls(ro.t, ro.q, p_base @ R.T + p, caption, float(result.t_f), active, at)
+
+    def loop_end(self) -> float:
+        """Where the page's loop restarts in [s]: the settle phase is cut once the arm is
+        at rest (every joint within 1 % of its range of motion from its final value),
+        plus 0.3 s; at most the recorded end."""
+        end = float(self.t[-1]) if len(self.t) else 0.0
+        if self.t_f is None or len(self.t) < 3:
+            return end
+        q = np.asarray(self.q, dtype=float)
+        span = np.ptp(q, axis=0)
+        off = np.abs(q - q[-1]) > 0.01 * np.maximum(span, 1e-9)
+        moving = np.nonzero(off.any(axis=1))[0]
+        rest = float(self.t[moving[-1]]) if moving.size else 0.0
+        return float(min(end, max(self.t_f, rest) + 0.3))
 
 
 def export_html(
@@ -120,9 +148,18 @@ def render_page(robot: RobotModel, motion: Motion, geometry: str | None = None) 
     kind, geom_model = choose_geometry(robot, geometry)
     window = _MemoryWindow()
     vis = meshcat.Visualizer(window=window)
-    scene = _Scene(robot, geom_model, motion)
+    scene = _Scene(robot, geom_model, motion, kind)
     scene.draw(vis)
     window.caption = f"{motion.caption} (geometry: {kind})" if motion.caption else kind
+    end = float(motion.t[-1]) if len(motion.t) else 0.0
+    window.player = {
+        "end": end,
+        "loop_end": motion.loop_end(),
+        "t_f": end if motion.t_f is None else float(motion.t_f),
+        "fps": scene.fps,
+        "active": motion.active,
+        "active_time": motion.active_time,
+    }
     return vis.static_html()
 
 
@@ -222,6 +259,146 @@ def _is_mesh_file(path: str) -> bool:
 
 
 _PRIMITIVE_TAGS = {"BOX", "CYLINDER", "SPHERE", "CAPSULE", "CONE", "ELLIPSOID", "PLANE", ""}
+
+
+# ------------------------------------------------------------------ colours
+
+
+@dataclass(frozen=True)
+class _Element:
+    """One <visual> or <collision> element of a link in the URDF."""
+
+    rgba: tuple[float, ...] | None  # its URDF material colour, if any
+    mesh: str | None  # its mesh file name as written in the URDF
+
+
+def _urdf_elements(xml: str) -> dict[str, dict[str, list[_Element]]]:
+    """{link: {"visual": [...], "collision": [...]}} in URDF order, with the colours of
+    inline and of named (robot-level) materials."""
+    root = ET.fromstring(xml)
+    named = {}
+    for m in root.findall("material"):
+        c = m.find("color")
+        if m.get("name") and c is not None and c.get("rgba"):
+            named[m.get("name")] = _rgba(c.get("rgba"))
+    out: dict[str, dict[str, list[_Element]]] = {}
+    for link in root.iter("link"):
+        entry = out.setdefault(link.get("name", ""), {"visual": [], "collision": []})
+        for kind in GEOMETRY_KINDS:
+            for el in link.findall(kind):
+                rgba = None
+                mat = el.find("material")
+                if mat is not None:
+                    c = mat.find("color")
+                    if c is not None and c.get("rgba"):
+                        rgba = _rgba(c.get("rgba"))
+                    else:
+                        rgba = named.get(mat.get("name", ""))
+                mesh = el.find("geometry/mesh")
+                entry[kind].append(_Element(rgba, None if mesh is None else mesh.get("filename")))
+    return out
+
+
+def _rgba(text: str) -> tuple[float, ...] | None:
+    try:
+        values = tuple(float(x) for x in text.split())
+    except ValueError:
+        return None
+    return values if len(values) == 4 else None
+
+
+def resolve_mesh(filename: str, robot: RobotModel) -> Path | None:
+    """The file of a URDF mesh name (``package://``, ``file://`` or relative), searched
+    like Pinocchio does: package folders, ``ROS_PACKAGE_PATH``, the URDF's folder."""
+    base = Path(robot.urdf_path).parent if robot.urdf_path else Path(".")
+    if filename.startswith("file://"):
+        candidates = [Path(filename[7:])]
+    elif filename.startswith("package://"):
+        rest = filename[len("package://"):]
+        dirs = [*robot.package_dirs, *os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)]
+        tail = rest.split("/", 1)[1] if "/" in rest else rest
+        candidates = [Path(d) / rest for d in dirs if d] + [Path(d) / tail for d in dirs if d]
+    else:
+        candidates = [base / filename]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def collada_colour(path: str | os.PathLike) -> tuple[float, ...] | None:
+    """The diffuse colour that covers most triangles of a Collada file, or None."""
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError):
+        return None
+    ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
+    effects = {}
+    for eff in root.iter(f"{ns}effect"):
+        c = eff.find(f".//{ns}diffuse/{ns}color")
+        if c is not None and c.text:
+            effects[eff.get("id")] = _rgba(c.text)
+    materials = {}
+    for mat in root.iter(f"{ns}material"):
+        inst = mat.find(f"{ns}instance_effect")
+        if inst is not None:
+            materials[mat.get("id")] = effects.get(inst.get("url", "").lstrip("#"))
+    for inst in root.iter(f"{ns}instance_material"):  # symbol -> material bindings
+        target = materials.get(inst.get("target", "").lstrip("#"))
+        if inst.get("symbol") and target is not None:
+            materials.setdefault(inst.get("symbol"), target)
+    weight: dict[tuple[float, ...], float] = {}
+    for tag in ("triangles", "polylist", "polygons"):
+        for prim in root.iter(f"{ns}{tag}"):
+            rgba = materials.get(prim.get("material", ""))
+            if rgba is not None:
+                weight[rgba] = weight.get(rgba, 0.0) + float(prim.get("count", 1))
+    return max(weight, key=weight.get) if weight else None
+
+
+def geometry_colours(robot: RobotModel, geom_model: pin.GeometryModel, kind: str) -> list[
+    tuple[tuple[float, ...], str]
+]:
+    """Colour (RGBA) of every geometry object and where it comes from.
+
+    In order: the element's own URDF material (``"urdf"``); for a collision element,
+    the colour of its link's first coloured visual element (``"visual"``: its URDF
+    material, else its Collada mesh's main colour); for a Collada mesh, its main diffuse
+    colour (``"collada"``); else :data:`DEFAULT_RGBA` (``"default"``).
+    """
+    try:
+        elements = _urdf_elements(robot.urdf_xml)
+    except ET.ParseError:
+        elements = {}
+    cache: dict[str, tuple[float, ...] | None] = {}
+
+    def mesh_colour(filename: str | None) -> tuple[float, ...] | None:
+        if not filename or not filename.lower().endswith(".dae"):
+            return None
+        if filename not in cache:
+            path = resolve_mesh(filename, robot)
+            cache[filename] = collada_colour(path) if path is not None else None
+        return cache[filename]
+
+    out = []
+    for obj in geom_model.geometryObjects:
+        link, _, index = obj.name.rpartition("_")
+        own = elements.get(link, {}).get(kind, [])
+        el = own[int(index)] if index.isdigit() and int(index) < len(own) else None
+        if el is not None and el.rgba is not None:
+            out.append((el.rgba, "urdf"))
+            continue
+        if kind == "collision":
+            found = None
+            for v in elements.get(link, {}).get("visual", []):
+                found = v.rgba or mesh_colour(v.mesh)
+                if found is not None:
+                    break
+            if found is not None:
+                out.append((found, "visual"))
+                continue
+        colour = mesh_colour(el.mesh if el is not None else None)
+        if colour is None and obj.meshPath.lower().endswith(".dae"):
+            colour = collada_colour(obj.meshPath)
+        out.append((colour, "collada") if colour is not None else (DEFAULT_RGBA, "default"))
+    return out
 
 
 def _rgb(rgba) -> int:
@@ -342,8 +519,12 @@ def _stl_geometry(path: str):
 class _Scene:
     """Robot, paths, animation and camera of one page."""
 
-    def __init__(self, robot: RobotModel, geom_model: pin.GeometryModel, motion: Motion):
+    def __init__(
+        self, robot: RobotModel, geom_model: pin.GeometryModel, motion: Motion,
+        kind: str = "visual",
+    ):
         self.robot = robot
+        self.kind = kind
         self.geom = geom_model
         self.motion = motion
         self.model = robot.model
@@ -378,10 +559,14 @@ class _Scene:
 
         root = vis["robot"]
         names = []
+        colours = geometry_colours(self.robot, self.geom, self.kind)
         for i, obj in enumerate(self.geom.geometryObjects):
             parts = None
+            rgba, source = colours[i]
             try:
-                parts = meshcat_parts(obj)
+                parts = collada_parts(obj) if source == "collada" and self.kind == "visual" \
+                    else None
+                parts = parts or [(g, M, rgba) for g, M in meshcat_parts(obj) or []] or None
             except (OSError, UnicodeDecodeError) as exc:
                 logger.warning("warning: cannot read mesh '%s' (%s); left out", obj.meshPath, exc)
                 continue
@@ -394,25 +579,25 @@ class _Scene:
                 continue
             name = f"{i:02d}_{obj.name}".replace("/", "_")
             names.append((i, name))
-            rgba = obj.meshColor if obj.meshColor is not None else DEFAULT_RGBA
             if len(parts) == 1:
-                g, M = parts[0]
-                root[name].set_object(_fixed(g, M), _material(rgba))
+                g, M, c = parts[0]
+                root[name].set_object(_fixed(g, M), _material(c))
             else:
-                for j, (g, M) in enumerate(parts):
-                    root[name][f"part{j}"].set_object(_fixed(g, M), _material(rgba))
+                for j, (g, M, c) in enumerate(parts):
+                    root[name][f"part{j}"].set_object(_fixed(g, M), _material(c))
 
         anim = Animation(default_framerate=self.fps)
-        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
         corners = self._corners()
+        swept = []
+        every = max(1, len(self.frame_q) // 240)  # the camera fit needs a few hundred poses
         for k, dofs in enumerate(self.frame_q):
             poses = self.placements(dofs)
             with anim.at_frame(root, k) as frame:
                 for i, name in names:
                     frame[name].set_transform(poses[i])
-            for i, _ in names:
-                pts = corners[i] @ poses[i][:3, :3].T + poses[i][:3, 3]
-                lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
+            if k % every == 0 or k == len(self.frame_q) - 1:
+                for i, _ in names:
+                    swept.append(corners[i] @ poses[i][:3, :3].T + poses[i][:3, 3])
         first = self.placements(self.frame_q[0])
         for i, name in names:
             root[name].set_transform(first[i])
@@ -421,28 +606,43 @@ class _Scene:
         rows = np.r_[np.arange(0, len(self.motion.t), step), len(self.motion.t) - 1]
         actual = self.tip_path(self.motion.q[rows])
         reference = np.asarray(self.motion.reference, dtype=float)
+        points = np.vstack([*swept, reference, actual]) if swept else np.vstack([reference, actual])
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        size = max(float(np.linalg.norm(hi - lo)), 0.05)
+        radius = PATH_RADIUS * size
         paths = (("reference", reference, REFERENCE_RGB), ("actual", actual, ACTUAL_RGB))
         for label, pts, rgb in paths:
+            # the centre line, and a tube around it that reads at any zoom
             vis["paths"][label].set_object(
-                mg.Line(
-                    mg.PointsGeometry(pts.T.astype(np.float32)),
-                    mg.LineBasicMaterial(color=rgb),
-                )
+                mg.Line(mg.PointsGeometry(pts.T.astype(np.float32)),
+                        mg.LineBasicMaterial(color=rgb))
             )
-            lo, hi = np.minimum(lo, pts.min(axis=0)), np.maximum(hi, pts.max(axis=0))
-        size = float(np.linalg.norm(hi - lo))
+            tube = tube_mesh(pts, radius)
+            if tube is not None:
+                vis["paths"][f"{label}_tube"].set_object(
+                    mg.TriangularMeshGeometry(*tube), mg.MeshLambertMaterial(color=rgb)
+                )
         goal = reference[-1]
         vis["paths"]["goal"].set_object(
-            mg.Sphere(max(0.01, 0.012 * size)), mg.MeshPhongMaterial(color=REFERENCE_RGB)
+            mg.Sphere(3.5 * radius), mg.MeshPhongMaterial(color=REFERENCE_RGB)
         )
         vis["paths"]["goal"].set_transform(_translate(goal))
+        vis["paths"]["goal_halo"].set_object(
+            mg.Sphere(7.0 * radius),
+            mg.MeshBasicMaterial(color=REFERENCE_RGB, opacity=0.25, transparent=True),
+        )
+        vis["paths"]["goal_halo"].set_transform(_translate(goal))
 
-        self._frame_camera(vis, lo, hi)
+        self._frame_camera(vis, points)
         vis["floor"].set_object(_floor_grid(lo, hi))
         vis["/Grid"].set_property("visible", False)
         vis["/Background"].set_property("top_color", list(BACKGROUND))
         vis["/Background"].set_property("bottom_color", list(BACKGROUND))
         vis["/Axes"].set_property("visible", False)
+        vis["/Lights/AmbientLight/<object>"].set_property("intensity", 0.75)
+        vis["/Lights/FillLight/<object>"].set_property("intensity", 0.5)
+        # The page's own player drives the clock (play, pause, the time slider); meshcat's
+        # animator only holds the clip and is seeked by it.
         vis.set_animation(anim, play=True, repetitions=math.inf)
 
     def _corners(self) -> list[np.ndarray]:
@@ -459,54 +659,160 @@ class _Scene:
             out.append(box.reshape(3, -1).T * np.asarray(obj.meshScale, dtype=float))
         return out
 
-    def _frame_camera(self, vis, lo: np.ndarray, hi: np.ndarray) -> None:
-        """Aim meshcat's orbit camera at the centre of the swept volume.
+    def _frame_camera(self, vis, points: np.ndarray) -> None:
+        """Frame the swept volume (every object's box at every pose, both paths).
 
         meshcat 0.3.2 orbits about the world origin and offers no command for the orbit
-        target, so the scene (robot, paths, grid) is shifted to put its centre there.
+        target, so the scene (robot, paths, grid) is shifted to put the target there.
         """
-        centre = 0.5 * (lo + hi)
-        extent = hi - lo
-        radius = max(0.5 * float(np.linalg.norm(extent)), 0.05)
-        if extent[2] < 0.3 * max(extent[0], extent[1]):
-            view = np.array([0.12, -0.6, 1.0])  # flat motion: from above, tilted
-        else:
-            view = np.array([1.2, 0.9, 0.6])
-        view /= np.linalg.norm(view)
-        eye = _fit_distance(view, 0.5 * extent, radius) * view
-        shift = _translate(-centre)
-        vis.set_transform(shift)
+        view, target, distance = frame_points(points)
+        eye = distance * view
+        vis.set_transform(_translate(-target))
         # The camera sits in /Cameras/default/rotated, turned +90 deg about x (y up).
         vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(eye[0]), float(eye[2]), float(-eye[1])]
         )
 
 
-def _fit_distance(view: np.ndarray, half: np.ndarray, radius: float) -> float:
-    """Smallest camera distance in [m] along unit ``view`` from the box centre at which
-    every corner of the box (half sizes ``half``) lies inside the middle 85 % of a
-    :data:`ASPECT` (width / height) view with meshcat's vertical field of view."""
-    corners = np.array(np.meshgrid(*np.stack([-half, half], axis=1), indexing="ij"))
-    corners = corners.reshape(3, -1).T
+def _basis(view: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     forward = -view
     right = np.cross(forward, [0.0, 0.0, 1.0])
     right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
+    return forward, right, np.cross(right, forward)
+
+
+def _ndc(points: np.ndarray, view: np.ndarray, target: np.ndarray, distance: float):
+    """Normalised device coordinates (x, y) and depths of ``points`` for a camera at
+    ``target + distance * view`` looking at ``target``, z up, :data:`ASPECT` view."""
+    forward, right, up = _basis(view)
+    d = points - (target + distance * view)
+    depth = d @ forward
     focal = 1.0 / math.tan(math.radians(FOV_DEG) / 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return focal * (d @ right) / depth / ASPECT, focal * (d @ up) / depth, depth
+
+
+def _fit(points: np.ndarray, view: np.ndarray, target: np.ndarray, radius: float) -> float:
+    """Smallest distance at which every point is inside the middle :data:`FILL` of the
+    view in both directions."""
 
     def fits(distance: float) -> bool:
-        d = corners - distance * view
-        depth = d @ forward
-        if np.any(depth <= 1e-6):
-            return False
-        spread = focal * np.maximum(np.abs(d @ right) / ASPECT, np.abs(d @ up)) / depth
-        return bool(np.all(spread <= 0.85))
+        x, y, depth = _ndc(points, view, target, distance)
+        return bool(np.all(depth > 1e-6) and np.all(np.maximum(abs(x), abs(y)) <= FILL))
 
-    lo, hi = 0.05 * radius, 20.0 * radius
+    lo, hi = 0.05 * radius, 50.0 * radius
     for _ in range(40):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if fits(mid) else (mid, hi)
     return hi
+
+
+def frame_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Camera for ``points`` in [m]: (unit view direction from the target to the eye,
+    target, distance in [m]).
+
+    Motion in a horizontal plane is seen from above, tilted; a spatial one from the side
+    whose view shows it largest, 25 degrees up, of twelve azimuths. The target is then
+    moved so that the points are centred in the view, and the distance is the smallest at
+    which they all fit in the middle :data:`FILL` of it.
+    """
+    points = np.asarray(points, dtype=float)
+    points = points[np.isfinite(points).all(axis=1)]
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    extent = hi - lo
+    radius = max(0.5 * float(np.linalg.norm(extent)), 0.05)
+    if extent[2] < 0.3 * max(extent[0], extent[1]):
+        views = [np.array([0.12, -0.6, 1.0])]  # flat motion: from above, tilted
+    else:
+        up = math.radians(25)
+        views = [np.array([math.cos(a) * math.cos(up), math.sin(a) * math.cos(up), math.sin(up)])
+                 for a in np.radians(np.arange(0, 360, 30) - 60)]
+    best = None
+    for view in views:
+        view = view / np.linalg.norm(view)
+        target = 0.5 * (lo + hi)
+        for _ in range(4):  # centre the points' projection
+            distance = _fit(points, view, target, radius)
+            x, y, depth = _ndc(points, view, target, distance)
+            _, right, upv = _basis(view)
+            scale = float(np.median(depth)) * math.tan(math.radians(FOV_DEG) / 2)
+            target = target + right * (0.5 * (x.max() + x.min()) * scale * ASPECT)
+            target = target + upv * (0.5 * (y.max() + y.min()) * scale)
+        distance = _fit(points, view, target, radius)
+        x, y, _ = _ndc(points, view, target, distance)
+        area = float(np.ptp(x) * np.ptp(y))
+        if best is None or area > best[0] + 1e-9:
+            best = (area, view, target, distance)
+    return best[1], best[2], best[3]
+
+
+def tube_mesh(points: np.ndarray, radius: float, sides: int = 8):
+    """Vertices (n * sides, 3) and triangles of a tube of ``radius`` around a polyline,
+    or None for fewer than two distinct points."""
+    pts = np.asarray(points, dtype=float)
+    keep = np.r_[True, np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9 * max(radius, 1e-9)]
+    pts = pts[keep]
+    if len(pts) < 2:
+        return None
+    tangents = np.gradient(pts, axis=0)
+    tangents /= np.maximum(np.linalg.norm(tangents, axis=1, keepdims=True), 1e-12)
+    seed = np.array([0.0, 0.0, 1.0]) if abs(tangents[0][2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    normal = np.cross(tangents[0], seed)
+    normal /= np.linalg.norm(normal)
+    angles = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    rings = []
+    for p, t in zip(pts, tangents, strict=True):
+        normal = normal - (normal @ t) * t  # parallel transport of the ring's frame
+        normal /= max(np.linalg.norm(normal), 1e-12)
+        binormal = np.cross(t, normal)
+        rings.append(p + radius * (np.outer(np.cos(angles), normal)
+                                   + np.outer(np.sin(angles), binormal)))
+    vertices = np.vstack(rings)
+    faces = []
+    for k in range(len(pts) - 1):
+        a, b = k * sides, (k + 1) * sides
+        for j in range(sides):
+            j2 = (j + 1) % sides
+            faces += [(a + j, b + j, b + j2), (a + j, b + j2, a + j2)]
+    return vertices, np.asarray(faces, dtype=np.uint32)
+
+
+def collada_parts(obj: pin.GeometryObject):
+    """The triangles of a Collada mesh grouped by their material colour, as
+    [(meshcat geometry, 4 x 4 placement, RGBA)], or None when the file cannot be read
+    that way (trimesh needs pycollada for Collada; then the mesh is drawn in one colour).
+
+    three.js's ColladaLoader in meshcat's viewer drops triangles when it keeps several
+    materials of one file, so the colours are split out here instead.
+    """
+    try:
+        import trimesh
+
+        scene = trimesh.load(obj.meshPath, force="scene")
+    except Exception:  # noqa: BLE001 - pycollada missing or an unreadable file
+        return None
+    import meshcat.geometry as mg
+
+    by_colour: dict[tuple, list] = {}
+    for node in scene.graph.nodes_geometry:
+        T, name = scene.graph[node]
+        mesh = scene.geometry[name]
+        try:
+            rgba = tuple(float(c) / 255 for c in mesh.visual.material.main_color)
+        except AttributeError:
+            rgba = DEFAULT_RGBA
+        v = np.asarray(mesh.vertices, dtype=float) @ T[:3, :3].T + T[:3, 3]
+        by_colour.setdefault(rgba, []).append((v, np.asarray(mesh.faces)))
+    if not by_colour:
+        return None
+    scale = np.diag([*np.asarray(obj.meshScale, dtype=float), 1.0])
+    parts = []
+    for rgba, pieces in by_colour.items():
+        offsets = np.cumsum([0] + [len(v) for v, _ in pieces[:-1]])
+        vertices = np.vstack([v for v, _ in pieces])
+        faces = np.vstack([f + o for (_, f), o in zip(pieces, offsets, strict=True)])
+        parts.append((mg.TriangularMeshGeometry(vertices, faces), scale, rgba))
+    return parts
 
 
 def _floor_grid(lo: np.ndarray, hi: np.ndarray):
@@ -550,6 +856,8 @@ class _MemoryWindow:
     def __init__(self) -> None:
         self.messages: list[bytes] = []
         self.caption = ""
+        self.player: dict = {"end": 0.0, "loop_end": 0.0, "t_f": 0.0, "fps": FPS,
+                             "active": "", "active_time": None}
         self.web_url = None
 
     def send(self, command) -> None:
@@ -568,6 +876,8 @@ class _MemoryWindow:
         return _PAGE.format(
             title=escape(self.caption or "cl-planner motion"),
             caption=escape(self.caption),
+            player=json.dumps(self.player).replace("</", "<\\/"),
+            bar=BAR_PX,
             reference=f"#{REFERENCE_RGB:06x}",
             actual=f"#{ACTUAL_RGB:06x}",
             bundle=bundle,
@@ -581,24 +891,58 @@ _PAGE = """<!DOCTYPE html>
 <meta charset="utf-8">
 <title>{title}</title>
 <style>
-body {{ margin: 0; }}
-#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-#caption {{ position: absolute; left: 8px; bottom: 8px; font: 13px sans-serif;
-  color: #222; background: rgba(255, 255, 255, 0.75); padding: 3px 6px; }}
+body {{ margin: 0; font: 13px sans-serif; color: #222; background: #f7f7f5; }}
+#meshcat-pane {{ width: 100vw; height: calc(100vh - {bar}px); overflow: hidden; }}
+#bar {{ position: absolute; left: 0; right: 0; bottom: 0; height: {bar}px;
+  box-sizing: border-box; padding: 5px 10px; background: #ffffff;
+  border-top: 1px solid #d0d3d8; }}
+#row1, #row2 {{ display: flex; align-items: center; gap: 10px; white-space: nowrap; }}
+#row2 {{ margin-top: 4px; overflow: hidden; }}
+#play {{ width: 34px; height: 24px; font-size: 14px; }}
+#track {{ position: relative; flex: 1; height: 24px; }}
+#slider {{ position: absolute; left: 0; right: 0; top: 0; width: 100%; margin: 0;
+  height: 24px; background: transparent; }}
+#settle {{ position: absolute; top: 9px; height: 6px; right: 0; background: #d8dbe0; }}
+#tfmark, #activemark {{ position: absolute; top: 3px; width: 2px; height: 18px; }}
+#tfmark {{ background: #777; }}
+#activemark {{ background: #c62828; }}
+#readout {{ font-variant-numeric: tabular-nums; min-width: 16em; }}
+#phase.settle {{ color: #777; }}
+#active.now {{ color: #c62828; font-weight: bold; }}
+#caption {{ color: #444; overflow: hidden; text-overflow: ellipsis; }}
 </style>
 </head>
 <body>
 <div id="meshcat-pane"></div>
-<div id="caption">{caption} &middot;
+<div id="bar">
+<div id="row1">
+<button id="play" title="play / pause (space)">&#10074;&#10074;</button>
+<div id="track"><div id="settle" title="settle: the goal is held after T_f"></div>
+<div id="tfmark" title="T_f: end of the reference"></div>
+<div id="activemark" title="active constraint"></div>
+<input id="slider" type="range" min="0" step="0.001" value="0"></div>
+<span id="readout">t = <span id="time">0.000</span> s <span id="phase"></span></span>
+<select id="speed" title="playback speed"><option value="0.25">0.25&times;</option>
+<option value="0.5">0.5&times;</option><option value="1" selected>1&times;</option></select>
+</div>
+<div id="row2"><span id="active"></span>
+<span id="caption">{caption} &middot;
 <span style="color:{reference}">&#9473; reference path</span>
 <span style="color:{actual}">&#9473; simulated path</span>
-&middot; drag to orbit; add #t=SECONDS to the address to freeze a moment</div>
+&middot; drag to orbit; #t=SECONDS in the address freezes a moment</span></div>
+</div>
 <script>
 {bundle}
 </script>
 <script>
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+var player = {player};
 (function () {{
+  // meshcat sizes its canvas to the whole window height; fit it to the pane above the bar
+  var pane = document.getElementById("meshcat-pane");
+  function fitPane() {{ viewer.set_3d_pane_size(pane.offsetWidth, pane.offsetHeight); }}
+  fitPane();
+  window.addEventListener("resize", fitPane);
   var scene = [
 {scene}
   ];
@@ -608,15 +952,68 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
     for (var i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
     viewer.handle_command_bytearray(bytes);
   }});
+  viewer.animator.pause();  // the clock below drives the clip
+  var $ = function (id) {{ return document.getElementById(id); }};
+  var slider = $("slider"), button = $("play");
+  var end = player.end, loopEnd = player.loop_end > 0 ? player.loop_end : end;
+  slider.max = end;
+  var pct = function (t) {{ return (end > 0 ? 100 * t / end : 0) + "%"; }};
+  $("settle").style.left = pct(player.t_f);
+  $("tfmark").style.left = pct(player.t_f);
+  if (player.active_time === null) $("activemark").style.display = "none";
+  else $("activemark").style.left = pct(player.active_time);
+  $("active").textContent = player.active ? "active constraint: " + player.active : "";
+  var t = 0, playing = true, speed = 1, last = null;
+  function show(time) {{
+    t = Math.max(0, Math.min(end, time));
+    viewer.animator.seek(t);
+    slider.value = t;
+    $("time").textContent = t.toFixed(3);
+    var settling = t > player.t_f + 1e-9;
+    $("phase").textContent = settling ? "settle (goal held since T_f = " +
+      player.t_f.toFixed(3) + " s)" : "motion, T_f = " + player.t_f.toFixed(3) + " s";
+    $("phase").className = settling ? "settle" : "";
+    var near = player.active_time !== null && Math.abs(t - player.active_time) < 0.05;
+    $("active").className = near ? "now" : "";
+  }}
+  function setPlaying(on) {{
+    playing = on;
+    button.innerHTML = on ? "&#10074;&#10074;" : "&#9654;";
+    last = null;
+  }}
+  function tick(now) {{
+    if (playing) {{
+      if (last !== null) {{
+        var next = t + speed * (now - last) / 1000;
+        show(next > loopEnd ? 0 : next);
+      }}
+      last = now;
+    }}
+    requestAnimationFrame(tick);
+  }}
+  button.addEventListener("click", function () {{ setPlaying(!playing); }});
+  slider.addEventListener("input", function () {{
+    setPlaying(false);
+    show(parseFloat(slider.value));
+  }});
+  $("speed").addEventListener("change", function () {{ speed = parseFloat(this.value); }});
+  document.addEventListener("keydown", function (e) {{
+    if (e.code === "Space" && e.target.tagName !== "SELECT") {{
+      setPlaying(!playing);
+      e.preventDefault();
+    }}
+  }});
   function freezeAtFragment() {{
     var m = /(?:^#|[#&])t=([0-9.eE+-]+)/.exec(window.location.hash);
     if (m && isFinite(parseFloat(m[1]))) {{
-      viewer.animator.pause();
-      viewer.animator.seek(parseFloat(m[1]));
+      setPlaying(false);
+      show(parseFloat(m[1]));
     }}
   }}
+  show(0);
   freezeAtFragment();
   window.addEventListener("hashchange", freezeAtFragment);
+  requestAnimationFrame(tick);
 }})();
 </script>
 </body>
