@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -209,7 +210,7 @@ def comparison_figures(results: dict[int, PlanResult], out: Path) -> list[Path]:
             label="reference (straight line, both orders)")
     for order, res in results.items():
         ax.plot(res.rollout.z[:, 0], res.rollout.z[:, 1], lw=1.2,
-                label=f"simulated, {NAME[order]} (T_f = {res.duration:.4f} s)")
+                label=f"simulated, {NAME[order]} (T_f = {res.t_f:.4f} s)")
     ax.plot(ro.z_d[0, 0], ro.z_d[0, 1], "o", color="k", label="start")
     ax.plot(ro.z_d[-1, 0], ro.z_d[-1, 1], "s", color="k", label="goal")
     ax.set_xlabel("x [m]")
@@ -222,7 +223,7 @@ def comparison_figures(results: dict[int, PlanResult], out: Path) -> list[Path]:
         line = ax_e.plot(res.rollout.t, along, lw=1.2, label=f"{NAME[order]}: lag along the path")
         ax_e.plot(res.rollout.t, 10.0 * cross, ":", lw=1.2, color=line[0].get_color(),
                   label=f"{NAME[order]}: deviation across the path x 10")
-        ax_e.axvline(res.duration, color=line[0].get_color(), ls="--", lw=0.8)
+        ax_e.axvline(res.t_f, color=line[0].get_color(), ls="--", lw=0.8)
     ax_e.set_xlabel("time t [s]  (dashed: T_f)")
     ax_e.set_ylabel("tracking error [m]")
     ax_e.grid(True, lw=0.4, alpha=0.6)
@@ -235,7 +236,7 @@ def comparison_figures(results: dict[int, PlanResult], out: Path) -> list[Path]:
     for ax, (order, res) in zip(axes, results.items(), strict=True):
         problem = res.plan.problem
         path = bounds.joint_path(problem)
-        ol = bounds.open_loop_profile(problem, res.duration, path)
+        ol = bounds.open_loop_profile(problem, res.t_f, path)
         topp = bounds.toppra_profile(problem, path)
         ax.step(res.rollout.t, res.rollout.tau[:, 0], where="post", lw=1.3,
                 label="closed loop (controller torque)")
@@ -243,7 +244,7 @@ def comparison_figures(results: dict[int, PlanResult], out: Path) -> list[Path]:
         ax.plot(topp.t, topp.tau[:, 0], lw=1.1, label="TOPP-RA time-optimal, perfect tracking")
         for b in (-25.0, 25.0):
             ax.axhline(b, color="#c62828", ls="--", lw=1.0)
-        ax.axvline(res.duration, color="0.45", ls=":", lw=1.0)
+        ax.axvline(res.t_f, color="0.45", ls=":", lw=1.0)
         ax.set_ylabel(f"{NAME[order]}\njoint1 τ [N·m]")
         ax.grid(True, lw=0.4, alpha=0.6)
     axes[0].legend(fontsize=8, loc="upper right")
@@ -262,10 +263,15 @@ def _save(fig, path: Path) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", type=Path, default=OUT, help="folder of the figures and JSON")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder of the figures and JSON [default: a new temporary folder; "
+                   f"the document's figures are in {OUT.relative_to(ROOT)}]")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the sensitivity scans")
     args = p.parse_args(argv)
+    if args.out is None:
+        args.out = Path(tempfile.mkdtemp(prefix="reference-case-"))
     args.out.mkdir(parents=True, exist_ok=True)
+    print(f"writing into {args.out}", file=sys.stderr, flush=True)
     report: dict[str, Any] = {"config": str(CONFIG.relative_to(ROOT))}
     results: dict[int, PlanResult] = {}
     for order in (3, 5):
@@ -277,12 +283,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 path.unlink()
         report[NAME[order]] = {
             "paper_t_f": PAPER_T[order],
-            "residual": res.duration / PAPER_T[order] - 1.0,
+            "residual": res.t_f / PAPER_T[order] - 1.0,
             "paper_polynomials": PAPER_POLY[order],
             **motion_numbers(res),
-            **bound_numbers(plan, res.duration),
+            **bound_numbers(plan, res.t_f),
         }
-        print(f"  {NAME[order]}: T_f = {res.duration:.6f} s", file=sys.stderr, flush=True)
+        print(f"  {NAME[order]}: T_f = {res.t_f:.6f} s", file=sys.stderr, flush=True)
     report["vertical_plane_static_torque"] = vertical_plane_torque(config.build(paper_spec(3)))
     comparison_figures(results, args.out)
     if not args.no_sensitivity:
