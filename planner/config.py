@@ -365,9 +365,6 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         raise ConfigError(
             f"boundary accelerations ({option('a0')}/{option('af')}) need {option('order')} 5"
         )
-    from . import _kernel  # TEMP until the backends merge
-
-    _kernel.set_backend(spec["simulation.backend"])
     problem = PlanningProblem(
         robot=robot,
         task=task,
@@ -378,6 +375,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         settings=settings,
         arrival=arrival,
         **boundary,
+        backend=spec["simulation.backend"],
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs, notes, tuning)
 

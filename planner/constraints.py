@@ -135,9 +135,43 @@ class Feasibility:
         return f"{where}{m.quantity} ({m.peak:.4g} against {m.limit:.4g} at t = {m.time:.3f} s)"
 
 
+@dataclass(frozen=True)
+class ConstraintLayout:
+    """Where each constraint sits in the vector g handed to the optimiser.
+
+    ``[position (nv) | velocity (nv) | effort (nv) | arrival (3)]``: one row per DOF and
+    limited quantity, in :data:`QUANTITIES` order, then the :data:`ARRIVAL` rows.
+
+    Attributes:
+        n_dof: degrees of freedom nv.
+    """
+
+    n_dof: int
+
+    def quantity(self, name: str) -> slice:
+        """Rows of one of :data:`QUANTITIES`, one per DOF."""
+        k = QUANTITIES.index(name)
+        return slice(k * self.n_dof, (k + 1) * self.n_dof)
+
+    @property
+    def limits(self) -> slice:
+        """Rows of all joint-limit constraints."""
+        return slice(0, len(QUANTITIES) * self.n_dof)
+
+    @property
+    def arrival(self) -> slice:
+        """Rows of the arrival constraints, in :data:`ARRIVAL` order."""
+        return slice(self.limits.stop, self.size)
+
+    @property
+    def size(self) -> int:
+        """Length of g."""
+        return len(QUANTITIES) * self.n_dof + len(ARRIVAL)
+
+
 def n_constraints(n_dof: int) -> int:
     """Length of the constraint vector for ``n_dof`` degrees of freedom."""
-    return len(QUANTITIES) * n_dof + len(ARRIVAL)
+    return ConstraintLayout(n_dof).size
 
 
 def evaluate(
@@ -148,7 +182,10 @@ def evaluate(
 ) -> Feasibility:
     """Check a rollout against the joint limits and the arrival tolerance."""
     nv = len(limits.names)
-    g = np.full(n_constraints(nv), -1.0)
+    layout = ConstraintLayout(nv)
+    g = np.full(layout.size, -1.0)
+    pos, vel, eff = (layout.quantity(name).start for name in QUANTITIES)
+    arr = layout.arrival.start
     if rollout.diverged or rollout.n_samples == 0:
         g[:] = DIVERGED
         return Feasibility((), g, True)
@@ -169,16 +206,15 @@ def evaluate(
                 margins.append(Margin(name, "position", hi, limits.upper[j], t[k_hi[j]], g_hi))
             else:
                 margins.append(Margin(name, "position", lo, limits.lower[j], t[k_lo[j]], g_lo))
-            g[j] = max(g_hi, g_lo)
+            g[pos + j] = max(g_hi, g_lo)
         peak_v = abs(v[k_v[j], j])
-        g[nv + j] = peak_v / limits.velocity[j] - 1.0
-        margins.append(Margin(name, "velocity", peak_v, limits.velocity[j], t[k_v[j]], g[nv + j]))
+        g[vel + j] = peak_v / limits.velocity[j] - 1.0
+        margins.append(Margin(name, "velocity", peak_v, limits.velocity[j], t[k_v[j]], g[vel + j]))
         peak_t = abs(tau[k_t[j], j])
-        g[2 * nv + j] = peak_t / limits.effort[j] - 1.0
-        margins.append(Margin(name, "effort", peak_t, limits.effort[j], t[k_t[j]], g[2 * nv + j]))
+        g[eff + j] = peak_t / limits.effort[j] - 1.0
+        margins.append(Margin(name, "effort", peak_t, limits.effort[j], t[k_t[j]], g[eff + j]))
     t_end = float(t[-1])
-    base = 3 * nv
-    g[base] = rollout.final_position_error / arrival.position - 1.0
+    g[arr] = rollout.final_position_error / arrival.position - 1.0
     margins.append(
         Margin(
             "end_effector",
@@ -186,11 +222,11 @@ def evaluate(
             rollout.final_position_error,
             arrival.position,
             t_end,
-            g[base],
+            g[arr],
         )
     )
     if has_orientation:
-        g[base + 1] = rollout.final_orientation_error / arrival.orientation - 1.0
+        g[arr + 1] = rollout.final_orientation_error / arrival.orientation - 1.0
         margins.append(
             Margin(
                 "end_effector",
@@ -198,11 +234,11 @@ def evaluate(
                 rollout.final_orientation_error,
                 arrival.orientation,
                 t_end,
-                g[base + 1],
+                g[arr + 1],
             )
         )
     rest = float(np.max(np.abs(v[-1])))
-    g[base + 2] = rest / arrival.velocity - 1.0
-    margins.append(Margin("end_effector", ARRIVAL[2], rest, arrival.velocity, t_end, g[base + 2]))
+    g[arr + 2] = rest / arrival.velocity - 1.0
+    margins.append(Margin("end_effector", ARRIVAL[2], rest, arrival.velocity, t_end, g[arr + 2]))
     g = np.where(np.isfinite(g), g, DIVERGED)
     return Feasibility(tuple(margins), g, False)

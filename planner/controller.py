@@ -149,7 +149,8 @@ def null_projector(J: np.ndarray) -> np.ndarray:
 
 
 class JtPDController:
-    """Computes eq. 2 at one controller tick, for one state or for a batch of states.
+    """Computes eq. 2 at one controller tick for a batch of states (one state is a
+    batch of one).
 
     At construction it decides, once, what the torque law can skip: the base-frame
     transform when the task is expressed in the world, and G(q) when it vanishes
@@ -174,13 +175,13 @@ class JtPDController:
         self._null = self.redundant and gains.null_damping > 0
         self._all_rows = task.dim == 6
         self._pool: pin.ModelPool | None = None
-        self._law = None
         self._ws: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def compute_torque(
         self, q: np.ndarray, v: np.ndarray, p_d: np.ndarray, R_d: np.ndarray
     ) -> np.ndarray:
-        """Joint torques for the state (q, v) and the target pose (p_d, R_d).
+        """Joint torques for one state (q, v) and target pose (p_d, R_d):
+        :meth:`batch_torque` on a batch of one.
 
         Args:
             q: configuration (Pinocchio, size nq).
@@ -191,62 +192,8 @@ class JtPDController:
         Returns:
             Torques in [N·m] or [N], size nv.
         """
-        if self._law is None:
-            self._law = self.torque_law()
-        return self._law(q, v, p_d, R_d)
-
-    def torque_law(self):
-        """A function ``(q, v, p_d, R_d) -> tau`` computing eq. 2 with the constants of
-        this controller bound once (the simulator calls it at every tick).
-
-        Returns:
-            The torque function; arguments and result as in :meth:`compute_torque`.
-        """
-        robot = self.robot
-        model, data = robot.model, robot.data
-        fid = robot.frame_id
-        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        jacobian, log3, gravity = pin.computeFrameJacobian, pin.log3, pin.computeGeneralizedGravity
-        rows, pos, rot = self._rows, self._pos, self._rot
-        npos, dim = pos.size, self.task.dim
-        kp, kd = self.gains.kp, self.gains.kd
-        all_rows, add_gravity, null = self._all_rows, not self.gravity_free, self._null
-        d_null = self.gains.null_damping
-        frame = data.oMf[fid]
-        world = self.world_base
-        p_w, R_w = frame.translation, frame.rotation  # live views, updated by jacobian()
-        base = robot.base_placement
-
-        single = robot.nv == 1  # Pinocchio returns a (6,) Jacobian then
-
-        def law(q, v, p_d, R_d):
-            J = jacobian(model, data, q, fid, lwa)
-            if single:
-                J = J.reshape(6, 1)
-            if world:
-                p, R = p_w, R_w
-            else:
-                Rt = base.rotation.T
-                J = np.vstack((Rt @ J[:3], Rt @ J[3:]))
-                M = base.actInv(frame)
-                p, R = M.translation, M.rotation
-            e = np.empty(dim)
-            if all_rows:
-                e[:3] = p_d - p
-                e[3:] = log3(R_d @ R.T)
-            else:
-                J = J[rows]
-                e[:npos] = (p_d - p)[pos]
-                if npos < dim:
-                    e[npos:] = log3(R_d @ R.T)[rot]
-            tau = J.T @ (kp * e - kd * (J @ v))
-            if add_gravity:
-                tau += gravity(model, data, q)
-            if null:
-                tau -= d_null * (null_projector(J) @ v)
-            return tau
-
-        return law
+        one = (np.asarray(x, dtype=float)[None] for x in (q, v, p_d, R_d))
+        return self.batch_torque(*one)[0]
 
     def batch_torque(
         self, Q: np.ndarray, V: np.ndarray, P_d: np.ndarray, R_d: np.ndarray

@@ -22,7 +22,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from .constraints import ARRIVAL, ArrivalTolerance, Feasibility, evaluate
+from .backends import Backend, resolve_backend
+from .constraints import ARRIVAL, ArrivalTolerance, ConstraintLayout, Feasibility, evaluate
 from .controller import Gains, JtPDController
 from .reference import PoseReference
 from .robot import RobotModel
@@ -72,6 +73,10 @@ class PlanningProblem:
         settings: controller rate, integrator substeps, settle time.
         arrival: arrival tolerances.
         v0, vf, a0, af: boundary rates of the reference per component (zero if None).
+        backend: who simulates: ``"auto"``, ``"python"``, ``"compiled"`` or a
+            :class:`~planner.backends.Backend`; resolved at construction
+            (:func:`~planner.backends.resolve_backend`) into the backend object every
+            rollout of this problem uses (``problem.backend.name``).
     """
 
     robot: RobotModel
@@ -86,19 +91,16 @@ class PlanningProblem:
     vf: Sequence[float] | None = None
     a0: Sequence[float] | None = None
     af: Sequence[float] | None = None
+    backend: str | Backend = "auto"
 
     def __post_init__(self) -> None:
         self.start = self.robot.frame_pose(self.q0)
         self.controller = JtPDController(self.robot, self.task, self.gains)
+        self.backend = resolve_backend(self.backend, self.controller)
         self._has_orientation = bool(np.any(~self.task.position_mask))
         self._cache: dict[float, Evaluation] = {}
         self._stop = EarlyStop.from_robot(self.robot)
         self._best: tuple[float, Rollout] | None = None
-        from types import SimpleNamespace  # TEMP until the backends merge
-
-        from . import _kernel
-
-        self.backend = SimpleNamespace(name=_kernel.backend_name(self.controller))
 
     def reference(self, duration: float) -> PoseReference:
         """The polynomial reference for motion time ``duration`` in [s]."""
@@ -123,7 +125,10 @@ class PlanningProblem:
         key = float(duration)
         if self._best is not None and self._best[0] == key:
             return self._with_record(self._best[1]) if record else self._best[1]
-        return simulate(self.controller, self.reference(key), self.q0, self.settings, record=record)
+        return simulate(
+            self.controller, self.reference(key), self.q0, self.settings, record=record,
+            backend=self.backend,
+        )
 
     def _with_record(self, rollout: Rollout) -> Rollout:
         """The rollout with z (from its joint positions) and z_d (from its reference)."""
@@ -141,7 +146,7 @@ class PlanningProblem:
         if not rollout.extra.get("early_stop") or f.diverged:
             return f
         g = f.g.copy()
-        g[-len(ARRIVAL) :] = 0.0
+        g[ConstraintLayout(self.robot.nv).arrival] = 0.0
         margins = tuple(m for m in f.margins if m.quantity not in ARRIVAL)
         return Feasibility(margins, g, False)
 
@@ -154,37 +159,23 @@ class PlanningProblem:
     ) -> list[Evaluation]:
         """Feasibility of several motion times in [s], simulating the new ones together.
 
-        New values run in lockstep through :func:`~planner.simulator.simulate_batch`, or
-        one by one through :func:`~planner.simulator.simulate`; the two agree to
-        rounding, and within either a value's result depends only on that value.
+        New values run as one batch (:func:`~planner.simulator.simulate_batch`); a
+        value's result depends only on that value, never on the rest of the batch.
 
         Args:
             durations: motion times in [s]; cached ones are not simulated again.
-            lockstep: force (True) or forbid (False) the lockstep path; None uses it
-                when more than one value is new.
+            lockstep: ignored (every batch runs in lockstep; kept for callers).
         """
         keys = [float(d) for d in durations]
         new = list(dict.fromkeys(k for k in keys if k not in self._cache))
-        if len(new) == 1:
-            rollouts = [
-                simulate(
-                    self.controller,
-                    self.reference(new[0]),
-                    self.q0,
-                    self.settings,
-                    stop=self._stop,
-                )
-            ]
-        elif new:
-            rollouts = simulate_batch(
-                self.controller,
-                [self.reference(k) for k in new],
-                self.q0,
-                self.settings,
-                stop=self._stop,
-            )
-        else:
-            rollouts = []
+        rollouts = simulate_batch(
+            self.controller,
+            [self.reference(k) for k in new],
+            self.q0,
+            self.settings,
+            stop=self._stop,
+            backend=self.backend,
+        )
         for key, ro in zip(new, rollouts, strict=True):
             self.adopt(Evaluation(key, self.check(ro), bool(ro.extra.get("early_stop"))), ro)
         return [self._cache[k] for k in keys]

@@ -5,7 +5,7 @@ Measures, in one run and on one machine:
 1. rollouts per second: the planner's Python path (one GA-like generation of 15 motion
    times in lockstep, with early stop), its single-run path and the compiled kernel
    (planner/_kernel, the same generation with early stop, and single runs), against the
-   plain loop below;
+   plain loop (planner/oracle.py);
 2. wall time of the whole planning (GA with the paper's settings) for planar3 at order 5
    and for the UR5 default task: the `plan` process with the Python backend (1 worker)
    and the compiled one (1 and 2 workers), and the GA with the plain loop as the
@@ -15,7 +15,7 @@ Measures, in one run and on one machine:
 
 Without a built kernel the compiled columns are left out.
 
-The plain loop exists only here, for the comparison. Timings are the best of
+The plain loop is :func:`planner.oracle.plain_rollout`, the tests' oracle. Timings are the best of
 ``--repeat`` runs (the machine is shared; the best run is the least disturbed one).
 
     python scripts/bench.py                 # everything (about five minutes)
@@ -39,53 +39,15 @@ import pinocchio as pin
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from planner import _kernel, config  # noqa: E402
+from planner import config  # noqa: E402
+from planner.backends import available_backends  # noqa: E402
+from planner.oracle import plain_rollout  # noqa: E402
 from planner.problem import PlanningProblem  # noqa: E402
 from planner.robots import resolve_robot  # noqa: E402
-from planner.simulator import Rollout, simulate  # noqa: E402
+from planner.simulator import simulate  # noqa: E402
 from planner.solve import solve  # noqa: E402
 
-
-def plain_rollout(problem: PlanningProblem, duration: float) -> Rollout:
-    """The closed loop written the plain way: per step frame Jacobian, frame placement,
-    base transform, gravity, eq. 2 on the selected rows, ABA, pinocchio.integrate."""
-    robot, s = problem.robot, problem.settings
-    model, data = robot.model, robot.model.createData()
-    n = s.n_ticks(duration) + 1
-    h = s.dt / s.substeps
-    ref = problem.reference(duration)
-    p_d, R_d, _ = ref.sample(s.dt, n)
-    rows = problem.task.indices
-    g = problem.gains
-    Rt = robot.base_placement.rotation.T
-    v_blowup = 100.0 * robot.limits.velocity
-    q, v = problem.q0.copy(), np.zeros(robot.nv)
-    Q, V, TAU = np.empty((n, model.nq)), np.empty((n, robot.nv)), np.empty((n, robot.nv))
-    last, diverged = n, False
-    for k in range(n):
-        J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        pin.framesForwardKinematics(model, data, q)
-        M = robot.base_placement.actInv(data.oMf[robot.frame_id])
-        J = np.vstack((Rt @ J[:3], Rt @ J[3:]))[rows]
-        e = np.concatenate([p_d[k] - M.translation, pin.log3(R_d[k] @ M.rotation.T)])[rows]
-        tau = J.T @ (g.kp * e - g.kd * (J @ v)) + pin.computeGeneralizedGravity(model, data, q)
-        if robot.nv > len(rows) and g.null_damping > 0:
-            tau = tau - g.null_damping * ((np.eye(robot.nv) - np.linalg.pinv(J) @ J) @ v)
-        Q[k], V[k], TAU[k] = q, v, tau
-        if not (np.all(np.isfinite(tau)) and np.all(np.abs(v) < v_blowup)):
-            last, diverged = k + 1, True
-            break
-        if k == n - 1:
-            break
-        for _ in range(s.substeps):
-            v = v + h * pin.aba(model, data, q, v, tau)
-            q = pin.integrate(model, q, h * v)
-    Q, V, TAU = Q[:last], V[:last], TAU[:last]
-    e_pos, e_rot = (float("inf"),) * 2
-    if not diverged:
-        e_pos, e_rot = problem.task.split_error(robot.frame_pose(Q[-1]), pin.SE3(R_d[-1], p_d[-1]))
-    return Rollout(np.arange(last) * s.dt, robot.dofs_from_q(Q), V, TAU, duration, diverged,
-                   e_pos, e_rot)
+COMPILED = "compiled" in available_backends()
 
 
 def plain_evaluator(problem: PlanningProblem):
@@ -149,21 +111,19 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
         for d in durations:
             plain_rollout(plain_problem, d)
 
-    def fresh_problem():
-        return config.build(spec).problem
+    def fresh_problem(backend):
+        return config.build({**spec, "simulation.backend": backend}).problem
 
     def generation_on(backend):
-        problems = [fresh_problem() for _ in range(repeat)]
+        problems = [fresh_problem(backend) for _ in range(repeat)]
         it = iter(problems)
-        _kernel.set_backend(backend)
         t = best_of(lambda: next(it).evaluate_many(durations), repeat)
         return t, problems[0]
 
     def single_on(backend):
-        p = config.build(spec).problem
-        _kernel.set_backend(backend)
-        return best_of(lambda: [simulate(p.controller, p.reference(d), p.q0, p.settings)
-                                for d in durations], repeat)
+        p = fresh_problem(backend)
+        return best_of(lambda: [simulate(p.controller, p.reference(d), p.q0, p.settings,
+                                         backend=p.backend) for d in durations], repeat)
 
     steps = sum(plain_problem.settings.n_ticks(d) + 1 for d in durations)
     t_plain = best_of(plain, repeat)
@@ -171,7 +131,7 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
     t_single = single_on("python")
     n = len(durations)
     compiled = {}
-    if _kernel.available():
+    if COMPILED:
         t_cc, cc_problem = generation_on("compiled")
         t_cc_single = single_on("compiled")
         pairs = list(zip(lock_problem.evaluate_many(durations),
@@ -190,7 +150,6 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
             "compiled_same_feasibility": same_feasible,
             "compiled_max_constraint_difference": dg,
         }
-    _kernel.set_backend("auto")
     return {
         "robot": robot,
         "rollouts": n,
@@ -225,7 +184,7 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
         cli += ["--order", str(order)]
     res: dict = {"robot": robot, "order": order or config.build(spec).problem.order}
     variants = [("python", 1), ("compiled", 1), ("compiled", 2)]
-    if not _kernel.available():
+    if not COMPILED:
         variants = [("python", 1), ("python", 2)]
     for backend, w in variants:
         args = [*cli, "--workers", str(w), "--backend", backend]
@@ -234,16 +193,13 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
         res[f"cli_wall_{key}"] = min(r[0] for r in runs)
         res[f"solve_wall_{key}"] = min(r[1] for r in runs)
         res[f"t_f_{key}"] = runs[0][2]
-    backends = ["python", "compiled"] if _kernel.available() else ["python"]
     results = {}
-    for backend in backends:
-        _kernel.set_backend(backend)
-        plan = config.build(spec)
+    for backend in available_backends():
+        plan = config.build({**spec, "simulation.backend": backend})
         results[backend] = solve(plan)
         res[f"t_f_{backend}"] = results[backend].duration
         res[f"simulations_{backend}"] = plan.problem.n_simulations
         res[f"solve_in_process_{backend}"] = results[backend].wall_time
-    _kernel.set_backend("auto")
     fast = results["python"]
     if "compiled" in results:
         cc = results["compiled"]

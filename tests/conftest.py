@@ -1,13 +1,16 @@
-"""Shared fixtures: the planar3 arm, a small URDF factory and quick plan specs."""
+"""Shared fixtures: the planar3 arm, a small URDF factory, quick plan specs, and the
+simulation backends every simulation test runs on."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from planner import config
+from planner import _kernel, config
+from planner.backends import BACKENDS, available_backends
 from planner.robot import RobotModel
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -24,12 +27,32 @@ QUICK_SEARCH = {
 }
 
 
+# Every concrete backend; one missing here (the compiled kernel not built) is skipped,
+# unless PLANNER_REQUIRE_KERNEL is set (CI sets it): then its tests run and fail.
+REQUIRE_KERNEL = bool(os.environ.get("PLANNER_REQUIRE_KERNEL"))
+_MISSING = f"compiled rollout kernel: {_kernel.why_missing()}"
+BACKEND_PARAMS = [
+    name if name in available_backends() or REQUIRE_KERNEL
+    else pytest.param(name, marks=pytest.mark.skip(reason=_MISSING))
+    for name in BACKENDS
+    if name != "auto"
+]
+needs_kernel = pytest.mark.skipif(not (_kernel.available() or REQUIRE_KERNEL), reason=_MISSING)
+
+
+@pytest.fixture(params=BACKEND_PARAMS)
+def backend(request) -> str:
+    """The name of each concrete simulation backend in turn (as qpsolvers tests run over
+    every available solver)."""
+    return request.param
+
+
 @pytest.fixture(scope="session")
 def planar3() -> RobotModel:
     return RobotModel.from_urdf(PLANAR3)
 
 
-def ur5_problem(settle: float = 1.0):
+def ur5_problem(settle: float = 1.0, backend: str = "auto"):
     """A UR5 task with stiff 6-D gains, used to compare simulation paths."""
     from planner.controller import Gains
     from planner.problem import PlanningProblem
@@ -44,10 +67,10 @@ def ur5_problem(settle: float = 1.0):
     task = TaskSpace.create(["x", "y", "z", "rx", "ry", "rz"], robot.frame_pose(q0).rotation)
     gains = Gains.create([3000, 3000, 3000, 300, 300, 30], [200, 200, 200, 20, 20, 2], 6)
     return PlanningProblem(robot, task, gains, q0, goal, order=5,
-                           settings=SimulationSettings(settle=settle))
+                           settings=SimulationSettings(settle=settle), backend=backend)
 
 
-def rotated_base_problem(urdf_factory, third_axis: str, substeps: int):
+def rotated_base_problem(urdf_factory, third_axis: str, substeps: int, backend: str = "auto"):
     """A 4-DOF arm on a rotated mount used as the base frame, with a continuous joint
     (nq != nv), gravity torques and null-space damping (x, y, z only: redundant)."""
     import pinocchio as pin
@@ -77,7 +100,7 @@ def rotated_base_problem(urdf_factory, third_axis: str, substeps: int):
     goal = pin.SE3(start.rotation, start.translation + np.array([0.05, -0.04, 0.03]))
     return PlanningProblem(
         robot, task, Gains.create(400, 40, 3, null_damping=0.5), q0, goal, order=3,
-        settings=SimulationSettings(rate=500, substeps=substeps, settle=0.2),
+        settings=SimulationSettings(rate=500, substeps=substeps, settle=0.2), backend=backend,
     )
 
 

@@ -21,7 +21,7 @@ def _tracking(problem, T):
     return np.abs(e[:, mask]).max(), np.abs(e[:, ~mask]).max(), ro
 
 
-def test_planar3_tracks_a_slow_reference(planar3):
+def test_planar3_tracks_a_slow_reference(planar3, backend):
     """Eq. 2 damps the absolute velocity (-Kd z_dot), so on a slow motion the end effector
     lags the reference by about (Kd / Kp) |z_dot|; the lag halves when the motion is twice
     as slow, and the goal is reached exactly."""
@@ -30,7 +30,7 @@ def test_planar3_tracks_a_slow_reference(planar3):
     task = TaskSpace.create(["x", "y", "rz"], start.rotation)
     goal = task.goal_pose([-1.2, 0.78, 2.618], start)
     problem = PlanningProblem(planar3, task, Gains.create(200, 30, 3), q0, goal, order=5,
-                              settings=SimulationSettings(settle=1.5))
+                              settings=SimulationSettings(settle=1.5), backend=backend)
     lag = []
     for T in (8.0, 16.0):
         pos, rot, ro = _tracking(problem, T)
@@ -49,14 +49,14 @@ def ur5():
     return RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs)
 
 
-def test_six_dof_arm_tracks_a_slow_reference_with_gravity(ur5):
+def test_six_dof_arm_tracks_a_slow_reference_with_gravity(ur5, backend):
     q0 = ur5.q_from_dofs([0.0, -1.2, 1.5, -1.9, -1.57, 0.0])
     goal = ur5.frame_pose(ur5.q_from_dofs([0.6, -1.0, 1.2, -1.6, -1.2, 0.4]))
     start = ur5.frame_pose(q0)
     task = TaskSpace.create(["x", "y", "z", "rx", "ry", "rz"], start.rotation)
     gains = Gains.create([1000] * 3 + [50] * 3, [100] * 3 + [2] * 3, 6)
     problem = PlanningProblem(ur5, task, gains, q0, goal, order=5,
-                              settings=SimulationSettings(settle=0.5))
+                              settings=SimulationSettings(settle=0.5), backend=backend)
     pos, rot, ro = _tracking(problem, 4.0)
     assert pos < 0.03 and rot < 0.02
     assert ro.final_position_error < 1e-3 and ro.final_orientation_error < 1e-3
@@ -64,18 +64,17 @@ def test_six_dof_arm_tracks_a_slow_reference_with_gravity(ur5):
     np.testing.assert_allclose(ro.v[1], 0.0, atol=1e-6)
 
 
-@pytest.mark.parametrize("backend", ["python", "auto"])
 def test_diverging_redundant_arm_is_flagged_not_raised(backend):
     """Null-space damping needs J^+; a blown-up Jacobian must give a diverged run (an
     infeasible individual), not an SVD error, on single and lockstep runs."""
-    from planner import _kernel, config
+    from planner import config
     from planner.robots import robot_layer
 
     spec = config.merge(config.load_toml(config.task_file("panda")), robot_layer("panda"),
-                        {"controller.kp": 1e7, "controller.kd": 1e5})
+                        {"controller.kp": 1e7, "controller.kd": 1e5,
+                         "simulation.backend": backend})
     plan = config.build(spec)
     assert plan.problem.controller.redundant
-    with _kernel.using_backend(backend):
-        assert plan.problem.rollout(1.0).diverged
-        evaluations = plan.problem.evaluate_many([1.1, 1.7])
+    assert plan.problem.rollout(1.0).diverged
+    evaluations = plan.problem.evaluate_many([1.1, 1.7])
     assert all(e.feasibility.diverged and not e.feasible for e in evaluations)

@@ -77,7 +77,7 @@ def test_energy_error_shrinks_with_step_under_gravity(planar3):
     assert all(1.6 < r < 2.6 for r in ratios), ratios
 
 
-def test_closed_loop_converges_as_substeps_grow(planar3):
+def test_closed_loop_converges_as_substeps_grow(planar3, backend):
     """The zero-order-hold closed loop converges at first order in the integrator step."""
     q0 = planar3.q_from_dofs(Q0_PAPER)
     start = planar3.frame_pose(q0)
@@ -88,6 +88,7 @@ def test_closed_loop_converges_as_substeps_grow(planar3):
         problem = PlanningProblem(
             planar3, task, Gains.create(200, 30, 3), q0, goal, order=5,
             settings=SimulationSettings(rate=500, substeps=substeps, settle=0.0),
+            backend=backend,
         )
         return problem.rollout(1.5).q[-1]
 
@@ -135,13 +136,13 @@ def test_frame_jacobian_matches_finite_differences(planar3):
 
 
 @pytest.mark.parametrize("rate", [1000.0, 500.0])
-def test_torque_is_held_between_ticks(planar3, rate):
+def test_torque_is_held_between_ticks(planar3, rate, backend):
     q0 = planar3.q_from_dofs(Q0_PAPER)
     start = planar3.frame_pose(q0)
     task = TaskSpace.create(["x", "y", "rz"], start.rotation)
     goal = task.goal_pose([-1.2, 0.78, 2.618], start)
     problem = PlanningProblem(planar3, task, Gains.create(200, 30, 3), q0, goal,
-                              settings=SimulationSettings(rate=rate, settle=0.2))
+                              settings=SimulationSettings(rate=rate, settle=0.2), backend=backend)
     ro = problem.rollout(1.5)
     np.testing.assert_allclose(np.diff(ro.t), 1.0 / rate)
     assert len(ro.t) == int(round(1.7 * rate)) + 1

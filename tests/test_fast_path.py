@@ -1,10 +1,10 @@
-"""The lean and lockstep simulation paths against a straightforward implementation.
+"""Every simulation backend against the plain per-tick loop of :mod:`planner.oracle`.
 
-The reference loop below is written the plain way: every step it calls Pinocchio's frame
-Jacobian, frame placement and gravity, rotates into the base frame, selects the task
-rows, and integrates with ``pinocchio.integrate``. The fast paths must reproduce its
-q, q_dot and tau; early stopping must keep infeasible runs infeasible with a graded
-violation; the batch must not let one run influence another.
+The oracle calls Pinocchio's frame Jacobian, frame placement and gravity at every tick,
+forms eq. 2 with ``pinocchio.log3`` and integrates with ``pinocchio.integrate``; each
+backend must reproduce its q, q_dot and tau, single runs and batches alike. Early
+stopping must keep infeasible runs infeasible with a graded violation; a run must not
+depend on the batch it is in. Each test runs once per backend (the ``backend`` fixture).
 """
 
 import numpy as np
@@ -12,7 +12,9 @@ import pinocchio as pin
 import pytest
 
 from planner import config
+from planner.constraints import ConstraintLayout
 from planner.controller import gravity_vanishes, rotation_error_batch
+from planner.oracle import plain_rollout
 from planner.problem import PlanningProblem
 from planner.robot import RobotModel
 from planner.simulator import EarlyStop, simulate, simulate_batch
@@ -20,46 +22,21 @@ from planner.simulator import EarlyStop, simulate, simulate_batch
 from .conftest import Q0_PAPER, planar3_spec, rotated_base_problem, ur5_problem
 
 
-def plain_rollout(problem: PlanningProblem, duration: float):
-    """q (Pinocchio), q_dot and tau of the closed loop, one plain step at a time."""
-    robot, s = problem.robot, problem.settings
-    model, data = robot.model, robot.model.createData()
-    n = s.n_ticks(duration) + 1
-    h = s.dt / s.substeps
-    p_d, R_d, _ = problem.reference(duration).sample(s.dt, n)
-    rows = problem.task.indices
-    kp, kd, d_null = problem.gains.kp, problem.gains.kd, problem.gains.null_damping
-    Rt = robot.base_placement.rotation.T
-    q, v = problem.q0.copy(), np.zeros(robot.nv)
-    Q, V, TAU = [], [], []
-    for k in range(n):
-        J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        J = np.reshape(J, (6, robot.nv))
-        pin.framesForwardKinematics(model, data, q)
-        M = robot.base_placement.actInv(data.oMf[robot.frame_id])
-        J = np.vstack((Rt @ J[:3], Rt @ J[3:]))[rows]
-        e = np.concatenate([p_d[k] - M.translation, pin.log3(R_d[k] @ M.rotation.T)])[rows]
-        tau = J.T @ (kp * e - kd * (J @ v)) + pin.computeGeneralizedGravity(model, data, q)
-        if robot.nv > len(rows) and d_null > 0:
-            tau = tau - d_null * ((np.eye(robot.nv) - np.linalg.pinv(J) @ J) @ v)
-        Q.append(q.copy())
-        V.append(v.copy())
-        TAU.append(tau)
-        if k == n - 1:
-            break
-        for _ in range(s.substeps):
-            v = v + h * pin.aba(model, data, q, v, tau)
-            q = pin.integrate(model, q, h * v)
-    return np.array(Q), np.array(V), np.array(TAU)
-
-
 def assert_same_run(problem, rollout, duration, rtol=1e-10):
-    Q, V, TAU = plain_rollout(problem, duration)
-    assert rollout.n_samples == len(Q)
-    scale = np.abs(TAU).max()
-    np.testing.assert_allclose(rollout.q, problem.robot.dofs_from_q(Q), rtol=0, atol=1e-12)
-    np.testing.assert_allclose(rollout.v, V, rtol=0, atol=1e-11)
-    np.testing.assert_allclose(rollout.tau, TAU, rtol=0, atol=rtol * scale)
+    plain = plain_rollout(problem, duration)
+    assert not plain.diverged
+    assert rollout.n_samples == plain.n_samples
+    scale = np.abs(plain.tau).max()
+    np.testing.assert_allclose(rollout.q, plain.q, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rollout.v, plain.v, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(rollout.tau, plain.tau, rtol=0, atol=rtol * scale)
+
+
+def assert_identical(a, b):
+    for name in ("q", "v", "tau"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert a.final_position_error == b.final_position_error
+    assert a.extra == b.extra
 
 
 @pytest.fixture(scope="module")
@@ -74,56 +51,68 @@ def _ur5_problem():
 
 
 @pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
-def test_single_path_matches_the_plain_loop(which, request):
-    problem = request.getfixturevalue(which)
-    rollout = simulate(problem.controller, problem.reference(0.9), problem.q0, problem.settings)
+def test_single_run_matches_the_plain_loop(which, request, backend):
+    p = request.getfixturevalue(which)
+    rollout = simulate(p.controller, p.reference(0.9), p.q0, p.settings, backend=backend)
     assert not rollout.diverged
-    assert_same_run(problem, rollout, 0.9)
+    assert_same_run(p, rollout, 0.9)
 
 
 @pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
-def test_lockstep_batch_matches_the_plain_loop(which, request):
-    problem = request.getfixturevalue(which)
+def test_batch_matches_the_plain_loop(which, request, backend):
+    p = request.getfixturevalue(which)
     durations = [0.9, 0.5, 1.3]
     rollouts = simulate_batch(
-        problem.controller, [problem.reference(d) for d in durations], problem.q0,
-        problem.settings,
+        p.controller, [p.reference(d) for d in durations], p.q0, p.settings, backend=backend
     )
     for d, ro in zip(durations, rollouts, strict=True):
         assert ro.duration == d
-        assert_same_run(problem, ro, d)
+        assert_same_run(p, ro, d)
 
 
-def test_batch_rows_do_not_depend_on_the_rest_of_the_batch(planar3_problem):
-    """Bit for bit: the same T_f alone, first, last or among others gives the same run
-    (this is what makes parallel runs identical to serial ones)."""
+def test_a_single_run_is_a_batch_of_one_and_any_batch_row(planar3_problem, backend):
+    """Bit for bit: the same T_f alone (simulate), as a batch of one, first, last or
+    among others gives the same run (this is what makes parallel runs identical to
+    serial ones, and the polish's single runs identical to the GA's batches)."""
     p = planar3_problem
     stop = EarlyStop.from_robot(p.robot)
 
     def run(durations):
         refs = [p.reference(d) for d in durations]
-        return simulate_batch(p.controller, refs, p.q0, p.settings, stop=stop)
+        return simulate_batch(p.controller, refs, p.q0, p.settings, stop=stop, backend=backend)
 
-    alone = run([1.2])[0]
+    alone = simulate(p.controller, p.reference(1.2), p.q0, p.settings, stop=stop,
+                     backend=backend)
+    assert_identical(run([1.2])[0], alone)
     for company in ([1.2, 0.4, 2.0], [0.7, 1.9, 1.2], [1.25, 1.2]):
-        ro = run(company)[company.index(1.2)]
-        for name in ("q", "v", "tau"):
-            assert np.array_equal(getattr(ro, name), getattr(alone, name)), name
-        assert ro.final_position_error == alone.final_position_error
+        assert_identical(run(company)[company.index(1.2)], alone)
 
 
-def test_batch_with_base_frame_continuous_joint_and_null_damping(urdf_factory):
+def test_one_torque_law_for_one_state_and_a_batch(ur5_problem):
+    """compute_torque is batch_torque on a batch of one, row for row bit for bit."""
+    c = ur5_problem.controller
+    rng = np.random.default_rng(5)
+    Q = np.array([ur5_problem.robot.q_from_dofs(x) for x in rng.uniform(-2, 2, (4, 6))])
+    V = rng.normal(size=(4, 6))
+    P = rng.normal(size=(4, 3))
+    R = np.array([pin.exp3(w) for w in rng.normal(size=(4, 3))])
+    batch = c.batch_torque(Q, V, P, R)
+    for b in range(4):
+        assert np.array_equal(c.compute_torque(Q[b], V[b], P[b], R[b]), batch[b])
+
+
+def test_base_frame_continuous_joint_and_null_damping(urdf_factory, backend):
     """Non-world base frame, a continuous joint (nq != nv) and a redundant arm with
-    null-space damping, with substeps: both paths still follow the plain loop."""
-    problem = rotated_base_problem(urdf_factory, "0 1 0", substeps=2)
+    null-space damping, with substeps: single runs and batches follow the plain loop."""
+    problem = rotated_base_problem(urdf_factory, "0 1 0", substeps=2, backend=backend)
     robot, q0 = problem.robot, problem.q0
     assert robot.nq == robot.nv + 1
     assert not problem.controller.gravity_free
-    single = simulate(problem.controller, problem.reference(0.6), q0, problem.settings)
-    assert_same_run(problem, single, 0.6)
+    assert problem.backend.name == backend
+    assert_same_run(problem, problem.rollout(0.6), 0.6)
     batch = simulate_batch(
         problem.controller, [problem.reference(0.6), problem.reference(0.3)], q0,
-        problem.settings,
+        problem.settings, backend=problem.backend,
     )
     assert_same_run(problem, batch[0], 0.6)
     assert_same_run(problem, batch[1], 0.3)
@@ -161,15 +150,18 @@ def test_gravity_vanishes_only_when_it_provably_does(planar3, urdf_factory):
     assert np.abs(g).max() < 1e-12
 
 
-def test_early_stop_keeps_verdicts_and_grades_violations(planar3_problem):
+def test_early_stop_keeps_verdicts_and_grades_violations(planar3_problem, backend):
     """Early-stopped runs are still infeasible with g > 0; feasible runs are never
     stopped; the limit g of a stopped run is the full run's over the motion phase."""
     p = planar3_problem
     stop = EarlyStop.from_robot(p.robot)
+    layout = ConstraintLayout(p.robot.nv)
+    durations = [0.5, 0.9, 1.3, 1.7, 2.2]
+    refs = [p.reference(d) for d in durations]
+    fulls = simulate_batch(p.controller, refs, p.q0, p.settings, backend=backend)
+    fasts = simulate_batch(p.controller, refs, p.q0, p.settings, stop=stop, backend=backend)
     stopped_any = False
-    for d in (0.5, 0.9, 1.3, 1.7, 2.2):
-        full = simulate(p.controller, p.reference(d), p.q0, p.settings)
-        fast = simulate(p.controller, p.reference(d), p.q0, p.settings, stop=stop)
+    for d, full, fast in zip(durations, fulls, fasts, strict=True):
         f_full, f_fast = p.check(full), p.check(fast)
         assert f_full.feasible == f_fast.feasible
         if not fast.extra.get("early_stop"):
@@ -179,28 +171,28 @@ def test_early_stop_keeps_verdicts_and_grades_violations(planar3_problem):
         stopped_any = True
         assert fast.n_samples < full.n_samples
         assert fast.t[-1] >= d - 1e-9  # the whole reference motion was observed
-        nlim = 3 * p.robot.nv
-        assert np.max(f_fast.g[:nlim]) > 0.0
-        np.testing.assert_array_equal(f_fast.g[nlim:], 0.0)  # arrival not judged
-        prefix = simulate(p.controller, p.reference(d), p.q0, p.settings)
-        k = fast.n_samples
-        np.testing.assert_array_equal(fast.tau, prefix.tau[:k])
-        assert np.all(f_fast.g[:nlim] <= f_full.g[:nlim])
+        assert np.max(f_fast.g[layout.limits]) > 0.0
+        np.testing.assert_array_equal(f_fast.g[layout.arrival], 0.0)  # arrival not judged
+        np.testing.assert_array_equal(fast.tau, full.tau[: fast.n_samples])
+        assert np.all(f_fast.g[layout.limits] <= f_full.g[layout.limits])
         assert np.sum(np.maximum(f_fast.g, 0)) > 0.0
     assert stopped_any
 
 
-def test_evaluate_many_caches_and_record_reuses_the_best_rollout(planar3_problem, monkeypatch):
+def test_evaluate_many_caches_and_record_reuses_the_best_rollout(
+    planar3_problem, monkeypatch, backend
+):
     p = PlanningProblem(
         planar3_problem.robot, planar3_problem.task, planar3_problem.gains,
-        planar3_problem.q0, planar3_problem.goal, order=5,
+        planar3_problem.q0, planar3_problem.goal, order=5, backend=backend,
     )
     evs = p.evaluate_many([2.0, 1.8, 2.0, 0.5])
     assert p.n_simulations == 3
     assert [e.duration for e in evs] == [2.0, 1.8, 2.0, 0.5]
     assert evs[0].feasible and evs[1].feasible and not evs[3].feasible
     assert evs[3].early_stop
-    fresh = simulate(p.controller, p.reference(1.8), p.q0, p.settings, record=True)
+    fresh = simulate(p.controller, p.reference(1.8), p.q0, p.settings, record=True,
+                     backend=backend)
     import planner.problem as problem_module
 
     def fail(*args, **kwargs):
@@ -210,7 +202,7 @@ def test_evaluate_many_caches_and_record_reuses_the_best_rollout(planar3_problem
     rec = p.rollout(1.8, record=True)
     np.testing.assert_allclose(rec.z, fresh.z, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(rec.z_d, fresh.z_d)
-    np.testing.assert_allclose(rec.tau, fresh.tau, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(rec.tau, fresh.tau)
 
 
 def test_paper_start_is_unchanged_by_the_lean_reference():

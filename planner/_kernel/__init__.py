@@ -1,27 +1,26 @@
-"""The optional compiled rollout kernel and the choice of simulation backend.
+"""The optional compiled rollout kernel: whether it is there, and what it is built from.
 
 ``rollout.cpp`` (built at install time as ``planner._kernel._rollout`` when a C++
 compiler and the Pinocchio/Eigen headers are there) runs one closed-loop rollout with
-exactly the steps of :func:`planner.simulator.simulate_batch`. When it is missing, or
-``PLANNER_NO_KERNEL`` is set, or the robot has a joint kind it does not know, the
-simulator uses its Python path; the results agree to rounding (about 1e-12 relative).
+exactly the steps of the Python lockstep loop (:class:`planner.backends.PythonBackend`).
+:class:`planner.backends.CompiledBackend` drives it; this module only loads it
+(:func:`available`, :func:`why_missing`; ``PLANNER_NO_KERNEL`` opts out), says whether it
+supports a controller (:func:`unsupported`) and builds it (:class:`Kernel`).
 
-The backend is chosen once per process with :func:`set_backend` (``plan --backend``) or
-the ``PLANNER_BACKEND`` environment variable: ``auto`` (the kernel when it is there),
-``python`` or ``compiled`` (an error when the kernel is missing).
+The contract with C++ is named: ``make`` takes the dict of :func:`parameters` and ``run``
+a dict of buffers, each entry read by name in ``rollout.cpp`` and checked there for its
+type (float64 or int64, C-contiguous) and size. Adding a parameter is one entry here and
+one read there; no other parameter moves.
 """
 
 from __future__ import annotations
 
-import contextlib
 import os
-from collections.abc import Iterator
 
 import numpy as np
 
-from ..exceptions import ConfigError
+from ..simulator import DIVERGENCE_FACTOR, EarlyStop
 
-BACKENDS = ("auto", "python", "compiled")
 # Joint kinds the kernel rebuilds, in the order of joint_model() in rollout.cpp.
 JOINT_KINDS = (
     "JointModelRX", "JointModelRY", "JointModelRZ",
@@ -35,7 +34,6 @@ _UNALIGNED = {9, 10, 11}
 _module = None
 _missing: str | None = None
 _loaded = False
-_choice = os.environ.get("PLANNER_BACKEND", "auto")
 
 
 def _load():
@@ -63,54 +61,9 @@ def available() -> bool:
 
 
 def why_missing() -> str | None:
-    """Why the kernel cannot be used (None when it can)."""
+    """Why the kernel cannot be loaded (None when it can)."""
     _load()
     return _missing
-
-
-def set_backend(name: str) -> None:
-    """Choose ``auto``, ``python`` or ``compiled`` for this process.
-
-    Raises:
-        ConfigError: an unknown name, or ``compiled`` without a built kernel.
-    """
-    global _choice
-    if name not in BACKENDS:
-        raise ConfigError(f"backend {name!r}: choose one of {', '.join(BACKENDS)}")
-    if name == "compiled" and not available():
-        raise ConfigError(
-            f"--backend compiled: the compiled rollout kernel is {why_missing()}; "
-            "reinstall with a C++ compiler (pip install -e .) or use --backend python"
-        )
-    _choice = name
-
-
-@contextlib.contextmanager
-def using_backend(name: str | None) -> Iterator[None]:
-    """:func:`set_backend` for the duration of a ``with`` block (None: leave it)."""
-    global _choice
-    before = _choice
-    if name is not None:
-        set_backend(name)
-    try:
-        yield
-    finally:
-        _choice = before
-
-
-def backend_name(controller) -> str:
-    """``compiled`` or ``python``: what simulates ``controller``'s rollouts."""
-    return "compiled" if kernel_for(controller, 1.0, 1, None) is not None else "python"
-
-
-def _joint_kinds(model) -> list[int] | None:
-    kinds = []
-    for jm in model.joints[1:]:
-        name = jm.shortname()
-        if name not in JOINT_KINDS:
-            return None
-        kinds.append(JOINT_KINDS.index(name))
-    return kinds
 
 
 def threads() -> int:
@@ -125,110 +78,141 @@ def threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def kernel_for(controller, rate: float, substeps: int, stop, slot: int = 0):
-    """The compiled kernel for this controller, rate, substeps and stop rule, or None
-    when the Python path is to be used (cached on the controller; ``slot`` numbers the
-    kernels of concurrent threads, which may not share one)."""
-    if _choice == "python" or _load() is None:
-        if _choice == "compiled":
-            set_backend("compiled")  # raises with the reason
-        return None
-    cache = controller.__dict__.setdefault("_compiled", {})
-    key = (float(rate), int(substeps), id(stop), slot)
-    if key not in cache:  # the stop rule is kept with its kernel, so its id stays unique
-        cache[key] = (stop, _make(controller, rate, substeps, stop))
-    return cache[key][1]
+def _joint_kinds(model) -> list[int] | None:
+    kinds = []
+    for jm in model.joints[1:]:
+        name = jm.shortname()
+        if name not in JOINT_KINDS:
+            return None
+        kinds.append(JOINT_KINDS.index(name))
+    return kinds
+
+
+def unsupported(controller) -> str | None:
+    """Why the kernel cannot simulate ``controller`` (None when it can)."""
+    if not available():
+        return f"the compiled rollout kernel is {why_missing()}"
+    model = controller.robot.model
+    if _joint_kinds(model) is None:
+        kinds = sorted({jm.shortname() for jm in model.joints[1:]} - set(JOINT_KINDS))
+        return (
+            f"the compiled kernel supports revolute and prismatic joints only "
+            f"(robot '{controller.robot.name}' has {', '.join(kinds)})"
+        )
+    rows = controller.task.indices
+    if not np.array_equal(rows, np.sort(rows)):
+        return "the compiled kernel needs the task components in x, y, z, rx, ry, rz order"
+    return None
 
 
 def _se3(M) -> np.ndarray:
+    """Rotation row by row, then translation (12 values)."""
     return np.concatenate([np.asarray(M.rotation).reshape(9), np.asarray(M.translation)])
 
 
-def _make(controller, rate: float, substeps: int, stop):
-    from ..simulator import DIVERGENCE_FACTOR
+def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None) -> dict:
+    """The named parameters ``rollout.cpp`` builds a kernel from (see its ``make``).
 
+    Arrays are C-contiguous float64 or int64; nj joints, nv DOF, m task rows.
+
+    Args:
+        controller: a controller :func:`unsupported` accepts.
+        rate: controller rate in [Hz].
+        substeps: integrator steps per controller period.
+        stop: the early-stop rule, or None.
+    """
     robot = controller.robot
     model = robot.model
     kinds = _joint_kinds(model)
-    task = controller.task
-    rows = task.indices
-    if kinds is None or not np.array_equal(rows, np.sort(rows)):
-        if _choice == "compiled":
-            raise ConfigError(
-                "--backend compiled: the kernel supports revolute and prismatic joints "
-                "only; use --backend python"
-            )
-        return None
     axes = np.zeros((len(kinds), 3))
     for j, kind in enumerate(kinds):
         if kind in _UNALIGNED:
             axes[j] = model.joints[j + 1].extract().axis
-    inertias = [
-        np.concatenate([[Y.mass], np.asarray(Y.lever), np.asarray(Y.inertia).reshape(9)])
-        for Y in model.inertias[1:]
-    ]
     frame = model.frames[robot.frame_id]
-    i64 = np.int64
     lim = robot.limits
-    if stop is None:
-        qidx, lower, upper = np.zeros(0, i64), np.zeros(0), np.zeros(0)
-    else:
-        qidx, lower, upper = stop.q_index.astype(i64), stop.lower, stop.upper
     g = controller.gains
-    null = g.null_damping if controller._null else 0.0
-    f64 = np.ascontiguousarray
-    handle = _module.make(
-        f64(kinds, dtype=i64),
-        f64(axes),
-        f64(list(model.parents)[1:], dtype=i64),
-        f64([_se3(M) for M in model.jointPlacements[1:]]),
-        f64(inertias),
-        f64(model.armature, dtype=float),
-        f64(model.gravity.vector, dtype=float),
-        int(frame.parentJoint),
-        f64(_se3(frame.placement)),
-        controller.world_base,
-        f64(_se3(robot.base_placement)),
-        f64(rows, dtype=i64),
-        f64(g.kp, dtype=float),
-        f64(g.kd, dtype=float),
-        float(null),
-        not controller.gravity_free,
-        f64(DIVERGENCE_FACTOR * lim.velocity, dtype=float),
-        stop is not None,
-        f64(qidx),
-        f64(lower, dtype=float),
-        f64(upper, dtype=float),
-        f64(stop.velocity if stop is not None else lim.velocity, dtype=float),
-        f64(stop.effort if stop is not None else lim.effort, dtype=float),
-        1.0 / (rate * substeps),
-        int(substeps),
-    )
-    return _Kernel(handle, model.nq, robot.nv)
+    if stop is None:  # no rule: empty position limits, the limits never checked
+        stop = EarlyStop(np.zeros(0, dtype=int), np.zeros(0), np.zeros(0), lim.velocity,
+                         lim.effort)
+        early_stop = False
+    else:
+        early_stop = True
+
+    def f64(x) -> np.ndarray:
+        return np.ascontiguousarray(x, dtype=np.float64)
+
+    def i64(x) -> np.ndarray:
+        return np.ascontiguousarray(x, dtype=np.int64)
+
+    return {
+        # the model
+        "joint_kinds": i64(kinds),  # (nj,) indices into JOINT_KINDS
+        "joint_axes": f64(axes),  # (nj, 3) axis of the unaligned joints, else zero
+        "joint_parents": i64(list(model.parents)[1:]),  # (nj,)
+        "joint_placements": f64([_se3(M) for M in model.jointPlacements[1:]]),  # (nj, 12)
+        "inertias": f64([  # (nj, 13): mass, lever (3), rotational inertia (3 x 3)
+            np.concatenate([[Y.mass], np.asarray(Y.lever), np.asarray(Y.inertia).reshape(9)])
+            for Y in model.inertias[1:]
+        ]),
+        "armature": f64(model.armature),  # (nv,)
+        "gravity": f64(model.gravity.vector),  # (6,) linear, angular
+        "frame_parent": int(frame.parentJoint),
+        "frame_placement": f64(_se3(frame.placement)),  # (12,)
+        # the controller (eq. 2)
+        "world_base": bool(controller.world_base),
+        "base_placement": f64(_se3(robot.base_placement)),  # (12,)
+        "task_rows": i64(controller.task.indices),  # (m,) rows of [p; log3], increasing
+        "kp": f64(g.kp),  # (m,)
+        "kd": f64(g.kd),  # (m,)
+        "null_damping": float(g.null_damping if controller._null else 0.0),
+        "gravity_compensation": not controller.gravity_free,
+        # the integrator and the stop rules
+        "h": 1.0 / (rate * substeps),  # [s]
+        "substeps": int(substeps),
+        "v_blowup": f64(DIVERGENCE_FACTOR * lim.velocity),  # (nv,)
+        "early_stop": early_stop,
+        "stop_q_index": i64(stop.q_index),  # (k,) configuration index per limited DOF
+        "stop_lower": f64(stop.lower),  # (k,)
+        "stop_upper": f64(stop.upper),  # (k,)
+        "stop_velocity": f64(stop.velocity),  # (nv,)
+        "stop_effort": f64(stop.effort),  # (nv,)
+    }
 
 
-class _Kernel:
-    """One compiled kernel: runs rollouts into freshly allocated arrays."""
+class Kernel:
+    """One compiled kernel for one controller, rate, substep count and stop rule.
 
-    def __init__(self, handle, nq: int, nv: int):
-        self.handle, self.nq, self.nv = handle, nq, nv
+    Runs rollouts into freshly allocated arrays; it touches no Python or shared
+    Pinocchio data and releases the GIL, but one kernel must not run in two threads
+    at once (it owns its Pinocchio data).
+    """
+
+    def __init__(self, controller, rate: float, substeps: int, stop: EarlyStop | None):
+        self.handle = _load().make(parameters(controller, rate, substeps, stop))
+        self.nq, self.nv = controller.robot.model.nq, controller.robot.nv
 
     def run(self, p_d: np.ndarray, R_d: np.ndarray, q0: np.ndarray, motion_end: int):
-        """One run over len(p_d) ticks.
+        """One run over len(p_d) ticks from rest at ``q0``.
+
+        Args:
+            p_d: target positions per tick, (n, 3) in [m].
+            R_d: target rotations per tick, (n, 3, 3).
+            q0: start configuration (Pinocchio, nq).
+            motion_end: first tick at or after the end of the reference motion.
 
         Returns:
             (q, v, tau) over the simulated ticks, diverged, early-stopped.
         """
         n = len(p_d)
         Q, V, T = np.empty((n, self.nq)), np.empty((n, self.nv)), np.empty((n, self.nv))
-        end, diverged, stopped = _module.run(
-            self.handle,
-            np.ascontiguousarray(p_d, dtype=float),
-            np.ascontiguousarray(R_d, dtype=float),
-            np.ascontiguousarray(q0, dtype=float),
-            n,
-            int(motion_end),
-            Q, V, T,
-        )
+        end, diverged, stopped = _module.run(self.handle, {
+            "p_d": np.ascontiguousarray(p_d, dtype=np.float64),
+            "R_d": np.ascontiguousarray(R_d, dtype=np.float64),
+            "q0": np.ascontiguousarray(q0, dtype=np.float64),
+            "motion_end": int(motion_end),
+            "q": Q,
+            "v": V,
+            "tau": T,
+        })
         last = end + 1
         return Q[:last], V[:last], T[:last], diverged, stopped

@@ -1,6 +1,6 @@
-// Compiled closed-loop rollout: the C++ twin of planner.simulator.simulate_batch (one run
+// Compiled closed-loop rollout: the C++ twin of planner.backends.PythonBackend (one run
 // of the batch at a time), with the torque law of planner.controller.JtPDController
-// .batch_torque and the stop rules of planner.simulator._Watch / EarlyStop.
+// .batch_torque and the stop rules of planner.backends._Watch / simulator.EarlyStop.
 //
 // Per controller tick k (zero-order hold, h = dt / substeps):
 //   J, p, R  <- LOCAL_WORLD_ALIGNED frame Jacobian and placement (base frame if not world)
@@ -10,12 +10,14 @@
 //   substeps x { v <- v + h ABA(q, v, tau);  q <- q + h v  (or pinocchio::integrate) }
 // The reference (p_d, R_d per tick) is sampled in Python. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
-// prismatic joints only). Header-only Pinocchio: nothing links to libpinocchio_default.
+// prismatic joints only), which hands every parameter over by name (see the glue below).
+// Header-only Pinocchio: nothing links to libpinocchio_default.
 
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -177,22 +179,79 @@ Outcome rollout(Kernel &K, const double *P_d, const double *R_d, const double *q
 }
 
 // ---- Python glue -------------------------------------------------------------------
+// make(params) and run(kernel, buffers) take dicts. Every entry is read here by its name
+// (planner._kernel.parameters lists and documents them) and checked for its type and
+// size, so no entry depends on the position of another.
 
-struct Buffer {  // a contiguous float64 / int64 buffer argument
-  Py_buffer view{};
-  ~Buffer() {
-    if (view.obj) PyBuffer_Release(&view);
-  }
-  Py_ssize_t size(Py_ssize_t item) const { return view.len / item; }
-};
-
-Vec to_vec(const Buffer &b) {
-  return Eigen::Map<const Vec>(static_cast<const double *>(b.view.buf), b.size(8));
+std::string bad(const char *name, const std::string &what) {
+  return std::string("kernel parameter '") + name + "': " + what;
 }
 
-std::vector<Index> to_index(const Buffer &b) {
-  const auto *p = static_cast<const long long *>(b.view.buf);
-  return std::vector<Index>(p, p + b.size(8));
+PyObject *entry(PyObject *dict, const char *name) {  // borrowed reference
+  PyObject *x = PyDict_GetItemString(dict, name);
+  if (!x) throw std::invalid_argument(bad(name, "missing"));
+  return x;
+}
+
+// A named C-contiguous buffer of float64 (kind 'd') or int64 (kind 'q') with `size`
+// items (-1: any size).
+class Buffer {
+ public:
+  Buffer(PyObject *dict, const char *name, char kind, Py_ssize_t size, bool writable = false) {
+    const int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(entry(dict, name), &view_, flags) != 0) {
+      PyErr_Clear();
+      throw std::invalid_argument(bad(name, writable ? "not a writable C-contiguous array"
+                                                     : "not a C-contiguous array"));
+    }
+    const char f = view_.format ? view_.format[std::strlen(view_.format) - 1] : 'B';
+    std::string error;
+    if (view_.itemsize != 8 || (kind == 'd' ? f != 'd' : (f != 'q' && f != 'l')))
+      error = kind == 'd' ? "not float64" : "not int64";
+    else if (size >= 0 && this->size() != size)
+      error = "has " + std::to_string(this->size()) + " values, expected " + std::to_string(size);
+    if (!error.empty()) {
+      PyBuffer_Release(&view_);
+      throw std::invalid_argument(bad(name, error));
+    }
+  }
+  Buffer(const Buffer &) = delete;
+  Buffer &operator=(const Buffer &) = delete;
+  ~Buffer() { PyBuffer_Release(&view_); }
+  Py_ssize_t size() const { return view_.len / 8; }
+  const double *f64() const { return static_cast<const double *>(view_.buf); }
+  double *out() const { return static_cast<double *>(view_.buf); }
+  const long long *i64() const { return static_cast<const long long *>(view_.buf); }
+  Vec vec() const { return Eigen::Map<const Vec>(f64(), size()); }
+  std::vector<Index> index() const { return std::vector<Index>(i64(), i64() + size()); }
+
+ private:
+  Py_buffer view_{};
+};
+
+double number(PyObject *dict, const char *name) {
+  const double x = PyFloat_AsDouble(entry(dict, name));
+  if (x == -1.0 && PyErr_Occurred()) {
+    PyErr_Clear();
+    throw std::invalid_argument(bad(name, "not a number"));
+  }
+  return x;
+}
+
+long long integer(PyObject *dict, const char *name) {
+  PyObject *x = entry(dict, name);
+  const long long i = PyLong_Check(x) ? PyLong_AsLongLong(x) : -1;
+  if (!PyLong_Check(x) || (i == -1 && PyErr_Occurred())) {
+    PyErr_Clear();
+    throw std::invalid_argument(bad(name, "not an integer"));
+  }
+  return i;
+}
+
+bool flag(PyObject *dict, const char *name) {
+  PyObject *x = entry(dict, name);
+  if (!PyBool_Check(x)) throw std::invalid_argument(bad(name, "not a bool"));
+  return x == Py_True;
 }
 
 void destroy(PyObject *capsule) {
@@ -219,120 +278,122 @@ pinocchio::JointModel joint_model(long long kind, const Vec3 &axis) {
   case 9: return JointModelRevoluteUnaligned(axis);
   case 10: return JointModelRevoluteUnboundedUnaligned(axis);
   case 11: return JointModelPrismaticUnaligned(axis);
-  default: throw std::invalid_argument("unsupported joint kind");
+  default: throw std::invalid_argument(bad("joint_kinds", "unsupported joint kind"));
   }
 }
 
-// The model: per joint kind, axis (3), parent, placement (12), inertia (mass, lever, 3 x 3);
-// armature, gravity (linear, angular); the controlled frame's parent joint and placement.
-void build_model(Kernel &K, const Buffer &kinds, const Buffer &axes, const Buffer &parents,
-                 const Buffer &placements, const Buffer &inertias, const Buffer &armature,
-                 const Buffer &gravity, unsigned long frame_parent, const Buffer &frame) {
-  const auto *kind = static_cast<const long long *>(kinds.view.buf);
-  const auto *parent = static_cast<const long long *>(parents.view.buf);
-  const auto *axis = static_cast<const double *>(axes.view.buf);
-  const auto *M = static_cast<const double *>(placements.view.buf);
-  const auto *Y = static_cast<const double *>(inertias.view.buf);
-  const Py_ssize_t nj = kinds.size(8);
-  if (axes.size(8) != 3 * nj || parents.size(8) != nj || placements.size(8) != 12 * nj ||
-      inertias.size(8) != 13 * nj || gravity.size(8) != 6 || frame.size(8) != 12)
-    throw std::invalid_argument("inconsistent model arrays");
+// The model: per joint its kind, axis, parent, placement and inertia; armature, gravity,
+// and the controlled frame.
+void build_model(Kernel &K, PyObject *p) {
+  const Buffer kinds(p, "joint_kinds", 'q', -1);
+  const Py_ssize_t nj = kinds.size();
+  const Buffer axes(p, "joint_axes", 'd', 3 * nj), parents(p, "joint_parents", 'q', nj);
+  const Buffer placements(p, "joint_placements", 'd', 12 * nj);
+  const Buffer inertias(p, "inertias", 'd', 13 * nj);
   pinocchio::Model &model = K.model;
   for (Py_ssize_t j = 0; j < nj; ++j) {
-    const auto id = model.addJoint(pinocchio::JointIndex(parent[j]),
-                                   joint_model(kind[j], Eigen::Map<const Vec3>(axis + 3 * j)),
-                                   to_se3(M + 12 * j), "joint" + std::to_string(j + 1));
-    const double *y = Y + 13 * j;
+    const long long parent = parents.i64()[j];
+    if (parent < 0 || parent > j) throw std::invalid_argument(bad("joint_parents", "not a tree"));
+    const auto id = model.addJoint(
+        pinocchio::JointIndex(parent),
+        joint_model(kinds.i64()[j], Eigen::Map<const Vec3>(axes.f64() + 3 * j)),
+        to_se3(placements.f64() + 12 * j), "joint" + std::to_string(j + 1));
+    const double *y = inertias.f64() + 13 * j;
     model.inertias[id] = pinocchio::Inertia(y[0], Eigen::Map<const Vec3>(y + 1),
                                             Mat3(Eigen::Map<const RowMat3>(y + 4)));
   }
-  if (armature.size(8) != model.nv) throw std::invalid_argument("armature size");
-  model.armature = to_vec(armature);
-  model.gravity = pinocchio::Motion(Eigen::Matrix<double, 6, 1>(to_vec(gravity)));
-  K.frame = model.addFrame(pinocchio::Frame("controlled", pinocchio::JointIndex(frame_parent),
-                                            to_se3(static_cast<const double *>(frame.view.buf)),
-                                            pinocchio::OP_FRAME),
-                           false);
+  model.armature = Buffer(p, "armature", 'd', model.nv).vec();
+  model.gravity =
+      pinocchio::Motion(Eigen::Matrix<double, 6, 1>(Buffer(p, "gravity", 'd', 6).vec()));
+  const long long parent = integer(p, "frame_parent");
+  if (parent < 0 || parent > nj) throw std::invalid_argument(bad("frame_parent", "no such joint"));
+  K.frame = model.addFrame(
+      pinocchio::Frame("controlled", pinocchio::JointIndex(parent),
+                       to_se3(Buffer(p, "frame_placement", 'd', 12).f64()), pinocchio::OP_FRAME),
+      false);
   K.data = pinocchio::Data(model);
 }
 
-PyObject *make(PyObject *, PyObject *args) {
-  unsigned long frame_parent;
-  int world, gravity, stop, substeps;
-  double null_damping, h;
-  Buffer kinds, axes, parents, placements, inertias, armature, g, frame;
-  Buffer base, rows, kp, kd, blowup, qidx, lower, upper, velocity, effort;
-  if (!PyArg_ParseTuple(args, "y*y*y*y*y*y*y*ky*py*y*y*y*dpy*py*y*y*y*y*di", &kinds.view,
-                        &axes.view, &parents.view, &placements.view, &inertias.view,
-                        &armature.view, &g.view, &frame_parent, &frame.view, &world,
-                        &base.view, &rows.view, &kp.view, &kd.view, &null_damping, &gravity,
-                        &blowup.view, &stop, &qidx.view, &lower.view, &upper.view,
-                        &velocity.view, &effort.view, &h, &substeps))
+// The controller, integrator and stop rules, after the model (their sizes follow from it).
+void set_controller(Kernel &K, PyObject *p) {
+  const Index nq = K.model.nq, nv = K.model.nv;
+  K.world = flag(p, "world_base");
+  const pinocchio::SE3 base = to_se3(Buffer(p, "base_placement", 'd', 12).f64());
+  K.base_R = base.rotation();
+  K.base_t = base.translation();
+  K.rows = Buffer(p, "task_rows", 'q', -1).index();
+  const Index m = Index(K.rows.size());
+  for (Index i = 0; i < m; ++i)
+    if (K.rows[i] < 0 || K.rows[i] > 5 || (i > 0 && K.rows[i] <= K.rows[i - 1]))
+      throw std::invalid_argument(bad("task_rows", "not increasing rows of 0..5"));
+  if (m == 0) throw std::invalid_argument(bad("task_rows", "empty"));
+  K.kp = Buffer(p, "kp", 'd', m).vec();
+  K.kd = Buffer(p, "kd", 'd', m).vec();
+  K.null_damping = number(p, "null_damping");
+  K.gravity = flag(p, "gravity_compensation");
+  K.h = number(p, "h");
+  const long long substeps = integer(p, "substeps");
+  if (substeps < 1) throw std::invalid_argument(bad("substeps", "must be >= 1"));
+  K.substeps = int(substeps);
+  K.v_blowup = Buffer(p, "v_blowup", 'd', nv).vec();
+  K.stop = flag(p, "early_stop");
+  K.q_index = Buffer(p, "stop_q_index", 'q', -1).index();
+  const Py_ssize_t k = Py_ssize_t(K.q_index.size());
+  for (const Index i : K.q_index)
+    if (i < 0 || i >= nq) throw std::invalid_argument(bad("stop_q_index", "out of range"));
+  K.lower = Buffer(p, "stop_lower", 'd', k).vec();
+  K.upper = Buffer(p, "stop_upper", 'd', k).vec();
+  K.velocity = Buffer(p, "stop_velocity", 'd', nv).vec();
+  K.effort = Buffer(p, "stop_effort", 'd', nv).vec();
+}
+
+PyObject *make(PyObject *, PyObject *params) {
+  if (!PyDict_Check(params)) {
+    PyErr_SetString(PyExc_TypeError, "make() takes a dict of kernel parameters");
     return nullptr;
+  }
   auto *K = new Kernel();
   try {
-    build_model(*K, kinds, axes, parents, placements, inertias, armature, g, frame_parent,
-                frame);
-    K->world = world;
-    const pinocchio::SE3 b = to_se3(static_cast<const double *>(base.view.buf));
-    K->base_R = b.rotation();
-    K->base_t = b.translation();
-    K->rows = to_index(rows);
-    K->kp = to_vec(kp);
-    K->kd = to_vec(kd);
-    K->null_damping = null_damping;
-    K->gravity = gravity;
-    K->v_blowup = to_vec(blowup);
-    K->stop = stop;
-    K->q_index = to_index(qidx);
-    K->lower = to_vec(lower);
-    K->upper = to_vec(upper);
-    K->velocity = to_vec(velocity);
-    K->effort = to_vec(effort);
-    K->h = h;
-    K->substeps = substeps;
-    const Index nv = K->model.nv;
-    if (base.size(8) != 12 || K->rows.empty() || K->kp.size() != Index(K->rows.size()) ||
-        K->kd.size() != K->kp.size() || K->v_blowup.size() != nv || K->velocity.size() != nv ||
-        K->effort.size() != nv || K->lower.size() != Index(K->q_index.size()) ||
-        K->upper.size() != K->lower.size() || substeps < 1)
-      throw std::invalid_argument("inconsistent kernel parameters");
-    return PyCapsule_New(K, "planner.rollout.Kernel", destroy);
+    build_model(*K, params);
+    set_controller(*K, params);
   } catch (const std::exception &exc) {
     delete K;
     PyErr_SetString(PyExc_ValueError, exc.what());
     return nullptr;
   }
+  PyObject *capsule = PyCapsule_New(K, "planner.rollout.Kernel", destroy);
+  if (!capsule) delete K;
+  return capsule;
 }
 
 PyObject *run(PyObject *, PyObject *args) {
-  PyObject *capsule;
-  long n, motion_end;
-  Buffer p_d, R_d, q0, Q, V, T;
-  if (!PyArg_ParseTuple(args, "Oy*y*y*llw*w*w*", &capsule, &p_d.view, &R_d.view, &q0.view, &n,
-                        &motion_end, &Q.view, &V.view, &T.view))
-    return nullptr;
+  PyObject *capsule, *b;
+  if (!PyArg_ParseTuple(args, "OO!", &capsule, &PyDict_Type, &b)) return nullptr;
   auto *K = static_cast<Kernel *>(PyCapsule_GetPointer(capsule, "planner.rollout.Kernel"));
   if (!K) return nullptr;
   const Py_ssize_t nq = K->model.nq, nv = K->model.nv;
-  if (n < 1 || p_d.size(8) < 3 * n || R_d.size(8) < 9 * n || q0.size(8) != nq ||
-      Q.size(8) < n * nq || V.size(8) < n * nv || T.size(8) < n * nv) {
-    PyErr_SetString(PyExc_ValueError, "rollout buffers have the wrong size");
-    return nullptr;
-  }
   Outcome o{};
   std::string error;
-  Py_BEGIN_ALLOW_THREADS;
   try {
-    o = rollout(*K, static_cast<const double *>(p_d.view.buf),
-                static_cast<const double *>(R_d.view.buf),
-                static_cast<const double *>(q0.view.buf), n, motion_end,
-                static_cast<double *>(Q.view.buf), static_cast<double *>(V.view.buf),
-                static_cast<double *>(T.view.buf));
-  } catch (const std::exception &exc) {
-    error = exc.what();
+    const Buffer p_d(b, "p_d", 'd', -1);
+    const Py_ssize_t n = p_d.size() / 3;
+    if (n < 1 || p_d.size() != 3 * n) throw std::invalid_argument(bad("p_d", "not (n, 3)"));
+    const Buffer R_d(b, "R_d", 'd', 9 * n), q0(b, "q0", 'd', nq);
+    const Buffer Q(b, "q", 'd', n * nq, true), V(b, "v", 'd', n * nv, true);
+    const Buffer T(b, "tau", 'd', n * nv, true);
+    const long long motion_end = integer(b, "motion_end");
+    Py_BEGIN_ALLOW_THREADS;
+    try {
+      o = rollout(*K, p_d.f64(), R_d.f64(), q0.f64(), long(n), long(motion_end), Q.out(),
+                  V.out(), T.out());
+    } catch (const std::exception &exc) {
+      error = exc.what();
+    }
+    Py_END_ALLOW_THREADS;
+  } catch (const std::invalid_argument &exc) {
+    PyErr_SetString(PyExc_ValueError, exc.what());
+    return nullptr;
   }
-  Py_END_ALLOW_THREADS;
   if (!error.empty()) {
     PyErr_SetString(PyExc_RuntimeError, error.c_str());
     return nullptr;
@@ -342,8 +403,9 @@ PyObject *run(PyObject *, PyObject *args) {
 }
 
 PyMethodDef methods[] = {
-    {"make", make, METH_VARARGS, "Build a rollout kernel for one robot and controller."},
-    {"run", run, METH_VARARGS, "One closed-loop run: (end tick, diverged, stopped)."},
+    {"make", make, METH_O, "Build a rollout kernel from a dict of named parameters."},
+    {"run", run, METH_VARARGS,
+     "run(kernel, buffers): one closed-loop run; returns (end tick, diverged, stopped)."},
     {nullptr, nullptr, 0, nullptr}};
 
 PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",

@@ -1,0 +1,320 @@
+"""Simulation backends: who runs the closed loop of :mod:`planner.simulator`.
+
+A backend runs a batch of closed-loop rollouts of one controller (a single run is a
+batch of one) and returns one :class:`~planner.simulator.Rollout` per reference:
+
+- :class:`PythonBackend`: the runs in lockstep, with Pinocchio's Python bindings
+  (``abaInParallel`` for the dynamics, :meth:`JtPDController.batch_torque` for eq. 2);
+- :class:`CompiledBackend`: the same steps in C++ (:mod:`planner._kernel`), one run at
+  a time per thread, agreeing with the Python backend to rounding (about 1e-14
+  relative) and ending every run at the same tick.
+
+The backend is chosen per call, by name or as an object (:func:`resolve_backend`):
+``"auto"`` (compiled when it is built and supports the robot, else python),
+``"python"`` or ``"compiled"``. Nothing is chosen per process.
+"""
+
+from __future__ import annotations
+
+import abc
+import weakref
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pinocchio as pin
+
+from . import _kernel
+from .controller import JtPDController
+from .exceptions import ConfigError
+from .reference import PoseReference
+from .simulator import (
+    DIVERGENCE_FACTOR,
+    EarlyStop,
+    Rollout,
+    SimulationSettings,
+    assemble,
+    motion_ticks,
+)
+
+BACKENDS = ("auto", "python", "compiled")
+CHECK_EVERY = 64  # ticks between the Python backend's divergence / early-stop checks
+
+
+class Backend(abc.ABC):
+    """Runs closed-loop rollouts.
+
+    Attributes:
+        name: ``"python"`` or ``"compiled"``.
+    """
+
+    name: str
+
+    def unusable(self, controller: JtPDController) -> str | None:
+        """Why this backend cannot simulate ``controller`` (None when it can)."""
+        return None
+
+    @abc.abstractmethod
+    def run(
+        self,
+        controller: JtPDController,
+        references: Sequence[PoseReference],
+        q0: np.ndarray,
+        settings: SimulationSettings,
+        *,
+        record: bool = False,
+        stop: EarlyStop | None = None,
+    ) -> list[Rollout]:
+        """Run the closed loop from rest at ``q0`` over [0, T_f + settle] per reference.
+
+        Args:
+            controller: the J^T-PD controller (it holds the robot).
+            references: the target pose trajectories (at least one).
+            q0: common start configuration (Pinocchio, size nq).
+            settings: rate, substeps and settle time.
+            record: also store the measured and reference task coordinates.
+            stop: early-stop rule (see :class:`~planner.simulator.EarlyStop`).
+
+        Returns:
+            One rollout per reference, in order; each depends only on its reference.
+        """
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+    def __reduce__(self):  # a backend pickles as its kind (caches are rebuilt)
+        return (type(self), ())
+
+
+def _first(mask: np.ndarray, offset: int) -> np.ndarray:
+    """Index (plus ``offset``) of the first True along axis 0 per column, -1 if none."""
+    hit = mask.any(axis=0)
+    return np.where(hit, mask.argmax(axis=0) + offset, -1)
+
+
+class _Watch:
+    """Divergence and early-stop bookkeeping of a batch of runs, checked block-wise.
+
+    A run diverges at a non-finite torque or a speed beyond ``DIVERGENCE_FACTOR`` times
+    its limit. The outcome depends only on the first diverged tick, the first violating
+    tick and the last tick of each run, never on where the blocks fall, so a run is cut
+    at the exact tick where it would have ended had it been checked at every tick.
+    """
+
+    def __init__(self, last: np.ndarray, motion_end: np.ndarray, v_blowup, stop):
+        self.last = last
+        self.motion_end = motion_end
+        self.v_blowup = v_blowup
+        self.stop = stop
+        self.k_div = np.full(last.shape, -1)
+        self.k_viol = np.full(last.shape, -1)
+
+    def check(self, rows, k0, q, v, tau):
+        """Look at samples k0.. of ``rows`` and return (end tick, diverged, stopped) per
+        row, end = -1 where the run goes on."""
+        bad = ~np.isfinite(tau).all(axis=-1) | ~(np.abs(v) < self.v_blowup).all(axis=-1)
+        first = _first(bad, k0)
+        new = (self.k_div[rows] < 0) & (first >= 0)
+        self.k_div[rows[new]] = first[new]
+        end = self.last[rows].copy()
+        k_div = self.k_div[rows]
+        stopped = np.zeros(rows.shape, dtype=bool)
+        if self.stop is not None:
+            first = _first(self.stop.violated(q, v, tau), k0)
+            new = (self.k_viol[rows] < 0) & (first >= 0)
+            self.k_viol[rows[new]] = first[new]
+            k_viol = self.k_viol[rows]
+            s = np.maximum(k_viol, self.motion_end[rows])
+            stopped = (k_viol >= 0) & (s < end)
+            end = np.where(stopped, s, end)
+        diverged = (k_div >= 0) & (k_div <= end)
+        end = np.where(diverged, k_div, end)
+        stopped &= ~diverged
+        return end, diverged, stopped
+
+
+class PythonBackend(Backend):
+    """The runs in lockstep with Pinocchio's Python bindings.
+
+    Every tick evaluates the controller (:meth:`JtPDController.batch_torque`) and the
+    forward dynamics (``pinocchio.abaInParallel``) for all runs still going at once,
+    with operations that act row by row, so a run's numbers are the same, bit for bit,
+    alone or in any batch. Divergence and early stop are checked every
+    :data:`CHECK_EVERY` ticks on the stored samples (:class:`_Watch`); a run leaves the
+    batch at the first check after its end.
+    """
+
+    name = "python"
+
+    def run(self, controller, references, q0, settings, *, record=False, stop=None):
+        robot = controller.robot
+        model = robot.model
+        B = len(references)
+        dt = settings.dt
+        substeps = settings.substeps
+        h = dt / substeps
+        nv, nq = robot.nv, model.nq
+        ns = np.array([settings.n_ticks(r.duration) + 1 for r in references])
+        n_max = int(ns.max())
+        P_d = np.empty((n_max, B, 3))
+        R_d = np.empty((n_max, B, 3, 3))
+        zds = []
+        for b, r in enumerate(references):
+            p, R, z_d = r.sample(dt, int(ns[b]))
+            P_d[: ns[b], b], P_d[ns[b] :, b] = p, p[-1]
+            R_d[: ns[b], b], R_d[ns[b] :, b] = R, R[-1]
+            zds.append(z_d if record else None)
+        HQ = np.empty((n_max, B, nq))
+        HV = np.empty((n_max, B, nv))
+        HT = np.empty((n_max, B, nv))
+        watch = _Watch(
+            ns - 1,
+            np.array([motion_ticks(r.duration, settings.rate) for r in references]),
+            DIVERGENCE_FACTOR * robot.limits.velocity,
+            stop,
+        )
+        pool = controller._model_pool()
+        aba, integrate = pin.abaInParallel, pin.integrate
+        euclidean = nq == nv
+        torque = controller.batch_torque
+        rows = np.arange(B)
+        full = True
+        Q = np.tile(np.asarray(q0, dtype=float), (B, 1))
+        V = np.zeros((B, nv))
+        out: list[Rollout | None] = [None] * B
+        k0, check_at = 0, min(CHECK_EVERY - 1, n_max - 1)
+        with np.errstate(all="ignore"):
+            for k in range(n_max):
+                if full:
+                    TAU = torque(Q, V, P_d[k], R_d[k])
+                    HQ[k], HV[k], HT[k] = Q, V, TAU
+                else:
+                    TAU = torque(Q, V, P_d[k, rows], R_d[k, rows])
+                    HQ[k, rows], HV[k, rows], HT[k, rows] = Q, V, TAU
+                if k == check_at:
+                    sl = slice(k0, k + 1)
+                    end, diverged, stopped = watch.check(
+                        rows, k0, HQ[sl][:, rows], HV[sl][:, rows], HT[sl][:, rows]
+                    )
+                    done = (end >= 0) & (end <= k)
+                    for i in np.flatnonzero(done):
+                        b, last = rows[i], int(end[i]) + 1
+                        goal = pin.SE3(R_d[ns[b] - 1, b], P_d[ns[b] - 1, b])
+                        out[b] = assemble(
+                            robot, references[b], settings, HQ[:last, b].copy(),
+                            HV[:last, b].copy(), HT[:last, b].copy(), bool(diverged[i]),
+                            bool(stopped[i]), goal, zds[b],
+                        )
+                    if done.any():
+                        keep = ~done
+                        rows, Q, V, TAU = rows[keep], Q[keep], V[keep], TAU[keep]
+                        full = False
+                        if rows.size == 0:
+                            break
+                    k0, check_at = k + 1, min(k + CHECK_EVERY, n_max - 1)
+                for _ in range(substeps):
+                    # reshape: Pinocchio returns a flat array when nv = 1
+                    V = V + h * aba(1, pool, Q.T, V.T, TAU.T).reshape(nv, -1).T
+                    if euclidean:
+                        Q = Q + h * V
+                    else:
+                        Q = np.array([integrate(model, Q[i], h * V[i]) for i in range(len(rows))])
+        return out  # type: ignore[return-value]
+
+
+class CompiledBackend(Backend):
+    """The runs in C++ (:mod:`planner._kernel`), spread over ``_kernel.threads()``
+    threads, each with its own kernel; a run's numbers depend only on its own reference,
+    never on the thread or the other runs.
+
+    The kernels built for a controller are kept on this backend (per rate, substep
+    count, stop rule and thread), for as long as the controller lives.
+    """
+
+    name = "compiled"
+
+    def __init__(self) -> None:
+        self._kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    def unusable(self, controller: JtPDController) -> str | None:
+        if controller in self._kernels:
+            return None
+        reason = _kernel.unsupported(controller)
+        if reason is None:
+            self._kernels[controller] = {}
+        return reason
+
+    def _kernel(self, controller, settings: SimulationSettings, stop, slot: int):
+        cache = self._kernels[controller]
+        key = (float(settings.rate), int(settings.substeps), id(stop), slot)
+        if key not in cache:  # the stop rule is kept with its kernel, so its id stays unique
+            cache[key] = (stop, _kernel.Kernel(controller, settings.rate, settings.substeps, stop))
+        return cache[key][1]
+
+    def run(self, controller, references, q0, settings, *, record=False, stop=None):
+        _check(self, controller)
+        threads = min(_kernel.threads(), len(references))
+        kernels = [self._kernel(controller, settings, stop, i) for i in range(threads)]
+        out: list[Rollout | None] = [None] * len(references)
+        robot = controller.robot
+
+        def one(kernel, reference: PoseReference) -> Rollout:
+            n = settings.n_ticks(reference.duration) + 1
+            p_d, R_d, z_d = reference.sample(settings.dt, n)
+            end = motion_ticks(reference.duration, settings.rate)
+            qs, vs, taus, diverged, stopped = kernel.run(p_d, R_d, q0, end)
+            goal = pin.SE3(R_d[-1], p_d[-1])
+            return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
+                            goal, z_d if record else None)
+
+        def work(i: int) -> None:
+            for b in range(i, len(references), threads):
+                out[b] = one(kernels[i], references[b])
+
+        if threads == 1:
+            work(0)
+        else:
+            with ThreadPoolExecutor(threads) as pool:
+                list(pool.map(work, range(threads)))
+        return out  # type: ignore[return-value]
+
+
+def available_backends() -> list[str]:
+    """The concrete backends usable in this installation: ``python``, and ``compiled``
+    when the kernel is built (it may still not support every robot)."""
+    return ["python", "compiled"] if _kernel.available() else ["python"]
+
+
+def resolve_backend(choice: str | Backend, controller: JtPDController) -> Backend:
+    """The backend that is to simulate ``controller``.
+
+    Args:
+        choice: ``"auto"`` (compiled when the kernel is built and supports the robot's
+            joints, else python), ``"python"``, ``"compiled"``, or a backend object.
+        controller: the controller to simulate.
+
+    Raises:
+        ConfigError: an unknown name, or a compiled backend that cannot simulate this
+            controller (the kernel is not built, or the robot has a joint it lacks).
+    """
+    if isinstance(choice, Backend):
+        backend = choice
+    elif choice == "python":
+        return PythonBackend()
+    elif choice == "auto":
+        compiled = CompiledBackend()
+        return PythonBackend() if compiled.unusable(controller) else compiled
+    elif choice == "compiled":
+        backend = CompiledBackend()
+    else:
+        raise ConfigError(f"backend {choice!r}: choose one of {', '.join(BACKENDS)}")
+    _check(backend, controller)
+    return backend
+
+
+def _check(backend: Backend, controller: JtPDController) -> None:
+    """Raise ConfigError when ``backend`` cannot simulate ``controller``."""
+    reason = backend.unusable(controller)
+    if reason is not None:
+        hint = "reinstall with a C++ compiler or " if not _kernel.available() else ""
+        raise ConfigError(f"backend {backend.name!r}: {reason}; {hint}choose backend 'python'")
