@@ -12,10 +12,9 @@ with h = 1 / (rate * substeps). The method is first order in h; a test checks th
 When nq = nv (no continuous joint) the position update is the plain sum q + h q_dot,
 which is what ``pinocchio.integrate`` computes for such joints.
 
-Divergence (a non-finite torque, or a speed beyond ``DIVERGENCE_FACTOR`` times its
-limit) and the optional early stop (:class:`EarlyStop`) are checked every
-``CHECK_EVERY`` ticks on the stored samples; the run is then cut at the exact tick
-where it would have ended had it been checked at every tick.
+A run ends at the first tick of divergence (a non-finite torque, or a speed beyond
+``DIVERGENCE_FACTOR`` times its limit) or, with the optional :class:`EarlyStop`, of a
+certain limit violation; every backend ends it at that same tick.
 
 :func:`simulate_batch` runs several motions of the same robot, :func:`simulate` one (a
 batch of one), on a backend (:mod:`planner.backends`) chosen per call: ``python``, the
@@ -236,17 +235,14 @@ def task_coordinates(robot: RobotModel, task, qs: np.ndarray) -> np.ndarray:
     return z
 
 
-
-
 def simulate_batch(
     controller: JtPDController,
     references: Sequence[PoseReference],
     q0: np.ndarray,
     settings: SimulationSettings,
     *,
-    record: bool = False,
-    stop: EarlyStop | None = None,
     backend: Backend | str = "auto",
+    **options,
 ) -> list[Rollout]:
     """Run the closed loop from rest at ``q0`` over [0, T_f + settle], once per reference.
 
@@ -258,11 +254,12 @@ def simulate_batch(
         references: the target pose trajectories.
         q0: common start configuration (Pinocchio, size nq).
         settings: rate, substeps and settle time.
-        record: also store the measured and reference task coordinates.
-        stop: end a run early once a limit violation is certain (see
-            :class:`EarlyStop`); its ``extra["early_stop"]`` is then True.
         backend: ``"auto"``, ``"python"``, ``"compiled"`` or a
             :class:`~planner.backends.Backend` (see :func:`planner.backends.resolve_backend`).
+        **options: ``record`` (also store the measured and reference task coordinates)
+            and ``stop`` (end a run early once a limit violation is certain, see
+            :class:`EarlyStop`; its ``extra["early_stop"]`` is then True), as
+            :meth:`planner.backends.Backend.run` takes them.
 
     Returns:
         One :class:`Rollout` per reference, in order.
@@ -275,7 +272,7 @@ def simulate_batch(
     if not references:
         return []
     runner = resolve_backend(backend, controller)
-    return runner.run(controller, references, q0, settings, record=record, stop=stop)
+    return runner.run(controller, references, q0, settings, **options)
 
 
 def simulate(
@@ -284,11 +281,8 @@ def simulate(
     q0: np.ndarray,
     settings: SimulationSettings,
     *,
-    record: bool = False,
-    stop: EarlyStop | None = None,
     backend: Backend | str = "auto",
+    **options,
 ) -> Rollout:
     """One run: :func:`simulate_batch` on a batch of one (same arguments)."""
-    return simulate_batch(
-        controller, [reference], q0, settings, record=record, stop=stop, backend=backend
-    )[0]
+    return simulate_batch(controller, [reference], q0, settings, backend=backend, **options)[0]
