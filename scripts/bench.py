@@ -197,14 +197,14 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
     for backend in available_backends():
         plan = config.build({**spec, "simulation.backend": backend})
         results[backend] = solve(plan)
-        res[f"t_f_{backend}"] = results[backend].duration
+        res[f"t_f_{backend}"] = results[backend].t_f
         res[f"simulations_{backend}"] = plan.problem.n_simulations
-        res[f"solve_in_process_{backend}"] = results[backend].wall_time
+        res[f"solve_in_process_{backend}"] = results[backend].wall_time_s
     fast = results["python"]
     if "compiled" in results:
         cc = results["compiled"]
-        res["compiled_t_f_bitwise_equal"] = cc.duration == fast.duration
-        res["compiled_delta_t_f"] = abs(cc.duration - fast.duration)
+        res["compiled_t_f_bitwise_equal"] = cc.t_f == fast.t_f
+        res["compiled_delta_t_f"] = abs(cc.t_f - fast.t_f)
         res["compiled_max_margin_difference"] = float(
             np.max(np.abs(cc.feasibility.g - fast.feasibility.g)))
         res["compiled_same_active"] = (cc.active.joint, cc.active.quantity) == (
@@ -216,12 +216,12 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
         t0 = time.perf_counter()
         ref = solve(plan_ref, evaluator=ev)
         res["plain_solve_wall"] = time.perf_counter() - t0
-        res["t_f_plain"] = ref.duration
+        res["t_f_plain"] = ref.t_f
         res["simulations_plain"] = len(ev.cache)
-        res["delta_t_f"] = abs(ref.duration - fast.duration)
+        res["delta_t_f"] = abs(ref.t_f - fast.t_f)
     # Same margins: the plan's chosen T_f simulated by the plain loop.
     problem = fast.plan.problem
-    plain_check = problem.check(plain_rollout(problem, fast.duration))
+    plain_check = problem.check(plain_rollout(problem, fast.t_f))
     res["max_margin_difference"] = float(np.max(np.abs(plain_check.g - fast.feasibility.g)))
     res["same_active"] = plain_check.active.joint == fast.feasibility.active.joint and (
         plain_check.active.quantity == fast.feasibility.active.quantity)
