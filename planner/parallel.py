@@ -137,6 +137,11 @@ class ProcessEvaluator:
         evaluations = problem.evaluate_many(keys)
         return [(k, ev.feasibility.g) for k, ev in zip(keys, evaluations, strict=True)]
 
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        """``fn`` on each item in the workers, results in order (``fn`` reads the worker's
+        plan with :func:`worker_plan`)."""
+        return self._pool.map(fn, items, chunksize=1)
+
     def close(self) -> None:
         """Stop the worker processes."""
         global _PLAN
@@ -149,6 +154,11 @@ class ProcessEvaluator:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def worker_plan():
+    """The plan of this worker process (inherited or rebuilt at its start)."""
+    return _PLAN
 
 
 def can_fork_workers() -> bool:
