@@ -93,6 +93,9 @@ def get_argument_parser() -> argparse.ArgumentParser:
                    "convergence into DIR")
     g.add_argument("--quiet", action="store_true", help="print only the result summary")
     g.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    from .pareto_cli import add_arguments as add_objective_arguments
+
+    add_objective_arguments(p)
     return p
 
 
@@ -207,6 +210,10 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
         for note in plan.notes:
             print(f"note: {render(note, cli=True)}", file=sys.stderr)
     n = default_workers(plan) if workers is None else workers
+    from . import pareto_cli
+
+    if pareto_cli.wanted(args):
+        return pareto_cli.run(args, plan, n, json_path, html_path, plots_dir, quiet)
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
         result = solve(plan, progress=progress, workers=n)
     print_stdout(result.summary(cli=True))
