@@ -36,8 +36,7 @@ import numpy as np
 from . import objectives as obj
 from .config import Plan, check_stable
 from .constraints import Margin, n_constraints
-from .exceptions import ConfigError, PlannerError, option
-from .exceptions import EXIT_INFEASIBLE
+from .exceptions import EXIT_INFEASIBLE, ConfigError, PlannerError, option
 from .objectives import Objectives
 from .optimizer import EliteSurvival, GenerationRecord, NumpyDuplicateElimination
 from .simulator import EarlyStop, simulate_batch
@@ -270,6 +269,7 @@ class Evaluator:
         self.where = "this process"
         if scheduler is not None:
             self._mapper = parallel.dask_mapper(scheduler)
+            self._owns_client = isinstance(scheduler, str)
             self._key = _spec_key(plan.spec)
             self._spec = dict(plan.spec)
             self.where = "dask cluster"
@@ -309,6 +309,9 @@ class Evaluator:
         if self._pool is not None:
             self._pool.close()
             self._pool = None
+        if self._mapper is not None and self._owns_client:
+            self._mapper.client.close()
+        self._mapper = None
 
     def __enter__(self) -> Evaluator:
         return self
@@ -446,7 +449,7 @@ class ParetoResult:
     where: str = "this process"
 
     @property
-    def F(self) -> np.ndarray:
+    def values(self) -> np.ndarray:
         """Objective values of the front, (points, objectives)."""
         return np.array([[p.objectives.value(n) for n in self.criteria.objectives]
                          for p in self.points])
@@ -460,7 +463,7 @@ class ParetoResult:
         """Per objective, the index of the point minimising it (ties: shortest T_f)."""
         out = {}
         for j, name in enumerate(self.criteria.objectives):
-            out[name] = int(np.lexsort(([p.t_f for p in self.points], self.F[:, j]))[0])
+            out[name] = int(np.lexsort(([p.t_f for p in self.points], self.values[:, j]))[0])
         return out
 
     def point_plan(self, index: int) -> Plan:
@@ -585,7 +588,7 @@ def nondominated(F: np.ndarray) -> np.ndarray:
     """Indices of the nondominated rows of ``F`` (first of equal rows kept), in order."""
     keep = []
     for i in range(len(F)):
-        dominated = np.any(np.all(F <= F[i], axis=1) & np.any(F < F[i], axis=1))
+        dominated = np.any(np.all(F[i] >= F, axis=1) & np.any(F[i] > F, axis=1))
         duplicate = any(np.array_equal(F[i], F[j]) for j in keep)
         if not dominated and not duplicate:
             keep.append(i)
@@ -610,18 +613,18 @@ class _Search:
             self._hl[kd] = damping_figure(self.plan, kd)
         return self._hl[kd]
 
-    def G(self, ev: PointEvaluation) -> np.ndarray:
+    def constraints(self, ev: PointEvaluation) -> np.ndarray:
         """Every constraint of one evaluation."""
         return np.concatenate([ev.g, _extra_constraints(ev, self.crit, self.space,
                                                         self.hl(ev.x))])
 
-    def F(self, ev: PointEvaluation) -> np.ndarray:
+    def values(self, ev: PointEvaluation) -> np.ndarray:
         if ev.objectives is None:
             return np.full(len(self.crit.objectives), PLACEHOLDER)
         return np.array([ev.objectives.value(n) for n in self.crit.objectives])
 
     def feasible(self, ev: PointEvaluation) -> bool:
-        return ev.objectives is not None and bool(np.all(self.G(ev) <= 0.0))
+        return ev.objectives is not None and bool(np.all(self.constraints(ev) <= 0.0))
 
     def point(self, ev: PointEvaluation) -> FrontPoint:
         margins = tuple((n, 1.0 - ev.objectives.value(n) / b) for n, b in self.crit.bounds)
@@ -641,8 +644,8 @@ class _Search:
 
             def _evaluate(self, X, out, *args, **kwargs):
                 evs = search.evaluate([tuple(x) for x in X])
-                out["F"] = np.array([search.F(ev) for ev in evs])
-                out["G"] = np.array([search.G(ev) for ev in evs])
+                out["F"] = np.array([search.values(ev) for ev in evs])
+                out["G"] = np.array([search.constraints(ev) for ev in evs])
 
         return _Front()
 
@@ -735,8 +738,10 @@ def _run(plan: Plan, crit: Criteria, optimise_gains: bool, workers: int | None,
         feasible = [ev for ev in evaluate([tuple(x) for x in res.pop.get("X")])
                     if search.feasible(ev)]
         if not feasible:
-            evs = search.evaluated()
-            cv = [float(np.sum(np.maximum(search.G(ev), 0.0))) for ev in evs]
+            # Closest: within the limits if any motion is (then a bound or the budget
+            # failed), else the least total violation.
+            evs = [ev for ev in search.evaluated() if ev.limits_hold] or search.evaluated()
+            cv = [float(np.sum(np.maximum(search.constraints(ev), 0.0))) for ev in evs]
             closest = evs[int(np.argmin(cv))]
             raise NoFeasibleFront(
                 f"no feasible closed-loop motion in [{plan.search.t_min:g}, "
@@ -795,7 +800,7 @@ def front(
     search, feasible, name, where, steps, history = _run(
         plan, crit, optimise_gains, workers, scheduler, progress
     )
-    F = np.array([search.F(ev) for ev in feasible])
+    F = np.array([search.values(ev) for ev in feasible])
     keep = nondominated(F)
     points = sorted((search.point(feasible[i]) for i in keep),
                     key=lambda p: (p.objectives.value(crit.objectives[0]), p.t_f))
@@ -847,7 +852,10 @@ class Optimum:
         o = self.point.objectives
         name = self.criteria.objectives[0]
         crit = ", ".join(f"{n} {o.value(n):.6g} {obj.UNITS[n]}" for n in obj.NAMES)
-        lines = [self.result.summary(cli), f"minimised {name}: {crit}"]
+        n = self.result.plan.problem.n_simulations
+        text = self.result.summary(cli).replace(f"; {n} simulations,",
+                                                f"; {self.simulations} simulations,")
+        lines = [text, f"minimised {name}: {crit}"]
         if self.criteria.bounds:
             lines.append("bounds: " + ", ".join(
                 f"{n} <= {b:g} ({100 * m:.2f} % free)"
@@ -889,7 +897,7 @@ def minimise(
     crit = Criteria.create([objective], bounds, "--minimise")
     search, feasible, _, _, steps, _ = _run(plan, crit, optimise_gains, workers, scheduler,
                                            progress)
-    best = min(feasible, key=lambda ev: (search.F(ev)[0], ev.x[0]))
+    best = min(feasible, key=lambda ev: (search.values(ev)[0], ev.x[0]))
     result = point_result(plan, search.space, best.x, _time.perf_counter() - start)
     return Optimum(search.point(best), result, crit, search.space,
                    len(search.evaluated()), steps)

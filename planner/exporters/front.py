@@ -55,7 +55,7 @@ def front_figure(result):
     axes = fig.subplots(1, len(pairs), squeeze=False)[0]
     search = [ev for ev in result.evaluated if ev.objectives is not None]
     Fall = np.array([[ev.objectives.value(n) for n in names] for ev in search])
-    F = result.F
+    F = result.values
     m = result.min_time_index
     for ax, (i, j) in zip(axes, pairs, strict=True):
         if len(Fall):
