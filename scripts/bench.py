@@ -11,7 +11,10 @@ Measures, in one run and on one machine:
    and the compiled one (1 and 2 workers), and the GA with the plain loop as the
    evaluator (serial, every run simulated in full);
 3. that the compiled, the Python and the plain paths give the same T_f (within the
-   polish resolution, the finest step the search resolves) and the same limit margins.
+   polish resolution, the finest step the search resolves) and the same limit margins;
+4. the cost of a Pareto front (``plan --pareto time,energy``, planner/pareto.py) on
+   planar3 and the UR5: simulations, wall time, seconds per simulation, front size and
+   hypervolume, in this process and on 2 worker processes (the fronts must agree).
 
 Without a built kernel the compiled columns are left out.
 
@@ -228,6 +231,31 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
     return res
 
 
+def bench_front(robot: str, repeat: int, population: int = 24,
+                generations: int = 8) -> dict:
+    """Wall time of one time-energy front (best of ``repeat``), serial and 2 workers."""
+    from planner import pareto
+
+    spec = spec_for(robot, 5 if robot == "planar3" else None)
+    spec.update({"search.population": population, "search.generations": generations})
+    out: dict = {"robot": robot, "population": population, "generations": generations}
+    fronts = {}
+    for workers in (1, 2):
+        best = float("inf")
+        for _ in range(repeat):
+            plan = config.build(spec)
+            t = time.perf_counter()
+            fronts[workers] = pareto.front(plan, ("time", "energy"), workers=workers)
+            best = min(best, time.perf_counter() - t)
+        out[f"wall_{workers}"] = best
+    r = fronts[1]
+    out.update(simulations=len(r.evaluated), points=len(r.points),
+               hypervolume=r.hypervolume, min_t_f=r.points[r.min_time_index].t_f,
+               s_per_simulation=out["wall_1"] / len(r.evaluated),
+               same_front=bool(np.array_equal(r.values, fronts[2].values)))
+    return out
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--repeat", type=int, default=3, help="runs per timing (best is kept)")
@@ -286,6 +314,16 @@ def main() -> int:
         if "compiled_same_active" in r:
             assert r["compiled_same_active"], "compiled path: other active constraint"
             assert r["compiled_max_margin_difference"] < 1e-6, "compiled margins differ"
+    results["fronts"] = []
+    for robot in ("planar3", "ur5"):
+        r = bench_front(robot, a.repeat)
+        results["fronts"].append(r)
+        print(f"front {robot} time,energy (population {r['population']}, {r['generations']} "
+              f"generations): {r['simulations']} simulations, {r['wall_1']:.2f} s wall "
+              f"({1e3 * r['s_per_simulation']:.1f} ms each), 2 workers {r['wall_2']:.2f} s; "
+              f"{r['points']} points, hypervolume {r['hypervolume']:.4g}, min T_f "
+              f"{r['min_t_f']:.6f} s; same front on 2 workers: {r['same_front']}", flush=True)
+        assert r["same_front"], "the front depends on the workers"
     info["load_after"] = os.getloadavg()
     print(f"machine: {info}")
     if a.json:
