@@ -17,10 +17,10 @@ for three (:func:`front`), seeded with the plan's seed. When the motion time is 
 criterion, the minimum-time end is then bisected down in T_f (the other variables held)
 to the plan's polish resolution, as the single-objective search does.
 
-Every vector's result depends only on the vector: each point is simulated in lockstep
-(:func:`~planner.simulator.simulate_batch`, the same steps in any batch), whether in
-this process, in worker processes or on a dask cluster, so the three give the same
-front bit for bit.
+Every vector's result depends only on the vector (:func:`~planner.simulator.
+simulate_batch` gives each run the same steps in any batch), whether it is simulated in
+this process, in worker processes or on a dask cluster, so the three give the same front
+bit for bit.
 """
 
 from __future__ import annotations
@@ -198,7 +198,8 @@ class PointSimulator:
             problem = self.problem_for(scales)
             refs = [problem.reference(self.space.duration(xs[i])) for i in idx]
             rollouts = simulate_batch(
-                problem.controller, refs, problem.q0, problem.settings, stop=self._stop
+                problem.controller, refs, problem.q0, problem.settings, stop=self._stop,
+                backend=problem.backend,
             )
             for i, ro in zip(idx, rollouts, strict=True):
                 f = problem.check(ro)
@@ -569,7 +570,7 @@ def point_result(plan: Plan, space: DecisionSpace, x: Sequence[float], wall: flo
     problem = sub.problem
     t_f = space.duration(x)
     (rollout,) = simulate_batch(problem.controller, [problem.reference(t_f)], problem.q0,
-                                problem.settings, record=True)
+                                problem.settings, record=True, backend=problem.backend)
     feasibility = problem.check(rollout)
     search = SearchResult(t_f, feasibility.feasible, [], [], t_f, 0)
     return PlanResult.create(sub, search, rollout, feasibility, wall)
