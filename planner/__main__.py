@@ -195,7 +195,7 @@ def _run(argv: list[str]) -> int:
 
 
 def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=None) -> int:
-    from .api import build_plan, default_workers
+    from .api import build_plan, resolve_workers
     from .progress import ga_progress
     from .solve import solve
 
@@ -203,10 +203,10 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
     kw = keywords_from_args(args)
     workers = kw.pop("workers", None)
     plan = build_plan(getattr(args, "robot", None) or getattr(args, "urdf", None), **kw)
+    n, workers_note = resolve_workers(plan, workers)
     if not quiet:
-        for note in plan.notes:
+        for note in [*plan.notes, *filter(None, [workers_note])]:
             print(f"note: {render(note, cli=True)}", file=sys.stderr)
-    n = default_workers(plan) if workers is None else workers
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
         result = solve(plan, progress=progress, workers=n)
     print_stdout(result.summary(cli=True))

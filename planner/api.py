@@ -130,11 +130,29 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
 
 
 def default_workers(plan: config.Plan) -> int:
-    """Processes for the population: one per core on the Python backend, one when the
-    compiled kernel already spreads each generation over the cores."""
+    """Processes for the population: one per core on the Python backend (at most one per
+    individual), one when the compiled kernel already spreads each generation over the
+    cores."""
     if plan.problem.backend.name == "compiled":
         return 1
-    return os.cpu_count() or 1
+    from .budget import usable_cores
+
+    return max(1, min(usable_cores(), plan.search.population))
+
+
+def resolve_workers(plan: config.Plan, workers: int | None) -> tuple[int, str | None]:
+    """The worker processes to start for ``plan``: the default, or ``workers`` capped at
+    what can be used (the cores, the population), with a note saying so.
+
+    Raises:
+        ConfigError: ``workers`` is not a positive integer.
+    """
+    from .budget import usable_workers
+    from .parallel import check_workers
+
+    if workers is None:
+        return default_workers(plan), None
+    return usable_workers(check_workers(workers), plan.search.population)
 
 
 def plan(
@@ -173,7 +191,9 @@ def plan(
 
     check_keywords({**options, "progress": progress, "workers": workers})
     resolved = build_plan(robot, **options)
-    n = default_workers(resolved) if workers is None else workers
+    n, note = resolve_workers(resolved, workers)
+    if note:
+        logger.info("%s", render(note))
     return solve(resolved, progress=progress, workers=n)
 
 

@@ -23,6 +23,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from . import budget
 from .constraints import ArrivalTolerance
 from .controller import Gains
 from .exceptions import ConfigError, PostureBeyondLimit, UnknownName, UnstableGains, option
@@ -357,6 +358,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         seed=_number(spec, "search.seed", int),
         polish_resolution=_number(spec, "search.polish_resolution"),
     )
+    budget.check(settings, search, robot.nq, robot.nv, task.dim)  # before any allocation
     boundary = {}
     for key in ("v0", "vf", "a0", "af"):
         value = spec.get(f"task.{key}")

@@ -15,6 +15,7 @@ binary crossover and polynomial mutation do the exploring.
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
@@ -157,10 +158,14 @@ class EliteSurvival(Survival):
 
 
 class NumpyDuplicateElimination(DefaultDuplicateElimination):
-    """pymoo's default duplicate test (Euclidean distance <= 1e-16) computed with NumPy.
+    """pymoo's default duplicate test (Euclidean distance <= 1e-16) without its
+    population-by-population distance matrix.
 
-    The same decisions as pymoo's, without its import of ``scipy.spatial`` (a third of a
-    second, a fifth of a planar3 plan with the compiled kernel).
+    With one decision variable the test is decided on the sorted values: the same
+    decisions as pymoo's (``sqrt(d**2) == abs(d)`` in binary floating point, and floating
+    subtraction is monotone), in O(N log N) time and O(N) memory. pymoo's matrix would
+    need 75 GiB for a population of 100 000, and its ``scipy.spatial`` import takes a third
+    of a second (a fifth of a planar3 plan with the compiled kernel).
     """
 
     def calc_dist(self, pop, other=None):
@@ -170,6 +175,68 @@ class NumpyDuplicateElimination(DefaultDuplicateElimination):
         if other is None:
             D[np.triu_indices(len(X))] = np.inf
         return D
+
+    def _do(self, pop, other, is_duplicate):
+        X = np.asarray(self.func(pop), dtype=float)
+        if X.ndim != 2 or X.shape[1] != 1:  # several variables: pymoo's matrix
+            return super()._do(pop, other, is_duplicate)
+        x = X[:, 0]
+        if other is None:
+            is_duplicate |= has_earlier_twin(x, self.epsilon)
+        else:
+            y = np.asarray(self.func(other), dtype=float).reshape(-1)
+            is_duplicate |= has_twin(x, y, self.epsilon)
+        return is_duplicate
+
+
+def has_twin(x: np.ndarray, y: np.ndarray, eps: float) -> np.ndarray:
+    """For each x[i]: is some y[j] within ``eps`` (``abs(x[i] - y[j]) <= eps``; NaN never
+    is)? Only the neighbours of x[i] in the sorted y can be the nearest."""
+    y = np.sort(y[~np.isnan(y)])
+    if y.size == 0:
+        return np.zeros(x.shape, dtype=bool)
+    q = np.searchsorted(y, x)
+    below = y[np.clip(q - 1, 0, y.size - 1)]
+    above = y[np.clip(q, 0, y.size - 1)]
+    with np.errstate(invalid="ignore"):
+        return (np.abs(x - below) <= eps) | (np.abs(above - x) <= eps)
+
+
+def has_earlier_twin(x: np.ndarray, eps: float) -> np.ndarray:
+    """For each x[i]: is some x[j] with j < i within ``eps``? (pymoo's test of a
+    population against itself: the lower triangle of the distance matrix.)
+
+    Values closer than ``eps`` to their sorted neighbour form clusters; only inside a
+    cluster can two values be within ``eps``, and a sliding window over the cluster
+    finds, for each value, the smallest index within ``eps`` of it.
+    """
+    out = np.zeros(x.shape, dtype=bool)
+    order = np.argsort(x, kind="stable")
+    s = x[order]
+    with np.errstate(invalid="ignore"):
+        near = np.diff(s) <= eps  # NaN (and inf - inf) never near
+    if not near.any():
+        return out
+    edges = np.diff(np.concatenate(([0], near.astype(np.int8), [0])))
+    for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+        _mark_cluster(s[a : b + 1].tolist(), order[a : b + 1].tolist(), eps, out)
+    return out
+
+
+def _mark_cluster(vals: list[float], idx: list[int], eps: float, out: np.ndarray) -> None:
+    window: deque[int] = deque()  # positions in [lo, hi], increasing idx
+    lo, hi = 0, -1
+    for p, v in enumerate(vals):
+        while v - vals[lo] > eps:
+            lo += 1
+        while hi + 1 < len(vals) and vals[hi + 1] - v <= eps:
+            hi += 1
+            while window and idx[window[-1]] >= idx[hi]:
+                window.pop()
+            window.append(hi)
+        while window[0] < lo:
+            window.popleft()
+        out[idx[p]] = idx[window[0]] < idx[p]
 
 
 class _MotionTimeProblem(Problem):
@@ -269,6 +336,8 @@ def _polish(
     lo, hi, steps = max(below), best, 0
     while hi - lo > resolution:
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:  # neighbouring floats: the bracket cannot shrink further
+            break
         ((_, g),) = evaluator([mid])
         cv = float(np.sum(np.maximum(g, 0.0)))
         log.append((mid, cv))

@@ -46,7 +46,10 @@ def check_workers(workers: int) -> int:
     Raises:
         ConfigError: not a positive integer.
     """
-    if isinstance(workers, bool) or int(workers) != workers or workers < 1:
+    integral = isinstance(workers, (int, np.integer)) or (
+        isinstance(workers, float) and workers.is_integer()
+    )
+    if isinstance(workers, bool) or not integral or workers < 1:
         raise ConfigError(f"{option('workers')} {workers!r}: give a positive number of processes")
     return int(workers)
 

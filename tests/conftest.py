@@ -17,6 +17,16 @@ ROOT = Path(__file__).resolve().parent.parent
 PLANAR3 = ROOT / "urdf" / "planar3.urdf"
 Q0_PAPER = [np.pi / 6, np.pi / 12, np.pi / 12]
 
+def subprocess_env(**extra: str) -> dict[str, str]:
+    """Environment for a ``python -m planner`` child that imports this checkout's
+    ``planner`` (not an editable install elsewhere), whatever its working folder."""
+    import os
+
+    env = {**os.environ, **extra}
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
+    return env
+
+
 # A small GA that still finds a feasible plan on planar3 in a few seconds.
 QUICK_SEARCH = {
     "search.population": 8,

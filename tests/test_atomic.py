@@ -19,7 +19,7 @@ from planner.__main__ import main
 from planner.exceptions import EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_TERMINATED, ConfigError
 from planner.io import atomic_path, atomic_write_bytes, atomic_write_text
 
-from .conftest import PLANAR3
+from .conftest import PLANAR3, subprocess_env
 
 GOOD = '{"earlier": "good result"}\n'
 
@@ -189,6 +189,7 @@ def _start_plan(tmp_path: Path, *argv: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-c", _RUNNER, "--urdf", str(PLANAR3), *argv],
         cwd=tmp_path,
+        env=subprocess_env(),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
