@@ -34,6 +34,13 @@ MAX_STEPS = 10**8
 MAX_SERIES_BYTES = 2 * 1024**3
 """Time series of one generation, in [B] (2 GiB)."""
 
+MAX_URDF_BYTES = 512 * 1024**2
+"""Size of a URDF file, in [B]. Real URDFs are kilobytes (meshes are separate files);
+one of 512 MiB is parsed in a few seconds."""
+
+MAX_TOML_BYTES = 16 * 1024**2
+"""Size of a TOML configuration or limits file, in [B]."""
+
 _BYTES_PER_VALUE = 8
 
 

@@ -86,12 +86,20 @@ def read_toml_document(path: str | Path) -> dict[str, Any]:
     Raises:
         ConfigError: missing or not a regular file, or bad TOML.
     """
+    from .io import InputFileError, read_input_file
+
     p = Path(path)
-    if not p.is_file():
-        state = "is not a regular file" if p.exists() else "does not exist"
-        raise ConfigError(f"configuration file '{p}' {state}")
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
+        data = read_input_file(p, budget.MAX_TOML_BYTES)
+    except InputFileError as exc:
+        state = {
+            "missing": "does not exist",
+            "folder": "is not a regular file (a folder)",
+            "special": exc.reason.replace("this ", "", 1),
+        }.get(exc.kind, exc.reason)
+        raise ConfigError(f"configuration file '{p}' {state}") from None
+    try:
+        return tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"configuration file '{p}' is not valid TOML: {exc}") from None
 

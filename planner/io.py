@@ -1,18 +1,93 @@
-"""Atomic output files: write to a temporary file in the same folder, then rename.
+"""Files in and out: input files read without blocking, atomic output files.
 
-A run that fails or is interrupted never leaves half a file and never replaces an
-earlier good result with a partial one.
+Input files (URDF, TOML) are opened without blocking and checked to be regular files
+before a byte is read, so a named pipe or a device never hangs the run.
+
+Output files are written to a temporary file in the same folder, then renamed. A run
+that fails or is interrupted never leaves half a file and never replaces an earlier good
+result with a partial one.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from .exceptions import ConfigError
+
+
+class InputFileError(Exception):
+    """An input file cannot be read; ``kind`` says why: ``missing``, ``folder``,
+    ``special`` (a device, pipe or socket), ``too large`` or ``unreadable``.
+
+    Callers turn it into their own one-line :class:`~planner.exceptions.InputError`.
+    """
+
+    def __init__(self, kind: str, reason: str):
+        super().__init__(reason)
+        self.kind = kind
+        self.reason = reason
+
+
+def read_input_file(path: str | os.PathLike, max_bytes: int) -> bytes:
+    """The bytes of a regular file, checked before any read.
+
+    The file is opened non-blocking (opening a named pipe would otherwise wait for a
+    writer) and checked with ``fstat`` on the open descriptor, so that what is read is
+    what was checked.
+
+    Args:
+        path: the file.
+        max_bytes: the largest size accepted, in [B].
+
+    Raises:
+        InputFileError: missing, a folder, not a regular file, too large or unreadable.
+    """
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    try:
+        fd = os.open(path, flags)
+    except FileNotFoundError:
+        raise InputFileError("missing", "no such file; check the path") from None
+    except IsADirectoryError:
+        raise InputFileError("folder", "this is a folder, not a file") from None
+    except OSError as exc:
+        raise InputFileError("unreadable", f"cannot open it ({exc.strerror})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise InputFileError("folder", "this is a folder, not a file")
+        if not stat.S_ISREG(info.st_mode):
+            raise InputFileError(
+                "special", f"this is not a regular file (a {_node_kind(info.st_mode)})"
+            )
+        if info.st_size > max_bytes:
+            raise InputFileError(
+                "too large",
+                f"it is {info.st_size / 2**20:.0f} MiB, beyond the limit of "
+                f"{max_bytes / 2**20:.0f} MiB",
+            )
+        with os.fdopen(fd, "rb", closefd=False) as f:
+            data = f.read(max_bytes + 1)
+    except OSError as exc:
+        raise InputFileError("unreadable", f"cannot read it ({exc.strerror})") from None
+    finally:
+        os.close(fd)
+    if len(data) > max_bytes:  # it grew while being read
+        raise InputFileError("too large", f"it is larger than {max_bytes / 2**20:.0f} MiB")
+    return data
+
+
+def _node_kind(mode: int) -> str:
+    """What a non-regular file system node is, in words."""
+    for test, word in ((stat.S_ISFIFO, "named pipe"), (stat.S_ISCHR, "character device"),
+                       (stat.S_ISBLK, "block device"), (stat.S_ISSOCK, "socket")):
+        if test(mode):
+            return word
+    return "special file"
 
 
 def check_writable(path: str | os.PathLike, what: str = "output") -> Path:

@@ -144,16 +144,7 @@ class RobotModel:
             URDFError, FloatingBaseError, MissingLimit, UnknownName, ConfigError.
         """
         path = str(path)
-        if not os.path.exists(path):
-            raise URDFError(path, "no such file; check the path")
-        if os.path.isdir(path):
-            raise URDFError(path, "this is a folder, not a URDF file")
-        if not os.path.isfile(path):
-            raise URDFError(path, "this is not a regular file (a device or a pipe?)")
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise URDFError(path, f"cannot read it as UTF-8 text ({exc})") from None
+        text = read_urdf_text(path)
         overrides = _check_overrides(limit_overrides or {})
         xml, robot_name, joint_types, mimics = _prepare_xml(
             path, text, overrides, allow_floating
@@ -405,6 +396,27 @@ def _check_overrides(overrides: Mapping[str, Mapping[str, float]]) -> dict[str, 
                 )
             out.setdefault(joint, {})[quantity] = v
     return out
+
+
+def read_urdf_text(path: str) -> str:
+    """The text of a URDF file, checked to be a regular file of at most
+    :data:`planner.budget.MAX_URDF_BYTES` before any read (a pipe never blocks).
+
+    Raises:
+        URDFError: missing, a folder, a device, pipe or socket, too large, or not UTF-8.
+    """
+    from .budget import MAX_URDF_BYTES
+    from .io import InputFileError, read_input_file
+
+    try:
+        data = read_input_file(path, MAX_URDF_BYTES)
+    except InputFileError as exc:
+        reason = "this is a folder, not a URDF file" if exc.kind == "folder" else exc.reason
+        raise URDFError(path, reason) from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise URDFError(path, f"cannot read it as UTF-8 text ({exc})") from None
 
 
 def _prepare_xml(

@@ -156,7 +156,6 @@ def registered_name(urdf: str) -> str | None:
     example-robot-data names are not unique (its ``ur3`` loader even reads the UR5 file).
     """
     import os
-    import xml.etree.ElementTree as ET
 
     try:
         target = os.path.realpath(urdf)
@@ -168,8 +167,35 @@ def registered_name(urdf: str) -> str | None:
                 return name
         except PlannerError:
             continue
-    try:
-        inner = ET.parse(target).getroot().get("name")
-    except (OSError, ET.ParseError):
-        return None
+    inner = _root_name(target)
     return inner if inner in LOCAL_ROBOTS else None
+
+
+def _root_name(path: str) -> str | None:
+    """The ``name`` of a file's root XML element, or None if it is not a readable
+    regular file or not XML. The file is checked before it is read (a pipe never
+    blocks), and parsed in one pass that stops at the root element."""
+    import contextlib
+    import xml.parsers.expat
+
+    from .budget import MAX_URDF_BYTES
+    from .io import InputFileError, read_input_file
+
+    try:
+        data = read_input_file(path, MAX_URDF_BYTES)
+    except InputFileError:
+        return None  # RobotModel.from_urdf says why
+    found: list[str | None] = []
+
+    class _Root(Exception):
+        pass
+
+    def start(tag: str, attrs: dict) -> None:
+        found.append(attrs.get("name"))
+        raise _Root
+
+    parser = xml.parsers.expat.ParserCreate()
+    parser.StartElementHandler = start
+    with contextlib.suppress(_Root, xml.parsers.expat.ExpatError):
+        parser.Parse(data, True)
+    return found[0] if found else None
