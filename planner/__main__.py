@@ -172,26 +172,40 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(argv: list[str]) -> int:
-    from .io import check_writable, check_writable_dir
-
     parser = get_argument_parser()
     args = parser.parse_args(argv)
     json_path = getattr(args, "json", None)
     html_path = getattr(args, "html", None)
     plots_dir = getattr(args, "plots", None)
     traj_path = getattr(args, "trajectory", None)
-    if json_path:
-        check_writable(json_path, "--json")
+    check_output_args(args)
+    return _plan(args, json_path, html_path, plots_dir, traj_path)
+
+
+def check_output_args(args: argparse.Namespace) -> None:
+    """Every output of ``plan`` checked before any work: writable, a regular file (or a
+    folder for ``--plots``), a name that fits, no two outputs on one path, and no output
+    on an input file (``docs/errors.md``).
+
+    Raises:
+        ConfigError: the first output that cannot be used.
+    """
+    from .exporters.plots import FIGURES, FORMATS
+    from .io import check_outputs
+
+    traj_path = getattr(args, "trajectory", None)
     if traj_path:
         from .exporters.trajectory import trajectory_format
 
         trajectory_format(traj_path, "--trajectory")
-        check_writable(traj_path, "--trajectory")
-    if html_path:
-        check_writable(html_path, "--html")
-    if plots_dir:
-        check_writable_dir(plots_dir, "--plots")
-    return _plan(args, json_path, html_path, plots_dir, traj_path)
+    check_outputs(
+        {"--json": getattr(args, "json", None), "--trajectory": traj_path,
+         "--html": getattr(args, "html", None)},
+        {"--plots": getattr(args, "plots", None)},
+        [f"*-{name}.{fmt}" for name in FIGURES for fmt in FORMATS],
+        {"--urdf": getattr(args, "urdf", None), "--config": getattr(args, "config", None),
+         "--limits": getattr(args, "limits", None)},
+    )
 
 
 def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=None) -> int:

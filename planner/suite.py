@@ -687,10 +687,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(argv: list[str]) -> int:
-    from .io import check_writable_dir
+    from .io import check_writable, check_writable_dir
 
     args = get_argument_parser().parse_args(argv)
     check_writable_dir(args.out, "--out")
+    if Path(args.out).is_dir():  # files already there must be regular files
+        for name in FILE_NAMES.values():
+            check_writable(Path(args.out) / name, "--out")
     jobs = jobs_from_args(args)
     mapper = select_mapper(args)
     start = time.perf_counter()

@@ -427,7 +427,7 @@ def test_output_in_a_folder_nobody_can_write(capsys):
 def test_plots_folder_that_is_a_file(capsys, tmp_path):
     blocker = tmp_path / "figs"
     blocker.write_text("")
-    assert "exists and is not a folder" in fails(capsys, *URDF, "--plots", str(blocker))
+    assert "is a regular file, not a folder" in fails(capsys, *URDF, "--plots", str(blocker))
 
 
 def test_plots_folder_under_proc(capsys):

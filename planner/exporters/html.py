@@ -224,24 +224,55 @@ def load_geometry(robot: RobotModel, kind: str) -> pin.GeometryModel:
             )
             break
         except ValueError as exc:
-            match = re.search(r"Mesh (.+) could not be found", str(exc))
-            if match is None or match.group(1) in missing:
-                raise
-            missing.append(match.group(1))
-            logger.warning(
-                "warning: mesh '%s' of %s (%s geometry) was not found; the page shows the "
-                "robot without it (for package:// paths, add the folder that holds the "
-                "package with --package-dir, package_dirs in Python, or to ROS_PACKAGE_PATH)",
-                match.group(1),
-                robot.name,
-                kind,
+            # Pinocchio reports a package:// or relative path it cannot resolve as "Mesh
+            # ... could not be found", and an absolute or file:// path (which it does not
+            # check) as coal's "Could not load resource ...".
+            match = re.search(r"Mesh (.+) could not be found", str(exc)) or re.search(
+                r"Could not load resource ([^\n]+)", str(exc)
             )
-            xml = _drop_mesh(xml, kind, match.group(1))
+            if match is None:
+                raise
+            names = _mesh_filenames(xml, kind, match.group(1).strip())
+            if not names or set(names) <= set(missing):
+                raise
+            for name in names:
+                missing.append(name)
+                readable = os.path.isfile(_strip_file_scheme(name))
+                logger.warning(
+                    "warning: mesh '%s' of %s (%s geometry) %s; the page shows the robot "
+                    "without it (for package:// paths, add the folder that holds the "
+                    "package with --package-dir, package_dirs in Python, or to "
+                    "ROS_PACKAGE_PATH)",
+                    name,
+                    robot.name,
+                    kind,
+                    "cannot be read as a mesh" if readable else "was not found",
+                )
+                xml = _drop_mesh(xml, kind, name)
     if robot.locked_joint_ids:
         _, geom = pin.buildReducedModel(
             robot.full_model, geom, robot.locked_joint_ids, robot.q_lock_reference
         )
     return geom
+
+
+def _strip_file_scheme(filename: str) -> str:
+    return filename[len("file://"):] if filename.startswith("file://") else filename
+
+
+def _mesh_filenames(xml: str, kind: str, reported: str) -> list[str]:
+    """The mesh filenames of the URDF's ``kind`` elements that Pinocchio reported as
+    ``reported``: the name as written, without ``file://``, or resolved to a path
+    ending with it."""
+    root = ET.fromstring(xml)
+    found = []
+    for mesh in root.iterfind(f"link/{kind}/geometry/mesh"):
+        name = mesh.get("filename") or ""
+        plain = _strip_file_scheme(name)
+        tail = plain.lstrip("./")
+        if reported in (name, plain) or (tail and reported.endswith("/" + tail)):
+            found.append(name)
+    return list(dict.fromkeys(found))
 
 
 def _drop_mesh(xml: str, kind: str, filename: str) -> str:
