@@ -70,10 +70,20 @@ def _robot_layers(robot: RobotLike) -> tuple[list[dict[str, Any]], RobotModel | 
 
 def options_to_spec(options: Mapping[str, Any]) -> dict[str, Any]:
     """Dotted specification keys from :func:`plan` keywords (already checked)."""
+    from .options import KIND_OF_KEY, expected_type, shown_value
+
     spec: dict[str, Any] = {}
     for name, value in options.items():
+        if name == "config" and value is not None and not isinstance(value, (str, os.PathLike)):
+            raise ConfigError(f"{option('config')} = {shown_value(value)}: expected a file path")
         if value is None or name in ("config", "progress", "workers"):
             continue
+        key = {"limits": "limits", "package_dirs": "robot.package_dirs", "name": "robot.name"}.get(
+            name, BY_NAME[name].key if name in BY_NAME else None
+        )
+        expected = expected_type(key, value) if key in KIND_OF_KEY else None
+        if expected:
+            raise ConfigError(f"{option(name)} = {shown_value(value)}: expected {expected}")
         if name == "limits":
             spec["limits"] = {j: dict(v) for j, v in value.items()}
         elif name == "package_dirs":
@@ -100,6 +110,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
         InputError: a bad value (a subclass of :class:`~planner.exceptions.PlannerError`).
     """
     check_keywords(options, "planner.build_plan()")
+    options_to_spec(options)  # types first: a bad value is named before any file is read
     user = config.load_toml(options["config"]) if options.get("config") is not None else {}
     if robot is None:
         robot = user.get("robot.urdf")
@@ -120,7 +131,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
             name=spec.get("robot.name"),
             frame=spec.get("robot.frame"),
             base_frame=spec.get("robot.base_frame"),
-            locked={k: float(v) for k, v in spec.get("robot.lock", {}).items()},
+            locked=config.locked_values(spec),
             limit_overrides=spec.get("limits", {}),
         )
     plan = config.build(spec, robot=model)

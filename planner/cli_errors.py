@@ -12,6 +12,7 @@ import os
 import signal
 import sys
 import traceback
+import warnings
 from collections.abc import Callable, Sequence
 from typing import NoReturn
 
@@ -61,7 +62,10 @@ def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] 
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     try:
-        with _sigterm_unwinds():
+        with _sigterm_unwinds(), warnings.catch_warnings():
+            # No warning text before the one-line error (NumPy's RuntimeWarnings on
+            # absurd values, say); --debug shows each warning (once per place).
+            warnings.simplefilter("default" if debug else "ignore")
             return run(argv)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; no file was left half-written", file=sys.stderr)

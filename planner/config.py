@@ -8,6 +8,7 @@ A TOML file uses the same sections and keys (see ``docs/configuration.md``).
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -115,6 +116,8 @@ def load_toml(path: str | Path) -> dict[str, Any]:
 
 def flatten(raw: Mapping[str, Any], source: str) -> dict[str, Any]:
     """Nested TOML tables to dotted keys, checking names against :data:`DEFAULTS`."""
+    from .options import expected_type, shown_value
+
     out: dict[str, Any] = {}
     for section, table in raw.items():
         if section not in _SECTIONS:
@@ -122,6 +125,12 @@ def flatten(raw: Mapping[str, Any], source: str) -> dict[str, Any]:
         if section == "limits":
             if not isinstance(table, Mapping):
                 raise ConfigError(f"{source}: [limits] must be a table of joints")
+            for joint, values in table.items():
+                if expected_type("limits", {joint: values}):
+                    raise ConfigError(
+                        f"{source}: [limits] {joint} = {shown_value(values)}: expected a "
+                        "table of QUANTITY = number (lower, upper, velocity, effort)"
+                    )
             out["limits"] = {j: dict(v) for j, v in table.items()}
             continue
         if not isinstance(table, Mapping):
@@ -131,6 +140,11 @@ def flatten(raw: Mapping[str, Any], source: str) -> dict[str, Any]:
             if dotted not in DEFAULTS:
                 valid = [k.split(".", 1)[1] for k in DEFAULTS if k.startswith(section + ".")]
                 raise UnknownName(f"key in [{section}] of {source}", key, valid)
+            expected = expected_type(dotted, value)
+            if expected:
+                raise ConfigError(
+                    f"{source}: [{section}] {key} = {shown_value(value)}: expected {expected}"
+                )
             out[dotted] = value
     return out
 
@@ -199,6 +213,26 @@ def _number(spec: Mapping[str, Any], key: str, kind: type = float) -> Any:
     return x
 
 
+def locked_values(spec: Mapping[str, Any]) -> dict[str, float]:
+    """The ``robot.lock`` values in [rad] or [m], checked finite.
+
+    Raises:
+        ConfigError: a value that is not a finite number.
+    """
+    out = {}
+    for joint, value in spec.get("robot.lock", {}).items():
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            x = math.nan
+        if not math.isfinite(x):
+            raise ConfigError(
+                f"{option('lock', f'{joint}=VALUE')}: {value!r} must be a finite number [rad or m]"
+            )
+        out[joint] = x
+    return out
+
+
 @dataclass
 class Plan:
     """Everything :func:`build` resolved from a specification.
@@ -243,7 +277,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
             spec["robot.urdf"],
             frame=spec.get("robot.frame"),
             base_frame=spec.get("robot.base_frame"),
-            locked={k: float(v) for k, v in spec.get("robot.lock", {}).items()},
+            locked=locked_values(spec),
             limit_overrides=spec.get("limits", {}),
             package_dirs=spec.get("robot.package_dirs"),
             chain=spec.get("robot.chain"),
@@ -455,6 +489,27 @@ def check_holding_torque(robot: RobotModel, dofs: np.ndarray, what: str) -> None
                                  float(robot.limits.effort[k]))
 
 
+def _check_reference(problem: PlanningProblem, duration: float) -> None:
+    """The reference of the slowest motion must be finite: with a motion time too short
+    for the boundary values (or absurd boundary values) its polynomial overflows, every
+    run diverges, and the gains are not to blame.
+
+    Raises:
+        ConfigError: the reference, or its first two derivatives, is not finite.
+    """
+    t = np.linspace(0.0, duration, 101)
+    with np.errstate(all="ignore"):
+        poly = problem.reference(duration).poly
+        finite = all(np.all(np.isfinite(poly.evaluate(t, d))) for d in range(3))
+    if not finite:
+        raise ConfigError(
+            f"the reference trajectory for the slowest motion, T_f = {duration:g} s "
+            f"({option('t_max')}), is not finite: the motion time is too short for the start, goal and boundary "
+            f"values; raise {option('t_min')} and {option('t_max')}, or lower "
+            f"{option('v0')}/{option('vf')}/{option('a0')}/{option('af')}"
+        )
+
+
 def check_stable(plan: Plan) -> None:
     """Simulate the slowest motion of the search interval (T_f = t_max) once, before the
     GA, and fail fast if even that diverges: then no T_f can be feasible, and the cause
@@ -465,6 +520,7 @@ def check_stable(plan: Plan) -> None:
     """
     problem = plan.problem
     t_max = plan.search.t_max
+    _check_reference(problem, t_max)
     rollout = problem.rollout(t_max)
     if rollout.diverged:
         gains = problem.gains

@@ -31,6 +31,8 @@ from pymoo.termination.default import DefaultSingleObjectiveTermination
 
 from .exceptions import ConfigError, option
 
+SEED_MAX = 2**32 - 1  # NumPy's legacy seeding, which pymoo uses, takes 32 bits
+
 Evaluator = Callable[[Iterable[float]], list[tuple[float, np.ndarray]]]
 
 
@@ -82,6 +84,10 @@ class GASettings:
             raise ConfigError(f"elites {self.elites} must be in [0, population)")
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise ConfigError(f"tolerance {self.tolerance!r} must be positive")
+        if isinstance(self.seed, bool) or not 0 <= self.seed <= SEED_MAX:
+            raise ConfigError(
+                f"{option('seed')} = {self.seed!r} must be an integer from 0 to {SEED_MAX}"
+            )
         if not (math.isfinite(self.polish_resolution) and self.polish_resolution >= 0):
             raise ConfigError(f"polish resolution {self.polish_resolution!r} must be >= 0")
 

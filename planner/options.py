@@ -9,9 +9,12 @@ default is written once.
 from __future__ import annotations
 
 import difflib
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from .config import DEFAULTS
 
@@ -144,6 +147,124 @@ OPTIONS: tuple[Option, ...] = (
 )
 
 BY_NAME: dict[str, Option] = {o.name: o for o in OPTIONS}
+
+BUDGET = "within the resource budget, docs/errors.md"
+# The valid range of every numeric option, shown by --help and checked where the value
+# is used (the messages are in docs/errors.md).
+RANGES: dict[str, str] = {
+    "order": "3 or 5",
+    "q0": "finite, within the joint limits",
+    "start_pose": "finite",
+    "goal": "finite",
+    "goal_q": "finite, within the joint limits",
+    "v0": "finite",
+    "vf": "finite",
+    "a0": "finite",
+    "af": "finite",
+    "lock": "finite",
+    "limit": "velocity and effort > 0",
+    "kp": "> 0, finite",
+    "kd": "> 0, finite",
+    "null_damping": ">= 0, finite",
+    "rate": f"> 0, {BUDGET}",
+    "substeps": f">= 1, {BUDGET}",
+    "settle": f">= 0, {BUDGET}",
+    "pos_tol": "> 0, finite",
+    "rot_tol": "> 0, finite",
+    "vel_tol": "> 0, finite",
+    "t_min": "> 0, below --t-max",
+    "t_max": f"> 0, {BUDGET}",
+    "population": f">= 2, {BUDGET}",
+    "generations": ">= 1",
+    "elites": "0 to population - 1",
+    "tolerance": "> 0, finite",
+    "seed": f"0 to {2**32 - 1}",
+    "polish_resolution": ">= 0, finite",
+    "workers": ">= 1; capped at the cores and the population",
+}
+
+# What each kind of value must be, in a TOML file or as a planner.plan() keyword.
+KIND_OF_KEY: dict[str, str] = {
+    **{o.key: o.kind for o in OPTIONS if o.key},
+    "robot.urdf": "str",
+    "robot.name": "str",
+    "robot.components": "strs",
+    "search.stall_generations": "int",
+}
+EXPECTED: dict[str, str] = {
+    "float": "a number",
+    "int": "an integer",
+    "floats": "a number or a list of numbers",
+    "str": "a string",
+    "strs": "a string or a list of strings",
+    "choice": "a string",
+    "assign": "a table of JOINT = number",
+    "limits": "a table of JOINT tables of QUANTITY = number",
+    "dirs": "a list of strings (folders)",
+}
+
+
+def _is_number(x: Any) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
+def _is_integer(x: Any) -> bool:
+    if isinstance(x, (bool, np.bool_)):
+        return False
+    if isinstance(x, numbers.Integral):
+        return True
+    return isinstance(x, float) and x.is_integer()
+
+
+def _is_numbers(x: Any) -> bool:
+    if _is_number(x):
+        return True
+    if isinstance(x, np.ndarray):
+        return x.dtype.kind in "iuf"
+    return isinstance(x, (list, tuple)) and all(_is_number(v) for v in x)
+
+
+def _is_strings(x: Any) -> bool:
+    return isinstance(x, str) or (
+        isinstance(x, (list, tuple)) and all(isinstance(v, str) for v in x)
+    )
+
+
+_CHECKS = {
+    "float": _is_number,
+    "int": _is_integer,
+    "floats": _is_numbers,
+    "str": lambda x: isinstance(x, str),
+    "strs": _is_strings,
+    "choice": lambda x: isinstance(x, str),
+    "assign": lambda x: isinstance(x, Mapping)
+    and all(isinstance(k, str) and _is_number(v) for k, v in x.items()),
+    "limits": lambda x: isinstance(x, Mapping)
+    and all(
+        isinstance(v, Mapping) and all(isinstance(q, str) and _is_number(n) for q, n in v.items())
+        for v in x.values()
+    ),
+    "dirs": lambda x: isinstance(x, (list, tuple)) and all(isinstance(v, str) for v in x),
+}
+
+
+def expected_type(key: str, value: Any) -> str | None:
+    """What a specification key's value must be, if ``value`` is not that; else None.
+
+    Args:
+        key: dotted key (:data:`planner.config.DEFAULTS`).
+        value: the value given (None: not given, always fine).
+    """
+    if value is None or key not in KIND_OF_KEY:
+        return None
+    kind = KIND_OF_KEY[key]
+    return None if _CHECKS[kind](value) else EXPECTED[kind]
+
+
+def shown_value(value: Any, keep: int = 40) -> str:
+    """A value for a one-line message, cut after ``keep`` characters."""
+    text = repr(value)
+    return text if len(text) <= keep else text[: keep - 3] + "..."
 # Keywords of planner.plan beyond the table (not plan flags, or flags of another form).
 EXTRA_KEYWORDS = ("config", "limits", "package_dirs", "progress", "name")
 
@@ -168,11 +289,15 @@ def check_keywords(given: Mapping[str, Any], where: str = "planner.plan()") -> N
 
 
 def help_text(option: Option) -> str:
-    """``--help`` text: the option's help and its default from :data:`DEFAULTS`."""
+    """``--help`` text: the option's help, its valid range (:data:`RANGES`) and its
+    default from :data:`DEFAULTS`."""
+    text = option.help
+    if option.name in RANGES:
+        text = f"{text} (valid: {RANGES[option.name]})"
     default = option.default
     if default is None or default == {}:
-        return option.help
-    return f"{option.help} [default: {_shown(default)}]"
+        return text
+    return f"{text} [default: {_shown(default)}]"
 
 
 def _shown(value: Any) -> str:

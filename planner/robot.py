@@ -341,8 +341,10 @@ class RobotModel:
     def neutral_dofs(self) -> np.ndarray:
         """Zero for every degree of freedom, or mid-range where zero is outside limits."""
         lim = self.limits
-        inside = (lim.lower <= 0.0) & (lim.upper >= 0.0)
-        return np.where(inside, 0.0, 0.5 * (lim.lower + lim.upper))
+        inside = (lim.lower <= 0.0) & (lim.upper >= 0.0)  # always so for continuous joints
+        with np.errstate(invalid="ignore"):  # -inf + inf of a continuous joint, unused
+            middle = 0.5 * (lim.lower + lim.upper)
+        return np.where(inside, 0.0, middle)
 
     # --------------------------------------------------------- kinematics
     def frame_pose(self, q: np.ndarray) -> pin.SE3:

@@ -350,7 +350,8 @@ def test_gains_of_the_wrong_length_name_the_components(capsys):
 def test_non_numeric_gain_in_a_config_file(capsys, tmp_path):
     path = tmp_path / "gains.toml"
     path.write_text('[controller]\nkp = "stiff"\n')
-    assert "Kp = 'stiff' is not a number" in fails(capsys, *URDF, "--config", str(path))
+    line = fails(capsys, *URDF, "--config", str(path))
+    assert "[controller] kp = 'stiff': expected a number or a list of numbers" in line
 
 
 @pytest.mark.parametrize(
