@@ -6,15 +6,26 @@ search interval, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 
 from __future__ import annotations
 
-import argparse
 import sys
-from collections.abc import Sequence
-from typing import Any
 
-from . import __version__
-from .cli_errors import OneLineParser, print_stdout, run_guarded
-from .exceptions import EXIT_OK, ConfigError, render
-from .options import OPTIONS, Option, help_text
+# Heavy modules (NumPy, Pinocchio, pymoo: the option table imports the configuration)
+# load inside main(), where Ctrl-C already gives the one-line message, and Ctrl-C during
+# the few light imports here gives it too: no traceback from the first moment of a run
+# on (only the interpreter's own start-up, before this line, is out of reach).
+try:
+    import argparse
+    from collections.abc import Sequence
+    from typing import TYPE_CHECKING, Any
+
+    from . import __version__
+    from .cli_errors import OneLineParser, print_stdout, run_guarded
+    from .exceptions import EXIT_OK, ConfigError, render
+except KeyboardInterrupt:  # pragma: no cover - timing dependent, tested in a loop
+    sys.stderr.write("plan: interrupted; no file was left half-written\n")
+    raise SystemExit(130) from None
+
+if TYPE_CHECKING:
+    from .options import Option
 
 _GROUPS = {
     "robot": "robot",
@@ -25,6 +36,8 @@ _GROUPS = {
 
 
 def _add_option(group: argparse._ArgumentGroup, o: Option) -> None:
+    from .options import help_text
+
     kw: dict[str, Any] = {"help": help_text(o)}
     if o.kind in ("float", "int"):
         kw.update(type=float if o.kind == "float" else int, metavar=o.metavar)
@@ -41,6 +54,8 @@ def _add_option(group: argparse._ArgumentGroup, o: Option) -> None:
 
 def get_argument_parser() -> argparse.ArgumentParser:
     """The parser of the ``plan`` command (its options: :data:`planner.options.OPTIONS`)."""
+    from .options import OPTIONS
+
     p = OneLineParser(
         prog="plan",
         description=(
@@ -133,6 +148,8 @@ def _assignments(items: Sequence[str], flag: str, dotted: bool) -> dict:
 
 def keywords_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """:func:`planner.plan` keywords from parsed ``plan`` arguments."""
+    from .options import OPTIONS
+
     ns = vars(args)
     kw: dict[str, Any] = {}
     if "config" in ns:

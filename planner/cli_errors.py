@@ -39,30 +39,45 @@ class Terminated(BaseException):
 
 
 @contextlib.contextmanager
-def _sigterm_unwinds():
-    """While the command runs, SIGTERM raises :class:`Terminated` in the main thread
-    (worker processes reset it to the default in their initializer)."""
+def _signals_unwind(received: list[int]):
+    """While the command runs, SIGTERM raises :class:`Terminated` and SIGINT raises
+    KeyboardInterrupt in the main thread, and each records its arrival in ``received``:
+    a library that turns the exception into another one (NumPy makes an ImportError of
+    a Ctrl-C during its import) still ends the run as interrupted. A SIGINT that is
+    ignored (a background job of a non-interactive shell) stays ignored. Worker
+    processes ignore both (:mod:`planner.parallel`)."""
 
-    def handler(signum, frame):
+    def on_term(signum, frame):
+        received.append(signum)
         raise Terminated
 
+    def on_int(signum, frame):
+        received.append(signum)
+        raise KeyboardInterrupt
+
     try:
-        previous = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread: leave SIGTERM alone
+        previous_term = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread: leave the signals alone
         yield
         return
+    previous_int = signal.getsignal(signal.SIGINT)
+    if previous_int is signal.default_int_handler:
+        signal.signal(signal.SIGINT, on_int)
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGTERM, previous_term)
+        if previous_int is signal.default_int_handler:
+            signal.signal(signal.SIGINT, previous_int)
 
 
 def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] | None) -> int:
     """Call ``run(argv)`` and turn every exception into a message and an exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    received: list[int] = []
     try:
-        with _sigterm_unwinds(), warnings.catch_warnings():
+        with _signals_unwind(received), warnings.catch_warnings():
             # No warning text before the one-line error (NumPy's RuntimeWarnings on
             # absurd values, say); --debug shows each warning (once per place).
             warnings.simplefilter("default" if debug else "ignore")
@@ -82,6 +97,11 @@ def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] 
     except Exception as exc:  # noqa: BLE001 - last line of defence for users
         if debug:
             traceback.print_exc()
+        if received:  # an interrupt that a library turned into another exception
+            terminated = received[-1] == signal.SIGTERM
+            word = "terminated" if terminated else "interrupted"
+            print(f"{prog}: {word}; no file was left half-written", file=sys.stderr)
+            return EXIT_TERMINATED if terminated else EXIT_INTERRUPTED
         print(
             f"{prog}: internal error: {type(exc).__name__}: {exc} (rerun with --debug for "
             "the traceback)",

@@ -15,13 +15,13 @@ import errno
 import fnmatch
 import os
 import re
-import signal
 import stat
 import tempfile
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 
+from . import signals
 from .exceptions import ConfigError
 
 
@@ -406,27 +406,6 @@ def _check_folder(folder: Path, what: str) -> None:
     os.unlink(probe)
 
 
-_DEFERRED = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM") if hasattr(signal, n))
-
-
-@contextlib.contextmanager
-def _signals_deferred() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM back (in this thread) for the few system calls that
-    create or rename a temporary file, so that an interrupt lands before or after the
-    step, when the file is known and can be removed, never in between."""
-    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
-        yield
-        return
-    saved = None
-    try:
-        saved = signal.pthread_sigmask(signal.SIG_BLOCK, [])
-        signal.pthread_sigmask(signal.SIG_BLOCK, _DEFERRED)
-        yield
-    finally:
-        if saved is not None:
-            signal.pthread_sigmask(signal.SIG_SETMASK, saved)
-
-
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success rename it onto ``path``.
@@ -447,7 +426,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     prefix, tmp_suffix = _temp_parts(target, folder, suffix)
     tmp_path: Path | None = None
     try:
-        with _signals_deferred():
+        with signals.deferred():
             try:
                 fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=tmp_suffix, dir=str(folder))
             except OSError as exc:
@@ -457,7 +436,7 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         yield tmp_path
         mode = 0o666 & ~_umask()
         os.chmod(tmp_path, mode)
-        with _signals_deferred():
+        with signals.deferred():
             kind = _node(target, "output")
             if kind not in (None, "regular file"):
                 raise ConfigError(

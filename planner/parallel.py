@@ -1,7 +1,9 @@
 """Evaluating the GA population in parallel, and running suites on a dask cluster.
 
-:class:`ProcessEvaluator` is an :data:`~planner.optimizer.Evaluator` backed by a pool
-of worker processes. Forked workers (Linux) inherit the parent's plan, so a plan built
+:class:`ProcessEvaluator` is an :data:`~planner.optimizer.Evaluator` backed by worker
+processes, each with a pipe to the parent (no ``multiprocessing.Pool``: nothing restarts
+a worker, and the workers ignore SIGINT and SIGTERM, which the parent handles for the
+whole process group; see ``docs/errors.md``). Forked workers (Linux) inherit the parent's plan, so a plan built
 by hand from a ``pinocchio.Model`` runs in parallel too; spawned workers (elsewhere)
 rebuild it from its specification (:func:`planner.config.build` on ``plan.spec``). Each
 then simulates its share of every generation in lockstep
@@ -27,14 +29,15 @@ identical to a local run (every job is seeded and independent).
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
-import signal
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 import numpy as np
 
+from . import signals
 from .exceptions import ConfigError, option
 
 _PLAN = None  # the worker's own plan, built by _init_worker
@@ -75,8 +78,6 @@ def _init_worker(spec: dict[str, Any] | None, q0: np.ndarray, goal: np.ndarray) 
     """Worker start: forked workers already hold the parent's plan (``_PLAN``, set before
     the fork); spawned ones rebuild it from its specification."""
     global _PLAN
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends the pool
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the pool's terminate() must kill
     if spec is not None:
         from . import config
 
@@ -98,8 +99,46 @@ def _evaluate_chunk(durations: list[float]):
     return out
 
 
+def _worker_main(conn, spec, q0, goal, parent: int) -> None:
+    """A worker process: evaluate the chunks the parent sends until it sends None or
+    its end of the pipe closes.
+
+    SIGINT and SIGTERM are ignored (they were blocked from the fork on, so none slipped
+    through): the parent receives them too, unwinds and stops the workers. The kernel
+    kills the worker if the parent dies without doing so (SIGKILL).
+    """
+    import os
+
+    signals.ignore_in_child()
+    signals.die_with_parent()
+    if os.getppid() != parent:  # the parent died before the line above
+        return
+    try:
+        _init_worker(spec, q0, goal)
+    except Exception as exc:  # noqa: BLE001 - reported by the parent
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    while True:
+        try:
+            durations = conn.recv()
+        except (EOFError, OSError):
+            return
+        if durations is None:
+            return
+        try:
+            conn.send(("ok", _evaluate_chunk(durations)))
+        except Exception as exc:  # noqa: BLE001 - reported by the parent
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+
+
 class ProcessEvaluator:
     """GA evaluator over ``workers`` processes (use as a context manager, or close()).
+
+    Each worker is a process of its own with a pipe to the parent; a generation's
+    chunks go out one per worker and come back in order. Nothing restarts a worker: a
+    worker that dies is an error, never a silent replacement (multiprocessing.Pool
+    re-forked workers from a helper thread, and after ``kill -TERM -PGID`` those could
+    hang on a lock the fork had copied; #15).
 
     Args:
         plan: the resolved plan (where workers are spawned, ``plan.spec`` must rebuild it).
@@ -107,6 +146,8 @@ class ProcessEvaluator:
     """
 
     def __init__(self, plan, workers: int):
+        import os
+
         self.plan = plan
         self.workers = check_workers(workers)
         method = "fork" if sys.platform.startswith("linux") else "spawn"
@@ -114,15 +155,25 @@ class ProcessEvaluator:
         problem = plan.problem
         global _PLAN
         _PLAN = plan  # inherited by forked workers, so a plan built by hand runs too
-        self._pool = ctx.Pool(
-            self.workers,
-            initializer=_init_worker,
-            initargs=(
-                None if method == "fork" else dict(plan.spec),
-                problem.q0,
-                problem.goal.homogeneous,
-            ),
-        )
+        spec = None if method == "fork" else dict(plan.spec)
+        self._procs: list = []
+        self._conns: list = []
+        try:
+            for _ in range(self.workers):
+                with signals.deferred():  # the child starts with both signals blocked
+                    mine, theirs = ctx.Pipe(duplex=True)
+                    proc = ctx.Process(
+                        target=_worker_main,
+                        args=(theirs, spec, problem.q0, problem.goal.homogeneous, os.getpid()),
+                        daemon=True,
+                    )
+                    proc.start()
+                    self._procs.append(proc)
+                    self._conns.append(mine)
+                    theirs.close()
+        except BaseException:
+            self.terminate()
+            raise
 
     def __call__(self, durations: Iterable[float]) -> list[tuple[float, np.ndarray]]:
         problem = self.plan.problem
@@ -134,24 +185,89 @@ class ProcessEvaluator:
             settle = problem.settings.settle
             groups = partition([k + settle for k in new], self.workers)
             chunks = [[new[i] for i in g] for g in groups]
-            for result in self._pool.map(_evaluate_chunk, chunks, chunksize=1):
+            for result in self._map(chunks):
                 for ev, rollout in result:
                     problem.adopt(ev, rollout)
         evaluations = problem.evaluate_many(keys)
         return [(k, ev.feasibility.g) for k, ev in zip(keys, evaluations, strict=True)]
 
+    def _map(self, chunks: list[list[float]]) -> list:
+        """Send chunk i to worker i; return the results in chunk order.
+
+        Raises:
+            RuntimeError: a worker failed or died.
+        """
+        from multiprocessing.connection import wait
+
+        for conn, chunk in zip(self._conns, chunks, strict=False):
+            conn.send(chunk)
+        results: list = [None] * len(chunks)
+        pending = dict(zip(self._conns, range(len(chunks)), strict=False))
+        while pending:
+            sentinels = {self._procs[i].sentinel: i for i in pending.values()}
+            ready = wait([*pending, *sentinels])
+            for conn in [r for r in ready if r in pending]:
+                i = pending.pop(conn)
+                try:
+                    status, payload = conn.recv()
+                except (EOFError, OSError):
+                    raise self._died(i) from None
+                if status != "ok":
+                    raise RuntimeError(f"worker process {self._procs[i].pid} failed: {payload}")
+                results[i] = payload
+            for sentinel, i in sentinels.items():
+                if sentinel in ready and self._conns[i] in pending and not self._conns[i].poll():
+                    raise self._died(i)
+        return results
+
+    def _died(self, i: int) -> RuntimeError:
+        proc = self._procs[i]
+        proc.join(1.0)
+        code = proc.exitcode
+        how = f"killed by signal {-code}" if code is not None and code < 0 else f"exit {code}"
+        return RuntimeError(
+            f"worker process {proc.pid} ended unexpectedly ({how}; out of memory?)"
+        )
+
     def close(self) -> None:
-        """Stop the worker processes."""
+        """Stop the worker processes: ask them to end, then kill any that does not at
+        once. Signals wait until this is done, so that no worker is left behind."""
+        with signals.deferred():
+            for conn in self._conns:
+                with contextlib.suppress(OSError, ValueError):
+                    conn.send(None)
+            for proc in self._procs:
+                proc.join(1.0)
+            self._stop()
+
+    def terminate(self) -> None:
+        """Kill the worker processes now (SIGKILL: they ignore SIGINT and SIGTERM)."""
+        with signals.deferred():
+            self._stop()
+
+    def _stop(self) -> None:
         global _PLAN
-        self._pool.terminate()
-        self._pool.join()
+        for proc in self._procs:
+            if proc.exitcode is None:
+                with contextlib.suppress(OSError, ValueError, AttributeError):
+                    proc.kill()
+        for proc in self._procs:
+            with contextlib.suppress(OSError, ValueError, AssertionError):
+                proc.join(5.0)
+        for conn in self._conns:
+            with contextlib.suppress(OSError):
+                conn.close()
+        self._procs, self._conns = [], []
         _PLAN = None
 
     def __enter__(self) -> ProcessEvaluator:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.terminate()
 
 
 def can_fork_workers() -> bool:

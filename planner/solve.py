@@ -62,9 +62,12 @@ def solve(
         check_stable(plan)
         ev = evaluator or pool or serial_evaluator(plan)
         outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress)
-    finally:
+    except BaseException:
         if pool is not None:
-            pool.close()
+            pool.terminate()  # at once: an interrupt must end the run within a second
+        raise
+    if pool is not None:
+        pool.close()
     rollout = problem.rollout(outcome.best_duration, record=True)
     feasibility = problem.check(rollout)
     result = PlanResult.create(
