@@ -3,12 +3,13 @@
 :class:`ProcessEvaluator` is an :data:`~planner.optimizer.Evaluator` backed by worker
 processes, each with a pipe to the parent (no ``multiprocessing.Pool``: nothing restarts
 a worker, and the workers ignore SIGINT and SIGTERM, which the parent handles for the
-whole process group; see ``docs/errors.md``). Forked workers (Linux) inherit the parent's plan, so a plan built
-by hand from a ``pinocchio.Model`` runs in parallel too; spawned workers (elsewhere)
-rebuild it from its specification (:func:`planner.config.build` on ``plan.spec``). Each
-then simulates its share of every generation in lockstep
-(:meth:`~planner.problem.PlanningProblem.evaluate_many`). A generation is split by
-expected cost (T_f + settle time) so that the workers finish together.
+whole process group; see ``docs/errors.md``). Forked workers (Linux) inherit the
+parent's plan, so a plan built by hand from a ``pinocchio.Model`` runs in parallel too;
+spawned workers (elsewhere) rebuild it from its specification
+(:func:`planner.config.build` on ``plan.spec``). Each then simulates its share of every
+generation in lockstep (:meth:`~planner.problem.PlanningProblem.evaluate_many`). A
+generation is split by expected cost (T_f + settle time) so that the workers finish
+together.
 
 The result is bit for bit the one of a serial run with the same seed:
 
