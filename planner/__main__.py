@@ -221,7 +221,7 @@ def check_output_args(args: argparse.Namespace) -> None:
         {"--plots": getattr(args, "plots", None)},
         [f"*-{name}.{fmt}" for name in FIGURES for fmt in FORMATS],
         {"--urdf": getattr(args, "urdf", None), "--config": getattr(args, "config", None),
-         "--limits": getattr(args, "limits", None)},
+         "--limits": getattr(args, "limits", None), "--srdf": getattr(args, "srdf", None)},
     )
 
 

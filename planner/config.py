@@ -505,8 +505,9 @@ def _check_reference(problem: PlanningProblem, duration: float) -> None:
         raise ConfigError(
             f"the reference trajectory for the slowest motion, T_f = {duration:g} s "
             f"({option('t_max')}), is not finite: the motion time is too short for the "
-            f"start, goal and boundary values; raise {option('t_min')} and {option('t_max')}, or lower "
-            f"{option('v0')}/{option('vf')}/{option('a0')}/{option('af')}"
+            f"start, goal and boundary values; raise {option('t_min')} and "
+            f"{option('t_max')}, or lower {option('v0')}/{option('vf')}/{option('a0')}/"
+            f"{option('af')}"
         )
 
 

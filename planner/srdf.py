@@ -40,9 +40,14 @@ def read_group(path: str | Path, name: str, model: pin.Model) -> Group:
         ConfigError: the file cannot be read or parsed.
         UnknownName: no such group, or a joint or link it names is not in the model.
     """
-    try:
-        root = ET.parse(str(path)).getroot()
-    except (OSError, ET.ParseError) as exc:
+    from .budget import MAX_URDF_BYTES
+    from .io import InputFileError, read_input_file
+
+    try:  # checked to be a regular file before any read; parsed in one pass
+        root = ET.fromstring(read_input_file(path, MAX_URDF_BYTES))
+    except InputFileError as exc:
+        raise ConfigError(f"cannot read SRDF '{path}': {exc.reason}") from None
+    except ET.ParseError as exc:
         raise ConfigError(f"cannot read SRDF '{path}': {exc}") from None
     groups = {g.get("name"): g for g in root.findall("group")}
     if name not in groups:
