@@ -6,15 +6,26 @@ search interval, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 
 from __future__ import annotations
 
-import argparse
 import sys
-from collections.abc import Sequence
-from typing import Any
 
-from . import __version__
-from .cli_errors import OneLineParser, print_stdout, run_guarded
-from .exceptions import EXIT_OK, ConfigError, render
-from .options import OPTIONS, Option, help_text
+# Heavy modules (NumPy, Pinocchio, pymoo: the option table imports the configuration)
+# load inside main(), where Ctrl-C already gives the one-line message, and Ctrl-C during
+# the few light imports here gives it too: no traceback from the first moment of a run
+# on (only the interpreter's own start-up, before this line, is out of reach).
+try:
+    import argparse
+    from collections.abc import Sequence
+    from typing import TYPE_CHECKING, Any
+
+    from . import __version__
+    from .cli_errors import OneLineParser, print_stdout, run_guarded
+    from .exceptions import EXIT_OK, ConfigError, render
+except KeyboardInterrupt:  # pragma: no cover - timing dependent, tested in a loop
+    sys.stderr.write("plan: interrupted; no file was left half-written\n")
+    raise SystemExit(130) from None
+
+if TYPE_CHECKING:
+    from .options import Option
 
 _GROUPS = {
     "robot": "robot",
@@ -25,6 +36,8 @@ _GROUPS = {
 
 
 def _add_option(group: argparse._ArgumentGroup, o: Option) -> None:
+    from .options import help_text
+
     kw: dict[str, Any] = {"help": help_text(o)}
     if o.kind in ("float", "int"):
         kw.update(type=float if o.kind == "float" else int, metavar=o.metavar)
@@ -41,6 +54,8 @@ def _add_option(group: argparse._ArgumentGroup, o: Option) -> None:
 
 def get_argument_parser() -> argparse.ArgumentParser:
     """The parser of the ``plan`` command (its options: :data:`planner.options.OPTIONS`)."""
+    from .options import OPTIONS
+
     p = OneLineParser(
         prog="plan",
         description=(
@@ -136,6 +151,8 @@ def _assignments(items: Sequence[str], flag: str, dotted: bool) -> dict:
 
 def keywords_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """:func:`planner.plan` keywords from parsed ``plan`` arguments."""
+    from .options import OPTIONS
+
     ns = vars(args)
     kw: dict[str, Any] = {}
     if "config" in ns:
@@ -175,30 +192,44 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _run(argv: list[str]) -> int:
-    from .io import check_writable, check_writable_dir
-
     parser = get_argument_parser()
     args = parser.parse_args(argv)
     json_path = getattr(args, "json", None)
     html_path = getattr(args, "html", None)
     plots_dir = getattr(args, "plots", None)
     traj_path = getattr(args, "trajectory", None)
-    if json_path:
-        check_writable(json_path, "--json")
+    check_output_args(args)
+    return _plan(args, json_path, html_path, plots_dir, traj_path)
+
+
+def check_output_args(args: argparse.Namespace) -> None:
+    """Every output of ``plan`` checked before any work: writable, a regular file (or a
+    folder for ``--plots``), a name that fits, no two outputs on one path, and no output
+    on an input file (``docs/errors.md``).
+
+    Raises:
+        ConfigError: the first output that cannot be used.
+    """
+    from .exporters.plots import FIGURES, FORMATS
+    from .io import check_outputs
+
+    traj_path = getattr(args, "trajectory", None)
     if traj_path:
         from .exporters.trajectory import trajectory_format
 
         trajectory_format(traj_path, "--trajectory")
-        check_writable(traj_path, "--trajectory")
-    if html_path:
-        check_writable(html_path, "--html")
-    if plots_dir:
-        check_writable_dir(plots_dir, "--plots")
-    return _plan(args, json_path, html_path, plots_dir, traj_path)
+    check_outputs(
+        {"--json": getattr(args, "json", None), "--trajectory": traj_path,
+         "--html": getattr(args, "html", None)},
+        {"--plots": getattr(args, "plots", None)},
+        [f"*-{name}.{fmt}" for name in FIGURES for fmt in FORMATS],
+        {"--urdf": getattr(args, "urdf", None), "--config": getattr(args, "config", None),
+         "--limits": getattr(args, "limits", None), "--srdf": getattr(args, "srdf", None)},
+    )
 
 
 def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=None) -> int:
-    from .api import build_plan, default_workers
+    from .api import build_plan, resolve_workers
     from .progress import ga_progress
     from .solve import solve
 
@@ -206,10 +237,10 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
     kw = keywords_from_args(args)
     workers = kw.pop("workers", None)
     plan = build_plan(getattr(args, "robot", None) or getattr(args, "urdf", None), **kw)
+    n, workers_note = resolve_workers(plan, workers)
     if not quiet:
-        for note in plan.notes:
+        for note in [*plan.notes, *filter(None, [workers_note])]:
             print(f"note: {render(note, cli=True)}", file=sys.stderr)
-    n = default_workers(plan) if workers is None else workers
     from . import pareto_cli
 
     if pareto_cli.wanted(args):
