@@ -30,6 +30,7 @@ JOINT_KINDS = (
     "JointModelPrismaticUnaligned",
 )
 _UNALIGNED = {9, 10, 11}
+CONTRACT = 2  # version of the make/run contract this module speaks (rollout.cpp says its own)
 
 _module = None
 _missing: str | None = None
@@ -50,6 +51,9 @@ def _load():
         from . import _rollout
     except ImportError as exc:
         _missing = f"not built ({exc})"
+        return None
+    if getattr(_rollout, "CONTRACT", 1) != CONTRACT:  # an in-place build of an older source
+        _missing = "out of date (built from another rollout.cpp; rebuild it)"
         return None
     _module = _rollout
     return _module

@@ -413,4 +413,12 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",
 
 }  // namespace
 
-PyMODINIT_FUNC PyInit__rollout() { return PyModule_Create(&module); }
+// The version of the make/run contract; planner._kernel refuses a build of another one.
+PyMODINIT_FUNC PyInit__rollout() {
+  PyObject *m = PyModule_Create(&module);
+  if (m && PyModule_AddIntConstant(m, "CONTRACT", 2) != 0) {
+    Py_DECREF(m);
+    return nullptr;
+  }
+  return m;
+}
