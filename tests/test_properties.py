@@ -31,7 +31,9 @@ TOL = ArrivalTolerance(position=5e-3, orientation=1e-2, velocity=5e-2)
 
 
 def _floats(lo: float, hi: float):
-    return st.floats(lo, hi, allow_nan=False, allow_infinity=False, width=64)
+    # no subnormals: a limit of 5e-324 rad makes (lower - q) / span underflow to 0
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False, allow_subnormal=False,
+                     width=64)
 
 
 @st.composite
