@@ -375,6 +375,9 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
             f"Kp {', '.join(f'{k:.3g}' for k in tuning.kp)}, "
             f"Kd {', '.join(f'{k:.3g}' for k in tuning.kd)}"
         )
+        weak = tuning.weakness(robot.frame_name)
+        if weak:
+            notes.append(weak)
     gains = Gains.create(kp, kd, task.dim, null_damping, task.components)
     order = spec["task.order"]
     if order not in (3, 5):

@@ -271,13 +271,17 @@ class NoFeasiblePlan(PlannerError):
 
     exit_code = EXIT_INFEASIBLE
 
-    def __init__(self, t_lo: float, t_hi: float, best_t: float, broken: str, result=None):
+    def __init__(
+        self, t_lo: float, t_hi: float, best_t: float, broken: str, result=None,
+        advice: str | None = None,
+    ):
         self.t_lo = t_lo
         self.t_hi = t_hi
         self.best_t = best_t
         self.broken = broken
         self.result = result
+        advice = advice or f"widen {option('t_max')} or lower the gains"
         super().__init__(
             f"no feasible T_f in [{t_lo:g}, {t_hi:g}] s; the closest individual, "
-            f"T_f = {best_t:.6g} s, broke {broken}; widen {option('t_max')} or lower the gains"
+            f"T_f = {best_t:.6g} s, broke {broken}; {advice}"
         )

@@ -79,6 +79,9 @@ class GainRule:
 
 
 DEFAULT_RULE = GainRule()
+WEAK_OMEGA = 0.25  # [-] a final omega below this fraction of the start is reported
+SINGULAR_SPREAD = 100.0  # [-] max / min of Lambda_ii along the line: near a singularity
+STRONG_COUPLING = 0.5  # [-] correlation of two components of Lambda worth naming
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,9 @@ class GainTuning:
         steps: omega reduction steps taken.
         dt: controller period h in [s].
         null: self-motion figures (redundant arms only).
+        coupling: the most strongly coupled pair of components along the line and its
+            correlation |Lambda_ij| / sqrt(Lambda_ii Lambda_jj) [-] (None with one
+            component).
     """
 
     robot: str
@@ -150,6 +156,7 @@ class GainTuning:
     steps: int
     dt: float
     null: NullSpace | None
+    coupling: tuple[str, str, float] | None = None
 
     @property
     def zeta(self) -> float:
@@ -186,6 +193,45 @@ class GainTuning:
                 "hl": self.null.hl,
             }
         return out
+
+    def weakness(self, frame: str) -> str | None:
+        """Why the rule had to lower some component's omega below a quarter of its start
+        (then the controller settles slowly, and arrival rather than a joint limit tends
+        to bind T_f), or None when every omega stayed above that.
+
+        Args:
+            frame: the end-effector frame's name, for the message.
+        """
+        k = int(np.argmin(self.omega))
+        if self.omega[k] >= WEAK_OMEGA * self.rule.omega:
+            return None
+        lo, hi = self.inertia_range
+        spread = hi / lo
+        s = int(np.argmax(spread))
+        head = (
+            f"automatic gains: omega of {self.components[k]} lowered to "
+            f"{self.omega[k]:.3g} rad/s (of {self.rule.omega:g}) for stability at "
+            f"{1.0 / self.dt:g} Hz"
+        )
+        if spread[s] > SINGULAR_SPREAD:
+            return (
+                f"{head}, because the joint line from {option('q0')} to {option('goal_q')} "
+                f"passes near a singular configuration (task-space inertia of "
+                f"{self.components[s]} {lo[s]:.3g} .. {hi[s]:.3g}); choose a start and goal "
+                "away from it (a 2-link arm: the elbow on the same side at both)"
+            )
+        why = "the task-space inertia is strongly anisotropic"
+        if self.coupling is not None and self.coupling[2] > STRONG_COUPLING:
+            a, b, c = self.coupling
+            why = (
+                f"the task-space inertia at frame '{frame}' couples {a} and {b} "
+                f"(correlation {c:.2f})"
+            )
+        return (
+            f"{head}, because {why}, which gains per base axis cannot follow; a frame nearer "
+            f"the wrist centre, fewer {option('components')} or a higher {option('rate')} "
+            "let a joint limit bind"
+        )
 
     def describe(self) -> list[str]:
         """Summary lines: inertia, omega, the stability budget, the null space."""
@@ -407,8 +453,10 @@ def auto_gains(
     dt = 1.0 / rate
     line = _line(robot, task, q0, goal, rule.samples)
     try:
-        diagonals = np.diagonal(task_inertia(line.M, line.J), axis1=1, axis2=2)
+        lam = task_inertia(line.M, line.J)
+        diagonals = np.diagonal(lam, axis1=1, axis2=2)
     except np.linalg.LinAlgError:
+        lam = None
         diagonals = np.full((rule.samples, task.dim), np.nan)
     if not (np.all(np.isfinite(diagonals)) and np.all(diagonals > 0)):
         raise ConfigError(
@@ -417,6 +465,7 @@ def auto_gains(
         )
     lo, hi = diagonals.min(axis=0), diagonals.max(axis=0)
     inertia = np.sqrt(lo * hi)
+    coupling = _strongest_coupling(lam, task.components)
     redundant = robot.nv > task.dim
     d = null_damping if redundant else 0.0
 
@@ -428,13 +477,22 @@ def auto_gains(
         if steps == rule.max_steps:
             spread = hi / lo
             k = int(np.argmax(spread))
-            why = (
-                f"the task-space inertia of {task.components[k]} ranges over "
-                f"{lo[k]:.3g} .. {hi[k]:.3g} along the path, which passes near a singular "
-                "configuration; choose a start and goal away from it"
-                if spread[k] > 100.0
-                else "raise the controller rate or lower the null-space damping"
-            )
+            if spread[k] > SINGULAR_SPREAD:
+                why = (
+                    f"the task-space inertia of {task.components[k]} ranges over "
+                    f"{lo[k]:.3g} .. {hi[k]:.3g} along the path, which passes near a "
+                    "singular configuration; choose a start and goal away from it"
+                )
+            elif coupling is not None and coupling[2] > STRONG_COUPLING:
+                why = (
+                    f"the task-space inertia at frame '{robot.frame_name}' couples "
+                    f"{coupling[0]} and {coupling[1]} (correlation {coupling[2]:.2f}), which "
+                    f"gains per base axis cannot follow; control fewer components "
+                    f"({option('components')}, e.g. x,y,z), choose a frame nearer the wrist "
+                    f"centre, or raise the controller rate"
+                )
+            else:
+                why = "raise the controller rate or lower the null-space damping"
             raise ConfigError(
                 f"{robot.name}: automatic gains stay beyond the stability budget (h*l_max "
                 f"{worst.hl:.3g} > {rule.budget:g} after {steps} reductions): {why}; or give "
@@ -462,7 +520,25 @@ def auto_gains(
         steps=steps,
         dt=dt,
         null=_null_space(line, d, dt) if redundant else None,
+        coupling=coupling,
     )
+
+
+def _strongest_coupling(
+    lam: np.ndarray | None, components: Sequence[str]
+) -> tuple[str, str, float] | None:
+    """The pair of components with the largest |Lambda_ij| / sqrt(Lambda_ii Lambda_jj)
+    over the sampled configurations ``lam`` (S, dim, dim)."""
+    if lam is None or lam.shape[-1] < 2:
+        return None
+    d = np.sqrt(np.abs(np.diagonal(lam, axis1=1, axis2=2)))
+    corr = np.abs(lam) / (d[:, :, None] * d[:, None, :])
+    n = lam.shape[-1]
+    corr[:, np.arange(n), np.arange(n)] = 0.0
+    worst = corr.max(axis=0)
+    i, j = np.unravel_index(int(np.argmax(worst)), worst.shape)
+    a, b = sorted((int(i), int(j)))
+    return components[a], components[b], float(worst[i, j])
 
 
 def null_damping_limit(

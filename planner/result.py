@@ -122,7 +122,8 @@ class PlanResult:
             tracking=measure(problem, rollout)
             if not rollout.diverged and rollout.n_samples
             else Tracking(None, {}, float("nan")),
-            raw_warnings=edge_warnings(plan.search, float(search.best_duration)),
+            raw_warnings=edge_warnings(plan.search, float(search.best_duration))
+            + arrival_warnings(plan, feasibility),
         )
 
     def is_feasible(self) -> bool:
@@ -345,6 +346,28 @@ def edge_warnings(search: GASettings, t_f: float) -> list[str]:
             f"{search.t_max:g} s): only the slowest motions passed; raise {option('t_max')}"
         )
     return out
+
+
+def arrival_warnings(plan: Plan, feasibility: Feasibility) -> list[str]:
+    """A warning when the tightest constraint of a feasible motion is an arrival one: T_f
+    then measures the controller's settling, not what the robot's limits allow."""
+    if not (feasibility.feasible and feasibility.margins):
+        return []
+    active = feasibility.active
+    if not active.quantity.startswith("arrival"):
+        return []
+    settle = plan.problem.settings.settle
+    head = (
+        f"T_f is bound by {active.quantity} (settling within {option('settle')} = "
+        f"{settle:g} s after T_f), not by a joint limit"
+    )
+    weak = plan.tuning.weakness(plan.problem.robot.frame_name) if plan.tuning else None
+    if weak:
+        return [f"{head}; {weak}"]
+    return [
+        f"{head}: stiffer gains ({option('kp')}/{option('kd')}) or a longer "
+        f"{option('settle')} let the robot's limits bind"
+    ]
 
 
 def _diverged(rollout: Rollout) -> Margin:

@@ -829,8 +829,10 @@ def _collect_limits(
 def tip_frame(model: pin.Model) -> int:
     """Index of the frame at the tip of the kinematic chain.
 
-    The tip is the last body or fixed frame attached to the deepest joint. A tree with
-    several branches of the same depth has no unique tip: :class:`ConfigError`.
+    The tip is the last body or fixed frame attached to the deepest joint. Where the
+    deepest joints are the fingers of one gripper (siblings on one parent joint), the tip
+    is the single frame on the palm with nothing below it (a tool point). Any other tree
+    with several branches of the same depth has no unique tip: :class:`ConfigError`.
     """
     leaves = set(range(1, model.njoints)) - {model.parents[j] for j in range(1, model.njoints)}
     if not leaves:
@@ -843,6 +845,9 @@ def tip_frame(model: pin.Model) -> int:
         if f.parentJoint in tips and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
     ]
     if len({model.frames[i].parentJoint for i in candidates}) > 1:
+        palm = _gripper_palm_frame(model, tips)
+        if palm is not None:
+            return palm
         names = sorted(model.frames[i].name for i in candidates)
         raise ConfigError(
             f"the kinematic tree has {len(tips)} branches of equal depth; "
@@ -851,6 +856,25 @@ def tip_frame(model: pin.Model) -> int:
     if not candidates:
         return max(i for i, f in enumerate(model.frames) if f.parentJoint in tips)
     return max(candidates)
+
+
+def _gripper_palm_frame(model: pin.Model, tips: list[int]) -> int | None:
+    """The end effector of a gripper: when the deepest joints are siblings (fingers on one
+    parent joint, the palm), the one frame on the palm that nothing hangs below (a tool
+    point such as ``tcp``); None when there is no such single frame."""
+    parents = {model.parents[j] for j in tips}
+    if len(parents) != 1:
+        return None
+    palm = parents.pop()
+    if palm == 0:
+        return None
+    has_child = {f.parentFrame for f in model.frames}
+    leaves = [
+        i for i, f in enumerate(model.frames)
+        if f.parentJoint == palm and i not in has_child
+        and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+    ]
+    return leaves[0] if len(leaves) == 1 else None
 
 
 def _frame_depth_joint(model: pin.Model, j: int) -> int:

@@ -27,6 +27,12 @@ from .exceptions import FloatingBaseError, PlannerError, UnknownName, URDFError
 REPO_URDF_DIR = Path(__file__).resolve().parent.parent / "urdf"
 LOCAL_ROBOTS = ("planar3",)
 
+# Entries of the example-robot-data-loaders 5.0.0 table that are wrong, checked against
+# the files: ``ur3`` reads the UR5 file (ROBOTS maps it to UR5Loader), and the SO-100/101
+# arms are flagged free-flyer although their URDFs are fixed-base table-top arms.
+LOADER_FILE_FIXES = {"ur3": "ur3_robot.urdf"}
+LOADER_FIXED_BASE = frozenset({"so100", "so101"})
+
 
 def local_urdf(name: str) -> Path:
     """The URDF of this project's robot ``name``: the copy shipped in the package
@@ -81,7 +87,10 @@ def available_robots() -> list[str]:
 def fixed_base_robots() -> list[str]:
     """The names of :func:`available_robots` without a floating base."""
     loaders = _loaders()
-    return [n for n in available_robots() if n in LOCAL_ROBOTS or not loaders[n].free_flyer]
+    return [
+        n for n in available_robots()
+        if n in LOCAL_ROBOTS or n in LOADER_FIXED_BASE or not loaders[n].free_flyer
+    ]
 
 
 def robots_with_default_task() -> list[str]:
@@ -110,13 +119,15 @@ def resolve_robot(name: str, allow_floating: bool = False) -> RobotSource:
     loader = _loaders().get(name)
     if loader is None:
         raise UnknownName("robot", name, available_robots())
-    if loader.free_flyer and not allow_floating:
+    floating = bool(loader.free_flyer) and name not in LOADER_FIXED_BASE
+    if floating and not allow_floating:
         raise FloatingBaseError(
             "root_joint", "floating (free-flyer)", robots_with_default_task(), robot=name
         )
     from example_robot_data.robots_loader import getModelPath
 
-    sub = str(Path(loader.path) / loader.urdf_subpath / loader.urdf_filename)
+    filename = LOADER_FILE_FIXES.get(name, loader.urdf_filename)
+    sub = str(Path(loader.path) / loader.urdf_subpath / filename)
     try:
         model_path = Path(loader.model_path or getModelPath(sub))
     except OSError:
@@ -129,7 +140,7 @@ def resolve_robot(name: str, allow_floating: bool = False) -> RobotSource:
         name,
         str((model_path / sub).resolve()),
         [str(model_path.resolve()), str((model_path / ".." / "..").resolve())],
-        bool(loader.free_flyer),
+        floating,
     )
 
 
@@ -153,7 +164,8 @@ def registered_name(urdf: str) -> str | None:
 
     The match is by file. The ``<robot name>`` inside a file counts only for this
     project's own robots (a modified copy of ``planar3.urdf`` keeps the paper's task):
-    example-robot-data names are not unique (its ``ur3`` loader even reads the UR5 file).
+    example-robot-data names are not unique (its ``ur3`` loader even reads the UR5 file,
+    which :func:`resolve_robot` corrects).
     """
     import os
 

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from . import parallel
 from .config import Plan, check_stable
 from .constraints import n_constraints
-from .exceptions import NoFeasiblePlan
+from .exceptions import NoFeasiblePlan, option
 from .optimizer import Evaluator, GenerationRecord, search
 from .result import PlanResult
 
@@ -80,5 +80,21 @@ def solve(
             outcome.best_duration,
             feasibility.describe_violation(),
             result,
+            _advice(plan, feasibility),
         )
     return result
+
+
+def _advice(plan: Plan, feasibility) -> str | None:
+    """What to change when no T_f is feasible, from the worst broken constraint: an
+    arrival one means the controller does not settle (the automatic gains' weakness, if
+    any, says why); None keeps the general advice."""
+    bad = feasibility.violated
+    if feasibility.diverged or not bad or not bad[0].quantity.startswith("arrival"):
+        return None
+    settle = plan.problem.settings.settle
+    weak = plan.tuning.weakness(plan.problem.robot.frame_name) if plan.tuning else None
+    head = f"the end effector does not settle within {option('settle')} = {settle:g} s"
+    if weak:
+        return f"{head}: {weak}"
+    return f"{head}: raise {option('settle')} or {option('t_max')}, or give stiffer gains"

@@ -129,7 +129,10 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
 
     All revolute axes parallel to one base axis (and prismatic axes perpendicular to
     it) make a planar arm: (x, y, rz) for axes along z, its first two position components
-    with two joints, the heading alone (rz) with one. An arm of prismatic joints along
+    with two joints (or one of them and the heading, when the frame lies on the last
+    joint's axis so that only the first joint moves its position), the heading alone (rz)
+    with one. One prismatic joint along the normal (a SCARA's vertical quill) adds that
+    position component: (x, y, z, rz) for a SCARA. An arm of prismatic joints along
     base axes controls those axes. A spatial arm with six or more DOF gets all six
     components, one with three to five the position (x, y, z). Anything else is
     ambiguous.
@@ -139,18 +142,27 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
     prismatic = [a for kind, a in axes if kind == "prismatic"]
     if revolute:
         n = revolute[0]
+        parallel = [abs(abs(float(np.dot(a, n))) - 1.0) < 1e-6 for a in prismatic]
         planar = all(np.linalg.norm(np.cross(a, n)) < 1e-6 for a in revolute) and all(
-            abs(float(np.dot(a, n))) < 1e-6 for a in prismatic
-        )
+            par or abs(float(np.dot(a, n))) < 1e-6 for a, par in zip(prismatic, parallel,
+                                                                     strict=True)
+        ) and sum(parallel) <= 1
         if planar:
             k = int(np.argmax(np.abs(n)))
             if abs(abs(n[k]) - 1.0) < 1e-6:
+                # A prismatic joint along the normal (a SCARA's quill) adds that position.
+                lift = (COMPONENTS[k],) if any(parallel) else ()
                 first, second, heading = _PLANAR[k]
-                if robot.nv == 1:
-                    return (heading,)
-                if robot.nv == 2:
-                    return (first, second)
-                return _PLANAR[k]
+                n_planar = robot.nv - len(lift)
+                if n_planar == 1:
+                    comps: tuple[str, ...] = (heading,)
+                elif n_planar == 2:
+                    comps = (first, second)
+                    if not lift and not _moves_position(robot, q, robot.nv - 1):
+                        comps = _best_conditioned(robot, q, [(first, heading), (second, heading)])
+                else:
+                    comps = _PLANAR[k]
+                return tuple(c for c in COMPONENTS if c in comps + lift)
             raise ConfigError(
                 f"the arm is planar with normal {np.round(n, 4).tolist()}, which is not a base "
                 f"axis; give {option('components')} or a {option('base_frame')} whose axis "
@@ -169,3 +181,22 @@ def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:
         f"cannot infer the task components of this {robot.nv}-DOF arm; give "
         f"{option('components')}, a comma-separated subset of {','.join(COMPONENTS)}"
     )
+
+
+def _moves_position(robot: RobotModel, q: np.ndarray, dof: int) -> bool:
+    """Whether DOF ``dof`` moves the frame's position at ``q`` (a revolute joint whose
+    axis passes through the frame does not)."""
+    return bool(np.linalg.norm(robot.frame_jacobian(q)[:3, dof]) > 1e-9)
+
+
+def _best_conditioned(
+    robot: RobotModel, q: np.ndarray, choices: Sequence[tuple[str, ...]]
+) -> tuple[str, ...]:
+    """The one of ``choices`` whose Jacobian rows at ``q`` have the largest smallest
+    singular value."""
+    J = robot.frame_jacobian(q)
+    sigma = [
+        np.linalg.svd(J[[COMPONENTS.index(c) for c in comps]], compute_uv=False)[-1]
+        for comps in choices
+    ]
+    return tuple(choices[int(np.argmax(sigma))])

@@ -71,8 +71,9 @@ def test_kinova_continuous_joints_load():
 
 def test_panda_fingers_can_be_locked():
     src = resolve_robot("panda")
-    with pytest.raises(ConfigError, match="with frame "):
-        RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs)
+    # the two fingers are the deepest joints: the default frame is the hand's tool point
+    default = RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs)
+    assert default.frame_name == "panda_hand_tcp" and default.nv == 7
     # the fingers cannot move the hand frame: locked automatically (at 0, inside limits)
     hand = RobotModel.from_urdf(src.urdf, package_dirs=src.package_dirs, frame="panda_hand")
     fingers = ["panda_finger_joint1", "panda_finger_joint2"]
