@@ -148,20 +148,34 @@ class MissingLimit(InputError):
         self.quantities = names
         self.value = value
         self.problems = [(joint, names, value), *((j, list(q), v) for j, q, v in more)]
-        parts, flags = [], []
+        grouped: list[tuple[str, list[str], str]] = []
         for j, qs, v in self.problems:
             if isinstance(v, str):
                 found = v
             else:
                 found = "missing" if v is None or not math.isfinite(v) else f"{v:g}"
+            if grouped and grouped[-1][0] == j and grouped[-1][2] == found:
+                grouped[-1][1].extend(qs)  # one joint, one value: one phrase
+            else:
+                grouped.append((j, list(qs), found))
+        parts, flags = [], []
+        per_quantity: dict[str, int] = {}
+        for j, qs, found in grouped:
             what = qs[0] if len(qs) == 1 else ", ".join(qs[:-1]) + " and " + qs[-1]
             plural = "limits are" if len(qs) > 1 else "limit is"
             parts.append(f"joint '{j}': {what} {plural} {found}")
             flags += [option("limit", f"{j}.{q}=VALUE") for q in qs]
+            for q in qs:
+                per_quantity[q] = per_quantity.get(q, 0) + 1
         several = len(flags) > 1
+        shared = [q for q, n in per_quantity.items() if n > 1 and q in ("velocity", "effort")]
+        every = (
+            f" (or {' '.join(option('limit', f'*.{q}=VALUE') for q in shared)} for every joint)"
+            if shared else ""
+        )
         super().__init__(
             f"{'; '.join(parts)}; give {'them' if several else 'it'} in the URDF <limit> "
-            f"tag{'s' if len(self.problems) > 1 else ''} or with {' '.join(flags)}"
+            f"tag{'s' if len(self.problems) > 1 else ''} or with {' '.join(flags)}{every}"
         )
 
     @classmethod

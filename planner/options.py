@@ -77,7 +77,8 @@ OPTIONS: tuple[Option, ...] = (
            "assign", "JOINT=VALUE"),
     Option("limit", "limits", ROBOT,
            "override a URDF limit; QUANTITY is lower, upper [rad or m], velocity "
-           "[rad/s or m/s] or effort [N·m or N] (repeatable)", "limits",
+           "[rad/s or m/s] or effort [N·m or N]; JOINT '*' sets every joint (a joint's "
+           "own value wins) (repeatable)", "limits",
            "JOINT.QUANTITY=VALUE"),
     Option("package_dir", "robot.package_dirs", ROBOT,
            "folder searched for package:// meshes of the URDF (repeatable; only the HTML "

@@ -132,7 +132,8 @@ class RobotModel:
             locked: joint name to value in [rad] or [m], for joints removed from the
                 model with ``pinocchio.buildReducedModel``.
             limit_overrides: joint name to ``{quantity: value}`` with quantities in
-                :data:`LIMIT_QUANTITIES`.
+                :data:`LIMIT_QUANTITIES`; the name ``"*"`` (:data:`ALL_JOINTS`) applies
+                to every movable joint, a joint's own entry winning.
             package_dirs: folders searched for ``package://`` meshes.
             allow_floating: accept a floating root joint (never used by the planner).
             chain: ``"ROOT_LINK..TIP_FRAME"``: plan the joints between the two only (the
@@ -148,6 +149,9 @@ class RobotModel:
         overrides = _check_overrides(limit_overrides or {})
         xml, robot_name, joint_types, mimics = _prepare_xml(
             path, text, overrides, allow_floating
+        )
+        overrides = _expand_all_joints(
+            overrides, [n for n, k in joint_types.items() if k in _MOVABLE]
         )
         full_model = _build_pinocchio_model(path, xml)
         pkg = list(package_dirs or [])
@@ -197,10 +201,13 @@ class RobotModel:
         """
         if not isinstance(model, pin.Model):
             raise ConfigError(f"expected a pinocchio.Model, got {type(model).__name__}")
-        overrides = _check_overrides(limit_overrides or {})
         joint_types = {
             model.names[j]: model.joints[j].shortname() for j in range(1, model.njoints)
         }
+        overrides = _expand_all_joints(
+            _check_overrides(limit_overrides or {}),
+            [model.names[j] for j in range(1, model.njoints) if model.joints[j].nv == 1],
+        )
         return cls._from_model(
             name or model.name or "robot",
             "",
@@ -421,6 +428,22 @@ def read_urdf_text(path: str) -> str:
         raise URDFError(path, f"cannot read it as UTF-8 text ({exc})") from None
 
 
+ALL_JOINTS = "*"  # a limit override for every movable joint: --limit '*.effort=VALUE'
+_MOVABLE = ("revolute", "prismatic", "continuous")
+
+
+def _expand_all_joints(
+    overrides: Mapping[str, Mapping[str, float]], movable: Iterable[str]
+) -> dict[str, dict[str, float]]:
+    """The ``*`` entry applied to every joint of ``movable``; a joint's own entry wins."""
+    common = dict(overrides.get(ALL_JOINTS, {}))
+    out = {name: dict(common) for name in movable} if common else {}
+    for joint, values in overrides.items():
+        if joint != ALL_JOINTS:
+            out[joint] = {**out.get(joint, {}), **values}
+    return out
+
+
 def _prepare_xml(
     path: str, text: str, overrides: Mapping[str, Mapping[str, float]], allow_floating: bool
 ) -> tuple[str, str, dict[str, str], dict[str, str]]:
@@ -471,7 +494,8 @@ def _prepare_xml(
         mimic = joint.find("mimic")
         if mimic is not None:
             mimics[name] = str(mimic.get("joint"))
-        problems += _complete_limit_tag(joint, name, kind, overrides.get(name, {}))
+        given = {**overrides.get(ALL_JOINTS, {}), **overrides.get(name, {})}
+        problems += _complete_limit_tag(joint, name, kind, given)
     MissingLimit.raise_all(problems)
     roots = links - set(parent_joint)
     if len(roots) != 1:
@@ -860,8 +884,9 @@ def tip_frame(model: pin.Model) -> int:
 
 def _gripper_palm_frame(model: pin.Model, tips: list[int]) -> int | None:
     """The end effector of a gripper: when the deepest joints are siblings (fingers on one
-    parent joint, the palm), the one frame on the palm that nothing hangs below (a tool
-    point such as ``tcp``); None when there is no such single frame."""
+    parent joint, the palm), the frame on the palm that nothing hangs below (a tool point
+    such as ``tcp``), the farthest from the palm's joint if there are several (a sensor
+    frame sits nearer the flange); None when there is none or two tie within 1 mm."""
     parents = {model.parents[j] for j in tips}
     if len(parents) != 1:
         return None
@@ -874,7 +899,13 @@ def _gripper_palm_frame(model: pin.Model, tips: list[int]) -> int | None:
         if f.parentJoint == palm and i not in has_child
         and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
     ]
-    return leaves[0] if len(leaves) == 1 else None
+    if not leaves:
+        return None
+    reach = sorted(((float(np.linalg.norm(model.frames[i].placement.translation)), i)
+                    for i in leaves), reverse=True)
+    if len(reach) > 1 and reach[0][0] - reach[1][0] < 1e-3:
+        return None
+    return reach[0][1]
 
 
 def _frame_depth_joint(model: pin.Model, j: int) -> int:

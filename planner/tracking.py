@@ -8,7 +8,8 @@ end of the simulated horizon. None when the last tick is not arrived.
 Overshoot, two readings of the paper's "độ quá điều chỉnh" (it does not define it):
 
 - per component: the largest excursion past the goal, ``max_t (z_i - zf_i) sign(zf_i -
-  z0_i)``, over the travel ``|zf_i - z0_i|``; 0 when the component never passes its goal;
+  z0_i)``, over the travel ``|zf_i - z0_i|``; 0 when the component never passes its goal,
+  undefined when it travels no farther than its arrival tolerance;
 - along the path: the largest progress past the end of the straight line, ``max_t s(t)
   - 1`` with ``s = (p - p0)·(pf - p0) / |pf - p0|^2`` over the controlled position
   components.
@@ -45,15 +46,20 @@ def arrival_index(
     return 0 if bad.size == 0 else int(bad[-1]) + 1
 
 
-def component_overshoot(z: np.ndarray, z0: np.ndarray, zf: np.ndarray) -> np.ndarray:
+def component_overshoot(
+    z: np.ndarray, z0: np.ndarray, zf: np.ndarray, min_travel: np.ndarray | float = TRAVEL_EPS
+) -> np.ndarray:
     """Per component: excursion past the goal over the travel (NaN where no travel).
 
     Args:
         z: measured coordinates, (N, m).
         z0, zf: start and goal coordinates, (m,).
+        min_travel: per component (or one value), the travel [m] or [rad] at or below
+            which a component counts as not moving: a ratio to a travel inside the
+            arrival tolerance would only measure rounding.
     """
     travel = zf - z0
-    moves = np.abs(travel) > TRAVEL_EPS
+    moves = np.abs(travel) > np.maximum(min_travel, TRAVEL_EPS)
     past = (z - zf) * np.sign(travel)
     out = np.full(z.shape[1], np.nan)
     out[moves] = np.maximum(past[:, moves].max(axis=0), 0.0) / np.abs(travel[moves])
@@ -113,7 +119,8 @@ def measure(problem, rollout) -> Tracking:
     z = rollout.z if rollout.z is not None else np.array(
         [task.coordinates(robot.frame_pose(q))[idx] for q in qs]
     )
-    over = component_overshoot(z, z0, zf)
+    floor = np.where(task.position_mask, problem.arrival.position, problem.arrival.orientation)
+    over = component_overshoot(z, z0, zf, floor)
     pos = task.position_mask
     return Tracking(
         None if k is None else float(rollout.t[k]),

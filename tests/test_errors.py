@@ -481,13 +481,19 @@ def test_search_interval_without_a_feasible_time(capsys):
     m = re.fullmatch(
         r"plan: no feasible T_f in \[0\.2, 0\.3\] s; the closest individual, T_f = "
         r"(?P<t>[0-9.]+) s, broke (?P<what>.+) \((?P<peak>[-0-9.e+]+) against "
-        r"(?P<limit>[-0-9.e+]+) at t = [0-9.]+ s\); widen --t-max or lower the gains",
+        r"(?P<limit>[-0-9.e+]+) at t = [0-9.]+ s\); (?P<advice>.+)",
         line,
     )
     assert m, line
     assert 0.2 <= float(m["t"]) <= 0.3
     assert re.fullmatch(r"(joint 'joint\d' (position|velocity|effort))|arrival_\w+", m["what"])
     assert abs(float(m["peak"])) > abs(float(m["limit"]))
+    # the advice follows what broke: a joint limit or the settling after T_f
+    if m["what"].startswith("arrival"):
+        assert m["advice"] == ("the end effector does not settle within --settle = 1 s: "
+                               "raise --settle or --t-max, or give stiffer gains")
+    else:
+        assert m["advice"] == "widen --t-max or lower the gains"
 
 
 def test_no_feasible_plan_carries_the_closest_individual():
