@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 from . import parallel
 from .config import Plan, check_stable
-from .constraints import n_constraints
+from .constraints import Feasibility, n_constraints
 from .exceptions import NoFeasiblePlan, option
 from .optimizer import Evaluator, GenerationRecord, search
 from .result import PlanResult
@@ -80,12 +80,12 @@ def solve(
             outcome.best_duration,
             feasibility.describe_violation(),
             result,
-            _advice(plan, feasibility),
+            infeasible_advice(plan, feasibility),
         )
     return result
 
 
-def _advice(plan: Plan, feasibility) -> str | None:
+def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:
     """What to change when no T_f is feasible, from the worst broken constraint: an
     arrival one means the controller does not settle (the automatic gains' weakness, if
     any, says why); None keeps the general advice."""

@@ -5,9 +5,11 @@ lacks or gets wrong).
 Every case runs ``python -m planner ... --json FILE --quiet`` in a subprocess from the
 checkout (so the checkout's ``planner`` is used), one after the other, and the script
 prints a Markdown table: robot, what the user supplied beyond ``--q0``/``--goal-q``,
-T_f, active constraint, arrival time, wall time of the whole ``plan`` process, and the
-exit status with any warning. The JSON files and ``any_urdf.md`` go into ``--out DIR``,
-by default a new temporary folder (never into the checkout).
+T_f, active constraint, arrival time, wall and CPU time (user + system, all threads) of
+the whole ``plan`` process, and the exit status with any warning. On a machine shared
+with other work the wall time grows with the load; the CPU time does not, and it bounds
+the wall time the run would take on one idle core. The JSON files and ``any_urdf.md``
+go into ``--out DIR``, by default a new temporary folder (never into the checkout).
 
     python scripts/any_urdf.py                  # every case, about 2 minutes on 2 cores
     python scripts/any_urdf.py --only ur3,scara4 --out /tmp/any
@@ -20,6 +22,8 @@ import argparse
 import json
 import os
 import platform
+import re
+import resource
 import shlex
 import subprocess
 import sys
@@ -156,6 +160,7 @@ class Outcome:
     case: Case
     code: int
     wall: float
+    cpu: float
     data: dict | None
     message: str
 
@@ -163,7 +168,8 @@ class Outcome:
         c = self.case
         if self.data is None:
             status = f"exit {self.code}: {self.message.split('; give ')[0]}"
-            return [c.name, c.supplied(), "—", "—", "—", f"{self.wall:.1f}", status]
+            return [c.name, c.supplied(), "—", "—", "—", f"{self.wall:.1f}", f"{self.cpu:.1f}",
+                    status]
         r = self.data["result"]
         a = r["active"]
         active = f"{a['joint']} {a['quantity']}"
@@ -173,11 +179,13 @@ class Outcome:
         warn = "; ".join(_short_warning(w) for w in r.get("warnings", []))
         status = f"exit {self.code}" + (f"; warning: {warn}" if warn else "")
         return [c.name, c.supplied(), f"{r['t_f']:.4f}", active, arrival,
-                f"{self.wall:.1f}", status]
+                f"{self.wall:.1f}", f"{self.cpu:.1f}", status]
 
 
 def _short_warning(text: str) -> str:
-    return text.split(":")[0].split(";")[0]
+    """The first clause of a JSON warning, its option keywords as ``plan`` flags."""
+    first = text.split(":")[0].split(";")[0]
+    return re.sub(r"\b(t_min|t_max|settle)\b", lambda m: "--" + m[1].replace("_", "-"), first)
 
 
 def run_case(case: Case, out: Path) -> Outcome:
@@ -185,21 +193,24 @@ def run_case(case: Case, out: Path) -> Outcome:
     stem = "".join(ch if ch.isalnum() else "_" for ch in case.name).strip("_")
     json_path = out / f"{stem}.json"
     cmd = [sys.executable, "-m", "planner", *case.args(), "--json", str(json_path), "--quiet"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     data = None
     if proc.returncode == 0 and json_path.is_file():
         data = json.loads(json_path.read_text(encoding="utf-8"))
     lines = (proc.stderr or proc.stdout).strip().splitlines()
     message = lines[-1].removeprefix("plan: ").removeprefix("error: ") if lines else ""
-    return Outcome(case, proc.returncode, wall, data, message)
+    return Outcome(case, proc.returncode, wall, cpu, data, message)
 
 
 def table(outcomes: Sequence[Outcome]) -> str:
     """The Markdown table of the outcomes."""
     head = ["robot", "supplied beyond --q0/--goal-q", "T_f [s]", "active constraint",
-            "arrival [s]", "wall [s]", "status"]
+            "arrival [s]", "wall [s]", "CPU [s]", "status"]
     rows = [head, ["---"] * len(head), *(o.row() for o in outcomes)]
     return "\n".join("| " + " | ".join(cell.replace("|", "/") for cell in r) + " |"
                      for r in rows)
@@ -243,7 +254,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     outcomes = []
     for c in cases:
         o = run_case(c, out)
-        print(f"{c.name}: exit {o.code}, {o.wall:.1f} s", file=sys.stderr)
+        print(f"{c.name}: exit {o.code}, {o.wall:.1f} s wall, {o.cpu:.1f} s CPU",
+              file=sys.stderr)
         outcomes.append(o)
     text = table(outcomes) + "\n\n" + machine_note() + "\n"
     (out / "any_urdf.md").write_text(text, encoding="utf-8")

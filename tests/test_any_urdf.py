@@ -17,7 +17,7 @@ from planner.exceptions import ConfigError, MissingLimit
 from planner.result import arrival_warnings
 from planner.robot import RobotModel
 from planner.robots import fixed_base_robots, resolve_robot
-from planner.solve import _advice
+from planner.solve import infeasible_advice
 from planner.task_space import infer_components
 from planner.tracking import component_overshoot
 
@@ -167,7 +167,7 @@ def test_gains_lowered_on_a_singular_joint_line_say_so():
     assert any("passes near a singular configuration" in n for n in plan.notes)
     slowest = plan.problem.evaluate(plan.search.t_max)
     assert not slowest.feasible
-    advice = _advice(plan, slowest.feasibility)
+    advice = infeasible_advice(plan, slowest.feasibility)
     assert advice.startswith("the end effector does not settle within")
     assert "singular" in advice
 
