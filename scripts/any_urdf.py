@@ -245,9 +245,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"any_urdf.py: no case matches {args.only!r}", file=sys.stderr)
             return 2
     if args.commands:
+        from planner.robots import resolve_robot
+
+        erd = str(Path(resolve_robot("ur5").urdf).parents[2])  # example-robot-data's robots/
+        print(f"# ERD={erd}")
         for c in cases:
             print(f"# {c.name}: {c.why}" if c.why else f"# {c.name}")
-            print(shlex.join(["plan", *c.args()]).replace(str(ROOT) + "/", ""))
+            line = shlex.join(["plan", *c.args()]).replace(str(ROOT) + "/", "")
+            print(line.replace(erd, "$ERD"))
         return 0
     out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="any_urdf-"))
     out.mkdir(parents=True, exist_ok=True)
