@@ -71,7 +71,7 @@ class Backend(abc.ABC):
             controller: the J^T-PD controller (it holds the robot).
             references: the target pose trajectories (at least one).
             q0: common start configuration (Pinocchio, size nq).
-            settings: rate, substeps and settle time.
+            settings: rate, substeps, integrator and settle time.
             record: also store the measured and reference task coordinates.
             stop: early-stop rule (see :class:`~planner.simulator.EarlyStop`).
 
@@ -152,7 +152,8 @@ class PythonBackend(Backend):
         B = len(references)
         dt = settings.dt
         substeps = settings.substeps
-        h = dt / substeps
+        h = settings.h
+        rk4 = settings.integrator == "rk4"
         nv, nq = robot.nv, model.nq
         ns = np.array([settings.n_ticks(r.duration) + 1 for r in references])
         n_max = int(ns.max())
@@ -176,6 +177,15 @@ class PythonBackend(Backend):
         pool = controller._model_pool()
         aba, integrate = pin.abaInParallel, pin.integrate
         euclidean = nq == nv
+
+        def accel(Q, V, TAU):  # reshape: Pinocchio returns a flat array when nv = 1
+            return aba(1, pool, Q.T, V.T, TAU.T).reshape(nv, -1).T
+
+        def advance(Q, dQ):  # q (+) dq per row
+            if euclidean:
+                return Q + dQ
+            return np.array([integrate(model, Q[i], dQ[i]) for i in range(len(Q))])
+
         torque = controller.batch_torque
         rows = np.arange(B)
         full = True
@@ -213,13 +223,40 @@ class PythonBackend(Backend):
                             break
                     k0, check_at = k + 1, min(k + CHECK_EVERY, n_max - 1)
                 for _ in range(substeps):
-                    # reshape: Pinocchio returns a flat array when nv = 1
-                    V = V + h * aba(1, pool, Q.T, V.T, TAU.T).reshape(nv, -1).T
-                    if euclidean:
-                        Q = Q + h * V
+                    if rk4:
+                        Q, V = rk4_step(accel, advance, h, Q, V, TAU)
                     else:
-                        Q = np.array([integrate(model, Q[i], h * V[i]) for i in range(len(rows))])
+                        V = V + h * accel(Q, V, TAU)
+                        Q = advance(Q, h * V)
         return out  # type: ignore[return-value]
+
+
+def rk4_step(accel, advance, h: float, Q, V, TAU):
+    """One classical Runge-Kutta step with the torque held (the scheme of
+    :mod:`planner.simulator`; ``rollout.cpp`` writes the same operations in the same
+    order).
+
+    Args:
+        accel: ``accel(Q, V, TAU)``, the joint accelerations (ABA) per row.
+        advance: ``advance(Q, dQ)``, q (+) dq per row.
+        h: the step in [s].
+        Q: configurations, (B, nq).
+        V: joint velocities, (B, nv).
+        TAU: the held torques, (B, nv).
+
+    Returns:
+        (Q, V) after the step.
+    """
+    h2, h6 = 0.5 * h, h / 6.0
+    a1 = accel(Q, V, TAU)
+    V1 = V + h2 * a1
+    a2 = accel(advance(Q, h2 * V), V1, TAU)
+    V2 = V + h2 * a2
+    a3 = accel(advance(Q, h2 * V1), V2, TAU)
+    V3 = V + h * a3
+    a4 = accel(advance(Q, h * V2), V3, TAU)
+    Q = advance(Q, h6 * (V + 2.0 * V1 + 2.0 * V2 + V3))
+    return Q, V + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
 class CompiledBackend(Backend):
@@ -228,7 +265,7 @@ class CompiledBackend(Backend):
     never on the thread or the other runs.
 
     The kernels built for a controller are kept on this backend (per rate, substep
-    count, stop rule and thread), for as long as the controller lives.
+    count, integrator, stop rule and thread), for as long as the controller lives.
     """
 
     name = "compiled"
@@ -246,9 +283,10 @@ class CompiledBackend(Backend):
 
     def _kernel(self, controller, settings: SimulationSettings, stop, slot: int):
         cache = self._kernels[controller]
-        key = (float(settings.rate), int(settings.substeps), id(stop), slot)
+        key = (float(settings.rate), int(settings.substeps), settings.integrator, id(stop), slot)
         if key not in cache:  # the stop rule is kept with its kernel, so its id stays unique
-            cache[key] = (stop, _kernel.Kernel(controller, settings.rate, settings.substeps, stop))
+            cache[key] = (stop, _kernel.Kernel(controller, settings.rate, settings.substeps,
+                                                 stop, settings.integrator))
         return cache[key][1]
 
     def run(self, controller, references, q0, settings, *, record=False, stop=None):

@@ -60,6 +60,7 @@ DEFAULTS: dict[str, Any] = {
     "controller.null_damping": None,
     "controller.rate": 1000.0,
     "simulation.substeps": 1,
+    "simulation.integrator": "rk4",
     "simulation.settle": 1.0,
     "simulation.backend": "auto",
     "arrival.position": 5e-3,
@@ -340,6 +341,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         rate=rate,
         substeps=_number(spec, "simulation.substeps", int),
         settle=_number(spec, "simulation.settle"),
+        integrator=spec["simulation.integrator"],
     )
     arrival = ArrivalTolerance(
         position=_number(spec, "arrival.position"),

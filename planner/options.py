@@ -115,6 +115,11 @@ OPTIONS: tuple[Option, ...] = (
     Option("rate", "controller.rate", CONTROL, "controller rate [Hz]", "float", "HZ"),
     Option("substeps", "simulation.substeps", CONTROL,
            "integrator steps per controller period", "int", "N"),
+    Option("integrator", "simulation.integrator", CONTROL,
+           "plant integration with the torque held per tick: classical Runge-Kutta (rk4, "
+           "converged at 1 kHz) or first-order semi-implicit Euler (euler, the earlier "
+           "default, to reproduce old results; docs/modelling.md)", "choice", None,
+           ("rk4", "euler")),
     Option("settle", "simulation.settle", CONTROL,
            "time simulated after T_f with the goal held [s]", "float", "S"),
     Option("pos_tol", "arrival.position", CONTROL, "arrival position tolerance [m]", "float",

@@ -4,7 +4,8 @@
 paths: at every tick it calls Pinocchio for the frame Jacobian, the frame placement and
 the gravity torque, rotates into the base frame, forms eq. 2 on the task rows with
 ``pinocchio.log3`` (and ``numpy.linalg.pinv`` for the null-space damping), and
-integrates with ``pinocchio.aba`` and ``pinocchio.integrate``. It shares no code with
+integrates with ``pinocchio.aba`` and ``pinocchio.integrate``, the Runge-Kutta method
+written from its Butcher tableau (:data:`TABLEAUS`). It shares no code with
 :class:`~planner.controller.JtPDController` or :mod:`planner.backends`, so it is an
 independent oracle for their torque law and integrator. The tests compare every
 backend with it (``tests/test_fast_path.py``), and ``scripts/bench.py`` uses it as the
@@ -19,6 +20,14 @@ import numpy as np
 import pinocchio as pin
 
 from .simulator import DIVERGENCE_FACTOR, Rollout
+
+# Explicit Runge-Kutta tableaus (A, b) of the integrators of planner.simulator. Stage i
+# sees x + h sum_j A[i][j] k_j; the step is x + h sum_i b[i] k_i, with x = (q, v) and
+# k = (v, ABA(q, v, tau)). Semi-implicit Euler is not a one-stage explicit method (its
+# position update uses the new velocity); it is written out in plain_rollout.
+TABLEAUS = {
+    "rk4": ([[], [0.5], [0.0, 0.5], [0.0, 0.0, 1.0]], [1 / 6, 1 / 3, 1 / 3, 1 / 6]),
+}
 
 if TYPE_CHECKING:
     from .problem import PlanningProblem
@@ -38,7 +47,7 @@ def plain_rollout(problem: PlanningProblem, duration: float) -> Rollout:
     robot, s = problem.robot, problem.settings
     model, data = robot.model, robot.model.createData()
     n = s.n_ticks(duration) + 1
-    h = s.dt / s.substeps
+    h = s.h
     p_d, R_d, _ = problem.reference(duration).sample(s.dt, n)
     rows = problem.task.indices
     g = problem.gains
@@ -64,8 +73,11 @@ def plain_rollout(problem: PlanningProblem, duration: float) -> Rollout:
         if k == n - 1:
             break
         for _ in range(s.substeps):
-            v = v + h * pin.aba(model, data, q, v, tau)
-            q = pin.integrate(model, q, h * v)
+            if s.integrator == "euler":
+                v = v + h * pin.aba(model, data, q, v, tau)
+                q = pin.integrate(model, q, h * v)
+            else:
+                q, v = _runge_kutta(model, data, TABLEAUS[s.integrator], h, q, v, tau)
     Q, V, TAU = Q[:last], V[:last], TAU[:last]
     e_pos = e_rot = float("inf")
     if not diverged:
@@ -73,3 +85,18 @@ def plain_rollout(problem: PlanningProblem, duration: float) -> Rollout:
         e_pos, e_rot = problem.task.split_error(robot.frame_pose(Q[-1]), goal)
     return Rollout(np.arange(last) * s.dt, robot.dofs_from_q(Q), V, TAU, duration, diverged,
                    e_pos, e_rot)
+
+
+def _runge_kutta(model, data, tableau, h: float, q, v, tau):
+    """One explicit Runge-Kutta step of h [s] from (q, v) with ``tau`` held."""
+    A, b = tableau
+    kq, kv = [], []  # stage derivatives: velocities and accelerations
+    for row in A:
+        dq = h * sum((a * k for a, k in zip(row, kq, strict=True)), np.zeros(model.nv))
+        dv = h * sum((a * k for a, k in zip(row, kv, strict=True)), np.zeros(model.nv))
+        qi, vi = pin.integrate(model, q, dq), v + dv
+        kq.append(vi)
+        kv.append(pin.aba(model, data, qi, vi, tau))
+    dq = h * sum((c * k for c, k in zip(b, kq, strict=True)), np.zeros(model.nv))
+    dv = h * sum((c * k for c, k in zip(b, kv, strict=True)), np.zeros(model.nv))
+    return pin.integrate(model, q, dq), v + dv

@@ -253,8 +253,9 @@ class PlanResult:
                     else self.plan.tuning.to_dict(),
                 },
                 "simulation": {
-                    "integrator": "semi-implicit Euler, torque held between controller ticks",
+                    "integrator": p.settings.integrator,  # torque held between ticks
                     "substeps": p.settings.substeps,
+                    "step_s": p.settings.h,
                     "settle_s": p.settings.settle,
                     "gravity": _vec(robot.model.gravity.linear),
                 },

@@ -3,14 +3,30 @@ dynamics.
 
 The controller runs every ``1 / rate`` seconds and its torque is held (zero-order hold)
 until the next tick. Between ticks the plant ``q_ddot = ABA(q, q_dot, tau)`` is
-integrated with ``substeps`` steps of semi-implicit (symplectic) Euler::
+integrated with ``substeps`` steps of h = 1 / (rate * substeps) by one of
+:data:`INTEGRATORS` (``settings.integrator``):
+
+- ``rk4`` (default): the classical fourth-order Runge-Kutta method, ABA evaluated at its
+  four stages with tau held::
+
+    a1 = ABA(q, v)                          v1 = v + h/2 a1,  q1 = q (+) h/2 v
+    a2 = ABA(q1, v1)                        v2 = v + h/2 a2,  q2 = q (+) h/2 v1
+    a3 = ABA(q2, v2)                        v3 = v + h a3,    q3 = q (+) h v2
+    a4 = ABA(q3, v3)
+    q <- q (+) h/6 (v + 2 v1 + 2 v2 + v3),  v <- v + h/6 (a1 + 2 a2 + 2 a3 + a4)
+
+  Within a controller period the torque is constant, so the plant is smooth there and
+  the method is fourth order in h; at 1 kHz the result is converged far below the
+  digits printed (docs/modelling.md, "Integration").
+- ``euler``: semi-implicit (symplectic) Euler, the scheme of earlier versions, first
+  order in h, kept to reproduce old results::
 
     q_dot <- q_dot + h ABA(q, q_dot, tau)
-    q     <- q (+) h q_dot          (pinocchio.integrate, exact on continuous joints)
+    q     <- q (+) h q_dot
 
-with h = 1 / (rate * substeps). The method is first order in h; a test checks that.
-When nq = nv (no continuous joint) the position update is the plain sum q + h q_dot,
-which is what ``pinocchio.integrate`` computes for such joints.
+``(+)`` is ``pinocchio.integrate`` (exact on continuous joints); when nq = nv (no
+continuous joint) it is the plain sum q + dq, which is what ``pinocchio.integrate``
+computes for such joints.
 
 A run ends at the first tick of divergence (a non-finite torque, or a speed beyond
 ``DIVERGENCE_FACTOR`` times its limit) or, with the optional :class:`EarlyStop`, of a
@@ -42,6 +58,7 @@ if TYPE_CHECKING:
     from .backends import Backend
 
 DIVERGENCE_FACTOR = 100.0
+INTEGRATORS = ("rk4", "euler")  # plant integration schemes; the first is the default
 
 
 @dataclass(frozen=True)
@@ -52,11 +69,13 @@ class SimulationSettings:
         rate: controller rate in [Hz].
         substeps: integrator steps per controller period.
         settle: time simulated after T_f with the goal held, in [s].
+        integrator: plant integration scheme, one of :data:`INTEGRATORS`.
     """
 
     rate: float = 1000.0
     substeps: int = 1
     settle: float = 1.0
+    integrator: str = INTEGRATORS[0]
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate) and self.rate > 0):
@@ -65,11 +84,20 @@ class SimulationSettings:
             raise ConfigError(f"substeps {self.substeps!r} must be a positive integer")
         if not (np.isfinite(self.settle) and self.settle >= 0):
             raise ConfigError(f"settle time {self.settle!r} s must be >= 0")
+        if self.integrator not in INTEGRATORS:
+            raise ConfigError(
+                f"integrator {self.integrator!r}: choose one of {', '.join(INTEGRATORS)}"
+            )
 
     @property
     def dt(self) -> float:
         """Controller period in [s]."""
         return 1.0 / self.rate
+
+    @property
+    def h(self) -> float:
+        """Integration step in [s]."""
+        return 1.0 / (self.rate * self.substeps)
 
     def n_ticks(self, duration: float) -> int:
         """Number of controller periods covering [0, duration + settle]."""
@@ -253,7 +281,7 @@ def simulate_batch(
         controller: the J^T-PD controller (it holds the robot).
         references: the target pose trajectories.
         q0: common start configuration (Pinocchio, size nq).
-        settings: rate, substeps and settle time.
+        settings: rate, substeps, integrator and settle time.
         backend: ``"auto"``, ``"python"``, ``"compiled"`` or a
             :class:`~planner.backends.Backend` (see :func:`planner.backends.resolve_backend`).
         **options: ``record`` (also store the measured and reference task coordinates)

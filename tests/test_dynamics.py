@@ -4,6 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from planner.backends import rk4_step
 from planner.controller import Gains, JtPDController
 from planner.problem import PlanningProblem
 from planner.simulator import SimulationSettings
@@ -40,45 +41,70 @@ def test_planar3_mass_and_inertia_follow_table1(planar3):
         np.testing.assert_allclose(inertia.inertia[2, 2], m * L**2 / 12)
 
 
-def _free_motion(model, q, v, h, duration):
+def _free_motion(model, q, v, h, duration, integrator="euler"):
+    """Zero-torque motion with the planner's step (planner.backends); returns the initial
+    energy, the largest energy error and the final (q, v)."""
     data = model.createData()
-    tau = np.zeros(model.nv)
+    tau = np.zeros((1, model.nv))
+
+    def accel(Q, V, T):
+        return np.array([pin.aba(model, data, Q[0], V[0], T[0])])
+
+    def advance(Q, dQ):
+        return np.array([pin.integrate(model, Q[0], dQ[0])])
 
     def energy(q, v):
         return pin.computeKineticEnergy(model, data, q, v) + pin.computePotentialEnergy(
             model, data, q)
 
+    Q, V = q[None], v[None]
     e0, worst = energy(q, v), 0.0
     for _ in range(int(round(duration / h))):
-        v = v + h * pin.aba(model, data, q, v, tau)
-        q = pin.integrate(model, q, h * v)
-        worst = max(worst, abs(energy(q, v) - e0))
-    return e0, worst
+        if integrator == "rk4":
+            Q, V = rk4_step(accel, advance, h, Q, V, tau)
+        else:
+            V = V + h * accel(Q, V, tau)
+            Q = advance(Q, h * V)
+        worst = max(worst, abs(energy(Q[0], V[0]) - e0))
+    return e0, worst, (Q[0], V[0])
 
 
 def test_energy_is_conserved_without_torque(planar3):
-    """Zero torque, no damping, 2 s at the default 1 kHz step: the total energy stays
-    within 0.5 % of its initial value (symplectic Euler has bounded energy error)."""
+    """Zero torque, no damping, no gravity, 2 s at the default 1 kHz step: the total
+    energy stays within 0.5 % with semi-implicit Euler (bounded error, symplectic) and
+    within 1e-7 with RK4, at least 1e4 times closer."""
     q = planar3.q_from_dofs(Q0_PAPER)
     v = np.array([2.0, -3.0, 4.0])
-    e0, worst = _free_motion(planar3.model, q, v, 1e-3, 2.0)
+    e0, euler, _ = _free_motion(planar3.model, q, v, 1e-3, 2.0)
+    _, rk4, _ = _free_motion(planar3.model, q, v, 1e-3, 2.0, "rk4")
     assert e0 > 1.0
-    assert worst < 5e-3 * e0
+    assert euler < 5e-3 * e0
+    assert rk4 < 1e-7 * e0 and rk4 < 1e-4 * euler, (euler / e0, rk4 / e0)
 
 
-def test_energy_error_shrinks_with_step_under_gravity(planar3):
-    """Vertical plane (gravity along -y): the energy error is first order in the step."""
+@pytest.mark.parametrize("integrator, order", [("euler", 1), ("rk4", 4)])
+def test_free_motion_converges_at_the_order_of_the_integrator(planar3, integrator, order):
+    """Vertical plane (gravity along -y), a smooth conservative motion: the energy error
+    and the final-state error shrink by 2^order per halving of the step (RK4: ~16)."""
     model = pin.Model(planar3.model)
     model.gravity.linear = np.array([0.0, -9.81, 0.0])
     q = planar3.q_from_dofs([0.3, 0.5, -0.4])
-    errors = [_free_motion(model, q, np.zeros(3), h, 1.0)[1] for h in (2e-3, 1e-3, 5e-4)]
-    assert errors[0] > errors[1] > errors[2]
-    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
-    assert all(1.6 < r < 2.6 for r in ratios), ratios
+    steps = (2e-3, 1e-3, 5e-4)
+    runs = [_free_motion(model, q, np.zeros(3), h, 1.0, integrator) for h in steps]
+    _, _, (q_ref, v_ref) = _free_motion(model, q, np.zeros(3), steps[-1] / 8, 1.0, integrator)
+    energy = [r[1] for r in runs]
+    state = [np.linalg.norm(np.concatenate([r[2][0] - q_ref, r[2][1] - v_ref])) for r in runs]
+    lo, hi = 0.75 * 2**order, 1.3 * 2**order
+    for errors in (energy, state):
+        ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+        assert all(lo < r < hi for r in ratios), (errors, ratios)
 
 
-def test_closed_loop_converges_as_substeps_grow(planar3, backend):
-    """The zero-order-hold closed loop converges at first order in the integrator step."""
+@pytest.mark.parametrize("integrator, order", [("euler", 1), ("rk4", 4)])
+def test_closed_loop_converges_as_substeps_grow(planar3, backend, integrator, order):
+    """The zero-order-hold closed loop at a fixed controller rate converges at the order of
+    the integrator in the plant step (the torque is constant within a period, so the
+    plant is smooth there): error ratios ~2 per halving for Euler, ~16 for RK4."""
     q0 = planar3.q_from_dofs(Q0_PAPER)
     start = planar3.frame_pose(q0)
     task = TaskSpace.create(["x", "y", "rz"], start.rotation)
@@ -87,15 +113,16 @@ def test_closed_loop_converges_as_substeps_grow(planar3, backend):
     def final_q(substeps):
         problem = PlanningProblem(
             planar3, task, Gains.create(200, 30, 3), q0, goal, order=5,
-            settings=SimulationSettings(rate=500, substeps=substeps, settle=0.0),
+            settings=SimulationSettings(rate=500, substeps=substeps, settle=0.0,
+                                        integrator=integrator),
             backend=backend,
         )
         return problem.rollout(1.5).q[-1]
 
-    ref = final_q(64)
+    ref = final_q(64 if order == 1 else 16)
     err = [np.linalg.norm(final_q(s) - ref) for s in (1, 2, 4)]
-    assert err[0] > err[1] > err[2]
-    assert 1.5 < err[0] / err[1] < 2.6 and 1.5 < err[1] / err[2] < 2.6, err
+    lo, hi = 0.75 * 2**order, 1.3 * 2**order
+    assert lo < err[0] / err[1] < hi and lo < err[1] / err[2] < hi, err
 
 
 def test_controller_torque_matches_eq2_by_hand(planar3):

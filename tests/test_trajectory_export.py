@@ -83,13 +83,15 @@ def test_ros_json_reads_back_as_the_result(result, tmp_path):
 
 
 def test_accelerations_are_the_simulated_ones(result):
-    """One substep per tick: v[k+1] = v[k] + dt ABA(q_k, v_k, tau_k), so q̈ is the
-    forward difference of v; and inverse dynamics of (q, q̇, q̈) gives back τ."""
+    """q̈ is ABA at the tick: inverse dynamics of (q, q̇, q̈) gives back τ; with RK4 the
+    forward difference of v is the period's mean acceleration, within O(dt) of it; with
+    Euler and one substep, v[k+1] = v[k] + dt ABA(q_k, v_k, tau_k): the difference
+    itself."""
     problem = result.plan.problem
-    assert problem.settings.substeps == 1
+    assert problem.settings.integrator == "rk4"
     a = tx.accelerations(result)
     fd = np.diff(result.v, axis=0) * problem.settings.rate
-    np.testing.assert_allclose(a[:-1], fd, rtol=1e-9, atol=1e-9 * np.abs(fd).max())
+    assert np.abs(a[:-1] - fd).max() < 0.02 * np.abs(fd).max()  # measured: 0.007
     robot = problem.robot
     data = robot.model.createData()
     for k in (0, len(a) // 3, len(a) - 1):
@@ -97,6 +99,11 @@ def test_accelerations_are_the_simulated_ones(result):
         tau = pin.rnea(robot.model, data, q, result.v[k], a[k])
         np.testing.assert_allclose(tau, result.tau[k], rtol=1e-9, atol=1e-9)
     assert np.abs(a).max() > 0.1  # the arm does accelerate
+    euler = planner.plan(PLANAR3, order=5, integrator="euler", **QUICK)
+    assert euler.plan.problem.settings.substeps == 1
+    a = tx.accelerations(euler)
+    fd = np.diff(euler.v, axis=0) * problem.settings.rate
+    np.testing.assert_allclose(a[:-1], fd, rtol=1e-9, atol=1e-9 * np.abs(fd).max())
 
 
 def test_cli_writes_both_forms_matching_the_json_result(tmp_path, capsys):

@@ -19,7 +19,7 @@ import os
 
 import numpy as np
 
-from ..simulator import DIVERGENCE_FACTOR, EarlyStop
+from ..simulator import DIVERGENCE_FACTOR, INTEGRATORS, EarlyStop
 
 # Joint kinds the kernel rebuilds, in the order of joint_model() in rollout.cpp.
 JOINT_KINDS = (
@@ -110,7 +110,8 @@ def _se3(M) -> np.ndarray:
     return np.concatenate([np.asarray(M.rotation).reshape(9), np.asarray(M.translation)])
 
 
-def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None) -> dict:
+def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
+               integrator: str = INTEGRATORS[0]) -> dict:
     """The named parameters ``rollout.cpp`` builds a kernel from (see its ``make``).
 
     Arrays are C-contiguous float64 or int64; nj joints, nv DOF, m task rows.
@@ -120,6 +121,8 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None) -
         rate: controller rate in [Hz].
         substeps: integrator steps per controller period.
         stop: the early-stop rule, or None.
+        integrator: the plant integration scheme, one of
+            :data:`planner.simulator.INTEGRATORS`.
     """
     robot = controller.robot
     model = robot.model
@@ -169,6 +172,7 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None) -
         # the integrator and the stop rules
         "h": 1.0 / (rate * substeps),  # [s]
         "substeps": int(substeps),
+        "integrator": INTEGRATORS.index(integrator),  # index into simulator.INTEGRATORS
         "v_blowup": f64(DIVERGENCE_FACTOR * lim.velocity),  # (nv,)
         "early_stop": early_stop,
         "stop_q_index": i64(stop.q_index),  # (k,) configuration index per limited DOF
@@ -180,15 +184,17 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None) -
 
 
 class Kernel:
-    """One compiled kernel for one controller, rate, substep count and stop rule.
+    """One compiled kernel for one controller, rate, substep count, integrator and stop
+    rule.
 
     Runs rollouts into freshly allocated arrays; it touches no Python or shared
     Pinocchio data and releases the GIL, but one kernel must not run in two threads
     at once (it owns its Pinocchio data).
     """
 
-    def __init__(self, controller, rate: float, substeps: int, stop: EarlyStop | None):
-        self.handle = _load().make(parameters(controller, rate, substeps, stop))
+    def __init__(self, controller, rate: float, substeps: int, stop: EarlyStop | None,
+                 integrator: str = INTEGRATORS[0]):
+        self.handle = _load().make(parameters(controller, rate, substeps, stop, integrator))
         self.nq, self.nv = controller.robot.model.nq, controller.robot.nv
 
     def run(self, p_d: np.ndarray, R_d: np.ndarray, q0: np.ndarray, motion_end: int):

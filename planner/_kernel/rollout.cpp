@@ -7,7 +7,11 @@
 //   e        <- [p_d - p ; log3(R_d R^T)] on the task rows (rotation_error_batch's formula)
 //   tau      <- J^T (Kp e - Kd J v) [+ G(q)] [- d (I - J^+ J) v]
 //   store q, v, tau; end the run at the divergence / early-stop tick exactly as _Watch
-//   substeps x { v <- v + h ABA(q, v, tau);  q <- q + h v  (or pinocchio::integrate) }
+//   substeps x one step of h with tau held (planner.simulator.INTEGRATORS):
+//     rk4:   the classical Runge-Kutta step of planner.backends.rk4_step, the same operations
+//            in the same order (ABA at four stages)
+//     euler: v <- v + h ABA(q, v, tau);  q <- q (+) h v
+//   where q (+) dq is q + dq, or pinocchio::integrate when nq != nv.
 // The reference (p_d, R_d per tick) is sampled in Python. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
 // prismatic joints only), which hands every parameter over by name (see the glue below).
@@ -41,9 +45,13 @@ using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
 struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Mat J6, J;
   Vec e, Jv, F;
-  Workspace(Index dim, Index nv)
-      : J6(Mat::Zero(6, nv)), J(dim, nv), e(dim), Jv(dim), F(dim) {}
+  Vec a1, a2, a3, a4, v1, v2, v3, qs, dq;  // integrator stages (nv; qs: nq)
+  Workspace(Index dim, Index nq, Index nv)
+      : J6(Mat::Zero(6, nv)), J(dim, nv), e(dim), Jv(dim), F(dim), a1(nv), a2(nv), a3(nv),
+        a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv) {}
 };
+
+enum Integrator { RK4 = 0, EULER = 1 };  // the order of planner.simulator.INTEGRATORS
 
 struct Kernel {
   pinocchio::Model model;
@@ -57,6 +65,7 @@ struct Kernel {
   std::vector<Index> q_index;  // configuration index of each position-limited DOF
   double null_damping = 0.0, h = 0.0;
   int substeps = 1;
+  Integrator integrator = RK4;
 };
 
 // log3(E) as planner.controller.rotation_error_batch computes it.
@@ -131,13 +140,50 @@ struct Outcome {
   bool diverged, stopped;
 };
 
+// out <- q (+) dq (out must not alias q).
+void advance(const Kernel &K, const Vec &q, const Vec &dq, Vec &out) {
+  if (K.model.nq == K.model.nv)
+    out = q + dq;
+  else
+    pinocchio::integrate(K.model, q, dq, out);
+}
+
+// One integration step of K.h from (q, v) with tau held, in place.
+void step(Kernel &K, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
+  const double h = K.h;
+  if (K.integrator == EULER) {
+    v += h * pinocchio::aba(K.model, K.data, q, v, tau);
+    w.dq = h * v;
+    advance(K, q, w.dq, w.qs);
+    q = w.qs;
+    return;
+  }
+  const double h2 = 0.5 * h, h6 = h / 6.0;
+  w.a1 = pinocchio::aba(K.model, K.data, q, v, tau);
+  w.v1 = v + h2 * w.a1;
+  w.dq = h2 * v;
+  advance(K, q, w.dq, w.qs);
+  w.a2 = pinocchio::aba(K.model, K.data, w.qs, w.v1, tau);
+  w.v2 = v + h2 * w.a2;
+  w.dq = h2 * w.v1;
+  advance(K, q, w.dq, w.qs);
+  w.a3 = pinocchio::aba(K.model, K.data, w.qs, w.v2, tau);
+  w.v3 = v + h * w.a3;
+  w.dq = h * w.v2;
+  advance(K, q, w.dq, w.qs);
+  w.a4 = pinocchio::aba(K.model, K.data, w.qs, w.v3, tau);
+  w.dq = h6 * (v + 2.0 * w.v1 + 2.0 * w.v2 + w.v3);
+  advance(K, q, w.dq, w.qs);
+  q = w.qs;
+  v += h6 * (w.a1 + 2.0 * w.a2 + 2.0 * w.a3 + w.a4);
+}
+
 // One run of n ticks from rest at q0; writes rows 0..end of Q (n x nq), V, T (n x nv).
 Outcome rollout(Kernel &K, const double *P_d, const double *R_d, const double *q0, long n,
                 long motion_end, double *Q, double *V, double *T) {
   const Index nq = K.model.nq, nv = K.model.nv;
-  const bool euclidean = nq == nv;
-  Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv), qn(nq), a(nv);
-  Workspace w(Index(K.rows.size()), nv);
+  Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv);
+  Workspace w(Index(K.rows.size()), nq, nv);
   long k_div = -1, k_viol = -1;
   Outcome out{n - 1, false, false};
   for (long k = 0; k < n; ++k) {
@@ -164,16 +210,7 @@ Outcome rollout(Kernel &K, const double *P_d, const double *R_d, const double *q
       out = Outcome{end, diverged, stopped && !diverged};
       break;
     }
-    for (int s = 0; s < K.substeps; ++s) {
-      v += K.h * pinocchio::aba(K.model, K.data, q, v, tau);
-      if (euclidean) {
-        q += K.h * v;
-      } else {
-        a = K.h * v;
-        pinocchio::integrate(K.model, q, a, qn);
-        q = qn;
-      }
-    }
+    for (int s = 0; s < K.substeps; ++s) step(K, q, v, tau, w);
   }
   return out;
 }
@@ -335,6 +372,10 @@ void set_controller(Kernel &K, PyObject *p) {
   const long long substeps = integer(p, "substeps");
   if (substeps < 1) throw std::invalid_argument(bad("substeps", "must be >= 1"));
   K.substeps = int(substeps);
+  const long long integrator = integer(p, "integrator");
+  if (integrator != RK4 && integrator != EULER)
+    throw std::invalid_argument(bad("integrator", "unknown integrator"));
+  K.integrator = Integrator(integrator);
   K.v_blowup = Buffer(p, "v_blowup", 'd', nv).vec();
   K.stop = flag(p, "early_stop");
   K.q_index = Buffer(p, "stop_q_index", 'q', -1).index();
