@@ -6,7 +6,7 @@ import datetime as _dt
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -16,7 +16,7 @@ from .config import Plan
 from .constraints import DIVERGED, Feasibility, Margin
 from .exceptions import option, render
 from .optimizer import GASettings, SearchResult
-from .simulator import Rollout
+from .simulator import INTEGRATOR_ORDER, Rollout, simulate
 from .tracking import Tracking, measure
 from .trajectory import ORDER_NAMES
 
@@ -52,6 +52,8 @@ class PlanResult:
         rollout: the recorded rollout behind the arrays.
         feasibility: its constraint checks.
         tracking: arrival time and overshoot of the recorded motion.
+        margin_error: how far the integration may be off in every margin, as a fraction
+            of its limit (:func:`margin_error`); margins are printed to that precision.
     """
 
     t_f: float
@@ -75,6 +77,7 @@ class PlanResult:
     feasibility: Feasibility = field(repr=False)
     tracking: Tracking = field(repr=False)
     raw_warnings: list[str] = field(default_factory=list, repr=False)
+    margin_error: float = field(default=float("nan"), repr=False)
 
     @property
     def warnings(self) -> list[str]:
@@ -123,6 +126,7 @@ class PlanResult:
             if not rollout.diverged and rollout.n_samples
             else Tracking(None, {}, float("nan")),
             raw_warnings=edge_warnings(plan.search, float(search.best_duration)),
+            margin_error=margin_error(problem, rollout, feasibility),
         )
 
     def is_feasible(self) -> bool:
@@ -169,8 +173,9 @@ class PlanResult:
             f"steps after GA best {self.search.ga_best_duration:.6f} s)"
         )
         a = self.active
+        d = margin_decimals(self.margin_error)
         lines.append(
-            f"active constraint: {a.joint} {a.quantity}, margin {100 * a.margin:.3g} % "
+            f"active constraint: {a.joint} {a.quantity}, margin {100 * a.margin:.{d}f} % "
             f"at t = {a.time:.3f} s"
         )
         tr = self.tracking
@@ -191,10 +196,13 @@ class PlanResult:
         lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
         lines.append("reference (t in s):")
         lines += ["  " + s for s in self.polynomials()]
-        lines.append("margins (fraction of the limit still free; peak / limit, time):")
+        lines.append(
+            "margins (fraction of the limit still free, integration error "
+            f"{_percent(self.margin_error)}; peak / limit, time):"
+        )
         for m in self.feasibility.margins:
             lines.append(
-                f"  {m.joint:<16} {m.quantity:<20} {100 * m.margin:8.2f} %   "
+                f"  {m.joint:<16} {m.quantity:<20} {100 * m.margin:{6 + d}.{d}f} %   "
                 f"{m.peak: .4g} / {m.limit:.4g}  at {m.time:.3f} s"
             )
         lines.append(
@@ -272,6 +280,7 @@ class PlanResult:
                 "t_f": self.t_f,
                 "ga_t_f": _num(self.search.ga_best_duration),
                 "polish_steps": self.search.polish_steps,
+                "margin_error": _num(self.margin_error),
                 **self.tracking.to_dict(),
                 "warnings": list(self.warnings),
                 "active": self.active.to_dict(),
@@ -346,6 +355,48 @@ def edge_warnings(search: GASettings, t_f: float) -> list[str]:
             f"{search.t_max:g} s): only the slowest motions passed; raise {option('t_max')}"
         )
     return out
+
+
+MAX_DECIMALS = 3  # of a margin in [%]
+
+
+def margin_error(problem, rollout: Rollout, feasibility: Feasibility) -> float:
+    """How far the integration may be off in the margins of ``rollout``: the largest
+    change of a constraint (as a fraction of its limit) when the plant step is halved,
+    scaled by Richardson's factor 2^p / (2^p - 1) for an integrator of order p (RK4: 4,
+    Euler: 1). NaN for a diverged run.
+
+    Args:
+        problem: the planning problem the rollout was simulated for.
+        rollout: the recorded rollout of the chosen T_f.
+        feasibility: its constraint checks.
+    """
+    if feasibility.diverged or not feasibility.margins:
+        return float("nan")
+    s = problem.settings
+    fine = replace(s, substeps=2 * s.substeps)
+    ro = simulate(problem.controller, problem.reference(rollout.duration), problem.q0, fine,
+                  backend=problem.backend)
+    g = problem.check(ro).g
+    if ro.diverged or len(g) != len(feasibility.g):
+        return float("nan")
+    p = INTEGRATOR_ORDER[s.integrator]
+    return float(np.max(np.abs(g - feasibility.g))) * 2**p / (2**p - 1)
+
+
+def margin_decimals(error: float) -> int:
+    """Decimals of a margin in [%] that an integration error ``error`` (fraction)
+    supports: the last digit printed is no finer than the error, at most
+    :data:`MAX_DECIMALS`."""
+    if not math.isfinite(error):  # not estimated (a diverged run)
+        return 2
+    if error <= 0:
+        return MAX_DECIMALS
+    return int(min(MAX_DECIMALS, max(0, math.floor(-math.log10(100 * error)))))
+
+
+def _percent(error: float) -> str:
+    return "unknown" if not math.isfinite(error) else f"{100 * error:.1g} %"
 
 
 def _diverged(rollout: Rollout) -> Margin:

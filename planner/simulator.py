@@ -58,7 +58,9 @@ if TYPE_CHECKING:
     from .backends import Backend
 
 DIVERGENCE_FACTOR = 100.0
-INTEGRATORS = ("rk4", "euler")  # plant integration schemes; the first is the default
+# Plant integration schemes and their order of accuracy in h; the first is the default.
+INTEGRATOR_ORDER = {"rk4": 4, "euler": 1}
+INTEGRATORS = tuple(INTEGRATOR_ORDER)
 
 
 @dataclass(frozen=True)

@@ -60,7 +60,8 @@ def test_json_allows_independent_resimulation(tmp_path):
         robot, task, Gains.create(c["kp"], c["kd"], task.dim, c["null_damping"]), q0, goal,
         order=inp["order"],
         settings=SimulationSettings(rate=c["rate_hz"], substeps=inp["simulation"]["substeps"],
-                                    settle=inp["simulation"]["settle_s"]),
+                                    settle=inp["simulation"]["settle_s"],
+                                    integrator=inp["simulation"]["integrator"]),
     )
     ro = problem.rollout(data["result"]["t_f"], record=True)
     np.testing.assert_allclose(ro.q, data["series"]["q"], atol=1e-9)
