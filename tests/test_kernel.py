@@ -7,6 +7,8 @@ Without a built kernel the compiled tests skip, unless PLANNER_REQUIRE_KERNEL is
 sets it), in which case they fail: the kernel was expected.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -20,7 +22,13 @@ from planner.backends import (
 from planner.controller import Gains
 from planner.exceptions import ConfigError
 from planner.problem import PlanningProblem
-from planner.simulator import EarlyStop, SimulationSettings, simulate, simulate_batch
+from planner.simulator import (
+    INTEGRATORS,
+    EarlyStop,
+    SimulationSettings,
+    simulate,
+    simulate_batch,
+)
 from planner.solve import solve
 
 from .conftest import REQUIRE_KERNEL, needs_kernel, planar3_spec, rotated_base_problem, ur5_problem
@@ -59,13 +67,15 @@ def _ur5_problem():
 
 
 @needs_kernel
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
-def test_full_rollouts_agree(which, request):
+def test_full_rollouts_agree(which, integrator, request):
     p = request.getfixturevalue(which)
     refs = [p.reference(d) for d in (0.45, 0.9, 1.6)]
+    settings = replace(p.settings, integrator=integrator)
 
     def run(backend):
-        return simulate_batch(p.controller, refs, p.q0, p.settings, backend=backend)
+        return simulate_batch(p.controller, refs, p.q0, settings, backend=backend)
 
     for py, cc in zip(*both(run), strict=True):
         assert not py.diverged
@@ -109,13 +119,15 @@ def test_diverging_run_ends_at_the_same_tick(planar3_problem):
 
 
 @needs_kernel
-def test_base_frame_continuous_joint_gravity_null_damping_substeps(urdf_factory):
+@pytest.mark.parametrize("integrator", INTEGRATORS)
+def test_base_frame_continuous_joint_gravity_null_damping_substeps(urdf_factory, integrator):
     problem = rotated_base_problem(urdf_factory, "0 0.6 0.8", substeps=3)
     assert not problem.controller.gravity_free and problem.controller._null
+    settings = replace(problem.settings, integrator=integrator)
 
     def run(backend):
         return simulate(problem.controller, problem.reference(0.6), problem.q0,
-                        problem.settings, backend=backend)
+                        settings, backend=backend)
 
     py, cc = both(run)
     assert not py.diverged
@@ -152,6 +164,7 @@ def test_kernel_parameters_are_named_and_checked(planar3_problem):
         ("task_rows", np.array([0.0, 1.0, 5.0]), "not int64"),
         ("task_rows", np.array([1, 0, 5], dtype=np.int64), "not increasing"),
         ("substeps", 1.5, "not an integer"),
+        ("integrator", 2, "unknown integrator"),
         ("world_base", 1, "not a bool"),
         ("joint_placements", np.ones((2, 12)), "has 24 values, expected 36"),
     ]:
