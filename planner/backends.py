@@ -167,6 +167,8 @@ class PythonBackend(Backend):
         HQ = np.empty((n_max, B, nq))
         HV = np.empty((n_max, B, nv))
         HT = np.empty((n_max, B, nv))
+        HE = np.empty((n_max, B, controller.task.dim))  # task error z_d - z
+        pos = controller.task.position_mask
         watch = _Watch(
             ns - 1,
             np.array([motion_ticks(r.duration, settings.rate) for r in references]),
@@ -186,11 +188,12 @@ class PythonBackend(Backend):
         with np.errstate(all="ignore"):
             for k in range(n_max):
                 if full:
-                    TAU = torque(Q, V, P_d[k], R_d[k])
+                    TAU = torque(Q, V, P_d[k], R_d[k], HE[k])
                     HQ[k], HV[k], HT[k] = Q, V, TAU
                 else:
-                    TAU = torque(Q, V, P_d[k, rows], R_d[k, rows])
-                    HQ[k, rows], HV[k, rows], HT[k, rows] = Q, V, TAU
+                    E = np.empty((rows.size, HE.shape[2]))
+                    TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E)
+                    HQ[k, rows], HV[k, rows], HT[k, rows], HE[k, rows] = Q, V, TAU, E
                 if k == check_at:
                     sl = slice(k0, k + 1)
                     end, diverged, stopped = watch.check(
@@ -200,10 +203,12 @@ class PythonBackend(Backend):
                     for i in np.flatnonzero(done):
                         b, last = rows[i], int(end[i]) + 1
                         goal = pin.SE3(R_d[ns[b] - 1, b], P_d[ns[b] - 1, b])
+                        e = HE[:last, b]
                         out[b] = assemble(
                             robot, references[b], settings, HQ[:last, b].copy(),
                             HV[:last, b].copy(), HT[:last, b].copy(), bool(diverged[i]),
                             bool(stopped[i]), goal, zds[b],
+                            (np.linalg.norm(e[:, pos], axis=1), np.linalg.norm(e[:, ~pos], axis=1)),
                         )
                     if done.any():
                         keep = ~done
@@ -262,10 +267,10 @@ class CompiledBackend(Backend):
             n = settings.n_ticks(reference.duration) + 1
             p_d, R_d, z_d = reference.sample(settings.dt, n)
             end = motion_ticks(reference.duration, settings.rate)
-            qs, vs, taus, diverged, stopped = kernel.run(p_d, R_d, q0, end)
+            qs, vs, taus, e_pos, e_rot, diverged, stopped = kernel.run(p_d, R_d, q0, end)
             goal = pin.SE3(R_d[-1], p_d[-1])
             return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
-                            goal, z_d if record else None)
+                            goal, z_d if record else None, (e_pos, e_rot))
 
         def work(i: int) -> None:
             for b in range(i, len(references), threads):

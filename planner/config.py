@@ -76,6 +76,7 @@ DEFAULTS: dict[str, Any] = {
     "search.stall_generations": 50,
     "search.seed": 1,
     "search.polish_resolution": 1e-4,
+    "search.objective": "arrival",
 }
 
 _SECTIONS = sorted({k.split(".")[0] for k in DEFAULTS})
@@ -399,6 +400,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         stall_generations=_number(spec, "search.stall_generations", int),
         seed=_number(spec, "search.seed", int),
         polish_resolution=_number(spec, "search.polish_resolution"),
+        objective=str(spec["search.objective"]),
     )
     budget.check(settings, search, robot.nq, robot.nv, task.dim)  # before any allocation
     boundary = {}
@@ -420,6 +422,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         arrival=arrival,
         **boundary,
         backend=spec["simulation.backend"],
+        objective=search.objective,
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs, notes, tuning)
 

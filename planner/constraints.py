@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .exceptions import ConfigError
+from .exceptions import ConfigError, option
 from .robot import JointLimits
 from .simulator import Rollout
 
@@ -131,7 +131,13 @@ class Feasibility:
         if not bad:
             return "nothing"
         m = bad[0]
-        where = "" if m.joint == "end_effector" else f"joint '{m.joint}' "
+        if m.quantity in ARRIVAL:
+            return (
+                f"the arrival: the end effector did not arrive within the horizon "
+                f"({m.quantity} {m.peak:.4g} against {m.limit:.4g} at its end, t = "
+                f"{m.time:.3f} s; a longer {option('settle')} horizon may let it arrive)"
+            )
+        where = f"joint '{m.joint}' "
         return f"{where}{m.quantity} ({m.peak:.4g} against {m.limit:.4g} at t = {m.time:.3f} s)"
 
 

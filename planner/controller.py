@@ -196,7 +196,12 @@ class JtPDController:
         return self.batch_torque(*one)[0]
 
     def batch_torque(
-        self, Q: np.ndarray, V: np.ndarray, P_d: np.ndarray, R_d: np.ndarray
+        self,
+        Q: np.ndarray,
+        V: np.ndarray,
+        P_d: np.ndarray,
+        R_d: np.ndarray,
+        error: np.ndarray | None = None,
     ) -> np.ndarray:
         """Eq. 2 for a batch of independent states (lockstep simulation).
 
@@ -209,6 +214,8 @@ class JtPDController:
             V: joint velocities, (B, nv).
             P_d: target positions in the base frame, (B, 3) in [m].
             R_d: target orientations in the base frame, (B, 3, 3).
+            error: if given, (B, m), filled with the task error z_d - z on the controlled
+                rows (in task order) [m, rad].
 
         Returns:
             Torques, (B, nv) in [N·m] or [N].
@@ -245,6 +252,8 @@ class JtPDController:
             E[:, :npos] = (P_d - P)[:, self._pos]
             if npos < dim:
                 E[:, npos:] = rotation_error_batch(R_d, R)[:, self._rot]
+        if error is not None:
+            error[:] = E
         g = self.gains
         F = g.kp * E - g.kd * np.matmul(J, V[:, :, None])[:, :, 0]
         tau = np.matmul(J.transpose(0, 2, 1), F[:, :, None])[:, :, 0]

@@ -1,9 +1,25 @@
-"""Genetic-algorithm search of the minimum feasible motion time (eq. 5-6).
+"""Genetic-algorithm search of the best feasible motion time (eq. 5-6).
 
-One decision variable, T_f in [t_min, t_max]; fitness T_f; one normalised inequality
-constraint g <= 0 per limit (see :mod:`planner.constraints`). pymoo ranks feasible
-individuals by T_f and infeasible ones by their total violation, so the search is
-guided even while no individual is feasible.
+One decision variable, T_f in [t_min, t_max]; one normalised inequality constraint
+g <= 0 per limit (see :mod:`planner.constraints`); the fitness is the objective value
+the evaluator returns for each T_f (:data:`OBJECTIVES`): the arrival time of the
+simulated motion (``arrival``, the default) or T_f itself (``reference``, the paper's
+eq. 5). pymoo ranks feasible individuals by fitness and infeasible ones by their total
+violation, so the search is guided even while no individual is feasible.
+
+The polish after the GA depends on the objective:
+
+- ``reference``: bisection of the bracket between the GA's best feasible T_f and the
+  largest infeasible T_f below it (the fitness is T_f, so the answer is the feasibility
+  boundary);
+- ``arrival``: grid refinement of the bracket around the best feasible T_f (its nearest
+  evaluated neighbours): :data:`REFINE_POINTS` equally spaced T_f inside it are
+  simulated as one batch, the best of all becomes the centre of the next, narrower
+  bracket, until the bracket is ``2 * polish_resolution`` wide. The arrival time need
+  not be monotone in T_f, nor is it smallest at the feasibility boundary (a slower
+  reference can arrive earlier), and it moves in whole controller ticks, so a bisection
+  of the feasibility boundary would answer the wrong question. The refinement is
+  local: the GA chooses the basin; it can only lower the arrival time.
 
 The defaults are the paper's MATLAB settings: population 20, 20 generations, 5 elites
 carried over unchanged, function tolerance 1e-8 over MATLAB's default stall window of 50
@@ -33,7 +49,11 @@ from .exceptions import ConfigError, option
 
 SEED_MAX = 2**32 - 1  # NumPy's legacy seeding, which pymoo uses, takes 32 bits
 
+# Maps motion times T_f [s] to (objective value [s], constraint vector g) per T_f.
 Evaluator = Callable[[Iterable[float]], list[tuple[float, np.ndarray]]]
+OBJECTIVES = ("arrival", "reference")
+REFINE_POINTS = 6  # T_f simulated per round of the arrival polish
+REFINE_ROUNDS = 30  # at most (a bracket shrinks by 2 / 7 per round)
 
 
 @dataclass(frozen=True)
@@ -49,9 +69,10 @@ class GASettings:
         tolerance: change of the best fitness, in [s], below which the run has stalled.
         stall_generations: generations over which the tolerance is measured.
         seed: random seed; the same seed gives the same result.
-        polish_resolution: after the GA, bisect between the best feasible T_f and the
-            largest infeasible T_f below it until they are this close, in [s]; 0 turns
-            the polish off.
+        polish_resolution: after the GA, narrow the bracket of the best T_f (see the
+            module docstring) to this resolution, in [s]; 0 turns the polish off.
+        objective: ``"arrival"`` (the fitness is the arrival time) or ``"reference"``
+            (the fitness is T_f); it chooses the polish.
     """
 
     t_min: float = 0.2
@@ -63,8 +84,14 @@ class GASettings:
     stall_generations: int = 50
     seed: int = 1
     polish_resolution: float = 1e-4
+    objective: str = "arrival"
 
     def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(
+                f"{option('objective')} {self.objective!r}: choose one of "
+                f"{', '.join(OBJECTIVES)}"
+            )
         for name in ("t_min", "t_max"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -101,12 +128,14 @@ class GenerationRecord:
         evaluations: simulations run so far.
         best_duration: best feasible T_f so far in [s], NaN if none yet.
         feasible_share: fraction of this generation's population that is feasible.
+        best_value: its objective value in [s] (arrival time or T_f), NaN if none yet.
     """
 
     generation: int
     evaluations: int
     best_duration: float
     feasible_share: float
+    best_value: float = float("nan")
 
 
 @dataclass
@@ -120,7 +149,11 @@ class SearchResult:
         history: one record per generation.
         evaluated: every (T_f, total violation) simulated, in order.
         ga_best_duration: best feasible T_f of the GA alone, before the polish.
-        polish_steps: bisection steps of the polish.
+        polish_steps: simulations of the polish.
+        values: the objective value in [s] of each entry of ``evaluated``.
+        best_value: objective value of ``best_duration`` in [s].
+        ga_best_value: objective value of ``ga_best_duration`` in [s].
+        objective: what was minimised (:data:`OBJECTIVES`).
     """
 
     best_duration: float
@@ -129,6 +162,10 @@ class SearchResult:
     evaluated: list[tuple[float, float]] = field(default_factory=list)
     ga_best_duration: float = float("nan")
     polish_steps: int = 0
+    values: list[float] = field(default_factory=list)
+    best_value: float = float("nan")
+    ga_best_value: float = float("nan")
+    objective: str = "reference"
 
 
 class EliteSurvival(Survival):
@@ -255,12 +292,18 @@ class _MotionTimeProblem(Problem):
 
     def _evaluate(self, X, out, *args, **kwargs):
         durations = [float(x) for x in X[:, 0]]
-        results = self._evaluator(durations)
-        G = np.array([g for _, g in results])
-        out["F"] = np.array(durations)[:, None]
-        out["G"] = G
-        for d, g in zip(durations, G, strict=True):
-            self._log.append((d, float(np.sum(np.maximum(g, 0.0)))))
+        out["F"], out["G"] = _run(self._evaluator, durations, self._log)
+
+
+def _run(evaluator: Evaluator, durations: list[float], log: list) -> tuple[np.ndarray, np.ndarray]:
+    """Evaluate ``durations``; log (T_f, total violation, value) of each; return the
+    fitness column and the constraint rows."""
+    results = evaluator(durations)
+    F = np.array([float(f) for f, _ in results])
+    G = np.array([g for _, g in results])
+    for d, f, g in zip(durations, F, G, strict=True):
+        log.append((d, float(np.sum(np.maximum(g, 0.0))), float(f)))
+    return F[:, None], G
 
 
 class _History(Callback):
@@ -274,10 +317,12 @@ class _History(Callback):
         pop = algorithm.pop
         feas = pop.get("CV")[:, 0] <= 0.0
         opt = algorithm.opt
-        best = float("nan")
+        best = value = float("nan")
         if opt is not None and len(opt) and opt.get("CV")[0, 0] <= 0.0:
             best = float(opt.get("X")[0, 0])
-        rec = GenerationRecord(algorithm.n_gen, len(self._log), best, float(np.mean(feas)))
+            value = float(opt.get("F")[0, 0])
+        rec = GenerationRecord(algorithm.n_gen, len(self._log), best, float(np.mean(feas)),
+                               value)
         self.records.append(rec)
         if self._progress is not None:
             self._progress(rec)
@@ -323,20 +368,30 @@ def search(
         verbose=False,
         save_history=False,
     )
+    def outcome(best: float, feasible: bool, ga_best: float = float("nan"), steps: int = 0):
+        values = {d: f for d, _, f in log}
+        return SearchResult(
+            best, feasible, history.records, [(d, cv) for d, cv, _ in log], ga_best, steps,
+            [f for _, _, f in log], values[best], values.get(ga_best, float("nan")),
+            settings.objective,
+        )
+
     if res.X is None:
-        best = min(log, key=lambda e: (e[1], e[0]))[0]
-        return SearchResult(best, False, history.records, log, float("nan"))
+        return outcome(min(log, key=lambda e: (e[1], e[0]))[0], False)
     ga_best = float(np.atleast_1d(res.X)[0])
-    best, steps = _polish(ga_best, log, evaluator, settings.polish_resolution)
-    return SearchResult(best, True, history.records, log, ga_best, steps)
+    polish = _bisect if settings.objective == "reference" else _refine
+    best, steps = polish(ga_best, log, evaluator, settings)
+    return outcome(best, True, ga_best, steps)
 
 
-def _polish(
-    best: float, log: list[tuple[float, float]], evaluator: Evaluator, resolution: float
+def _bisect(
+    best: float, log: list[tuple[float, float, float]], evaluator: Evaluator,
+    settings: GASettings,
 ) -> tuple[float, int]:
     """Bisect the bracket between ``best`` (feasible) and the largest infeasible T_f below
     it. The answer is always a simulated, feasible T_f no larger than ``best``."""
-    below = [d for d, cv in log if cv > 0.0 and d < best]
+    resolution = settings.polish_resolution
+    below = [d for d, cv, _ in log if cv > 0.0 and d < best]
     if resolution <= 0 or not below:
         return best, 0
     lo, hi, steps = max(below), best, 0
@@ -344,12 +399,40 @@ def _polish(
         mid = 0.5 * (lo + hi)
         if not lo < mid < hi:  # neighbouring floats: the bracket cannot shrink further
             break
-        ((_, g),) = evaluator([mid])
-        cv = float(np.sum(np.maximum(g, 0.0)))
-        log.append((mid, cv))
-        if cv > 0.0:
+        _run(evaluator, [mid], log)
+        if log[-1][1] > 0.0:
             lo = mid
         else:
             hi = mid
         steps += 1
     return hi, steps
+
+
+def _refine(
+    best: float, log: list[tuple[float, float, float]], evaluator: Evaluator,
+    settings: GASettings,
+) -> tuple[float, int]:
+    """Grid refinement of the bracket around the best feasible T_f (module docstring).
+    The answer is a simulated, feasible T_f whose objective value is no larger than that
+    of ``best``."""
+    resolution = settings.polish_resolution
+    if resolution <= 0:
+        return best, 0
+    steps = 0
+    for _ in range(REFINE_ROUNDS):
+        feasible = {d: f for d, cv, f in log if cv <= 0.0}
+        best = min(feasible, key=lambda d: (feasible[d], d))
+        xs = sorted({d for d, _, _ in log} | {settings.t_min, settings.t_max})
+        i = xs.index(best)
+        lo, hi = xs[max(i - 1, 0)], xs[min(i + 1, len(xs) - 1)]
+        if hi - lo <= 2.0 * resolution:
+            break
+        grid = lo + (hi - lo) * np.arange(1, REFINE_POINTS + 1) / (REFINE_POINTS + 1)
+        seen = {d for d, _, _ in log}
+        new = [float(t) for t in grid if float(t) not in seen]
+        if not new:
+            break
+        _run(evaluator, new, log)
+        steps += len(new)
+    feasible = {d: f for d, cv, f in log if cv <= 0.0}
+    return min(feasible, key=lambda d: (feasible[d], d)), steps

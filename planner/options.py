@@ -119,7 +119,8 @@ OPTIONS: tuple[Option, ...] = (
     Option("substeps", "simulation.substeps", CONTROL,
            "integrator steps per controller period", "int", "N"),
     Option("settle", "simulation.settle", CONTROL,
-           "time simulated after T_f with the goal held [s]", "float", "S"),
+           "horizon simulated after T_f with the goal held [s]; the motion must arrive "
+           "within it", "float", "S"),
     Option("pos_tol", "arrival.position", CONTROL, "arrival position tolerance [m]", "float",
            "M"),
     Option("rot_tol", "arrival.orientation", CONTROL, "arrival orientation tolerance [rad]",
@@ -130,6 +131,11 @@ OPTIONS: tuple[Option, ...] = (
            "rollout simulation: the compiled kernel if built (auto), the Python path, or "
            "the compiled kernel or an error (see docs/performance.md)", "choice", None,
            ("auto", "python", "compiled")),
+    Option("objective", "search.objective", SEARCH,
+           "what is minimised: arrival, the time until the end effector is within the "
+           "arrival tolerances with every joint at rest for good; reference, the reference "
+           "duration T_f (the paper's). T_f is the searched variable in both", "choice",
+           None, ("arrival", "reference")),
     Option("t_min", "search.t_min", SEARCH, "lower bound of T_f [s]", "float", "S"),
     Option("t_max", "search.t_max", SEARCH, "upper bound of T_f [s]", "float", "S"),
     Option("population", "search.population", SEARCH, "population size", "int", "N"),
@@ -139,7 +145,8 @@ OPTIONS: tuple[Option, ...] = (
            "S"),
     Option("seed", "search.seed", SEARCH, "random seed", "int", "N"),
     Option("polish_resolution", "search.polish_resolution", SEARCH,
-           "bisect the GA's last bracket down to this width [s]; 0 = pure GA", "float", "S"),
+           "narrow the GA's best bracket down to this width [s] (bisection for reference, "
+           "grid refinement for arrival); 0 = pure GA", "float", "S"),
     Option("workers", None, SEARCH,
            "processes evaluating the population in parallel (default: one per core; with "
            "the compiled kernel one process, whose rollouts already run on one thread per "

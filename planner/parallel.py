@@ -90,7 +90,7 @@ def _init_worker(spec: dict[str, Any] | None, q0: np.ndarray, goal: np.ndarray) 
 
 def _evaluate_chunk(durations: list[float]):
     """Worker side: evaluate in lockstep; return each evaluation, plus the rollout of
-    the chunk's motion time that became this worker's shortest feasible one."""
+    the chunk's motion time that became this worker's best feasible one."""
     problem = _PLAN.problem
     evaluations = problem.evaluate_many(durations, lockstep=True)
     out = []
@@ -191,7 +191,7 @@ class ProcessEvaluator:
                 for ev, rollout in result:
                     problem.adopt(ev, rollout)
         evaluations = problem.evaluate_many(keys)
-        return [(k, ev.feasibility.g) for k, ev in zip(keys, evaluations, strict=True)]
+        return [(ev.value, ev.feasibility.g) for ev in evaluations]
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
         """``fn`` on each item in the workers, results in order (``fn`` is a top-level

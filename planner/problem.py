@@ -2,7 +2,7 @@
 
 Each motion time is simulated at most once per problem: :meth:`PlanningProblem.evaluate`
 and :meth:`PlanningProblem.evaluate_many` cache the verdict per T_f, and the rollout of
-the shortest feasible T_f seen so far is kept, so that recording the chosen plan
+the best feasible T_f seen so far is kept, so that recording the chosen plan
 (:meth:`PlanningProblem.rollout` with ``record=True``) does not simulate it again.
 
 Evaluations for the search stop a run early once a limit violation is certain (see
@@ -12,6 +12,11 @@ constraints, which can only be judged at the end, are reported as 0 (not judged,
 violation counted). Feasible runs are always simulated in full, so early stopping never
 changes which T_f are feasible; it only lowers the total violation of some infeasible
 ones by what the skipped settle phase would have added.
+
+Every evaluation also carries the run's arrival time (:func:`planner.tracking.arrival_time`,
+from the error norms the rollout stores) and its objective value: the arrival time
+(``objective = "arrival"``) or T_f itself (``"reference"``). "Best" means the feasible
+evaluation with the smallest objective value (ties: the smaller T_f).
 """
 
 from __future__ import annotations
@@ -25,6 +30,8 @@ import pinocchio as pin
 from .backends import Backend, resolve_backend
 from .constraints import ARRIVAL, ArrivalTolerance, ConstraintLayout, Feasibility, evaluate
 from .controller import Gains, JtPDController
+from .exceptions import ConfigError
+from .optimizer import OBJECTIVES
 from .reference import PoseReference
 from .robot import RobotModel
 from .simulator import (
@@ -36,6 +43,7 @@ from .simulator import (
     task_coordinates,
 )
 from .task_space import TaskSpace
+from .tracking import arrival_time
 
 
 @dataclass
@@ -47,11 +55,22 @@ class Evaluation:
         feasibility: limit and arrival checks of the simulated motion.
         early_stop: the run was stopped at a certain limit violation; arrival was not
             judged (its constraints read 0).
+        arrival_time: [s] from the start, None if not arrived within the horizon (or
+            not judged).
+        value: the objective value in [s]: the arrival time or T_f (see
+            :attr:`PlanningProblem.objective`); the end of the horizon when the run did
+            not arrive (it is infeasible then).
     """
 
     duration: float
     feasibility: Feasibility
     early_stop: bool = False
+    arrival_time: float | None = None
+    value: float = float("nan")
+
+    def __post_init__(self) -> None:
+        if self.value != self.value:  # NaN: not given, the reference objective
+            self.value = self.duration
 
     @property
     def feasible(self) -> bool:
@@ -77,6 +96,8 @@ class PlanningProblem:
             :class:`~planner.backends.Backend`; resolved at construction
             (:func:`~planner.backends.resolve_backend`) into the backend object every
             rollout of this problem uses (``problem.backend.name``).
+        objective: what a candidate T_f is worth: ``"arrival"``, its arrival time
+            (the time the robot needs), or ``"reference"``, T_f itself (the paper's).
     """
 
     robot: RobotModel
@@ -92,8 +113,13 @@ class PlanningProblem:
     a0: Sequence[float] | None = None
     af: Sequence[float] | None = None
     backend: str | Backend = "auto"
+    objective: str = "arrival"
 
     def __post_init__(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(
+                f"objective {self.objective!r}: choose one of {', '.join(OBJECTIVES)}"
+            )
         self.start = self.robot.frame_pose(self.q0)
         self.controller = JtPDController(self.robot, self.task, self.gains)
         self.backend = resolve_backend(self.backend, self.controller)
@@ -101,6 +127,7 @@ class PlanningProblem:
         self._cache: dict[float, Evaluation] = {}
         self._stop = EarlyStop.from_robot(self.robot)
         self._best: tuple[float, Rollout] | None = None
+        self._best_key: tuple[float, float] = (float("inf"), float("inf"))
 
     def reference(self, duration: float) -> PoseReference:
         """The polynomial reference for motion time ``duration`` in [s]."""
@@ -119,7 +146,7 @@ class PlanningProblem:
     def rollout(self, duration: float, record: bool = False) -> Rollout:
         """Simulate the closed loop for motion time ``duration`` in [s] (in full).
 
-        The shortest feasible T_f evaluated so far is not simulated again: its stored
+        The best feasible T_f evaluated so far is not simulated again: its stored
         rollout is returned, with the task coordinates added when ``record`` is set.
         """
         key = float(duration)
@@ -177,15 +204,28 @@ class PlanningProblem:
             backend=self.backend,
         )
         for key, ro in zip(new, rollouts, strict=True):
-            self.adopt(Evaluation(key, self.check(ro), bool(ro.extra.get("early_stop"))), ro)
+            self.adopt(self.judge(key, ro), ro)
         return [self._cache[k] for k in keys]
+
+    def judge(self, duration: float, rollout: Rollout) -> Evaluation:
+        """The evaluation of a rollout for motion time ``duration`` in [s]."""
+        feasibility = self.check(rollout)
+        arrived = arrival_time(self, rollout)
+        if self.objective == "reference":
+            value = float(duration)
+        elif arrived is not None:
+            value = arrived
+        else:  # not arrived (infeasible): the end of the horizon
+            value = float(duration) + self.settings.settle
+        return Evaluation(float(duration), feasibility, bool(rollout.extra.get("early_stop")),
+                          arrived, value)
 
     def adopt(self, evaluation: Evaluation, rollout: Rollout | None = None) -> bool:
         """Record an evaluation (for example one made in another process).
 
         Args:
             evaluation: the verdict for its duration.
-            rollout: its rollout, kept if it is the shortest feasible one so far.
+            rollout: its rollout, kept if it is the best feasible one so far.
 
         Returns:
             True when ``rollout`` was kept.
@@ -193,8 +233,10 @@ class PlanningProblem:
         self._cache.setdefault(evaluation.duration, evaluation)
         if rollout is None or not evaluation.feasible:
             return False
-        if self._best is None or evaluation.duration < self._best[0]:
+        key = (evaluation.value, evaluation.duration)
+        if self._best is None or key < self._best_key:
             self._best = (evaluation.duration, rollout)
+            self._best_key = key
             return True
         return False
 
@@ -204,11 +246,11 @@ class PlanningProblem:
 
     @property
     def best_rollout(self) -> Rollout | None:
-        """Rollout of the shortest feasible T_f seen so far (None before any)."""
+        """Rollout of the best feasible evaluation so far (None before any)."""
         return None if self._best is None else self._best[1]
 
     def is_best(self, duration: float) -> bool:
-        """True when ``duration`` is the shortest feasible T_f seen so far."""
+        """True when ``duration`` is the best feasible T_f seen so far."""
         return self._best is not None and self._best[0] == float(duration)
 
     @property

@@ -21,7 +21,7 @@ from .tracking import Tracking, measure
 from .trajectory import ORDER_NAMES
 
 SCHEMA = "cl-planner/plan-result"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: t_f is the T_f of the best objective (arrival by default)
 
 
 @dataclass
@@ -32,7 +32,9 @@ class PlanResult:
     t_k = k / rate, from 0 to T_f + settle (fewer after a divergence).
 
     Attributes:
-        t_f: best motion time T_f in [s] (the reference's duration).
+        t_f: the chosen motion time T_f in [s] (the reference's duration): the one with
+            the earliest arrival (objective ``arrival``) or the shortest feasible one
+            (objective ``reference``).
         feasible: every limit and arrival constraint holds on the simulated motion.
         active: the tightest constraint.
         margins: every constraint's margin, peak, limit and time.
@@ -164,9 +166,11 @@ class PlanResult:
             f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
             f"components {', '.join(p.task.components)}, {order} reference"
         )
+        objective = p.objective
         lines.append(
-            f"T_f = {self.t_f:.6f} s  ({status}; {self.search.polish_steps} polish "
-            f"steps after GA best {self.search.ga_best_duration:.6f} s)"
+            f"T_f = {self.t_f:.6f} s  ({status}; objective {objective}; "
+            f"{self.search.polish_steps} polish simulations after GA best T_f "
+            f"{self.search.ga_best_duration:.6f} s)"
         )
         a = self.active
         lines.append(
@@ -175,9 +179,15 @@ class PlanResult:
         )
         tr = self.tracking
         if tr.arrival_time is None:
-            arrival = "not arrived within the simulated horizon"
+            arrival = (
+                f"did not arrive within the horizon (T_f + {p.settings.settle:g} s "
+                f"= {self.t[-1]:.3f} s)"
+            )
         else:
-            arrival = f"{tr.arrival_time:.3f} s (T_f {tr.arrival_time - self.t_f:+.3f} s)"
+            minimised = "minimised; " if objective == "arrival" else ""
+            arrival = (
+                f"{tr.arrival_time:.3f} s ({minimised}T_f {tr.arrival_time - self.t_f:+.3f} s)"
+            )
         over = ", ".join(
             f"{c} {100 * v:.2f} %" for c, v in tr.overshoot.items() if math.isfinite(v)
         )
@@ -207,7 +217,8 @@ class PlanResult:
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
-        """The full result as plain data (schema ``cl-planner/plan-result`` v1)."""
+        """The full result as plain data (schema ``cl-planner/plan-result``, version
+        :data:`SCHEMA_VERSION`)."""
         p = self.plan.problem
         robot, task = p.robot, p.task
         coeffs = p.reference(self.t_f).coefficients()
@@ -268,6 +279,7 @@ class PlanResult:
             },
             "result": {
                 "feasible": self.is_feasible(),
+                "objective": p.objective,
                 "t_f": self.t_f,
                 "ga_t_f": _num(self.search.ga_best_duration),
                 "polish_steps": self.search.polish_steps,
@@ -293,6 +305,7 @@ class PlanResult:
                     "generation": h.generation,
                     "evaluations": h.evaluations,
                     "best_t_f": _num(h.best_duration),
+                    "best_objective": _num(h.best_value),
                     "feasible_share": h.feasible_share,
                 }
                 for h in self.search.history

@@ -89,6 +89,12 @@ class Rollout:
             [t_k, t_k+1).
         z: measured controlled coordinates, (N+1, m), or None if not recorded.
         z_d: reference controlled coordinates, (N+1, m), or None if not recorded.
+        e_pos: norm of the task error z_d - z over the controlled position components
+            at every tick in [m], (N+1,); from tick :attr:`motion_end` on the reference
+            holds the goal, so it is the distance to the goal (None if not computed).
+        e_rot: the same over the controlled orientation components in [rad] (zeros
+            when none is controlled).
+        motion_end: first tick at or after T_f (:func:`motion_ticks`).
         duration: motion time T_f in [s].
         diverged: True if the state became non-finite or blew up.
         final_position_error: [m] at the last tick.
@@ -106,6 +112,9 @@ class Rollout:
     z: np.ndarray | None = None
     z_d: np.ndarray | None = None
     extra: dict = field(default_factory=dict)
+    e_pos: np.ndarray | None = None
+    e_rot: np.ndarray | None = None
+    motion_end: int = 0
 
     @property
     def n_samples(self) -> int:
@@ -177,6 +186,7 @@ def assemble(
     stopped: bool,
     goal: pin.SE3,
     z_d: np.ndarray | None,
+    errors: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Rollout:
     """The :class:`Rollout` of one run from its samples (what every backend returns).
 
@@ -191,6 +201,8 @@ def assemble(
         stopped: the run was stopped early (:class:`EarlyStop`).
         goal: the last reference pose (the arrival target).
         z_d: the reference task coordinates at every tick when recording, else None.
+        errors: the task error norms (position [m], orientation [rad]) per simulated
+            tick, (N,) each, or None.
     """
     last = len(qs)
     dofs = robot.dofs_from_q(qs)
@@ -214,6 +226,9 @@ def assemble(
         z=task_coordinates(robot, reference.task, qs) if record else None,
         z_d=z_d[:last] if record else None,
         extra={"early_stop": True} if stopped else {},
+        e_pos=None if errors is None else errors[0][:last],
+        e_rot=None if errors is None else errors[1][:last],
+        motion_end=motion_ticks(reference.duration, settings.rate),
     )
 
 

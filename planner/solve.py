@@ -20,13 +20,13 @@ from .result import PlanResult
 
 def serial_evaluator(plan: Plan) -> Evaluator:
     """Evaluate candidates in this process: a generation's new motion times in lockstep,
-    each simulated once (cached)."""
+    each simulated once (cached); each gives its objective value and constraints."""
     problem = plan.problem
 
     def evaluate(durations):
         durations = list(durations)
         evaluations = problem.evaluate_many(durations)
-        return [(d, ev.feasibility.g) for d, ev in zip(durations, evaluations, strict=True)]
+        return [(ev.value, ev.feasibility.g) for ev in evaluations]
 
     return evaluate
 

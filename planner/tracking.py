@@ -4,6 +4,10 @@ Arrival time: the first controller tick from which the end effector stays within
 arrival tolerances of the goal (position [m], orientation [rad] over the controlled
 components) with every joint at rest (``max |q_dot| <=`` the rest tolerance) until the
 end of the simulated horizon. None when the last tick is not arrived.
+:func:`measure` computes it from the forward kinematics of every tick (the oracle);
+:func:`arrival_time` from the error norms the rollout stored at every tick (cheap,
+for every candidate of the search), with forward kinematics only for the ticks before
+the reference ends that are arrived.
 
 Overshoot, two readings of the paper's "độ quá điều chỉnh" (it does not define it):
 
@@ -43,6 +47,46 @@ def arrival_index(
         return None
     bad = np.flatnonzero(~ok)
     return 0 if bad.size == 0 else int(bad[-1]) + 1
+
+
+def arrival_time(problem, rollout) -> float | None:
+    """Arrival time in [s] of a rollout of ``problem`` from its stored error norms.
+
+    From the tick the reference ends (:attr:`~planner.simulator.Rollout.motion_end`)
+    the reference holds the goal, so the stored task error norms (``e_pos``, ``e_rot``)
+    are the errors to the goal. Ticks before it are judged with forward kinematics,
+    walking back from the end of the motion only while they are arrived (usually one).
+    The same tick as :func:`measure` (to rounding of the error norms).
+
+    Returns:
+        None when the run diverged, was stopped early, or is not arrived at its last
+        tick (did not arrive within the horizon).
+    """
+    n = rollout.n_samples
+    if rollout.diverged or rollout.extra.get("early_stop") or n == 0:
+        return None
+    if rollout.e_pos is None:
+        return measure(problem, rollout).arrival_time
+    tol = problem.arrival
+    speed = np.abs(rollout.v).max(axis=1)
+    m = min(max(rollout.motion_end, 0), n - 1)
+    ok = (rollout.e_pos[m:] <= tol.position) & (rollout.e_rot[m:] <= tol.orientation)
+    ok &= speed[m:] <= tol.velocity
+    if not ok[-1]:
+        return None
+    bad = np.flatnonzero(~ok)
+    if bad.size:
+        return float(rollout.t[m + int(bad[-1]) + 1])
+    robot, task = problem.robot, problem.task
+    has_rot = bool(np.any(~task.position_mask))
+    k = m
+    while k > 0 and speed[k - 1] <= tol.velocity:
+        e_p, e_r = task.split_error(robot.frame_pose(robot.q_from_dofs(rollout.q[k - 1])),
+                                    problem.goal)
+        if e_p > tol.position or (has_rot and e_r > tol.orientation):
+            break
+        k -= 1
+    return float(rollout.t[k])
 
 
 def component_overshoot(z: np.ndarray, z0: np.ndarray, zf: np.ndarray) -> np.ndarray:

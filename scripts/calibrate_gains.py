@@ -26,6 +26,19 @@ feasible window narrower than the scan step can be missed (as it can by the GA).
 Outer loop: Nelder-Mead on the logarithms of the gains, minimising the sum of squared
 relative residuals (T_f / T_paper - 1) of the two orders.
 
+The paper's third number (``--overshoot component|path``): the end effector's tracking
+"with an overshoot of 2.56 %". At each order's minimum T_f the motion is simulated once
+more with recording and its overshoot measured (:mod:`planner.tracking`): ``component``,
+the largest excursion of x, y or theta past its goal over its travel; ``path``, the
+largest progress past the end of the straight x-y line. The fitted number is the larger
+of the two orders' (the paper gives one number for both figures). The cost is then the
+sum of squared residuals each divided by its acceptance band: 1 % for either T_f and
+0.5 percentage points for the overshoot, so a cost below 1 meets all three. A gain set
+whose active constraint is not joint 1's torque (as in the paper's result) costs 10 more.
+
+``--grid`` measures a grid of gain sets (no fit) and writes them with ``--json``: the
+evidence of the trade-off between the three residuals.
+
 ``--verify`` then runs the real GA search (``planner.solve``, the paper's GA settings)
 for both orders with the fitted gains and reports its T_f next to the scan's.
 
@@ -33,6 +46,8 @@ Examples::
 
     python scripts/calibrate_gains.py                       # the fit (about 4 min)
     python scripts/calibrate_gains.py --gains 5000 380 500 38 --verify   # check only
+    python scripts/calibrate_gains.py --free-theta --overshoot component \
+        --start 5000 380 500 38 --t-lo-factor 0.7          # four gains, three targets
 """
 
 from __future__ import annotations
@@ -52,10 +67,23 @@ from scipy.optimize import minimize
 from planner import config
 from planner.problem import PlanningProblem
 from planner.solve import solve
+from planner.tracking import measure as measure_tracking
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF = ROOT / "urdf" / "planar3.urdf"
 PAPER_T = {3: 1.290893, 5: 1.610158}
+PAPER_OVERSHOOT = 0.0256  # fraction: "độ quá điều chỉnh 2,56 %"
+BAND_T = 0.01  # acceptance band of each T_f residual (relative)
+BAND_OVERSHOOT = 0.005  # acceptance band of the overshoot (fraction, 0.5 points)
+ACTIVE = "joint1 effort"
+
+
+def overshoots(problem: PlanningProblem, t_f: float) -> dict[str, float]:
+    """Both readings of the overshoot of the motion at ``t_f`` [s] (fractions): the
+    largest per-component excursion past the goal, and the progress past the path's end."""
+    tr = measure_tracking(problem, problem.rollout(round(t_f, 9), record=True))
+    comp = [v for v in tr.overshoot.values() if np.isfinite(v)]
+    return {"component": float(max(comp)), "path": float(tr.path_overshoot)}
 
 
 @dataclass
@@ -155,26 +183,70 @@ class Objective:
                 self.args.scan_step,
                 self.args.resolution,
             )
-            out["t_f"][order] = res.t_f
-            out["residual"][order] = res.t_f / PAPER_T[order] - 1.0
+            out["t_f"][order] = res.duration
+            out["residual"][order] = res.duration / PAPER_T[order] - 1.0
             out["evaluations"] += res.evaluations
-            if np.isfinite(res.t_f):
-                active = problem.evaluate(round(res.t_f, 9)).feasibility.active
+            if np.isfinite(res.duration):
+                active = problem.evaluate(round(res.duration, 9)).feasibility.active
                 out.setdefault("active", {})[order] = f"{active.joint} {active.quantity}"
+                out.setdefault("overshoot", {})[order] = overshoots(problem, res.duration)
         return out
 
-    def __call__(self, x: np.ndarray) -> float:
-        m = self.measure(self.gains(x))
+    def cost(self, m: dict[str, Any]) -> float:
+        """The fit's cost of a measured gain set (see the module docstring)."""
         r = np.array(list(m["residual"].values()))
-        cost = float(np.sum(np.minimum(r, 1.0) ** 2)) if np.all(np.isfinite(r)) else 10.0
+        if not np.all(np.isfinite(r)):
+            return 1e3
+        if self.args.overshoot is None:
+            return float(np.sum(np.minimum(r, 1.0) ** 2))
+        over = max(o[self.args.overshoot] for o in m["overshoot"].values())
+        m["overshoot_fit"] = over
+        c = float(np.sum((np.minimum(r, 1.0) / BAND_T) ** 2))
+        c += ((over - PAPER_OVERSHOOT) / BAND_OVERSHOOT) ** 2
+        if any(a != ACTIVE for a in m["active"].values()):
+            c += 10.0
+        return c
+
+    def __call__(self, x: np.ndarray) -> float:
+        return self.record(self.gains(x))
+
+    def record(self, gains: Sequence[float]) -> float:
+        """Measure ``gains``, log and print them; return their cost."""
+        m = self.measure(gains)
+        cost = self.cost(m)
         m["cost"] = cost
         self.log.append(m)
         shown = " ".join(f"{g:8.2f}" for g in m["gains"])
         tf = " ".join(
             f"{o}: {t:.4f} ({100 * m['residual'][o]:+.2f} %)" for o, t in m["t_f"].items()
         )
-        print(f"[{len(self.log):3d}] gains {shown} | {tf} | cost {cost:.3e}", flush=True)
+        over = " ".join(
+            f"{o}: {100 * v['component']:.2f}/{100 * v['path']:.2f} %"
+            for o, v in m.get("overshoot", {}).items()
+        )
+        print(f"[{len(self.log):3d}] gains {shown} | {tf} | overshoot comp/path {over} | "
+              f"cost {cost:.3e}", flush=True)
+        if self.args.json is not None:  # the log so far, so that a long run can be read
+            self.args.json.write_text(json.dumps({"log": self.log}, indent=1, default=str))
         return cost
+
+
+def grid_gains(spec: Sequence[float]) -> list[list[float]]:
+    """Gain sets of ``--grid``: every combination of four lists, Kp_xy [N/m], lag time
+    Kd_xy / Kp_xy [s], Kp_theta [N·m/rad] and lag time Kd_theta / Kp_theta [s], which the
+    command line separates with 'x' (read as NaN)."""
+    parts: list[list[float]] = [[]]
+    for v in spec:
+        if np.isnan(v):
+            parts.append([])
+        else:
+            parts[-1].append(float(v))
+    if len(parts) != 4 or not all(parts):
+        raise SystemExit("--grid needs KP_XY... x LAG_XY... x KP_TH... x LAG_TH...")
+    return [
+        [kp, lag * kp, kp_th, lag_th * kp_th]
+        for kp in parts[0] for lag in parts[1] for kp_th in parts[2] for lag_th in parts[3]
+    ]
 
 
 def verify(gains: Sequence[float], extra: Mapping[str, Any]) -> dict[int, dict[str, Any]]:
@@ -217,6 +289,13 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--config", type=Path, help="extra settings (TOML, e.g. arrival/settle)")
     p.add_argument("--orders", nargs="+", type=int, default=[3, 5], choices=[3, 5])
     p.add_argument("--t-lo", type=float, default=0.2, help="scan start [s] (GA t_min)")
+    p.add_argument("--t-lo-factor", type=float,
+                   help="scan start as a multiple of the paper's T_f (instead of --t-lo)")
+    p.add_argument("--overshoot", choices=("component", "path"),
+                   help="also fit the paper's 2.56 %% overshoot, in this reading")
+    p.add_argument("--grid", nargs="+", type=float, metavar="LIST",
+                   help="measure a grid instead of fitting: KP_XY values x lag times "
+                   "KD_XY/KP_XY [s] x KP_TH values x lag times KD_TH/KP_TH [s]")
     p.add_argument("--t-hi-factor", type=float, default=2.0,
                    help="scan end as a multiple of the paper's T_f")
     p.add_argument("--scan-step", type=float, default=0.02, help="scan step [s]")
@@ -229,6 +308,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = ["nan" if a == "x" else a for a in argv]
     args = parse_args(argv)
     extra: dict[str, Any] = {}
     if args.config is not None:
@@ -240,9 +321,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     objective = Objective(args, extra)
     t0 = time.perf_counter()
     if args.gains is not None:
-        objective.log.append({**objective.measure(args.gains), "cost": float("nan")})
-        r = np.array(list(objective.log[-1]["residual"].values()))
-        objective.log[-1]["cost"] = float(np.sum(r**2))
+        m = objective.measure(args.gains)
+        objective.log.append({**m, "cost": objective.cost(m)})
+    elif args.grid is not None:
+        for gains in grid_gains(args.grid):
+            objective.record(gains)
     else:
         n = 4 if args.free_theta else 2
         if len(args.start) != n:
@@ -266,7 +349,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     for order, t in best["t_f"].items():
         print(
             f"  order {order}: scan T_f = {t:.6f} s, paper {PAPER_T[order]:.6f} s, "
-            f"residual {100 * best['residual'][order]:+.3f} %, active {best['active'][order]}"
+            f"residual {100 * best['residual'][order]:+.3f} %, active "
+            f"{best.get('active', {}).get(order)}, overshoot "
+            f"{best.get('overshoot', {}).get(order)}"
         )
     print(f"  cost {best['cost']:.3e}, {len(objective.log)} gain sets, "
           f"{time.perf_counter() - t0:.0f} s")

@@ -42,7 +42,8 @@ def assert_close(py, cc, rtol=1e-9):
     assert cc.n_samples == py.n_samples
     assert cc.diverged == py.diverged
     assert cc.extra.get("early_stop") == py.extra.get("early_stop")
-    for name in ("q", "v", "tau"):
+    assert cc.motion_end == py.motion_end
+    for name in ("q", "v", "tau", "e_pos", "e_rot"):
         a, b = getattr(py, name), getattr(cc, name)
         scale = np.abs(a).max() if np.isfinite(a).all() else 1.0
         np.testing.assert_allclose(b, a, rtol=0, atol=rtol * max(scale, 1e-300), err_msg=name)

@@ -8,7 +8,17 @@ import numpy as np
 import pytest
 
 import planner
-from planner.tracking import arrival_index, component_overshoot, path_overshoot
+from planner import config
+from planner.simulator import Rollout
+from planner.tracking import (
+    arrival_index,
+    arrival_time,
+    component_overshoot,
+    measure,
+    path_overshoot,
+)
+
+from .conftest import planar3_spec
 
 TOL = (0.005, 0.01, 0.05)
 
@@ -55,3 +65,51 @@ def test_the_plan_reports_an_arrival_inside_the_horizon():
     d = r.to_dict()["result"]
     assert d["arrival_time"] == r.arrival_time and set(d["overshoot"]) == {"x", "y", "rz"}
     assert "arrival: " in r.summary()
+
+
+@pytest.fixture(scope="module")
+def plan3():
+    return config.build(planar3_spec(**{"task.order": 5}))
+
+
+def _series(plan, e_pos, speed, at_goal_from, motion_end):
+    """A hand-made rollout of 8 ticks at 1 kHz: the arm at its start configuration up to
+    tick ``at_goal_from``, at the goal configuration after; stored error norms (valid from
+    ``motion_end`` on) and joint speeds as given."""
+    n = len(e_pos)
+    q = np.array([plan.q0_dofs if k < at_goal_from else plan.goal_q_dofs for k in range(n)])
+    v = np.zeros((n, 3))
+    v[:, 1] = speed
+    return Rollout(t=np.arange(n) * 1e-3, q=q, v=v, tau=np.zeros((n, 3)), duration=0.005,
+                   e_pos=np.asarray(e_pos, dtype=float), e_rot=np.zeros(n),
+                   motion_end=motion_end)
+
+
+def test_arrival_time_from_the_stored_errors_checked_by_hand(plan3):
+    p = plan3.problem
+    slow = [1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    # the reference ends at tick 5; tick 6 is 6 mm off: arrived for good from tick 7
+    ro = _series(plan3, [9, 9, 9, 9, 9, 0.001, 0.006, 0.001], slow, 2, 5)
+    assert arrival_time(p, ro) == pytest.approx(0.007)
+    # the last tick is off: not arrived within the horizon
+    ro = _series(plan3, [9, 9, 9, 9, 9, 0.001, 0.001, 0.006], slow, 2, 5)
+    assert arrival_time(p, ro) is None
+    # arrived from the end of the motion on: the ticks before it are judged by forward
+    # kinematics (the stored 9 m are errors to the moving reference, not to the goal):
+    # at the goal configuration from tick 2, at rest from tick 2 -> tick 2
+    ro = _series(plan3, [9, 9, 9, 9, 9, 0.001, 0.001, 0.001], slow, 2, 5)
+    assert arrival_time(p, ro) == pytest.approx(0.002)
+    # ... but moving at tick 3 -> tick 4
+    ro = _series(plan3, [9, 9, 9, 9, 9, 0.001, 0.001, 0.001],
+                 [1.0, 1.0, 0.0, 0.2, 0.0, 0.0, 0.0, 0.0], 2, 5)
+    assert arrival_time(p, ro) == pytest.approx(0.004)
+    # the oracle (forward kinematics at every tick) agrees where the errors are real
+    assert measure(p, ro).arrival_time == pytest.approx(0.004)
+
+
+def test_arrival_time_of_every_candidate_is_the_oracle_s(plan3, backend):
+    p = config.build(planar3_spec(**{"task.order": 5, "simulation.backend": backend})).problem
+    for t_f in (0.9, 1.6, 2.4):
+        ro = p.rollout(t_f)
+        assert arrival_time(p, ro) == measure(p, ro).arrival_time
+    assert arrival_time(p, p.rollout(1.6)) is not None

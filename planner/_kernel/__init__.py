@@ -205,10 +205,13 @@ class Kernel:
             motion_end: first tick at or after the end of the reference motion.
 
         Returns:
-            (q, v, tau) over the simulated ticks, diverged, early-stopped.
+            (q, v, tau, e_pos, e_rot) over the simulated ticks, diverged, early-stopped;
+            e_pos and e_rot are the norms of the task error z_d - z over the controlled
+            position rows [m] and orientation rows [rad] at each tick.
         """
         n = len(p_d)
         Q, V, T = np.empty((n, self.nq)), np.empty((n, self.nv)), np.empty((n, self.nv))
+        EP, ER = np.empty(n), np.empty(n)
         end, diverged, stopped = _module.run(self.handle, {
             "p_d": np.ascontiguousarray(p_d, dtype=np.float64),
             "R_d": np.ascontiguousarray(R_d, dtype=np.float64),
@@ -217,6 +220,8 @@ class Kernel:
             "q": Q,
             "v": V,
             "tau": T,
+            "e_pos": EP,
+            "e_rot": ER,
         })
         last = end + 1
-        return Q[:last], V[:last], T[:last], diverged, stopped
+        return Q[:last], V[:last], T[:last], EP[:last], ER[:last], diverged, stopped

@@ -6,7 +6,9 @@
 //   J, p, R  <- LOCAL_WORLD_ALIGNED frame Jacobian and placement (base frame if not world)
 //   e        <- [p_d - p ; log3(R_d R^T)] on the task rows (rotation_error_batch's formula)
 //   tau      <- J^T (Kp e - Kd J v) [+ G(q)] [- d (I - J^+ J) v]
-//   store q, v, tau; end the run at the divergence / early-stop tick exactly as _Watch
+//   store q, v, tau and |e| over the position and the orientation rows (the error to the
+//   goal once the reference has ended: the arrival test); end the run at the divergence /
+//   early-stop tick exactly as _Watch
 //   substeps x { v <- v + h ABA(q, v, tau);  q <- q + h v  (or pinocchio::integrate) }
 // The reference (p_d, R_d per tick) is sampled in Python. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
@@ -81,7 +83,8 @@ Mat pinv(const Mat &A) {
 }
 
 // Eq. 2 at one tick (JtPDController.batch_torque for one row). J6 must hold zeros in the
-// columns of the joints that do not move the frame (they are never written).
+// columns of the joints that do not move the frame (they are never written). The task
+// error is left in w.e.
 void torque(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const double *R_d,
             Workspace &w, Vec &tau) {
   const Index dim = Index(K.rows.size());
@@ -131,9 +134,22 @@ struct Outcome {
   bool diverged, stopped;
 };
 
-// One run of n ticks from rest at q0; writes rows 0..end of Q (n x nq), V, T (n x nv).
+// Norms of the task error w.e over its position rows and its orientation rows, as
+// numpy.linalg.norm computes them (the square root of the sum of squares).
+void error_norms(const Kernel &K, const Workspace &w, double &pos, double &rot) {
+  double sp = 0.0, sr = 0.0;
+  for (Index i = 0; i < Index(K.rows.size()); ++i) {
+    if (K.rows[i] < 3) sp += w.e(i) * w.e(i);
+    else sr += w.e(i) * w.e(i);
+  }
+  pos = std::sqrt(sp);
+  rot = std::sqrt(sr);
+}
+
+// One run of n ticks from rest at q0; writes rows 0..end of Q (n x nq), V, T (n x nv),
+// and of EP, ER (n): the task error norms over the position and orientation rows.
 Outcome rollout(Kernel &K, const double *P_d, const double *R_d, const double *q0, long n,
-                long motion_end, double *Q, double *V, double *T) {
+                long motion_end, double *Q, double *V, double *T, double *EP, double *ER) {
   const Index nq = K.model.nq, nv = K.model.nv;
   const bool euclidean = nq == nv;
   Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv), qn(nq), a(nv);
@@ -145,6 +161,7 @@ Outcome rollout(Kernel &K, const double *P_d, const double *R_d, const double *q
     Eigen::Map<Vec>(Q + k * nq, nq) = q;
     Eigen::Map<Vec>(V + k * nv, nv) = v;
     Eigen::Map<Vec>(T + k * nv, nv) = tau;
+    error_norms(K, w, EP[k], ER[k]);
     // _Watch.check, decided at every tick: the same first ticks, so the same end.
     bool bad = false;
     for (Index i = 0; i < nv; ++i)
@@ -381,11 +398,12 @@ PyObject *run(PyObject *, PyObject *args) {
     const Buffer R_d(b, "R_d", 'd', 9 * n), q0(b, "q0", 'd', nq);
     const Buffer Q(b, "q", 'd', n * nq, true), V(b, "v", 'd', n * nv, true);
     const Buffer T(b, "tau", 'd', n * nv, true);
+    const Buffer EP(b, "e_pos", 'd', n, true), ER(b, "e_rot", 'd', n, true);
     const long long motion_end = integer(b, "motion_end");
     Py_BEGIN_ALLOW_THREADS;
     try {
       o = rollout(*K, p_d.f64(), R_d.f64(), q0.f64(), long(n), long(motion_end), Q.out(),
-                  V.out(), T.out());
+                  V.out(), T.out(), EP.out(), ER.out());
     } catch (const std::exception &exc) {
       error = exc.what();
     }

@@ -44,6 +44,13 @@ FIGURES = ("joint-angles", "joint-velocities", "joint-torques", "end-effector", 
 
 _LIMIT = {"color": "#c62828", "linestyle": "--", "linewidth": 1.0}
 _TF = {"color": "0.45", "linestyle": ":", "linewidth": 1.0}
+_ARRIVAL = {"color": "#2e7d32", "linestyle": "-.", "linewidth": 1.0}
+
+
+def _arrival_line(ax, result: PlanResult) -> None:
+    """The arrival time (arrived and at rest for good), when the motion arrived."""
+    if result.arrival_time is not None:
+        ax.axvline(result.arrival_time, label="arrival (at the goal, at rest)", **_ARRIVAL)
 
 
 def figure_pixels(rows: int) -> tuple[int, int]:
@@ -140,6 +147,7 @@ def joint_figure(result: PlanResult, quantity: str) -> Figure:
         unit += per_s if quantity == "velocity" else ""
         bounds = _bounds(quantity, lim, k)
         ax.axvline(result.t_f, label="T_f (end of the reference)", **_TF)
+        _arrival_line(ax, result)
         name = lim.names[k]
         if active.joint == name and active.quantity == quantity:
             at = int(np.clip(np.searchsorted(ro.t, active.time), 0, len(ro.t) - 1))
@@ -254,6 +262,7 @@ def end_effector_figure(result: PlanResult) -> Figure:
         ax.plot(ro.t, z_d[:, i], "--", color="#c2188f", linewidth=1.3, label="reference")
         ax.plot(ro.t, z[:, i], color="#202020", linewidth=1.1, label="simulated")
         ax.axvline(result.t_f, label="T_f (end of the reference)", **_TF)
+        _arrival_line(ax, result)
         ax.set_ylabel(f"{task.components[i]} [{task.units[i]}]")
     _figure_legend(fig, axes)
     axes[-1].set_xlabel("time t [s]")
