@@ -133,9 +133,9 @@ class Feasibility:
         m = bad[0]
         if m.quantity in ARRIVAL:
             return (
-                f"the arrival: the end effector did not arrive within the horizon "
-                f"({m.quantity} {m.peak:.4g} against {m.limit:.4g} at its end, t = "
-                f"{m.time:.3f} s; a longer {option('settle')} horizon may let it arrive)"
+                f"{m.quantity}: the end effector did not arrive within the horizon T_f + "
+                f"{option('settle')} ({m.peak:.4g} against {m.limit:.4g} at t = "
+                f"{m.time:.3f} s)"
             )
         where = f"joint '{m.joint}' "
         return f"{where}{m.quantity} ({m.peak:.4g} against {m.limit:.4g} at t = {m.time:.3f} s)"

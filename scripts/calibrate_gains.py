@@ -36,8 +36,10 @@ sum of squared residuals each divided by its acceptance band: 1 % for either T_f
 0.5 percentage points for the overshoot, so a cost below 1 meets all three. A gain set
 whose active constraint is not joint 1's torque (as in the paper's result) costs 10 more.
 
-``--grid`` measures a grid of gain sets (no fit) and writes them with ``--json``: the
-evidence of the trade-off between the three residuals.
+``--grid`` measures a grid of gain sets (no fit) and writes them with ``--json``;
+``--tradeoff FILE...`` reads such logs (of grids and fits) and prints the trade-off
+between the three residuals: the largest overshoot of either reading among the gain sets
+whose two T_f lie within a band, per band.
 
 ``--verify`` then runs the real GA search (``planner.solve``, the paper's GA settings)
 for both orders with the fitted gains and reports its T_f next to the scan's.
@@ -249,6 +251,31 @@ def grid_gains(spec: Sequence[float]) -> list[list[float]]:
     ]
 
 
+def tradeoff(paths: Sequence[Path]) -> None:
+    """Print, per band of the two T_f residuals, the gain set with the largest overshoot
+    (per reading) among the logged sets inside it, and the region the logs cover."""
+    rows = []
+    for path in paths:
+        rows += [m for m in json.loads(Path(path).read_text())["log"] if "overshoot" in m
+                 and len(m["overshoot"]) == 2]
+    g = np.array([m["gains"] for m in rows])
+    print(f"{len(rows)} gain sets; Kp_xy {g[:, 0].min():.4g}..{g[:, 0].max():.4g}, "
+          f"Kd_xy {g[:, 1].min():.4g}..{g[:, 1].max():.4g}, Kp_theta {g[:, 2].min():.4g}.."
+          f"{g[:, 2].max():.4g}, Kd_theta {g[:, 3].min():.4g}..{g[:, 3].max():.4g}")
+    for band in (0.005, 0.01, 0.02, 0.05, 0.1, 1.0):
+        inside = [m for m in rows if max(abs(r) for r in m["residual"].values()) <= band]
+        for reading in ("component", "path"):
+            if not inside:
+                print(f"|T_f residuals| <= {100 * band:g} %: none")
+                break
+            best = max(inside, key=lambda m: max(o[reading] for o in m["overshoot"].values()))
+            over = max(o[reading] for o in best["overshoot"].values())
+            res = ", ".join(f"{100 * r:+.2f} %" for r in best["residual"].values())
+            print(f"|T_f residuals| <= {100 * band:g} % ({len(inside)} sets): largest "
+                  f"{reading} overshoot {100 * over:.2f} % with gains "
+                  f"{' '.join(f'{x:.4g}' for x in best['gains'])} (T_f {res})")
+
+
 def verify(gains: Sequence[float], extra: Mapping[str, Any]) -> dict[int, dict[str, Any]]:
     """Run the real GA search for both orders with ``gains``."""
     out = {}
@@ -296,6 +323,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     p.add_argument("--grid", nargs="+", type=float, metavar="LIST",
                    help="measure a grid instead of fitting: KP_XY values x lag times "
                    "KD_XY/KP_XY [s] x KP_TH values x lag times KD_TH/KP_TH [s]")
+    p.add_argument("--tradeoff", nargs="+", type=Path, metavar="JSON",
+                   help="print the trade-off of logged gain sets (no simulation)")
     p.add_argument("--t-hi-factor", type=float, default=2.0,
                    help="scan end as a multiple of the paper's T_f")
     p.add_argument("--scan-step", type=float, default=0.02, help="scan step [s]")
@@ -311,6 +340,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     argv = ["nan" if a == "x" else a for a in argv]
     args = parse_args(argv)
+    if args.tradeoff:
+        tradeoff(args.tradeoff)
+        return 0
     extra: dict[str, Any] = {}
     if args.config is not None:
         extra = {

@@ -486,7 +486,9 @@ def test_search_interval_without_a_feasible_time(capsys):
     )
     assert m, line
     assert 0.2 <= float(m["t"]) <= 0.3
-    assert re.fullmatch(r"(joint 'joint\d' (position|velocity|effort))|arrival_\w+", m["what"])
+    assert re.fullmatch(
+        r"(joint 'joint\d' (position|velocity|effort))|arrival_\w+: the end effector did not "
+        r"arrive within the horizon T_f \+ --settle", m["what"])
     assert abs(float(m["peak"])) > abs(float(m["limit"]))
 
 

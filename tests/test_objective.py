@@ -87,5 +87,5 @@ def test_not_arriving_within_the_horizon_is_reported_as_such():
         planner.plan("planar3", order=5, settle=0.05, population=6, generations=2, elites=1,
                      t_min=1.0, t_max=3.0, workers=1)
     assert "did not arrive within the horizon" in str(info.value)
-    assert "settle" in str(info.value)
+    assert "settle" in str(info.value)  # the horizon is named
     assert "did not arrive within the horizon" in info.value.result.summary()

@@ -49,7 +49,9 @@ def test_process_evaluator_matches_in_process_evaluation():
     with parallel.ProcessEvaluator(plan, 2) as ev:
         got = ev(durations)
     expected = reference.evaluate_many(durations)
-    assert [d for d, _ in got] == durations
+    # each T_f's objective value (its arrival time; T_f + settle where it did not arrive)
+    assert [f for f, _ in got] == [e.value for e in expected]
+    assert [e.value for e in expected][1] == expected[1].arrival_time
     for (_, g), e in zip(got, expected, strict=True):
         assert np.array_equal(g, e.feasibility.g)
     assert plan.problem.n_simulations == 4
