@@ -451,12 +451,16 @@ def _stability_spec(kp: float, rate: float) -> dict:
 
 
 def test_raising_the_rate_cures_the_divergence():
-    """The advice in the message is right: Kp = 1e6 diverges at 1 kHz, not at 4 kHz."""
+    """The advice in the message is right: Kp = 1e6 diverges at 1 kHz, not at 32 kHz.
+
+    With the torque held per tick, the sampled PD loop loses about Kp h / 2 of damping,
+    so Kd = 30 needs h < 2 Kd / Kp = 60 us. (Semi-implicit Euler at 1 ms hid this: its own
+    numerical damping made 4 kHz look stable; RK4 shows the loop as it is.)"""
     with pytest.raises(UnstableGains) as exc:
         config.check_stable(config.build(_stability_spec(1e6, 1000.0)))
     assert exc.value.rate == 1000.0 and exc.value.kp == 1e6
     assert 0 < exc.value.time < 0.1
-    config.check_stable(config.build(_stability_spec(1e6, 4000.0)))
+    config.check_stable(config.build(_stability_spec(1e6, 32000.0)))
 
 
 def test_divergence_is_caught_before_the_ga():
