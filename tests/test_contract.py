@@ -69,6 +69,7 @@ CLI_VALUES = {
     "limit": st.tuples(NAMES, st.sampled_from(["lower", "upper", "velocity", "effort", "x"]),
                        numbers(-5.0, 30.0)).map(lambda v: [f"{v[0]}.{v[1]}={v[2]!r}"]),
     "backend": st.sampled_from(["auto", "python", "compiled", "fast"]).map(lambda v: [v]),
+    "objective": st.sampled_from(["arrival", "reference", "fastest"]).map(lambda v: [v]),
 }
 
 # TOML values of every kind, for any key.
@@ -90,7 +91,7 @@ KEYS = {
     "simulation": ["substeps", "settle", "backend"],
     "arrival": ["position", "orientation", "velocity"],
     "search": ["t_min", "t_max", "population", "generations", "elites", "seed",
-               "tolerance", "polish_resolution", "stall_generations"],
+               "tolerance", "polish_resolution", "stall_generations", "objective"],
     "limits": ["joint1", "joint2", "nope"],
     "extra": ["x"],
 }

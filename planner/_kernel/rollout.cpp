@@ -475,7 +475,7 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",
 // The version of the make/run contract; planner._kernel refuses a build of another one.
 PyMODINIT_FUNC PyInit__rollout() {
   PyObject *m = PyModule_Create(&module);
-  if (m && PyModule_AddIntConstant(m, "CONTRACT", 2) != 0) {
+  if (m && PyModule_AddIntConstant(m, "CONTRACT", 3) != 0) {
     Py_DECREF(m);
     return nullptr;
   }
