@@ -153,7 +153,7 @@ class PythonBackend(Backend):
         dt = settings.dt
         substeps = settings.substeps
         h = settings.h
-        rk4 = settings.integrator == "rk4"
+        scheme = settings.integrator
         nv, nq = robot.nv, model.nq
         ns = np.array([settings.n_ticks(r.duration) + 1 for r in references])
         n_max = int(ns.max())
@@ -228,12 +228,26 @@ class PythonBackend(Backend):
                             break
                     k0, check_at = k + 1, min(k + CHECK_EVERY, n_max - 1)
                 for _ in range(substeps):
-                    if rk4:
+                    if scheme == "rk4":
                         Q, V = rk4_step(accel, advance, h, Q, V, TAU)
+                    elif scheme == "heun":
+                        Q, V = heun_step(accel, advance, h, Q, V, TAU)
                     else:
                         V = V + h * accel(Q, V, TAU)
                         Q = advance(Q, h * V)
         return out  # type: ignore[return-value]
+
+
+def heun_step(accel, advance, h: float, Q, V, TAU):
+    """One step of Heun's (trapezoidal) second-order Runge-Kutta method with the torque
+    held; arguments and result as :func:`rk4_step` (``rollout.cpp`` writes the same
+    operations in the same order)."""
+    h2 = 0.5 * h
+    a1 = accel(Q, V, TAU)
+    V1 = V + h * a1
+    a2 = accel(advance(Q, h * V), V1, TAU)
+    Q = advance(Q, h2 * (V + V1))
+    return Q, V + h2 * (a1 + a2)
 
 
 def rk4_step(accel, advance, h: float, Q, V, TAU):

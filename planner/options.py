@@ -121,9 +121,10 @@ OPTIONS: tuple[Option, ...] = (
            "integrator steps per controller period", "int", "N"),
     Option("integrator", "simulation.integrator", CONTROL,
            "plant integration with the torque held per tick: classical Runge-Kutta (rk4, "
-           "converged at 1 kHz) or first-order semi-implicit Euler (euler, the earlier "
-           "default, to reproduce old results; docs/modelling.md)", "choice", None,
-           ("rk4", "euler")),
+           "converged at 1 kHz), Heun's second-order method (heun, half the cost of rk4, "
+           "converged to about 1e-5) or first-order semi-implicit Euler (euler, the "
+           "earlier default, to reproduce old results; docs/modelling.md)", "choice", None,
+           ("rk4", "heun", "euler")),
     Option("settle", "simulation.settle", CONTROL,
            "horizon simulated after T_f with the goal held [s]; the motion must arrive "
            "within it", "float", "S"),

@@ -27,6 +27,7 @@ from .simulator import DIVERGENCE_FACTOR, Rollout
 # position update uses the new velocity); it is written out in plain_rollout.
 TABLEAUS = {
     "rk4": ([[], [0.5], [0.0, 0.5], [0.0, 0.0, 1.0]], [1 / 6, 1 / 3, 1 / 3, 1 / 6]),
+    "heun": ([[], [1.0]], [0.5, 0.5]),
 }
 
 if TYPE_CHECKING:

@@ -18,6 +18,13 @@ integrated with ``substeps`` steps of h = 1 / (rate * substeps) by one of
   Within a controller period the torque is constant, so the plant is smooth there and
   the method is fourth order in h; at 1 kHz the result is converged far below the
   digits printed (docs/modelling.md, "Integration").
+- ``heun``: Heun's two-stage (trapezoidal) Runge-Kutta method, second order, half the
+  ABA evaluations of RK4::
+
+    a1 = ABA(q, v)                          v1 = v + h a1,    q1 = q (+) h v
+    a2 = ABA(q1, v1)
+    q <- q (+) h/2 (v + v1),                v <- v + h/2 (a1 + a2)
+
 - ``euler``: semi-implicit (symplectic) Euler, the scheme of earlier versions, first
   order in h, kept to reproduce old results::
 
@@ -59,7 +66,7 @@ if TYPE_CHECKING:
 
 DIVERGENCE_FACTOR = 100.0
 # Plant integration schemes and their order of accuracy in h; the first is the default.
-INTEGRATOR_ORDER = {"rk4": 4, "euler": 1}
+INTEGRATOR_ORDER = {"rk4": 4, "euler": 1, "heun": 2}
 INTEGRATORS = tuple(INTEGRATOR_ORDER)
 
 

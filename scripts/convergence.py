@@ -10,7 +10,7 @@ For each task and integrator, plans at h = 1 / (rate * substeps) for substeps 1,
   range for position;
 - the effort peak of the active joint, over its limit.
 
-    python scripts/convergence.py                       # planar3, UR5, Panda; rk4 and euler
+    python scripts/convergence.py                       # planar3, UR5, Panda; every integrator
     python scripts/convergence.py --tasks planar3 --integrators euler --substeps 1 2 4 8 16
     python scripts/convergence.py --markdown            # rows for docs/modelling.md
 """
@@ -86,8 +86,8 @@ def study(name: str, integrator: str, substeps: list[int]) -> list[dict]:
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--tasks", nargs="+", default=["planar3", "ur5", "panda"], choices=TASKS)
-    p.add_argument("--integrators", nargs="+", default=["rk4", "euler"],
-                   choices=["rk4", "euler"])
+    p.add_argument("--integrators", nargs="+", default=["rk4", "heun", "euler"],
+                   choices=["rk4", "heun", "euler"])
     p.add_argument("--substeps", nargs="+", type=int, default=[1, 2, 4])
     p.add_argument("--markdown", action="store_true", help="print table rows")
     a = p.parse_args()

@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.backends import rk4_step
+from planner.backends import heun_step, rk4_step
 from planner.controller import Gains, JtPDController
 from planner.problem import PlanningProblem
 from planner.simulator import SimulationSettings
@@ -62,6 +62,8 @@ def _free_motion(model, q, v, h, duration, integrator="euler"):
     for _ in range(int(round(duration / h))):
         if integrator == "rk4":
             Q, V = rk4_step(accel, advance, h, Q, V, tau)
+        elif integrator == "heun":
+            Q, V = heun_step(accel, advance, h, Q, V, tau)
         else:
             V = V + h * accel(Q, V, tau)
             Q = advance(Q, h * V)
@@ -82,7 +84,7 @@ def test_energy_is_conserved_without_torque(planar3):
     assert rk4 < 1e-7 * e0 and rk4 < 1e-4 * euler, (euler / e0, rk4 / e0)
 
 
-@pytest.mark.parametrize("integrator, order", [("euler", 1), ("rk4", 4)])
+@pytest.mark.parametrize("integrator, order", [("euler", 1), ("heun", 2), ("rk4", 4)])
 def test_free_motion_converges_at_the_order_of_the_integrator(planar3, integrator, order):
     """Vertical plane (gravity along -y), a smooth conservative motion: the energy error
     and the final-state error shrink by 2^order per halving of the step (RK4: ~16)."""
@@ -100,7 +102,7 @@ def test_free_motion_converges_at_the_order_of_the_integrator(planar3, integrato
         assert all(lo < r < hi for r in ratios), (errors, ratios)
 
 
-@pytest.mark.parametrize("integrator, order", [("euler", 1), ("rk4", 4)])
+@pytest.mark.parametrize("integrator, order", [("euler", 1), ("heun", 2), ("rk4", 4)])
 def test_closed_loop_converges_as_substeps_grow(planar3, backend, integrator, order):
     """The zero-order-hold closed loop at a fixed controller rate converges at the order of
     the integrator in the plant step (the torque is constant within a period, so the

@@ -1,6 +1,7 @@
 """The plan's result is converged in the plant step: halving the integration step (the
 controller rate fixed) moves T_f by under 0.05 % and every limit peak by under 0.1 %
-with the default RK4; the old semi-implicit Euler at 1 ms does not pass the same test.
+with the default RK4 (and with Heun's method); the old semi-implicit Euler at 1 ms does
+not pass the same test.
 docs/modelling.md ("Integration") has the table for planar3, the UR5 and the Panda."""
 
 from __future__ import annotations
@@ -33,16 +34,17 @@ def largest_peak_change(a, b) -> float:
 
 @pytest.fixture(scope="module")
 def plans():
-    """planar3, quintic: plans at h = 1 ms and 0.5 ms, with RK4 and with Euler."""
+    """planar3, quintic: plans at h = 1 ms and 0.5 ms with each integrator."""
     return {
         (integ, n): planner.plan(PLANAR3, order=5, integrator=integ, substeps=n, **QUICK)
-        for integ in ("rk4", "euler")
+        for integ in ("rk4", "heun", "euler")
         for n in (1, 2)
     }
 
 
-def test_halving_the_step_leaves_the_rk4_plan_unchanged(plans):
-    coarse, fine = plans["rk4", 1], plans["rk4", 2]
+@pytest.mark.parametrize("integrator", ["rk4", "heun"])
+def test_halving_the_step_leaves_the_plan_unchanged(plans, integrator):
+    coarse, fine = plans[integrator, 1], plans[integrator, 2]
     assert coarse.plan.problem.settings.h == pytest.approx(1e-3)
     assert fine.plan.problem.settings.h == pytest.approx(5e-4)
     assert coarse.feasible and fine.feasible

@@ -165,7 +165,7 @@ def test_kernel_parameters_are_named_and_checked(planar3_problem):
         ("task_rows", np.array([0.0, 1.0, 5.0]), "not int64"),
         ("task_rows", np.array([1, 0, 5], dtype=np.int64), "not increasing"),
         ("substeps", 1.5, "not an integer"),
-        ("integrator", 2, "unknown integrator"),
+        ("integrator", 3, "unknown integrator"),
         ("world_base", 1, "not a bool"),
         ("joint_placements", np.ones((2, 12)), "has 24 values, expected 36"),
     ]:

@@ -30,7 +30,7 @@ JOINT_KINDS = (
     "JointModelPrismaticUnaligned",
 )
 _UNALIGNED = {9, 10, 11}
-CONTRACT = 2  # version of the make/run contract this module speaks (rollout.cpp says its own)
+CONTRACT = 3  # version of the make/run contract this module speaks (rollout.cpp says its own)
 
 _module = None
 _missing: str | None = None

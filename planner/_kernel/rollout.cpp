@@ -13,6 +13,7 @@
 //     rk4:   the classical Runge-Kutta step of planner.backends.rk4_step, the same operations
 //            in the same order (ABA at four stages)
 //     euler: v <- v + h ABA(q, v, tau);  q <- q (+) h v
+//     heun:  the two-stage trapezoidal Runge-Kutta step of planner.backends.heun_step
 //   where q (+) dq is q + dq, or pinocchio::integrate when nq != nv.
 // The reference (p_d, R_d per tick) is sampled in Python. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
@@ -53,7 +54,7 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
         a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv) {}
 };
 
-enum Integrator { RK4 = 0, EULER = 1 };  // the order of planner.simulator.INTEGRATORS
+enum Integrator { RK4 = 0, EULER = 1, HEUN = 2 };  // the order of planner.simulator.INTEGRATORS
 
 struct Kernel {
   pinocchio::Model model;
@@ -159,6 +160,19 @@ void step(Kernel &K, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
     w.dq = h * v;
     advance(K, q, w.dq, w.qs);
     q = w.qs;
+    return;
+  }
+  if (K.integrator == HEUN) {  // planner.backends.heun_step
+    const double h2 = 0.5 * h;
+    w.a1 = pinocchio::aba(K.model, K.data, q, v, tau);
+    w.v1 = v + h * w.a1;
+    w.dq = h * v;
+    advance(K, q, w.dq, w.qs);
+    w.a2 = pinocchio::aba(K.model, K.data, w.qs, w.v1, tau);
+    w.dq = h2 * (v + w.v1);
+    advance(K, q, w.dq, w.qs);
+    q = w.qs;
+    v += h2 * (w.a1 + w.a2);
     return;
   }
   const double h2 = 0.5 * h, h6 = h / 6.0;
@@ -390,7 +404,7 @@ void set_controller(Kernel &K, PyObject *p) {
   if (substeps < 1) throw std::invalid_argument(bad("substeps", "must be >= 1"));
   K.substeps = int(substeps);
   const long long integrator = integer(p, "integrator");
-  if (integrator != RK4 && integrator != EULER)
+  if (integrator != RK4 && integrator != EULER && integrator != HEUN)
     throw std::invalid_argument(bad("integrator", "unknown integrator"));
   K.integrator = Integrator(integrator);
   K.v_blowup = Buffer(p, "v_blowup", 'd', nv).vec();
@@ -475,7 +489,7 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",
 // The version of the make/run contract; planner._kernel refuses a build of another one.
 PyMODINIT_FUNC PyInit__rollout() {
   PyObject *m = PyModule_Create(&module);
-  if (m && PyModule_AddIntConstant(m, "CONTRACT", 2) != 0) {
+  if (m && PyModule_AddIntConstant(m, "CONTRACT", 3) != 0) {
     Py_DECREF(m);
     return nullptr;
   }
