@@ -62,7 +62,7 @@ DEFAULTS: dict[str, Any] = {
     "controller.null_damping": None,
     "controller.rate": 1000.0,
     "simulation.substeps": 1,
-    "simulation.integrator": "rk4",
+    "simulation.integrator": "heun",
     "simulation.settle": 1.0,
     "simulation.backend": "auto",
     "arrival.position": 5e-3,

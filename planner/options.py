@@ -120,11 +120,11 @@ OPTIONS: tuple[Option, ...] = (
     Option("substeps", "simulation.substeps", CONTROL,
            "integrator steps per controller period", "int", "N"),
     Option("integrator", "simulation.integrator", CONTROL,
-           "plant integration with the torque held per tick: classical Runge-Kutta (rk4, "
-           "converged at 1 kHz), Heun's second-order method (heun, half the cost of rk4, "
-           "converged to about 1e-5) or first-order semi-implicit Euler (euler, the "
-           "earlier default, to reproduce old results; docs/modelling.md)", "choice", None,
-           ("rk4", "heun", "euler")),
+           "plant integration with the torque held per tick: Heun's second-order method "
+           "(heun: peaks within about 1e-5 at 1 kHz), classical Runge-Kutta (rk4: about "
+           "1e-11, twice the cost) or first-order semi-implicit Euler (euler: about 1e-2, "
+           "the earlier default, to reproduce old results); docs/modelling.md", "choice",
+           None, ("heun", "rk4", "euler")),
     Option("settle", "simulation.settle", CONTROL,
            "horizon simulated after T_f with the goal held [s]; the motion must arrive "
            "within it", "float", "S"),

@@ -6,8 +6,19 @@ until the next tick. Between ticks the plant ``q_ddot = ABA(q, q_dot, tau)`` is
 integrated with ``substeps`` steps of h = 1 / (rate * substeps) by one of
 :data:`INTEGRATORS` (``settings.integrator``):
 
-- ``rk4`` (default): the classical fourth-order Runge-Kutta method, ABA evaluated at its
-  four stages with tau held::
+- ``heun`` (default): Heun's two-stage (trapezoidal) Runge-Kutta method, second order,
+  ABA evaluated at both stages with tau held::
+
+    a1 = ABA(q, v)                          v1 = v + h a1,    q1 = q (+) h v
+    a2 = ABA(q1, v1)
+    q <- q (+) h/2 (v + v1),                v <- v + h/2 (a1 + a2)
+
+  Within a controller period the torque is constant, so the plant is smooth there and
+  the method keeps its order; at 1 kHz its peaks are within about 1e-5 of the converged
+  ones, a hundred times below the step-halving criterion of docs/modelling.md
+  ("Integration"), at half the ABA calls of RK4 (planning time: the reason it is the
+  default).
+- ``rk4``: the classical fourth-order Runge-Kutta method, four stages::
 
     a1 = ABA(q, v)                          v1 = v + h/2 a1,  q1 = q (+) h/2 v
     a2 = ABA(q1, v1)                        v2 = v + h/2 a2,  q2 = q (+) h/2 v1
@@ -15,16 +26,7 @@ integrated with ``substeps`` steps of h = 1 / (rate * substeps) by one of
     a4 = ABA(q3, v3)
     q <- q (+) h/6 (v + 2 v1 + 2 v2 + v3),  v <- v + h/6 (a1 + 2 a2 + 2 a3 + a4)
 
-  Within a controller period the torque is constant, so the plant is smooth there and
-  the method is fourth order in h; at 1 kHz the result is converged far below the
-  digits printed (docs/modelling.md, "Integration").
-- ``heun``: Heun's two-stage (trapezoidal) Runge-Kutta method, second order, half the
-  ABA evaluations of RK4::
-
-    a1 = ABA(q, v)                          v1 = v + h a1,    q1 = q (+) h v
-    a2 = ABA(q1, v1)
-    q <- q (+) h/2 (v + v1),                v <- v + h/2 (a1 + a2)
-
+  fourth order in h: converged to about 1e-11 at 1 kHz, for reference computations.
 - ``euler``: semi-implicit (symplectic) Euler, the scheme of earlier versions, first
   order in h, kept to reproduce old results::
 
@@ -65,9 +67,10 @@ if TYPE_CHECKING:
     from .backends import Backend
 
 DIVERGENCE_FACTOR = 100.0
-# Plant integration schemes and their order of accuracy in h; the first is the default.
+# Plant integration schemes and their order of accuracy in h.
 INTEGRATOR_ORDER = {"rk4": 4, "euler": 1, "heun": 2}
-INTEGRATORS = tuple(INTEGRATOR_ORDER)
+INTEGRATORS = tuple(INTEGRATOR_ORDER)  # this order is the kernel's integrator index
+DEFAULT_INTEGRATOR = "heun"
 
 
 @dataclass(frozen=True)
@@ -84,7 +87,7 @@ class SimulationSettings:
     rate: float = 1000.0
     substeps: int = 1
     settle: float = 1.0
-    integrator: str = INTEGRATORS[0]
+    integrator: str = DEFAULT_INTEGRATOR
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate) and self.rate > 0):

@@ -83,12 +83,12 @@ def test_ros_json_reads_back_as_the_result(result, tmp_path):
 
 
 def test_accelerations_are_the_simulated_ones(result):
-    """q̈ is ABA at the tick: inverse dynamics of (q, q̇, q̈) gives back τ; with RK4 the
+    """q̈ is ABA at the tick: inverse dynamics of (q, q̇, q̈) gives back τ; with Heun (the default) the
     forward difference of v is the period's mean acceleration, within O(dt) of it; with
     Euler and one substep, v[k+1] = v[k] + dt ABA(q_k, v_k, tau_k): the difference
     itself."""
     problem = result.plan.problem
-    assert problem.settings.integrator == "rk4"
+    assert problem.settings.integrator == "heun"
     a = tx.accelerations(result)
     fd = np.diff(result.v, axis=0) * problem.settings.rate
     assert np.abs(a[:-1] - fd).max() < 0.02 * np.abs(fd).max()  # measured: 0.007

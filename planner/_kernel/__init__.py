@@ -19,7 +19,7 @@ import os
 
 import numpy as np
 
-from ..simulator import DIVERGENCE_FACTOR, INTEGRATORS, EarlyStop
+from ..simulator import DEFAULT_INTEGRATOR, DIVERGENCE_FACTOR, INTEGRATORS, EarlyStop
 
 # Joint kinds the kernel rebuilds, in the order of joint_model() in rollout.cpp.
 JOINT_KINDS = (
@@ -115,7 +115,7 @@ def _se3(M) -> np.ndarray:
 
 
 def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
-               integrator: str = INTEGRATORS[0]) -> dict:
+               integrator: str = DEFAULT_INTEGRATOR) -> dict:
     """The named parameters ``rollout.cpp`` builds a kernel from (see its ``make``).
 
     Arrays are C-contiguous float64 or int64; nj joints, nv DOF, m task rows.
@@ -197,7 +197,7 @@ class Kernel:
     """
 
     def __init__(self, controller, rate: float, substeps: int, stop: EarlyStop | None,
-                 integrator: str = INTEGRATORS[0]):
+                 integrator: str = DEFAULT_INTEGRATOR):
         self.handle = _load().make(parameters(controller, rate, substeps, stop, integrator))
         self.nq, self.nv = controller.robot.model.nq, controller.robot.nv
 

@@ -11,9 +11,9 @@ Both forms hold one point per controller tick t_k = k / rate over [0, T_f + sett
 q̈ is the plant's forward dynamics at the sample, ``ABA(q_k, q̇_k, τ_k)`` (Pinocchio's
 articulated-body algorithm on the planning model, gravity included): the plant's
 acceleration just after tick k, where the torque τ_k takes over (the first stage of the
-simulator's RK4 step). With ``integrator = "euler"`` and one substep per tick it is the
+simulator's Heun or RK4 step). With ``integrator = "euler"`` and one substep per tick it is the
 acceleration the step applies, so it equals the forward difference
-(q̇_{k+1} - q̇_k) * rate to rounding; with RK4 that difference is the period's mean
+(q̇_{k+1} - q̇_k) * rate to rounding; with Heun or RK4 that difference is the period's mean
 acceleration, within O(1 / rate) of it.
 
 ``.csv``: a header row of column names with units, then one row per tick:
