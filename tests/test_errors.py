@@ -451,12 +451,15 @@ def _stability_spec(kp: float, rate: float) -> dict:
 
 
 def test_raising_the_rate_cures_the_divergence():
-    """The advice in the message is right: Kp = 1e6 diverges at 1 kHz, not at 4 kHz."""
+    """The advice in the message is right: Kp = 1e6 diverges at 1 kHz, not at 24 kHz.
+    (On the converged plant it still diverges at 16 kHz, with Heun and RK4 alike; the
+    one-step semi-implicit Euler of earlier versions was stable from 4 kHz, a numerical
+    artefact of its staggered position update.)"""
     with pytest.raises(UnstableGains) as exc:
         config.check_stable(config.build(_stability_spec(1e6, 1000.0)))
     assert exc.value.rate == 1000.0 and exc.value.kp == 1e6
     assert 0 < exc.value.time < 0.1
-    config.check_stable(config.build(_stability_spec(1e6, 4000.0)))
+    config.check_stable(config.build(_stability_spec(1e6, 24000.0)))
 
 
 def test_divergence_is_caught_before_the_ga():
