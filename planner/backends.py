@@ -4,7 +4,8 @@ A backend runs a batch of closed-loop rollouts of one controller (a single run i
 batch of one) and returns one :class:`~planner.simulator.Rollout` per reference:
 
 - :class:`PythonBackend`: the runs in lockstep, with Pinocchio's Python bindings
-  (``abaInParallel`` for the dynamics, :meth:`JtPDController.batch_torque` for eq. 2);
+  (``abaInParallel`` for the dynamics, the controller's ``batch_torque`` for the law;
+  a law with feed-forward also gets the reference rates per tick);
 - :class:`CompiledBackend`: the same steps in C++ (:mod:`planner._kernel`), one run at
   a time per thread, agreeing with the Python backend to rounding (about 1e-14
   relative) and ending every run at the same tick.
@@ -160,10 +161,16 @@ class PythonBackend(Backend):
         P_d = np.empty((n_max, B, 3))
         R_d = np.empty((n_max, B, 3, 3))
         zds = []
+        rates = controller.needs_rates
+        m = controller.task.dim
+        VD = np.zeros((n_max, B, m)) if rates else None
+        AD = np.zeros((n_max, B, m)) if rates else None
         for b, r in enumerate(references):
             p, R, z_d = r.sample(dt, int(ns[b]))
             P_d[: ns[b], b], P_d[ns[b] :, b] = p, p[-1]
             R_d[: ns[b], b], R_d[ns[b] :, b] = R, R[-1]
+            if rates:
+                VD[: ns[b], b], AD[: ns[b], b] = r.rates(dt, int(ns[b]))
             zds.append(z_d if record else None)
         HQ = np.empty((n_max, B, nq))
         HV = np.empty((n_max, B, nv))
@@ -198,11 +205,18 @@ class PythonBackend(Backend):
         with np.errstate(all="ignore"):
             for k in range(n_max):
                 if full:
-                    TAU = torque(Q, V, P_d[k], R_d[k], HE[k])
+                    if rates:
+                        TAU = torque(Q, V, P_d[k], R_d[k], HE[k], VD[k], AD[k])
+                    else:
+                        TAU = torque(Q, V, P_d[k], R_d[k], HE[k])
                     HQ[k], HV[k], HT[k] = Q, V, TAU
                 else:
                     E = np.empty((rows.size, HE.shape[2]))
-                    TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E)
+                    if rates:
+                        TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E, VD[k, rows],
+                                     AD[k, rows])
+                    else:
+                        TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E)
                     HQ[k, rows], HV[k, rows], HT[k, rows], HE[k, rows] = Q, V, TAU, E
                 if k == check_at:
                     sl = slice(k0, k + 1)
@@ -304,8 +318,10 @@ class CompiledBackend(Backend):
         def one(kernel, reference: PoseReference) -> Rollout:
             n = settings.n_ticks(reference.duration) + 1
             p_d, R_d, z_d = reference.sample(settings.dt, n)
+            rates = reference.rates(settings.dt, n) if controller.needs_rates else None
             end = motion_ticks(reference.duration, settings.rate)
-            qs, vs, taus, e_pos, e_rot, diverged, stopped = kernel.run(p_d, R_d, q0, end)
+            qs, vs, taus, e_pos, e_rot, diverged, stopped = kernel.run(p_d, R_d, q0, end,
+                                                                       rates)
             goal = pin.SE3(R_d[-1], p_d[-1])
             return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
                             goal, z_d if record else None, (e_pos, e_rot))

@@ -35,7 +35,9 @@ above it), and T* follows in closed form from the smallest admissible u and the
 largest velocity ratio; :func:`open_loop_check` re-checks any T directly.
 
 TOPP-RA grid. The duration converges from above as the grid of s is refined (on the
-planar3 case 0.976 s with 201 points, 0.958 s with 2001, the default); the re-sampled
+planar3 case 0.976 s with 201 points, 0.958 s with 2001, the default of
+:func:`toppra_bound`, 0.9556 s with 8001); :func:`converged_toppra_bound` doubles the
+grid until the bound changes by less than 0.1 % (what ``plan-compare`` reports); the re-sampled
 profile keeps the torque limits to about 1e-5 relative.
 """
 
@@ -46,12 +48,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import toppra
-import toppra.algorithm as ta
-import toppra.constraint as tc
 
+from ._toppra import ta, tc, toppra
 from .exceptions import ConfigError, InputError
 from .problem import PlanningProblem
+from .reference import line_ends
 from .robot import RobotModel
 from .trajectory import PolynomialTrajectory
 
@@ -178,9 +179,7 @@ def joint_path(
     """
     _check_rest_to_rest(problem)
     robot, task = problem.robot, problem.task
-    ref = problem.reference(1.0)
-    z0 = ref.poly.evaluate(0.0)
-    zf = ref.poly.evaluate(1.0)
+    z0, zf = line_ends(task, problem.start, problem.goal)
     s_grid = np.linspace(0.0, 1.0, n_points)
     x = robot.dofs_from_q(problem.q0[None, :])[0]
     qs = np.empty((n_points, robot.nv))
@@ -302,6 +301,59 @@ def open_loop_bound(
 # ------------------------------------------------------------------ TOPP-RA
 
 
+def _toppra(problem: PlanningProblem, path: JointPath, n_grid: int) -> ta.TOPPRA:
+    """The TOPP-RA instance of the path: joint velocity and RNEA torque limits, the
+    interpolation discretisation on ``n_grid`` uniform points of s."""
+    robot = problem.robot
+    lim = robot.limits
+    model, data = robot.model, robot.data
+
+    def inverse_dynamics(q, v, a):
+        return pin.rnea(model, data, robot.q_from_dofs(q), v, a)
+
+    velocity = tc.JointVelocityConstraint(np.column_stack([-lim.velocity, lim.velocity]))
+    torque = tc.JointTorqueConstraint(
+        inverse_dynamics,
+        np.column_stack([-lim.effort, lim.effort]),
+        np.zeros(robot.nv),
+        discretization_scheme=tc.DiscretizationType.Interpolation,
+    )
+    grid = np.linspace(0.0, 1.0, n_grid)
+    return ta.TOPPRA(
+        [velocity, torque],
+        path.spline,
+        gridpoints=grid,
+        solver_wrapper="seidel",
+        parametrizer="ParametrizeConstAccel",
+    )
+
+
+_NO_TIMING = (
+    "TOPP-RA found no admissible timing of the path under the torque and velocity limits"
+)
+
+
+def toppra_speeds(
+    problem: PlanningProblem, path: JointPath | None = None, n_grid: int = TOPPRA_GRID
+) -> tuple[np.ndarray, np.ndarray]:
+    """The time-optimal path speed s_dot [1/s] at ``n_grid`` uniform points of s
+    (rest to rest), as (grid, s_dot).
+
+    Raises:
+        PathError: no admissible timing, or the joint path leaves the position limits.
+    """
+    path = path or joint_path(problem)
+    lim = problem.robot.limits
+    if np.any(path.q < lim.lower) or np.any(path.q > lim.upper):
+        raise PathError("the joint path of the straight end-effector path leaves the "
+                        "position limits")
+    algo = _toppra(problem, path, n_grid)
+    _, sd, _ = algo.compute_parameterization(0.0, 0.0)
+    if sd is None or not np.all(np.isfinite(sd)):
+        raise PathError(_NO_TIMING)
+    return np.linspace(0.0, 1.0, n_grid), np.asarray(sd, dtype=float)
+
+
 def toppra_profile(
     problem: PlanningProblem,
     path: JointPath | None = None,
@@ -321,33 +373,9 @@ def toppra_profile(
     """
     path = path or joint_path(problem)
     robot = problem.robot
-    lim = robot.limits
-    model, data = robot.model, robot.data
-
-    def inverse_dynamics(q, v, a):
-        return pin.rnea(model, data, robot.q_from_dofs(q), v, a)
-
-    velocity = tc.JointVelocityConstraint(np.column_stack([-lim.velocity, lim.velocity]))
-    torque = tc.JointTorqueConstraint(
-        inverse_dynamics,
-        np.column_stack([-lim.effort, lim.effort]),
-        np.zeros(robot.nv),
-        discretization_scheme=tc.DiscretizationType.Interpolation,
-    )
-    grid = np.linspace(0.0, 1.0, n_grid)
-    algo = ta.TOPPRA(
-        [velocity, torque],
-        path.spline,
-        gridpoints=grid,
-        solver_wrapper="seidel",
-        parametrizer="ParametrizeConstAccel",
-    )
-    traj = algo.compute_trajectory(0.0, 0.0)
+    traj = _toppra(problem, path, n_grid).compute_trajectory(0.0, 0.0)
     if traj is None:
-        raise PathError(
-            "TOPP-RA found no admissible timing of the path under the torque and velocity "
-            "limits"
-        )
+        raise PathError(_NO_TIMING)
     duration = float(traj.duration)
     t = np.linspace(0.0, duration, max(int(math.ceil(duration / dt)), 2) + 1)
     q, v, a = traj(t), traj(t, 1), traj(t, 2)
@@ -372,3 +400,32 @@ def toppra_bound(
         return toppra_profile(problem, path, n_grid).duration
     except PathError:
         return math.inf
+
+
+BOUND_TOLERANCE = 1e-3  # relative change of the bound on doubling the grid
+MAX_GRID = 16001
+
+
+def converged_toppra_bound(
+    problem: PlanningProblem,
+    path: JointPath | None = None,
+    tolerance: float = BOUND_TOLERANCE,
+    n_grid: int = 1001,
+    max_grid: int = MAX_GRID,
+) -> tuple[float, int]:
+    """The TOPP-RA bound on a grid where doubling the intervals changes it by less than
+    ``tolerance`` (relative): (bound [s] on the finer grid, its grid points).
+
+    The grid starts at ``n_grid`` points and doubles its intervals (2 n - 1 points) until
+    two successive bounds agree; at ``max_grid`` the finest value is returned with its
+    grid. ``inf`` (with the first grid) when no timing meets the limits.
+    """
+    path = path or joint_path(problem)
+    prev = toppra_bound(problem, path, n_grid)
+    while math.isfinite(prev) and n_grid < max_grid:
+        n_grid = 2 * n_grid - 1
+        value = toppra_bound(problem, path, n_grid)
+        if abs(prev - value) <= tolerance * value:
+            return value, n_grid
+        prev = value
+    return prev, n_grid

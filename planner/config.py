@@ -26,7 +26,7 @@ else:  # pragma: no cover
 
 from . import budget
 from .constraints import ArrivalTolerance
-from .controller import Gains
+from .controller import CONTROLLERS, Gains
 from .exceptions import ConfigError, PostureBeyondLimit, UnknownName, UnstableGains, option
 from .ik import solve_ik
 from .optimizer import GASettings
@@ -34,6 +34,7 @@ from .problem import PlanningProblem
 from .robot import RobotModel
 from .simulator import SimulationSettings
 from .task_space import TaskSpace, infer_components
+from .timing import check_timing
 
 DEFAULTS: dict[str, Any] = {
     "robot.urdf": None,
@@ -48,6 +49,7 @@ DEFAULTS: dict[str, Any] = {
     "robot.group": None,
     "limits": {},
     "task.order": 5,
+    "task.timing": "poly",
     "task.q0": None,
     "task.start_pose": None,
     "task.goal": None,
@@ -56,10 +58,13 @@ DEFAULTS: dict[str, Any] = {
     "task.vf": None,
     "task.a0": None,
     "task.af": None,
+    "controller.law": "jtpd",
     "controller.gains": "auto",
     "controller.kp": None,
     "controller.kd": None,
     "controller.null_damping": None,
+    "controller.omega": None,
+    "controller.zeta": None,
     "controller.rate": 1000.0,
     "simulation.substeps": 1,
     "simulation.integrator": "rk4",
@@ -368,9 +373,20 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
 
     check_holding_torque(robot, goal_dofs, "goal configuration")
     rate = _number(spec, "controller.rate")
+    law = spec["controller.law"]
+    if law not in CONTROLLERS:
+        raise ConfigError(f"controller {law!r}: choose one of {', '.join(CONTROLLERS)}")
+    timing = spec["task.timing"]
+    check_timing(timing)
     null_damping = _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)
-    kp, kd, tuning = _choose_gains(spec, robot, task, q0_dofs, goal_dofs, rate, null_damping)
-    if tuning is not None:
+    if law == "osc":
+        kp, kd, tuning = _osc_gains(spec, task, rate, notes)
+        # the null-space velocity gain k_n [1/s] of the resolved acceleration (redundant)
+        null_damping = float(np.min(kd)) if robot.nv > task.dim else 0.0
+    else:
+        kp, kd, tuning = _choose_gains(spec, robot, task, q0_dofs, goal_dofs, rate,
+                                       null_damping)
+    if tuning is not None and law == "jtpd":
         notes.append(
             f"automatic gains (omega {', '.join(f'{w:.3g}' for w in tuning.omega)} rad/s, "
             f"zeta {tuning.zeta:g}, h*l_max {tuning.hl_max:.2f} at {rate:g} Hz): "
@@ -416,6 +432,13 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         raise ConfigError(
             f"boundary accelerations ({option('a0')}/{option('af')}) need {option('order')} 5"
         )
+    if timing != "poly":
+        moving = [k for k, v in boundary.items() if v is not None and np.any(v != 0.0)]
+        if moving:
+            raise ConfigError(
+                f"{option('timing')} {timing} is rest to rest; drop {option(moving[0])} or use "
+                f"{option('timing')} poly"
+            )
     problem = PlanningProblem(
         robot=robot,
         task=task,
@@ -428,11 +451,51 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         **boundary,
         backend=spec["simulation.backend"],
         objective=search.objective,
+        timing=timing,
+        controller_law=law,
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs, notes, tuning)
 
 
 GAIN_MODES = ("auto", "manual")
+
+
+def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):
+    """(Kp, Kd, tuning) of the osc law: Kp = omega^2 [1/s^2], Kd = 2 zeta omega [1/s] per
+    component; omega given (``controller.omega``) or by :func:`planner.gains.osc_gains`.
+    J^T-PD gains (``controller.kp``/``kd``, of the task files) are in other units and
+    not used."""
+    from .gains import DEFAULT_RULE, osc_gains
+
+    if not (np.isfinite(rate) and rate > 0):
+        raise ConfigError(f"controller rate {rate!r} Hz must be positive")
+    zeta = DEFAULT_RULE.zeta if spec.get("controller.zeta") is None else _number(
+        spec, "controller.zeta")
+    omega = spec.get("controller.omega")
+    if omega is None and spec["controller.gains"] == "manual":
+        raise ConfigError(
+            f"{option('controller')} osc with {option('gains')} manual needs {option('omega')}"
+        )
+    if omega is not None:
+        omega = _floats(omega, "omega")
+        if omega.size == 1:
+            omega = np.full(task.dim, omega[0])
+        if omega.size != task.dim:
+            raise ConfigError(f"omega needs 1 or {task.dim} values ({', '.join(task.components)})")
+    tuning = osc_gains(task, rate, omega, zeta)
+    if spec.get("controller.kp") is not None:
+        notes.append(
+            f"the J^T-PD gains Kp/Kd given (task file or options) are not used by "
+            f"{option('controller')} osc; its gains follow from {option('omega')} and "
+            f"{option('zeta')}"
+        )
+    notes.append(
+        f"osc gains (omega {', '.join(f'{w:.3g}' for w in tuning.omega)} rad/s, zeta "
+        f"{tuning.zeta:g}, h*Kd {tuning.hl_max:.2f} at {rate:g} Hz): Kp "
+        f"{', '.join(f'{k:.3g}' for k in tuning.kp)} 1/s^2, Kd "
+        f"{', '.join(f'{k:.3g}' for k in tuning.kd)} 1/s"
+    )
+    return tuning.kp, tuning.kd, tuning
 NULL_DAMPING = 1.0  # [N m s/rad] when not given, capped by the budget under automatic gains
 
 
@@ -529,8 +592,10 @@ def check_stable(plan: Plan) -> None:
     """
     problem = plan.problem
     t_max = plan.search.t_max
-    _check_reference(problem, t_max)
-    rollout = problem.rollout(t_max)
+    slowest = tuple(hi for _, hi in problem.shape_bounds)  # the smoothest shape
+    if not slowest:
+        _check_reference(problem, t_max)
+    rollout = problem.rollout((t_max, *slowest) if slowest else t_max)
     if rollout.diverged:
         gains = problem.gains
         raise UnstableGains(

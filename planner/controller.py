@@ -1,6 +1,19 @@
-"""Task-space J^T-PD controller with gravity compensation (eq. 2 of the paper)::
+"""The task-space controllers: J^T-PD of the paper (``jtpd``) and operational-space
+control with feed-forward (``osc``).
+
+J^T-PD with gravity compensation (eq. 2 of the paper)::
 
     tau = J(q)^T ( Kp e - Kd z_dot ) + G(q),    e = z_d - z,   z_dot = J(q) q_dot
+
+Operational-space control (:class:`OscController`, written out in docs/modelling.md)::
+
+    a_cmd = z_ddot_d + Kd (z_dot_d - J q_dot) + Kp e
+    F     = Lambda (a_cmd - J_dot q_dot + J M^-1 c),   Lambda = (J M^-1 J^T)^-1
+    tau   = J^T F + G(q)                                  (m = nv)
+    tau   = M (J^+ (a_cmd - J_dot q_dot) - k_n (I - J^+ J) q_dot) + c + G   (m < nv)
+
+with c = C(q, q_dot) q_dot the Coriolis and centrifugal torques; with an exact model the
+task error then obeys e_ddot + Kd e_dot + Kp e = 0 (Kp in [1/s^2], Kd in [1/s]).
 
 e stacks the position error p_d - p in [m] and the orientation error log3(R_d R^T) in
 [rad] over the controlled components. For a redundant arm (more DOF than controlled
@@ -148,6 +161,9 @@ def null_projector(J: np.ndarray) -> np.ndarray:
     return N
 
 
+CONTROLLERS = ("jtpd", "osc")
+
+
 class JtPDController:
     """Computes eq. 2 at one controller tick for a batch of states (one state is a
     batch of one).
@@ -177,6 +193,10 @@ class JtPDController:
         self._pool: pin.ModelPool | None = None
         self._ws: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
+    law = "jtpd"
+    needs_rates = False  # the law uses z_d only, not its rates
+    formula = "tau = J^T (Kp (z_d - z) - Kd z_dot) + G(q)"
+
     def compute_torque(
         self, q: np.ndarray, v: np.ndarray, p_d: np.ndarray, R_d: np.ndarray
     ) -> np.ndarray:
@@ -202,6 +222,8 @@ class JtPDController:
         P_d: np.ndarray,
         R_d: np.ndarray,
         error: np.ndarray | None = None,
+        VD: np.ndarray | None = None,
+        AD: np.ndarray | None = None,
     ) -> np.ndarray:
         """Eq. 2 for a batch of independent states (lockstep simulation).
 
@@ -216,6 +238,7 @@ class JtPDController:
             R_d: target orientations in the base frame, (B, 3, 3).
             error: if given, (B, m), filled with the task error z_d - z on the controlled
                 rows (in task order) [m, rad].
+            VD, AD: reference rates (unused by this law).
 
         Returns:
             Torques, (B, nv) in [N·m] or [N].
@@ -277,3 +300,104 @@ class JtPDController:
         if self._pool is None:
             self._pool = pin.ModelPool(self.robot.model, 1)
         return self._pool
+
+
+class OscController(JtPDController):
+    """Operational-space control with feed-forward (module docstring, docs/modelling.md).
+
+    Gains are per component: Kp in [1/s^2], Kd in [1/s] (the error dynamics are
+    e_ddot + Kd e_dot + Kp e = 0 with an exact model). On a redundant arm the joint
+    acceleration is resolved with the Moore-Penrose inverse, ``q_ddot = J^+ (a - J_dot
+    q_dot) - k_n (I - J^+ J) q_dot`` and ``tau = M q_ddot + C q_dot + G`` (k_n =
+    ``gains.null_damping`` in [1/s]): the self-motion is damped towards the
+    minimum-norm joint velocity J^+ z_dot, the joint path of the TOPP-RA bound. On a
+    square J both forms are the same torque.
+    """
+
+    law = "osc"
+    needs_rates = True
+    formula = (
+        "tau = J^T Lambda (a - J_dot q_dot + J M^-1 C q_dot) + G(q), a = z_ddot_d + Kd "
+        "(z_dot_d - J q_dot) + Kp (z_d - z); redundant: tau = M (J^+ (a - J_dot q_dot) - "
+        "k_n (I - J^+ J) q_dot) + C q_dot + G(q)"
+    )
+
+    def batch_torque(self, Q, V, P_d, R_d, error=None, VD=None, AD=None):
+        """The OSC torque for a batch of independent states, row by row.
+
+        Args:
+            Q, V, P_d, R_d, error: as :meth:`JtPDController.batch_torque`.
+            VD: reference rates of the controlled coordinates, (B, m) [m/s, rad/s].
+            AD: their derivatives, (B, m) [m/s^2, rad/s^2].
+
+        Returns:
+            Torques, (B, nv) in [N·m] or [N].
+        """
+        robot = self.robot
+        model, data = robot.model, robot.data
+        fid, nv = robot.frame_id, robot.nv
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        rows, npos = self._rows, self._pos.size
+        g = self.gains
+        B = Q.shape[0]
+        tau = np.empty((B, nv))
+        Rt = None if self.world_base else np.ascontiguousarray(robot.base_placement.rotation.T)
+        zero = np.zeros(nv)
+        for b in range(B):
+            q, v = Q[b], V[b]
+            J6 = np.reshape(pin.computeFrameJacobian(model, data, q, fid, lwa), (6, nv))
+            frame = data.oMf[fid]
+            p, R = frame.translation.copy(), frame.rotation.copy()
+            pin.forwardKinematics(model, data, q, v, zero)
+            jdv = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector.copy()
+            if Rt is not None:
+                J6 = np.vstack((Rt @ J6[:3], Rt @ J6[3:]))
+                jdv = np.concatenate((Rt @ jdv[:3], Rt @ jdv[3:]))
+                p = Rt @ (p - robot.base_placement.translation)
+                R = Rt @ R
+            e6 = np.empty(6)
+            e6[:3] = P_d[b] - p
+            e6[3:] = rotation_error_batch(R_d[b][None], R[None])[0] if npos < rows.size else 0.0
+            J = J6[rows]
+            if error is not None:
+                error[b] = e6[rows]
+            c = np.reshape(pin.nonLinearEffects(model, data, q, v), nv).copy()
+            G = None
+            if not self.gravity_free:
+                G = np.reshape(pin.computeGeneralizedGravity(model, data, q), nv).copy()
+                c = c - G
+            a_cmd = AD[b] + g.kd * (VD[b] - J @ v) + g.kp * e6[rows]
+            if self.redundant:
+                # resolved acceleration: q_ddot = J^+ (a - J_dot v) - k_n (I - J^+ J) v
+                M = pin.crba(model, data, q)
+                M = np.triu(M) + np.triu(M, 1).T
+                if not np.isfinite(J).all():  # a diverged run: NaN torque, flagged
+                    tau[b] = np.nan
+                    continue
+                Jp = np.linalg.pinv(J)
+                qdd = Jp @ (a_cmd - jdv[rows])
+                if self._null:
+                    qdd = qdd - g.null_damping * (v - Jp @ (J @ v))
+                t = M @ qdd + c
+            else:
+                Minv = pin.computeMinverse(model, data, q)
+                JM = J @ (np.triu(Minv) + np.triu(Minv, 1).T)
+                F = np.linalg.solve(JM @ J.T, a_cmd - jdv[rows] + JM @ c)
+                t = J.T @ F
+            if G is not None:
+                t = t + G
+            tau[b] = t
+        return tau
+
+
+def make_controller(law: str, robot: RobotModel, task: TaskSpace, gains: Gains):
+    """The controller of ``law`` (one of :data:`CONTROLLERS`).
+
+    Raises:
+        ConfigError: an unknown law.
+    """
+    if law == "jtpd":
+        return JtPDController(robot, task, gains)
+    if law == "osc":
+        return OscController(robot, task, gains)
+    raise ConfigError(f"controller {law!r}: choose one of {', '.join(CONTROLLERS)}")

@@ -34,6 +34,7 @@ import math
 from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from pymoo.algorithms.soo.nonconvex.ga import GA
@@ -50,7 +51,9 @@ from .exceptions import ConfigError, option
 SEED_MAX = 2**32 - 1  # NumPy's legacy seeding, which pymoo uses, takes 32 bits
 
 # Maps motion times T_f [s] to (objective value [s], constraint vector g) per T_f.
-Evaluator = Callable[[Iterable[float]], list[tuple[float, np.ndarray]]]
+# Maps candidates to (objective value, g): a candidate is T_f [s] (a float) when there is
+# no shape parameter, else the tuple (T_f, *shape) (planner.timing).
+Evaluator = Callable[[Iterable[Any]], list[tuple[float, np.ndarray]]]
 OBJECTIVES = ("arrival", "reference")
 REFINE_POINTS = 6  # T_f simulated per round of the arrival polish
 REFINE_ROUNDS = 30  # at most (a bracket shrinks by 2 / 7 per round)
@@ -166,6 +169,12 @@ class SearchResult:
     best_value: float = float("nan")
     ga_best_value: float = float("nan")
     objective: str = "reference"
+    best_shape: tuple[float, ...] = ()
+
+    @property
+    def best(self) -> float | tuple[float, ...]:
+        """The best candidate: T_f, or (T_f, *shape) with shape parameters."""
+        return (self.best_duration, *self.best_shape) if self.best_shape else self.best_duration
 
 
 class EliteSurvival(Survival):
@@ -283,16 +292,26 @@ def _mark_cluster(vals: list[float], idx: list[int], eps: float, out: np.ndarray
 
 
 class _MotionTimeProblem(Problem):
-    def __init__(self, settings: GASettings, n_constr: int, evaluator: Evaluator, log: list):
-        super().__init__(
-            n_var=1, n_obj=1, n_ieq_constr=n_constr, xl=settings.t_min, xu=settings.t_max
-        )
+    def __init__(self, settings: GASettings, n_constr: int, evaluator: Evaluator, log: list,
+                 shape_bounds: tuple[tuple[float, float], ...] = ()):
+        if shape_bounds:
+            xl = np.array([settings.t_min] + [lo for lo, _ in shape_bounds])
+            xu = np.array([settings.t_max] + [hi for _, hi in shape_bounds])
+            super().__init__(n_var=xl.size, n_obj=1, n_ieq_constr=n_constr, xl=xl, xu=xu)
+        else:
+            super().__init__(
+                n_var=1, n_obj=1, n_ieq_constr=n_constr, xl=settings.t_min, xu=settings.t_max
+            )
+        self._shaped = bool(shape_bounds)
         self._evaluator = evaluator
         self._log = log
 
     def _evaluate(self, X, out, *args, **kwargs):
-        durations = [float(x) for x in X[:, 0]]
-        out["F"], out["G"] = _run(self._evaluator, durations, self._log)
+        if self._shaped:
+            candidates = [tuple(float(v) for v in x) for x in X]
+        else:
+            candidates = [float(x) for x in X[:, 0]]
+        out["F"], out["G"] = _run(self._evaluator, candidates, self._log)
 
 
 def _run(evaluator: Evaluator, durations: list[float], log: list) -> tuple[np.ndarray, np.ndarray]:
@@ -333,17 +352,21 @@ def search(
     n_constr: int,
     evaluator: Evaluator,
     progress: Callable[[GenerationRecord], None] | None = None,
+    shape_bounds: tuple[tuple[float, float], ...] = (),
 ) -> SearchResult:
     """Run the GA.
 
     Args:
         settings: interval and GA parameters.
         n_constr: length of the constraint vector.
-        evaluator: maps a list of T_f to a list of (T_f, g) with g the constraint vector.
+        evaluator: maps a list of candidates to a list of (objective value, g) with g the
+            constraint vector; a candidate is T_f, or (T_f, *shape) with ``shape_bounds``.
         progress: called after every generation.
+        shape_bounds: (low, high) of each shape parameter of the timing law, the decision
+            variables after T_f; empty: T_f alone (the paper's search).
     """
-    log: list[tuple[float, float]] = []
-    problem = _MotionTimeProblem(settings, n_constr, evaluator, log)
+    log: list[tuple[Any, float, float]] = []
+    problem = _MotionTimeProblem(settings, n_constr, evaluator, log, tuple(shape_bounds))
     algorithm = GA(
         pop_size=settings.population,
         n_offsprings=settings.population - settings.elites if settings.elites else None,
@@ -376,12 +399,49 @@ def search(
             settings.objective,
         )
 
+    if shape_bounds:
+        return _shaped_outcome(res, log, evaluator, settings, history.records)
     if res.X is None:
         return outcome(min(log, key=lambda e: (e[1], e[0]))[0], False)
     ga_best = float(np.atleast_1d(res.X)[0])
     polish = _bisect if settings.objective == "reference" else _refine
     best, steps = polish(ga_best, log, evaluator, settings)
     return outcome(best, True, ga_best, steps)
+
+
+def _shaped_outcome(res, log, evaluator: Evaluator, settings: GASettings,
+                    records) -> SearchResult:
+    """The outcome with shape parameters: the GA's best candidate, then the polish of the
+    objective (:func:`_bisect` or :func:`_refine`) over T_f alone at that shape, with the
+    T_f simulated at that shape as its log and t_min as the lower bracket if none failed."""
+
+    def result(best: tuple, feasible: bool, ga_best: float = float("nan"), steps: int = 0):
+        values = {c: f for c, _, f in log}
+        ga = values.get((ga_best, *best[1:]), float("nan"))
+        return SearchResult(
+            best[0], feasible, records, [(c, cv) for c, cv, _ in log], ga_best, steps,
+            [f for _, _, f in log], values[best], ga, settings.objective, tuple(best[1:]),
+        )
+
+    if res.X is None:
+        return result(min(log, key=lambda e: (e[1], e[0][0]))[0], False)
+    x = tuple(float(v) for v in np.atleast_1d(res.X))
+    ga_best, shape = x[0], x[1:]
+    sub = [(c[0], cv, f) for c, cv, f in log if c[1:] == shape]
+    if settings.objective == "reference" and not any(cv > 0.0 for _, cv, _ in sub):
+        (f, g), = evaluator([(settings.t_min, *shape)])
+        entry = (settings.t_min, float(np.sum(np.maximum(g, 0.0))), float(f))
+        sub.append(entry)
+        log.append(((entry[0], *shape), entry[1], entry[2]))
+    seen = len(sub)
+
+    def at_shape(durations):
+        return evaluator([(float(d), *shape) for d in durations])
+
+    polish = _bisect if settings.objective == "reference" else _refine
+    best, steps = polish(ga_best, sub, at_shape, settings)
+    log.extend(((d, *shape), cv, f) for d, cv, f in sub[seen:])
+    return result((best, *shape), True, ga_best, steps)
 
 
 def _bisect(

@@ -85,6 +85,10 @@ OPTIONS: tuple[Option, ...] = (
            "export reads meshes)", "dirs", "DIR"),
     Option("order", "task.order", TASK, "polynomial order: 3 (cubic) or 5 (quintic)", "int",
            "N"),
+    Option("timing", "task.timing", TASK,
+           "timing law along the straight path: poly (the --order polynomial) or topp (the "
+           "TOPP-RA timing of the path, smoothed; its smoothing is optimised with T_f, "
+           "docs/modelling.md)", "choice", None, ("poly", "topp")),
     Option("q0", "task.q0", TASK, "start configuration, one value per joint [rad or m]",
            "floats", "Q"),
     Option("start_pose", "task.start_pose", TASK,
@@ -103,6 +107,15 @@ OPTIONS: tuple[Option, ...] = (
            "floats", "X"),
     Option("af", "task.af", TASK, "reference end acceleration per component [unit/s^2]",
            "floats", "X"),
+    Option("controller", "controller.law", CONTROL,
+           "torque law: jtpd (the paper's J^T-PD with gravity compensation) or osc "
+           "(operational-space control with feed-forward; docs/modelling.md)", "choice", None,
+           ("jtpd", "osc")),
+    Option("omega", "controller.omega", CONTROL,
+           "osc natural frequency per component [rad/s]; one value for all (default: "
+           "automatic, from the stability budget of the rate)", "floats", "W"),
+    Option("zeta", "controller.zeta", CONTROL, "osc damping ratio [-] (default: 0.7)",
+           "float", "Z"),
     Option("gains", "controller.gains", CONTROL,
            "auto: Kp and Kd from the task-space inertia along the task, within the stability "
            "budget of the controller rate (docs/modelling.md); manual: only --kp/--kd. Given "

@@ -95,7 +95,7 @@ def _evaluate_chunk(durations: list[float]):
     evaluations = problem.evaluate_many(durations, lockstep=True)
     out = []
     for ev in evaluations:
-        rollout = problem.best_rollout if problem.is_best(ev.duration) else None
+        rollout = problem.best_rollout if problem.is_best(ev.key) else None
         out.append((ev, rollout))
     return out
 
@@ -179,13 +179,13 @@ class ProcessEvaluator:
 
     def __call__(self, durations: Iterable[float]) -> list[tuple[float, np.ndarray]]:
         problem = self.plan.problem
-        keys = [float(d) for d in durations]
+        keys = [problem.key(d) for d in durations]
         new = list(dict.fromkeys(k for k in keys if not problem.has_evaluated(k)))
         if len(new) == 1:
             problem.evaluate_many(new)
         elif new:
             settle = problem.settings.settle
-            groups = partition([k + settle for k in new], self.workers)
+            groups = partition([problem.split(k)[0] + settle for k in new], self.workers)
             chunks = [[new[i] for i in g] for g in groups]
             for result in self._map(chunks):
                 for ev, rollout in result:

@@ -1,9 +1,11 @@
 """The planning problem: everything needed to simulate one candidate motion time T_f.
 
-Each motion time is simulated at most once per problem: :meth:`PlanningProblem.evaluate`
-and :meth:`PlanningProblem.evaluate_many` cache the verdict per T_f, and the rollout of
-the best feasible T_f seen so far is kept, so that recording the chosen plan
-(:meth:`PlanningProblem.rollout` with ``record=True``) does not simulate it again.
+A candidate is the motion time T_f in [s] (a float) for the ``poly`` timing, or the
+tuple (T_f, *shape) for a timing law with shape parameters (:mod:`planner.timing`).
+Each candidate is simulated at most once per problem: :meth:`PlanningProblem.evaluate`
+and :meth:`PlanningProblem.evaluate_many` cache the verdict per candidate, and the
+rollout of the best feasible candidate seen so far is kept, so that recording the chosen
+plan (:meth:`PlanningProblem.rollout` with ``record=True``) does not simulate it again.
 
 Evaluations for the search stop a run early once a limit violation is certain (see
 :class:`planner.simulator.EarlyStop`): such a run is infeasible whatever follows, its
@@ -29,7 +31,7 @@ import pinocchio as pin
 
 from .backends import Backend, resolve_backend
 from .constraints import ARRIVAL, ArrivalTolerance, ConstraintLayout, Feasibility, evaluate
-from .controller import Gains, JtPDController
+from .controller import Gains, make_controller
 from .exceptions import ConfigError
 from .optimizer import OBJECTIVES
 from .reference import PoseReference
@@ -43,6 +45,7 @@ from .simulator import (
     task_coordinates,
 )
 from .task_space import TaskSpace
+from .timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
 from .tracking import arrival_time
 
 
@@ -60,6 +63,7 @@ class Evaluation:
         value: the objective value in [s]: the arrival time or T_f (see
             :attr:`PlanningProblem.objective`); the end of the horizon when the run did
             not arrive (it is infeasible then).
+        shape: the timing law's shape parameters (empty for ``poly``).
     """
 
     duration: float
@@ -67,6 +71,12 @@ class Evaluation:
     early_stop: bool = False
     arrival_time: float | None = None
     value: float = float("nan")
+    shape: tuple[float, ...] = ()
+
+    @property
+    def key(self) -> float | tuple[float, ...]:
+        """The candidate: T_f, or (T_f, *shape)."""
+        return (self.duration, *self.shape) if self.shape else self.duration
 
     def __post_init__(self) -> None:
         if self.value != self.value:  # NaN: not given, the reference objective
@@ -114,14 +124,19 @@ class PlanningProblem:
     af: Sequence[float] | None = None
     backend: str | Backend = "auto"
     objective: str = "arrival"
+    timing: str = "poly"
+    controller_law: str = "jtpd"
 
     def __post_init__(self) -> None:
+        check_timing(self.timing)
         if self.objective not in OBJECTIVES:
             raise ConfigError(
                 f"objective {self.objective!r}: choose one of {', '.join(OBJECTIVES)}"
             )
         self.start = self.robot.frame_pose(self.q0)
-        self.controller = JtPDController(self.robot, self.task, self.gains)
+        self.controller = make_controller(self.controller_law, self.robot, self.task,
+                                          self.gains)
+        self._profile = None
         self.backend = resolve_backend(self.backend, self.controller)
         self._has_orientation = bool(np.any(~self.task.position_mask))
         self._cache: dict[float, Evaluation] = {}
@@ -129,8 +144,41 @@ class PlanningProblem:
         self._best: tuple[float, Rollout] | None = None
         self._best_key: tuple[float, float] = (float("inf"), float("inf"))
 
-    def reference(self, duration: float) -> PoseReference:
-        """The polynomial reference for motion time ``duration`` in [s]."""
+    @property
+    def shape_bounds(self) -> tuple[tuple[float, float], ...]:
+        """GA interval of each shape parameter of the timing law (empty for ``poly``)."""
+        return shape_bounds(self.timing)
+
+    @property
+    def profile(self):
+        """The TOPP-RA profile behind the ``topp`` timing (computed once), else None."""
+        if self.timing != "topp":
+            return None
+        if self._profile is None:
+            self._profile = topp_profile(self)
+        return self._profile
+
+    def key(self, candidate) -> float | tuple[float, ...]:
+        """The cache key of a candidate: float T_f (``poly``) or (T_f, *shape)."""
+        if not self.shape_bounds:
+            return float(candidate)
+        return tuple(float(x) for x in candidate)
+
+    @staticmethod
+    def split(key) -> tuple[float, tuple[float, ...]]:
+        """(T_f, shape) of a candidate key."""
+        if isinstance(key, tuple):
+            return key[0], key[1:]
+        return float(key), ()
+
+    def reference(self, duration: float, shape: Sequence[float] = ()) -> PoseReference:
+        """The reference for motion time ``duration`` in [s]: the polynomial (``poly``),
+        or the straight line timed by the law with shape parameters ``shape``."""
+        if self.timing == "topp":
+            if len(shape) != 1:
+                raise ValueError("the topp timing needs its smoothing fraction")
+            law = SmoothedTopp(self.profile, float(shape[0]), float(duration))
+            return PoseReference.along_line(self.task, self.start, self.goal, law)
         return PoseReference.create(
             self.task,
             self.start,
@@ -149,20 +197,20 @@ class PlanningProblem:
         The best feasible T_f evaluated so far is not simulated again: its stored
         rollout is returned, with the task coordinates added when ``record`` is set.
         """
-        key = float(duration)
+        key = self.key(duration)
         if self._best is not None and self._best[0] == key:
-            return self._with_record(self._best[1]) if record else self._best[1]
+            return self._with_record(self._best[1], key) if record else self._best[1]
         return simulate(
-            self.controller, self.reference(key), self.q0, self.settings, record=record,
-            backend=self.backend,
+            self.controller, self.reference(*self.split(key)), self.q0, self.settings,
+            record=record, backend=self.backend,
         )
 
-    def _with_record(self, rollout: Rollout) -> Rollout:
+    def _with_record(self, rollout: Rollout, key) -> Rollout:
         """The rollout with z (from its joint positions) and z_d (from its reference)."""
         if rollout.z is not None:
             return rollout
         n = rollout.n_samples
-        _, _, z_d = self.reference(rollout.duration).sample(self.settings.dt, n)
+        _, _, z_d = self.reference(*self.split(key)).sample(self.settings.dt, n)
         qs = np.array([self.robot.q_from_dofs(q) for q in rollout.q])
         z = task_coordinates(self.robot, self.task, qs)
         return replace(rollout, z=z, z_d=z_d)
@@ -193,11 +241,11 @@ class PlanningProblem:
             durations: motion times in [s]; cached ones are not simulated again.
             lockstep: ignored (every batch runs in lockstep; kept for callers).
         """
-        keys = [float(d) for d in durations]
+        keys = [self.key(d) for d in durations]
         new = list(dict.fromkeys(k for k in keys if k not in self._cache))
         rollouts = simulate_batch(
             self.controller,
-            [self.reference(k) for k in new],
+            [self.reference(*self.split(k)) for k in new],
             self.q0,
             self.settings,
             stop=self._stop,
@@ -207,8 +255,10 @@ class PlanningProblem:
             self.adopt(self.judge(key, ro), ro)
         return [self._cache[k] for k in keys]
 
-    def judge(self, duration: float, rollout: Rollout) -> Evaluation:
-        """The evaluation of a rollout for motion time ``duration`` in [s]."""
+    def judge(self, duration, rollout: Rollout) -> Evaluation:
+        """The evaluation of a rollout for candidate ``duration`` (T_f in [s], or
+        (T_f, *shape))."""
+        duration, shape = self.split(self.key(duration))
         feasibility = self.check(rollout)
         arrived = arrival_time(self, rollout)
         if self.objective == "reference":
@@ -218,7 +268,7 @@ class PlanningProblem:
         else:  # not arrived (infeasible): the end of the horizon
             value = float(duration) + self.settings.settle
         return Evaluation(float(duration), feasibility, bool(rollout.extra.get("early_stop")),
-                          arrived, value)
+                          arrived, value, shape)
 
     def adopt(self, evaluation: Evaluation, rollout: Rollout | None = None) -> bool:
         """Record an evaluation (for example one made in another process).
@@ -230,28 +280,28 @@ class PlanningProblem:
         Returns:
             True when ``rollout`` was kept.
         """
-        self._cache.setdefault(evaluation.duration, evaluation)
+        self._cache.setdefault(evaluation.key, evaluation)
         if rollout is None or not evaluation.feasible:
             return False
-        key = (evaluation.value, evaluation.duration)
+        key = (evaluation.value, evaluation.duration, *evaluation.shape)
         if self._best is None or key < self._best_key:
-            self._best = (evaluation.duration, rollout)
+            self._best = (evaluation.key, rollout)
             self._best_key = key
             return True
         return False
 
-    def has_evaluated(self, duration: float) -> bool:
-        """True when ``duration`` in [s] is in the cache."""
-        return float(duration) in self._cache
+    def has_evaluated(self, duration) -> bool:
+        """True when candidate ``duration`` is in the cache."""
+        return self.key(duration) in self._cache
 
     @property
     def best_rollout(self) -> Rollout | None:
         """Rollout of the best feasible evaluation so far (None before any)."""
         return None if self._best is None else self._best[1]
 
-    def is_best(self, duration: float) -> bool:
-        """True when ``duration`` is the best feasible T_f seen so far."""
-        return self._best is not None and self._best[0] == float(duration)
+    def is_best(self, duration) -> bool:
+        """True when candidate ``duration`` is the best feasible one seen so far."""
+        return self._best is not None and self._best[0] == self.key(duration)
 
     @property
     def n_simulations(self) -> int:

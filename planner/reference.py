@@ -1,14 +1,24 @@
-"""End-effector reference: the polynomial trajectory from the start pose to the goal pose.
+"""End-effector reference: the trajectory from the start pose to the goal pose.
 
-Positions follow one polynomial per coordinate. Orientation follows one polynomial per
-chart coordinate (see :mod:`planner.task_space`); for a fixed rotation axis, as in the
-planar case, this is the plain angle polynomial of the paper.
+With the ``poly`` timing, positions follow one polynomial per coordinate and
+orientation one polynomial per chart coordinate (see :mod:`planner.task_space`); for a
+fixed rotation axis, as in the planar case, this is the plain angle polynomial of the
+paper. With another timing law (:mod:`planner.timing`) every coordinate moves along the
+same straight line z0 + (zf - z0) s(t).
+
+Rates. On a rest-to-rest reference the chart coordinates move along a straight line
+from rho0, so the rotation turns about the fixed axis log3(R_f R0^T): the chart rate
+and its derivative are then exactly the angular velocity and acceleration of R_d in
+the base frame, which is what :meth:`PoseReference.rates` hands to a controller with
+feed-forward. (With non-zero boundary rates of a polynomial the axis moves and the
+chart rate is the angular velocity only to first order.)
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -17,6 +27,26 @@ from .exceptions import ConfigError
 from .task_space import TaskSpace
 from .trajectory import PolynomialTrajectory
 
+if TYPE_CHECKING:
+    from .timing import SmoothedTopp, StraightLine
+
+
+def line_ends(task: TaskSpace, start: pin.SE3, goal: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
+    """Chart coordinates (6,) of the start and goal poses: the ends of the straight path.
+
+    Raises:
+        ConfigError: the goal orientation is a half turn from the start.
+    """
+    z0 = task.coordinates(start)
+    zf = np.concatenate([goal.translation, z0[3:]])
+    zf[3:] = task.rho0 + pin.log3(goal.rotation @ task.R0.T)
+    if np.linalg.norm(zf[3:] - task.rho0) > np.pi - 1e-6:
+        raise ConfigError(
+            "the goal orientation is a half turn from the start; the rotation "
+            "direction is ambiguous, pick a goal within 180 degrees"
+        )
+    return z0, zf
+
 
 @dataclass(frozen=True)
 class PoseReference:
@@ -24,11 +54,28 @@ class PoseReference:
 
     Attributes:
         task: the task space (chart and controlled components).
-        poly: polynomial over all six chart coordinates.
+        poly: polynomial over all six chart coordinates (``poly`` timing), else None.
+        line: the straight line with another timing law, else None.
     """
 
     task: TaskSpace
-    poly: PolynomialTrajectory
+    poly: PolynomialTrajectory | None
+    line: StraightLine | None = None
+
+    @classmethod
+    def along_line(
+        cls, task: TaskSpace, start: pin.SE3, goal: pin.SE3, timing: SmoothedTopp
+    ) -> PoseReference:
+        """Reference from ``start`` to ``goal`` along the straight line with ``timing``."""
+        from .timing import StraightLine
+
+        z0, zf = line_ends(task, start, goal)
+        return cls(task, None, StraightLine(z0, zf, timing))
+
+    @property
+    def motion(self) -> PolynomialTrajectory | StraightLine:
+        """The trajectory of the six chart coordinates (polynomial or straight line)."""
+        return self.poly if self.line is None else self.line
 
     @classmethod
     def create(
@@ -48,14 +95,7 @@ class PoseReference:
         Boundary rates ``v0, vf`` and second derivatives ``a0, af`` are given per
         controlled component; uncontrolled coordinates start and end at rest.
         """
-        z0 = task.coordinates(start)
-        zf = np.concatenate([goal.translation, z0[3:]])
-        zf[3:] = task.rho0 + pin.log3(goal.rotation @ task.R0.T)
-        if np.linalg.norm(zf[3:] - task.rho0) > np.pi - 1e-6:
-            raise ConfigError(
-                "the goal orientation is a half turn from the start; the rotation "
-                "direction is ambiguous, pick a goal within 180 degrees"
-            )
+        z0, zf = line_ends(task, start, goal)
         full = []
         for name, vec in (("v0", v0), ("vf", vf), ("a0", a0), ("af", af)):
             if vec is None:
@@ -73,16 +113,42 @@ class PoseReference:
     @property
     def duration(self) -> float:
         """Motion time T in [s]."""
-        return self.poly.duration
+        return self.motion.duration
 
-    def coefficients(self) -> np.ndarray:
-        """Coefficients of the controlled components, shape (order + 1, m)."""
+    def coefficients(self) -> np.ndarray | None:
+        """Coefficients of the controlled components, shape (order + 1, m); None for a
+        timing law that is not a polynomial."""
+        if self.poly is None:
+            return None
         return self.poly.coefficients[:, self.task.indices]
 
     def format(self, digits: int = 4) -> list[str]:
-        """The controlled components' polynomials in powers of t, as the paper prints them."""
+        """The controlled components' polynomials in powers of t, as the paper prints them
+        (for another timing law: each component as z0 + (zf - z0) s(t))."""
+        if self.poly is None:
+            line = self.line
+            out = []
+            for c, i in zip(self.task.components, self.task.indices, strict=True):
+                d = line.zf[i] - line.z0[i]
+                sign = "-" if d < 0 else "+"
+                out.append(f"{c} = {line.z0[i]:.{digits}f} {sign} {abs(d):.{digits}f} s(t)")
+            return out
         sub = PolynomialTrajectory(self.coefficients(), self.poly.duration)
         return sub.format(self.task.components, digits)
+
+    def rates(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Reference rates of the controlled coordinates at t = 0, dt, ..., (n - 1) dt:
+        (n, m) velocities [m/s, rad/s] and (n, m) accelerations [m/s^2, rad/s^2] in the
+        base frame (zero from the first tick at or after T on)."""
+        t = np.arange(n) * dt
+        k = min(int(np.searchsorted(t, self.duration)), n)
+        idx = self.task.indices
+        vel = np.zeros((n, idx.size))
+        acc = np.zeros((n, idx.size))
+        if k:
+            vel[:k] = self.motion.evaluate(t[:k], 1)[:, idx]
+            acc[:k] = self.motion.evaluate(t[:k], 2)[:, idx]
+        return vel, acc
 
     def sample(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Target positions (n, 3), rotations (n, 3, 3) and controlled coordinates (n, m)
@@ -90,9 +156,9 @@ class PoseReference:
         t = np.arange(n) * dt
         # From the first tick at or after T on, the reference holds its end value: compute
         # it once and repeat it (the same numbers evaluate() gives for clamped times).
-        k = min(int(np.searchsorted(t, self.poly.duration)) + 1, n)
+        k = min(int(np.searchsorted(t, self.duration)) + 1, n)
         z = np.empty((n, 6))
-        z[:k] = self.poly.evaluate(t[:k])
+        z[:k] = self.motion.evaluate(t[:k])
         z[k:] = z[k - 1]
         R = np.empty((n, 3, 3))
         R[:k] = exp3_batch(z[:k, 3:] - self.task.rho0) @ self.task.R0

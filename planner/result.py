@@ -156,9 +156,36 @@ class PlanResult:
             return q[0], v[0], tau[0]
         return q, v, tau
 
+    @property
+    def shape(self) -> tuple[float, ...]:
+        """The timing law's shape parameters of the plan (empty for ``poly``)."""
+        return tuple(self.search.best_shape)
+
+    def reference(self):
+        """The planned reference (:class:`~planner.reference.PoseReference`)."""
+        return self.plan.problem.reference(self.t_f, self.shape)
+
+    def timing(self) -> dict[str, Any]:
+        """The timing law: family, shape parameters by name, and for ``topp`` the
+        TOPP-RA profile it smooths."""
+        from .timing import shape_names
+
+        p = self.plan.problem
+        out: dict[str, Any] = {
+            "family": p.timing,
+            "parameters": dict(zip(shape_names(p.timing), self.shape, strict=True)),
+        }
+        if p.timing == "poly":
+            out["order"] = p.order
+        else:
+            out["toppra_duration_s"] = p.profile.duration
+            out["profile"] = p.profile.to_dict()
+        return out
+
     def polynomials(self, digits: int = 4) -> list[str]:
-        """The reference polynomials in powers of t."""
-        return self.plan.problem.reference(self.t_f).format(digits)
+        """The reference polynomials in powers of t (another timing law: each component
+        as z0 + (zf - z0) s(t))."""
+        return self.reference().format(digits)
 
     # ------------------------------------------------------------------ text
     def summary(self, cli: bool = False) -> str:
@@ -166,10 +193,15 @@ class PlanResult:
         p = self.plan.problem
         lines = []
         status = "feasible" if self.is_feasible() else "INFEASIBLE"
-        order = ORDER_NAMES[p.order]
+        if p.timing == "poly":
+            timing = f"{ORDER_NAMES[p.order]} reference"
+        else:
+            params = ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items())
+            timing = f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s)"
         lines.append(
             f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
-            f"components {', '.join(p.task.components)}, {order} reference"
+            f"components {', '.join(p.task.components)}, {timing}, "
+            f"{p.controller.law} controller"
         )
         objective = p.objective
         lines.append(
@@ -230,7 +262,7 @@ class PlanResult:
         :data:`SCHEMA_VERSION`)."""
         p = self.plan.problem
         robot, task = p.robot, p.task
-        coeffs = p.reference(self.t_f).coefficients()
+        coeffs = self.reference().coefficients()
         ro = self.rollout
         spec = self.plan.spec
         return {
@@ -247,6 +279,7 @@ class PlanResult:
                 "components": list(task.components),
                 "units": list(task.units),
                 "order": p.order,
+                "timing": self.timing(),
                 "q0": self.plan.q0_dofs.tolist(),
                 "goal": {
                     "components": _vec(task.coordinates(p.goal)[task.indices]),
@@ -264,7 +297,8 @@ class PlanResult:
                     for k in ("v0", "vf", "a0", "af")
                 },
                 "controller": {
-                    "law": "tau = J^T (Kp (z_d - z) - Kd z_dot) + G(q)",
+                    "name": p.controller.law,
+                    "law": p.controller.formula,
                     **p.gains.to_dict(),
                     "rate_hz": p.settings.rate,
                     "gains_source": "auto" if self.plan.tuning is not None else "given",
@@ -302,7 +336,7 @@ class PlanResult:
                     "position_m": _num(ro.final_position_error),
                     "orientation_rad": _num(ro.final_orientation_error),
                 },
-                "coefficients": {
+                "coefficients": None if coeffs is None else {
                     "powers": list(range(coeffs.shape[0])),
                     **{c: coeffs[:, i].tolist() for i, c in enumerate(task.components)},
                 },

@@ -61,14 +61,15 @@ def solve(
     try:
         check_stable(plan)
         ev = evaluator or pool or serial_evaluator(plan)
-        outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress)
+        outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress,
+                         problem.shape_bounds)
     except BaseException:
         if pool is not None:
             pool.terminate()  # at once: an interrupt must end the run within a second
         raise
     if pool is not None:
         pool.close()
-    rollout = problem.rollout(outcome.best_duration, record=True)
+    rollout = problem.rollout(outcome.best, record=True)
     feasibility = problem.check(rollout)
     result = PlanResult.create(
         plan, outcome, rollout, feasibility, time.perf_counter() - start

@@ -105,7 +105,9 @@ class Row:
         position_error: final end-effector position error in [m].
         orientation_error: final end-effector orientation error in [rad].
         toppra_bound: time-optimal duration of the same path with perfect tracking
-            (TOPP-RA) in [s]; ``inf`` if no timing meets the limits.
+            (TOPP-RA, on a grid where doubling changes it by < 0.1 %,
+            :func:`planner.bounds.converged_toppra_bound`) in [s]; ``inf`` if no timing
+            meets the limits.
         open_loop_bound: smallest T_f of the same polynomial with perfect tracking in [s].
         simulations: closed-loop simulations run by the search.
         wall_time: planning time (search and final rollout) in [s].
@@ -114,6 +116,8 @@ class Row:
         warning: doubts about a planned T_f (at an end of the search interval).
         error: exception class behind a skipped or failed row.
         reason: why the row is skipped, failed or infeasible, or why a bound is missing.
+        timing: the timing law (``poly``, ``topp``).
+        controller: the torque law (``jtpd``, ``osc``).
     """
 
     robot: str
@@ -135,13 +139,23 @@ class Row:
     warning: str = ""
     error: str = ""
     reason: str = ""
+    timing: str = "poly"
+    controller: str = "jtpd"
 
     @property
     def bound_ratio(self) -> float | None:
         """T_f divided by the TOPP-RA bound (>= 1 up to discretisation)."""
-        if self.t_f is None or self.toppra_bound is None or not math.isfinite(self.toppra_bound):
+        return self._over_bound(self.t_f)
+
+    @property
+    def arrival_ratio(self) -> float | None:
+        """Arrival time divided by the TOPP-RA bound."""
+        return self._over_bound(self.arrival_time)
+
+    def _over_bound(self, x: float | None) -> float | None:
+        if x is None or self.toppra_bound is None or not math.isfinite(self.toppra_bound):
             return None
-        return self.t_f / self.toppra_bound
+        return x / self.toppra_bound
 
 
 # ------------------------------------------------------------------ jobs
@@ -165,12 +179,17 @@ def run_job(job: Job) -> Row:
     """
     from .solve import solve
 
+    laws = dict(job.overrides)
+    kind = {"timing": str(laws.get("task.timing", "poly")),
+            "controller": str(laws.get("controller.law", "jtpd"))}
     try:
         plan = _build(job)
     except _Skip as skip:
-        return Row(job.robot, job.order, "skipped", skip.dof, error=skip.error, reason=skip.reason)
+        return Row(job.robot, job.order, "skipped", skip.dof, error=skip.error,
+                   reason=skip.reason, **kind)
     except Exception as exc:  # noqa: BLE001 - one broken robot must not stop the suite
-        return Row(job.robot, job.order, "failed", error=type(exc).__name__, reason=str(exc))
+        return Row(job.robot, job.order, "failed", error=type(exc).__name__, reason=str(exc),
+                   **kind)
     dof = plan.problem.robot.nv
     status, reason, error = "planned", "", ""
     try:
@@ -178,7 +197,8 @@ def run_job(job: Job) -> Row:
     except NoFeasiblePlan as exc:
         status, reason, error, result = "infeasible", str(exc), type(exc).__name__, exc.result
     except Exception as exc:  # noqa: BLE001
-        return Row(job.robot, job.order, "failed", dof, error=type(exc).__name__, reason=str(exc))
+        return Row(job.robot, job.order, "failed", dof, error=type(exc).__name__,
+                   reason=str(exc), **kind)
     values = _measure(result)
     toppra, open_loop, note = path_bounds(plan.problem) if job.bounds else (None, None, "")
     if note:
@@ -192,6 +212,7 @@ def run_job(job: Job) -> Row:
         open_loop_bound=open_loop,
         error=error,
         reason=reason,
+        **kind,
         **values,
     )
 
@@ -294,12 +315,14 @@ def path_bounds(problem) -> tuple[float | None, float | None, str]:
     polynomial T_f [s], note). A bound that cannot be computed is None and the note says
     why (for example a path through a singularity)."""
     try:
-        from .bounds import joint_path, open_loop_bound, toppra_bound
+        from .bounds import converged_toppra_bound, joint_path, open_loop_bound
     except ImportError as exc:  # pragma: no cover - bounds.py ships with the planner
         return None, None, f"bounds not available ({exc})"
     try:
         path = joint_path(problem)
-        return float(toppra_bound(problem, path)), float(open_loop_bound(problem, path)), ""
+        ol = float(open_loop_bound(problem, path)) if problem.timing == "poly" else None
+        bound, _ = converged_toppra_bound(problem, path)
+        return float(bound), ol, ""
     except PlannerError as exc:
         return None, None, f"no bound: {exc}"
 
@@ -330,7 +353,8 @@ def run_suite(
 TABLE_COLUMNS = (
     "robot",
     "DOF",
-    "order",
+    "timing",
+    "controller",
     "T_f [s]",
     "arrival [s]",
     "active constraint",
@@ -340,6 +364,7 @@ TABLE_COLUMNS = (
     "final rot. error [mrad]",
     "TOPP-RA bound [s]",
     "T_f / bound",
+    "arrival / bound",
     "wall time [s]",
     "status",
 )
@@ -378,7 +403,8 @@ def markdown_table(rows: Sequence[Row]) -> str:
         values = [
             r.robot,
             _fmt(r.dof, "d"),
-            ORDER_NAMES.get(r.order, str(r.order)),
+            ORDER_NAMES.get(r.order, str(r.order)) if r.timing == "poly" else r.timing,
+            r.controller,
             _fmt(r.t_f, ".4f"),
             _fmt(r.arrival_time, ".3f"),
             r.active or "n/a",
@@ -387,7 +413,8 @@ def markdown_table(rows: Sequence[Row]) -> str:
             _fmt(_scaled(r.position_error, 1e3), ".2g"),
             _fmt(_scaled(r.orientation_error, 1e3), ".2g"),
             _fmt(r.toppra_bound, ".4f"),
-            _fmt(r.bound_ratio, ".2f"),
+            _fmt(r.bound_ratio, ".3f"),
+            _fmt(r.arrival_ratio, ".3f"),
             _fmt(r.wall_time, ".1f"),
             status,
         ]
@@ -395,7 +422,7 @@ def markdown_table(rows: Sequence[Row]) -> str:
     return "\n".join(lines) + "\n"
 
 
-CSV_COLUMNS = tuple(f.name for f in fields(Row)) + ("bound_ratio",)
+CSV_COLUMNS = tuple(f.name for f in fields(Row)) + ("bound_ratio", "arrival_ratio")
 
 
 def csv_text(rows: Sequence[Row]) -> str:
@@ -406,6 +433,7 @@ def csv_text(rows: Sequence[Row]) -> str:
     for r in rows:
         data = asdict(r)
         data["bound_ratio"] = r.bound_ratio
+        data["arrival_ratio"] = r.arrival_ratio
         writer.writerow(["" if data[c] is None else _csv_value(data[c]) for c in CSV_COLUMNS])
     return buf.getvalue()
 
@@ -449,7 +477,7 @@ def bar_chart(rows: Sequence[Row], path: str | Path) -> None:
             elif r.status != "planned":
                 ax.text(k - width / 2, t_f[k], r.status, rotation=90, ha="center",
                         va="bottom", color="tab:orange", fontsize=8)
-        labels = [f"{r.robot} {ORDER_NAMES.get(r.order, r.order)}" for r in rows]
+        labels = [f"{r.robot} {_law(r)}" for r in rows]
         ax.set_xticks(x, labels, fontsize=8, rotation=35, ha="right", rotation_mode="anchor")
         ax.set_ylabel("motion time [s]")
         ax.set_title("Minimum motion time T_f (closed loop) and TOPP-RA bound of the same path")
@@ -461,6 +489,12 @@ def bar_chart(rows: Sequence[Row], path: str | Path) -> None:
             fig.savefig(tmp, format="png")
     finally:
         plt.close(fig)
+
+
+def _law(r: Row) -> str:
+    """The timing (the order for poly) and, when not the paper's, the controller."""
+    timing = ORDER_NAMES.get(r.order, str(r.order)) if r.timing == "poly" else r.timing
+    return timing if r.controller == "jtpd" else f"{timing}/{r.controller}"
 
 
 def write_outputs(rows: Sequence[Row], out_dir: str | Path, header: str = "") -> list[Path]:
@@ -544,6 +578,11 @@ def get_argument_parser() -> argparse.ArgumentParser:
         help="elite individuals [default: a quarter of the population, at least 1]",
     )
     g.add_argument("--seed", type=int, metavar="N", default=1, help="random seed of every job")
+    p.add_argument("--timing", choices=("poly", "topp"), default="poly",
+                   help="timing law of every job (poly: the --orders polynomials; topp: the "
+                   "smoothed TOPP-RA timing, one job per robot)")
+    p.add_argument("--controller", choices=("jtpd", "osc"), default="jtpd",
+                   help="torque law of every job")
     p.add_argument(
         "--no-bounds",
         action="store_true",
@@ -570,6 +609,8 @@ def suite_jobs(
     seed: int = 1,
     bounds: bool = True,
     tasks: Sequence[str | Path] = (),
+    timing: str = "poly",
+    controller: str = "jtpd",
 ) -> list[Job]:
     """The jobs of a suite, checked before anything runs.
 
@@ -580,6 +621,9 @@ def suite_jobs(
         elites: elite individuals; default a quarter of the population, at least 1.
         bounds: also compute the perfect-tracking bounds of each path.
         tasks: the user's task files (see :class:`Job`), planned after ``robots``.
+        timing: timing law of every job; other than ``poly`` one job per robot (the
+            order does not apply).
+        controller: torque law of every job.
 
     Raises:
         UnknownName: a robot name is unknown.
@@ -597,12 +641,24 @@ def suite_jobs(
             raise ConfigError(f"{option('orders')}: unsupported order '{order}'; choose 3 or 5")
     elites = max(1, round(population / 4)) if elites is None else elites
     GASettings(population=population, generations=generations, elites=elites, seed=seed)
+    from .controller import CONTROLLERS
+    from .timing import check_timing
+
+    check_timing(timing)
+    if controller not in CONTROLLERS:
+        raise ConfigError(f"controller {controller!r}: choose one of {', '.join(CONTROLLERS)}")
+    if timing != "poly":
+        orders = list(orders)[:1] or [5]
     overrides = {
         "search.population": population,
         "search.generations": generations,
         "search.elites": elites,
         "search.seed": seed,
     }
+    if timing != "poly":
+        overrides["task.timing"] = timing
+    if controller != "jtpd":
+        overrides["controller.law"] = controller
     jobs = make_jobs(robots, orders, overrides, bounds=bounds)
     frozen = tuple(sorted(overrides.items()))
     for path in tasks:
@@ -653,6 +709,8 @@ def jobs_from_args(args: argparse.Namespace) -> list[Job]:
         seed=args.seed,
         bounds=not args.no_bounds,
         tasks=tasks,
+        timing=args.timing,
+        controller=args.controller,
     )
 
 
@@ -705,10 +763,8 @@ def _run(argv: list[str]) -> int:
             text = f"T_f = {row.t_f:.4f} s, TOPP-RA bound {_fmt(row.toppra_bound, '.4f')} s"
         else:
             text = _short(row.reason)
-        print(
-            f"[{k}/{len(jobs)}] {row.robot} {ORDER_NAMES[row.order]}: {row.status}; {text}",
-            file=sys.stderr,
-        )
+        print(f"[{k}/{len(jobs)}] {row.robot} {_law(row)}: {row.status}; {text}",
+              file=sys.stderr)
 
     rows = run_suite(jobs, mapper, progress)
     header = (

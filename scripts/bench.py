@@ -15,6 +15,10 @@ Measures, in one run and on one machine:
 4. the cost of a Pareto front (``plan --pareto time,energy``, planner/pareto.py) on
    planar3 and the UR5: simulations, wall time, seconds per simulation, front size and
    hypervolume, in this process and on 2 worker processes (the fronts must agree).
+5. the timing laws and controllers (issue 13): the median `plan` process wall time of
+   ``--timing topp --controller osc`` against the ``poly`` plan in the same run, for
+   planar3 and the UR5 task, and that repeated runs give the same answer bit for bit
+   (``--laws-only`` runs just this part).
 
 Without a built kernel the compiled columns are left out.
 
@@ -253,6 +257,27 @@ def bench_front(robot: str, repeat: int, population: int = 24,
                hypervolume=r.hypervolume, min_t_f=r.points[r.min_time_index].t_f,
                s_per_simulation=out["wall_1"] / len(r.evaluated),
                same_front=bool(np.array_equal(r.values, fronts[2].values)))
+
+
+def bench_laws(repeat: int) -> list[dict]:
+    """`plan` process wall time (median of ``repeat``) of poly/jtpd and topp/osc."""
+    out = []
+    for robot in ("planar3", "ur5"):
+        cli = ["--robot", robot, "--workers", "1"]
+        row: dict = {"robot": robot}
+        laws = (("poly", []), ("topp_osc", ["--timing", "topp", "--controller", "osc"]))
+        for name, extra in laws:
+            runs = [run_plan_cli([*cli, *extra]) for _ in range(repeat)]
+            row[f"wall_median_{name}"] = float(np.median([r[0] for r in runs]))
+            row[f"wall_min_{name}"] = min(r[0] for r in runs)
+            row[f"t_f_{name}"] = runs[0][2]
+            row[f"same_answer_{name}"] = len({r[2] for r in runs}) == 1
+        row["ratio"] = row["wall_median_topp_osc"] / row["wall_median_poly"]
+        out.append(row)
+        print(f"laws {robot}: poly median {row['wall_median_poly']:.2f} s (T_f "
+              f"{row['t_f_poly']:.6f}), topp/osc median {row['wall_median_topp_osc']:.2f} s "
+              f"(T_f {row['t_f_topp_osc']:.6f}), ratio {row['ratio']:.2f}; same answer every "
+              f"run: {row['same_answer_poly'] and row['same_answer_topp_osc']}", flush=True)
     return out
 
 
@@ -262,6 +287,8 @@ def main() -> int:
     p.add_argument("--skip-plain-plan", action="store_true",
                    help="do not run the GA with the plain loop (saves about a minute)")
     p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
+    p.add_argument("--laws-only", action="store_true",
+                   help="only the timing-law / controller comparison (part 4)")
     a = p.parse_args()
     info = {
         "cpus": os.cpu_count(),
@@ -273,7 +300,8 @@ def main() -> int:
         "date": time.strftime("%Y-%m-%d %H:%M"),
     }
     results = {"machine": info, "rollouts": [], "plans": []}
-    for robot in ("planar3", "ur5"):
+    results["laws"] = bench_laws(a.repeat)
+    for robot in ([] if a.laws_only else ("planar3", "ur5")):
         r = bench_rollouts(robot, a.repeat)
         results["rollouts"].append(r)
         line = (f"{robot}: plain {r['plain_rollouts_per_s']:.1f} rollouts/s "
@@ -290,7 +318,7 @@ def main() -> int:
                      f"{r['compiled_same_verdicts_bitwise']}, largest difference "
                      f"{r['compiled_max_constraint_difference']:.1e})")
         print(line + f"; {r['early_stopped']}/{r['rollouts']} stopped early", flush=True)
-    for robot, order in (("planar3", 5), ("ur5", None)):
+    for robot, order in ([] if a.laws_only else (("planar3", 5), ("ur5", None))):
         r = bench_plan(robot, order, a.repeat, not a.skip_plain_plan)
         results["plans"].append(r)
         walls = ", ".join(
@@ -315,7 +343,7 @@ def main() -> int:
             assert r["compiled_same_active"], "compiled path: other active constraint"
             assert r["compiled_max_margin_difference"] < 1e-6, "compiled margins differ"
     results["fronts"] = []
-    for robot in ("planar3", "ur5"):
+    for robot in ([] if a.laws_only else ("planar3", "ur5")):
         r = bench_front(robot, a.repeat)
         results["fronts"].append(r)
         print(f"front {robot} time,energy (population {r['population']}, {r['generations']} "

@@ -115,7 +115,7 @@ def test_unplannable_robots_are_rows_with_the_reason():
     assert floating.status == "skipped" and floating.error == "FloatingBaseError"
     assert "floating" in floating.reason
     table = markdown_table([limits, floating])
-    assert "| double_pendulum | n/a | quintic | n/a |" in table
+    assert "| double_pendulum | n/a | quintic | jtpd | n/a |" in table
     assert "skipped: robot 'talos' has a floating (free-flyer) base" in table
 
 

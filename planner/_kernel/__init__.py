@@ -30,7 +30,8 @@ JOINT_KINDS = (
     "JointModelPrismaticUnaligned",
 )
 _UNALIGNED = {9, 10, 11}
-CONTRACT = 2  # version of the make/run contract this module speaks (rollout.cpp says its own)
+CONTRACT = 3  # version of the make/run contract this module speaks (rollout.cpp says its own)
+LAWS = ("jtpd", "osc")  # torque laws, in the order of the law switch in rollout.cpp
 
 _module = None
 _missing: str | None = None
@@ -103,6 +104,10 @@ def unsupported(controller) -> str | None:
             f"the compiled kernel supports revolute and prismatic joints only "
             f"(robot '{controller.robot.name}' has {', '.join(kinds)})"
         )
+    laws = _module.laws() if hasattr(_module, "laws") else ("jtpd",)
+    if controller.law not in laws:
+        return (f"the compiled kernel was built without the {controller.law} law "
+                "(rebuild it: python setup.py build_ext --inplace)")
     rows = controller.task.indices
     if not np.array_equal(rows, np.sort(rows)):
         return "the compiled kernel needs the task components in x, y, z, rx, ry, rz order"
@@ -169,6 +174,7 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
         "world_base": bool(controller.world_base),
         "base_placement": f64(_se3(robot.base_placement)),  # (12,)
         "task_rows": i64(controller.task.indices),  # (m,) rows of [p; log3], increasing
+        "law": int(LAWS.index(controller.law)),  # 0 jtpd (eq. 2), 1 osc
         "kp": f64(g.kp),  # (m,)
         "kd": f64(g.kd),  # (m,)
         "null_damping": float(g.null_damping if controller._null else 0.0),
@@ -201,7 +207,8 @@ class Kernel:
         self.handle = _load().make(parameters(controller, rate, substeps, stop, integrator))
         self.nq, self.nv = controller.robot.model.nq, controller.robot.nv
 
-    def run(self, p_d: np.ndarray, R_d: np.ndarray, q0: np.ndarray, motion_end: int):
+    def run(self, p_d: np.ndarray, R_d: np.ndarray, q0: np.ndarray, motion_end: int,
+            rates: tuple[np.ndarray, np.ndarray] | None = None):
         """One run over len(p_d) ticks from rest at ``q0``.
 
         Args:
@@ -209,6 +216,8 @@ class Kernel:
             R_d: target rotations per tick, (n, 3, 3).
             q0: start configuration (Pinocchio, nq).
             motion_end: first tick at or after the end of the reference motion.
+            rates: reference velocities and accelerations of the task rows per tick,
+                (n, m) each (needed by the osc law, else ignored).
 
         Returns:
             (q, v, tau, e_pos, e_rot) over the simulated ticks, diverged, early-stopped;
@@ -218,7 +227,12 @@ class Kernel:
         n = len(p_d)
         Q, V, T = np.empty((n, self.nq)), np.empty((n, self.nv)), np.empty((n, self.nv))
         EP, ER = np.empty(n), np.empty(n)
+        buffers = {}
+        if rates is not None:
+            buffers["zd_d"] = np.ascontiguousarray(rates[0], dtype=np.float64)
+            buffers["zdd_d"] = np.ascontiguousarray(rates[1], dtype=np.float64)
         end, diverged, stopped = _module.run(self.handle, {
+            **buffers,
             "p_d": np.ascontiguousarray(p_d, dtype=np.float64),
             "R_d": np.ascontiguousarray(R_d, dtype=np.float64),
             "q0": np.ascontiguousarray(q0, dtype=np.float64),

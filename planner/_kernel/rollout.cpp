@@ -5,7 +5,10 @@
 // Per controller tick k (zero-order hold, h = dt / substeps):
 //   J, p, R  <- LOCAL_WORLD_ALIGNED frame Jacobian and placement (base frame if not world)
 //   e        <- [p_d - p ; log3(R_d R^T)] on the task rows (rotation_error_batch's formula)
-//   tau      <- J^T (Kp e - Kd J v) [+ G(q)] [- d (I - J^+ J) v]
+//   tau      <- J^T (Kp e - Kd J v) [+ G(q)] [- d (I - J^+ J) v]                (jtpd)
+//   a        <- zdd_d + Kd (zd_d - J v) + Kp e                                    (osc)
+//   tau      <- J^T Lambda (a - Jdot v + J M^-1 c) [+ G(q)],  Lambda = (J M^-1 J^T)^-1
+//               or, redundant, M (J^+ (a - Jdot v) - k_n (I - J^+ J) v) + c [+ G(q)]
 //   store q, v, tau and |e| over the position and the orientation rows (the error to the
 //   goal once the reference has ended: the arrival test); end the run at the divergence /
 //   early-stop tick exactly as _Watch
@@ -14,7 +17,7 @@
 //            in the same order (ABA at four stages)
 //     euler: v <- v + h ABA(q, v, tau);  q <- q (+) h v
 //   where q (+) dq is q + dq, or pinocchio::integrate when nq != nv.
-// The reference (p_d, R_d per tick) is sampled in Python. The model is rebuilt here from
+// The reference (p_d, R_d per tick, and for osc its rates zd_d, zdd_d) is sampled in Python. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
 // prismatic joints only), which hands every parameter over by name (see the glue below).
 // Header-only Pinocchio: nothing links to libpinocchio_default.
@@ -24,13 +27,17 @@
 
 #include <cmath>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include <Eigen/LU>
 #include <Eigen/SVD>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
@@ -48,9 +55,12 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Mat J6, J;
   Vec e, Jv, F;
   Vec a1, a2, a3, a4, v1, v2, v3, qs, dq;  // integrator stages (nv; qs: nq)
+  Mat Minv, JM, L;  // the osc law (Minv holds M itself on a redundant arm)
+  Vec c, zero;
   Workspace(Index dim, Index nq, Index nv)
       : J6(Mat::Zero(6, nv)), J(dim, nv), e(dim), Jv(dim), F(dim), a1(nv), a2(nv), a3(nv),
-        a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv) {}
+        a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv), Minv(nv, nv), JM(dim, nv), L(dim, dim),
+        c(nv), zero(Vec::Zero(nv)) {}
 };
 
 enum Integrator { RK4 = 0, EULER = 1 };  // the order of planner.simulator.INTEGRATORS
@@ -68,6 +78,7 @@ struct Kernel {
   double null_damping = 0.0, h = 0.0;
   int substeps = 1;
   Integrator integrator = RK4;
+  int law = 0;  // 0 jtpd, 1 osc (planner._kernel.LAWS)
 };
 
 // log3(E) as planner.controller.rotation_error_batch computes it.
@@ -89,6 +100,70 @@ Mat pinv(const Mat &A) {
   for (Index i = 0; i < s.size(); ++i)
     if (s(i) > cut) inv(i) = 1.0 / s(i);
   return svd.matrixV() * inv.asDiagonal() * svd.matrixU().transpose();
+}
+
+// The osc law (OscController.batch_torque for one row); zd_d, zdd_d: the task rows' rates.
+void torque_osc(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const double *R_d,
+                const double *zd_d, const double *zdd_d, Workspace &w, Vec &tau) {
+  const Index dim = Index(K.rows.size()), nv = v.size();
+  pinocchio::computeFrameJacobian(K.model, K.data, q, K.frame, pinocchio::LOCAL_WORLD_ALIGNED,
+                                  w.J6);
+  const pinocchio::SE3 oMf = K.data.oMf[K.frame];
+  Vec3 p = oMf.translation();
+  Mat3 R = oMf.rotation();
+  pinocchio::forwardKinematics(K.model, K.data, q, v, w.zero);
+  Eigen::Matrix<double, 6, 1> jdv = pinocchio::getFrameClassicalAcceleration(
+      K.model, K.data, K.frame, pinocchio::LOCAL_WORLD_ALIGNED).toVector();
+  if (!K.world) {
+    const Mat3 Rt = K.base_R.transpose();
+    w.J6.topRows<3>() = (Rt * w.J6.topRows<3>()).eval();
+    w.J6.bottomRows<3>() = (Rt * w.J6.bottomRows<3>()).eval();
+    jdv.head<3>() = (Rt * jdv.head<3>()).eval();
+    jdv.tail<3>() = (Rt * jdv.tail<3>()).eval();
+    p = Rt * (p - K.base_t);
+    R = Rt * R;
+  }
+  Eigen::Matrix<double, 6, 1> e6;
+  e6.head<3>() = Eigen::Map<const Vec3>(p_d) - p;
+  e6.tail<3>().setZero();
+  if (K.rows.back() >= 3)
+    e6.tail<3>() = rotation_error(Eigen::Map<const RowMat3>(R_d) * R.transpose());
+  Vec a(dim), jdv_rows(dim);
+  for (Index i = 0; i < dim; ++i) {
+    w.J.row(i) = w.J6.row(K.rows[i]);
+    w.e(i) = e6(K.rows[i]);
+    jdv_rows(i) = jdv(K.rows[i]);
+  }
+  w.c = pinocchio::nonLinearEffects(K.model, K.data, q, v);
+  Vec G;
+  if (K.gravity) {
+    G = pinocchio::computeGeneralizedGravity(K.model, K.data, q);
+    w.c -= G;
+  }
+  w.Jv.noalias() = w.J * v;
+  a = Eigen::Map<const Vec>(zdd_d, dim) +
+      K.kd.cwiseProduct(Eigen::Map<const Vec>(zd_d, dim) - w.Jv) + K.kp.cwiseProduct(w.e);
+  if (dim < nv) {  // redundant: resolved acceleration with the Moore-Penrose inverse
+    pinocchio::crba(K.model, K.data, q);
+    w.Minv = K.data.M;  // here M itself
+    w.Minv.triangularView<Eigen::StrictlyLower>() = w.Minv.transpose();
+    const Mat Jp = pinv(w.J);
+    Vec qdd = Jp * (a - jdv_rows);
+    if (K.null_damping > 0.0) qdd -= K.null_damping * (v - Jp * w.Jv);
+    tau.noalias() = w.Minv * qdd;
+    tau += w.c;
+  } else {
+    pinocchio::computeMinverse(K.model, K.data, q);
+    w.Minv = K.data.Minv;
+    w.Minv.triangularView<Eigen::StrictlyLower>() = w.Minv.transpose();
+    w.JM.noalias() = w.J * w.Minv;
+    w.L.noalias() = w.JM * w.J.transpose();
+    const Eigen::PartialPivLU<Mat> lu(w.L);
+    w.F = lu.solve(a - jdv_rows + w.JM * w.c);
+    tau.noalias() = w.J.transpose() * w.F;
+  }
+  if (K.gravity) tau += G;
+  (void)nv;
 }
 
 // Eq. 2 at one tick (JtPDController.batch_torque for one row). J6 must hold zeros in the
@@ -195,15 +270,20 @@ void error_norms(const Kernel &K, const Workspace &w, double &pos, double &rot) 
 
 // One run of n ticks from rest at q0; writes rows 0..end of Q (n x nq), V, T (n x nv),
 // and of EP, ER (n): the task error norms over the position and orientation rows.
-Outcome rollout(Kernel &K, const double *P_d, const double *R_d, const double *q0, long n,
-                long motion_end, double *Q, double *V, double *T, double *EP, double *ER) {
+Outcome rollout(Kernel &K, const double *P_d, const double *R_d, const double *ZD,
+                const double *ZDD, const double *q0, long n, long motion_end, double *Q,
+                double *V, double *T, double *EP, double *ER) {
   const Index nq = K.model.nq, nv = K.model.nv;
   Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv);
   Workspace w(Index(K.rows.size()), nq, nv);
   long k_div = -1, k_viol = -1;
   Outcome out{n - 1, false, false};
   for (long k = 0; k < n; ++k) {
-    torque(K, q, v, P_d + 3 * k, R_d + 9 * k, w, tau);
+    const Index m = Index(K.rows.size());
+    if (K.law == 1)
+      torque_osc(K, q, v, P_d + 3 * k, R_d + 9 * k, ZD + m * k, ZDD + m * k, w, tau);
+    else
+      torque(K, q, v, P_d + 3 * k, R_d + 9 * k, w, tau);
     Eigen::Map<Vec>(Q + k * nq, nq) = q;
     Eigen::Map<Vec>(V + k * nv, nv) = v;
     Eigen::Map<Vec>(T + k * nv, nv) = tau;
@@ -381,6 +461,9 @@ void set_controller(Kernel &K, PyObject *p) {
     if (K.rows[i] < 0 || K.rows[i] > 5 || (i > 0 && K.rows[i] <= K.rows[i - 1]))
       throw std::invalid_argument(bad("task_rows", "not increasing rows of 0..5"));
   if (m == 0) throw std::invalid_argument(bad("task_rows", "empty"));
+  const long long law = integer(p, "law");
+  if (law < 0 || law > 1) throw std::invalid_argument(bad("law", "not 0 (jtpd) or 1 (osc)"));
+  K.law = int(law);
   K.kp = Buffer(p, "kp", 'd', m).vec();
   K.kd = Buffer(p, "kd", 'd', m).vec();
   K.null_damping = number(p, "null_damping");
@@ -441,10 +524,17 @@ PyObject *run(PyObject *, PyObject *args) {
     const Buffer T(b, "tau", 'd', n * nv, true);
     const Buffer EP(b, "e_pos", 'd', n, true), ER(b, "e_rot", 'd', n, true);
     const long long motion_end = integer(b, "motion_end");
+    const Py_ssize_t m = Py_ssize_t(K->rows.size());
+    std::unique_ptr<Buffer> zd, zdd;  // the reference rates, read by the osc law only
+    if (K->law == 1) {
+      zd.reset(new Buffer(b, "zd_d", 'd', n * m));
+      zdd.reset(new Buffer(b, "zdd_d", 'd', n * m));
+    }
+    const double *ZD = zd ? zd->f64() : nullptr, *ZDD = zdd ? zdd->f64() : nullptr;
     Py_BEGIN_ALLOW_THREADS;
     try {
-      o = rollout(*K, p_d.f64(), R_d.f64(), q0.f64(), long(n), long(motion_end), Q.out(),
-                  V.out(), T.out(), EP.out(), ER.out());
+      o = rollout(*K, p_d.f64(), R_d.f64(), ZD, ZDD, q0.f64(), long(n), long(motion_end),
+                  Q.out(), V.out(), T.out(), EP.out(), ER.out());
     } catch (const std::exception &exc) {
       error = exc.what();
     }
@@ -461,7 +551,10 @@ PyObject *run(PyObject *, PyObject *args) {
                        o.stopped ? Py_True : Py_False);
 }
 
+PyObject *laws(PyObject *, PyObject *) { return Py_BuildValue("(ss)", "jtpd", "osc"); }
+
 PyMethodDef methods[] = {
+    {"laws", laws, METH_NOARGS, "The torque laws this kernel runs."},
     {"make", make, METH_O, "Build a rollout kernel from a dict of named parameters."},
     {"run", run, METH_VARARGS,
      "run(kernel, buffers): one closed-loop run; returns (end tick, diverged, stopped)."},
@@ -475,7 +568,7 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",
 // The version of the make/run contract; planner._kernel refuses a build of another one.
 PyMODINIT_FUNC PyInit__rollout() {
   PyObject *m = PyModule_Create(&module);
-  if (m && PyModule_AddIntConstant(m, "CONTRACT", 2) != 0) {
+  if (m && PyModule_AddIntConstant(m, "CONTRACT", 3) != 0) {
     Py_DECREF(m);
     return nullptr;
   }

@@ -94,7 +94,7 @@ class Motion:
         ro = result.rollout
         n = min(MAX_PATH_POINTS, max(2, int(math.ceil(result.t_f * FPS * 4)) + 1))
         dt = result.t_f / (n - 1)
-        p_base, _, _ = problem.reference(result.t_f).sample(dt, n)
+        p_base, _, _ = result.reference().sample(dt, n)
         R, p = robot.base_placement.rotation, robot.base_placement.translation
         order = ORDER_NAMES.get(problem.order, f"order {problem.order}")
         caption = f"{robot.name}: T_f = {result.t_f:.4f} s, {order} reference"
