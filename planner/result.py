@@ -129,7 +129,7 @@ class PlanResult:
             else Tracking(None, {}, float("nan")),
             raw_warnings=edge_warnings(plan.search, float(search.best_duration))
             + arrival_warnings(plan, feasibility),
-            margin_error=margin_error(problem, rollout, feasibility),
+            margin_error=margin_error(problem, rollout, feasibility, search.best_shape),
         )
 
     def is_feasible(self) -> bool:
@@ -430,7 +430,8 @@ def arrival_warnings(plan: Plan, feasibility: Feasibility) -> list[str]:
 MAX_DECIMALS = 3  # of a margin in [%]
 
 
-def margin_error(problem, rollout: Rollout, feasibility: Feasibility) -> float:
+def margin_error(problem, rollout: Rollout, feasibility: Feasibility,
+                 shape: tuple[float, ...] = ()) -> float:
     """How far the integration may be off in the margins of ``rollout``: the largest
     change of a constraint (as a fraction of its limit) when the plant step is halved,
     scaled by Richardson's factor 2^p / (2^p - 1) for an integrator of order p (RK4: 4,
@@ -440,13 +441,14 @@ def margin_error(problem, rollout: Rollout, feasibility: Feasibility) -> float:
         problem: the planning problem the rollout was simulated for.
         rollout: the recorded rollout of the chosen T_f.
         feasibility: its constraint checks.
+        shape: the timing law's shape parameters of the rollout (empty for ``poly``).
     """
     if feasibility.diverged or not feasibility.margins:
         return float("nan")
     s = problem.settings
     fine = replace(s, substeps=2 * s.substeps)
-    ro = simulate(problem.controller, problem.reference(rollout.duration), problem.q0, fine,
-                  backend=problem.backend)
+    ro = simulate(problem.controller, problem.reference(rollout.duration, shape), problem.q0,
+                  fine, backend=problem.backend)
     g = problem.check(ro).g
     if ro.diverged or len(g) != len(feasibility.g):
         return float("nan")
