@@ -191,6 +191,8 @@ RANGES: dict[str, str] = {
     "lock": "finite",
     "limit": "velocity and effort > 0",
     "kp": "> 0, finite",
+    "omega": "> 0, finite",
+    "zeta": "> 0, finite",
     "kd": "> 0, finite",
     "null_damping": ">= 0, finite",
     "rate": f"> 0, {BUDGET}",

@@ -117,6 +117,7 @@ def test_every_numeric_option_shows_its_range_in_help(option):
 
 # One value just outside the range of each numeric option.
 OUT_OF_RANGE = {
+    "omega": ["-1"], "zeta": ["0"],
     "order": ["4"], "q0": ["nan", "0", "0"], "start_pose": ["inf", "0", "0"],
     "goal": ["nan", "0", "0"], "goal_q": ["0", "nan", "0"], "v0": ["inf", "0", "0"],
     "vf": ["nan", "0", "0"], "a0": ["nan", "0", "0"], "af": ["inf", "0", "0"],
@@ -137,6 +138,8 @@ def test_out_of_range_is_refused(capsys, name):
     argv = ["--robot", "planar3", BY_NAME[name].flag, *OUT_OF_RANGE[name]]
     if name in ("goal", "start_pose"):
         argv += ["--q0", "0.5", "0.3", "0.2"] if name == "goal" else ["--goal-q", "0", "0", "0"]
+    if name in ("omega", "zeta"):  # gains of the osc law only
+        argv += ["--controller", "osc"]
     one_error(capsys, argv)
 
 
