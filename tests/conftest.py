@@ -156,3 +156,18 @@ def urdf_factory(tmp_path):
         return path
 
     return make
+
+
+def plan_refuses(capsys, argv) -> str:
+    """Run ``plan argv``; check exit 2, nothing on stdout and one ``plan: error:`` line on
+    stderr, and return that line."""
+    from planner.__main__ import main
+    from planner.exceptions import EXIT_BAD_INPUT
+
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    assert code == EXIT_BAD_INPUT, err
+    assert out == ""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("plan: error: "), err
+    return lines[0]

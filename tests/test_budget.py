@@ -15,17 +15,11 @@ from planner.__main__ import main
 from planner.exceptions import EXIT_BAD_INPUT, ConfigError
 from planner.optimizer import has_earlier_twin, has_twin
 
-from .conftest import planar3_spec, subprocess_env
+from .conftest import plan_refuses, planar3_spec, subprocess_env
 
 
 def _one_error_line(capsys, *argv: str) -> str:
-    code = main(["--robot", "planar3", "--quiet", *argv])
-    out, err = capsys.readouterr()
-    assert code == EXIT_BAD_INPUT, err
-    assert out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("plan: error: "), err
-    return lines[0]
+    return plan_refuses(capsys, ["--robot", "planar3", "--quiet", *argv])
 
 
 @pytest.mark.parametrize(

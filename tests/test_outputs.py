@@ -18,7 +18,7 @@ from planner import io
 from planner.__main__ import main
 from planner.exceptions import EXIT_BAD_INPUT, ConfigError
 
-from .conftest import PLANAR3, subprocess_env
+from .conftest import PLANAR3, plan_refuses, subprocess_env
 
 QUICK = ["--population", "4", "--generations", "2", "--elites", "1", "--t-min", "1",
          "--t-max", "3", "--quiet"]
@@ -27,13 +27,7 @@ GOOD = '{"earlier": "result"}\n'
 
 def refused(capsys, *argv: str) -> str:
     """Run ``plan``; check exit 2, nothing planned (stdout empty), one stderr line."""
-    code = main(["--urdf", str(PLANAR3), *QUICK, *argv])
-    out, err = capsys.readouterr()
-    assert code == EXIT_BAD_INPUT, err
-    assert out == ""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("plan: error: "), err
-    return lines[0]
+    return plan_refuses(capsys, ["--urdf", str(PLANAR3), *QUICK, *argv])
 
 
 def listing(folder: Path) -> list[str]:
