@@ -171,3 +171,18 @@ def plan_refuses(capsys, argv) -> str:
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("plan: error: "), err
     return lines[0]
+
+
+def group_gone(pgid: int, timeout: float = 10.0, poll: float = 0.05) -> bool:
+    """Wait up to ``timeout`` [s] for every process of group ``pgid`` to end."""
+    import os
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(poll)
+    return False

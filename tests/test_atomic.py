@@ -19,7 +19,7 @@ from planner.__main__ import main
 from planner.exceptions import EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_TERMINATED, ConfigError
 from planner.io import atomic_path, atomic_write_bytes, atomic_write_text
 
-from .conftest import PLANAR3, subprocess_env
+from .conftest import PLANAR3, group_gone, subprocess_env
 
 GOOD = '{"earlier": "good result"}\n'
 
@@ -198,15 +198,6 @@ def _start_plan(tmp_path: Path, *argv: str) -> subprocess.Popen:
     )
 
 
-def _group_gone(pgid: int, timeout: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            os.killpg(pgid, 0)
-        except ProcessLookupError:
-            return True
-        time.sleep(0.05)
-    return False
 
 
 @pytest.mark.parametrize(
@@ -242,7 +233,7 @@ def test_signal_mid_run_leaves_the_earlier_result_intact(tmp_path, workers, whol
     lines = [line for line in stderr.splitlines() if not line.startswith("note: ")]
     assert lines == [f"plan: {word}; no file was left half-written"]
     assert stdout == ""
-    assert _group_gone(proc.pid), "worker processes outlived the run"
+    assert group_gone(proc.pid), "worker processes outlived the run"
     assert out.read_text() == GOOD
     assert leftovers(tmp_path, {"out.json"}) == []
 

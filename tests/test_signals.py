@@ -23,7 +23,7 @@ import pytest
 
 from planner.exceptions import EXIT_INTERRUPTED, EXIT_TERMINATED
 
-from .conftest import PLANAR3, subprocess_env
+from .conftest import PLANAR3, group_gone, subprocess_env
 
 GOOD = '{"earlier": "result"}\n'
 TRIALS = 20
@@ -34,15 +34,6 @@ DEADLINE = 30.0  # [s] for the run to end after the signal; it takes well under 
 EARLIEST, LATEST = 0.3, 3.0
 
 
-def _group_gone(pgid: int, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            os.killpg(pgid, 0)
-        except ProcessLookupError:
-            return True
-        time.sleep(0.02)
-    return False
 
 
 def _trial(folder: Path, backend: str, signum: int, delay: float) -> dict:
@@ -67,7 +58,7 @@ def _trial(folder: Path, backend: str, signum: int, delay: float) -> dict:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
     return {"code": proc.returncode, "stdout": stdout, "stderr": stderr, "ended": ended,
-            "gone": _group_gone(proc.pid, 10.0), "out": out.read_text(),
+            "gone": group_gone(proc.pid, 10.0, poll=0.02), "out": out.read_text(),
             "left": sorted(n for n in os.listdir(folder) if n != "out.json")}
 
 
@@ -117,7 +108,7 @@ def test_parent_killed_takes_its_workers_along(tmp_path):
         assert len(children) == 2, children
         proc.kill()
         proc.wait(timeout=DEADLINE)
-        assert _group_gone(proc.pid, 10.0), "a worker outlived its parent"
+        assert group_gone(proc.pid, 10.0, poll=0.02), "a worker outlived its parent"
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
