@@ -79,7 +79,7 @@ DEFAULTS: dict[str, Any] = {
     "search.generations": 20,
     "search.elites": 5,
     "search.tolerance": 1e-8,
-    "search.stall_generations": 50,
+    "search.stall_generations": 0,
     "search.seed": 1,
     "search.polish_resolution": 1e-4,
     "search.objective": "arrival",

@@ -22,8 +22,13 @@ The polish after the GA depends on the objective:
   local: the GA chooses the basin; it can only lower the arrival time.
 
 The defaults are the paper's MATLAB settings: population 20, 20 generations, 5 elites
-carried over unchanged, function tolerance 1e-8 over MATLAB's default stall window of 50
-generations (so with 20 generations the tolerance never ends a run early). With one
+carried over unchanged, function tolerance 1e-8. The stall window differs: a search of
+T_f alone ends after :data:`STALL_T_F` generations without an improvement of the best
+fitness (on planar3 the GA's best stops moving after 3 generations, and the polish
+narrows its bracket afterwards), while a search with shape parameters runs all its
+generations (a short window stopped it 3-4 % above its optimum on the UR5 and the
+Panda). ``configs/planar3-paper.toml`` sets MATLAB's default window of 50 generations,
+which 20 generations never reach. With one
 variable, MATLAB's scattered crossover can only copy a parent; here pymoo's simulated
 binary crossover and polynomial mutation do the exploring.
 """
@@ -57,6 +62,7 @@ Evaluator = Callable[[Iterable[Any]], list[tuple[float, np.ndarray]]]
 OBJECTIVES = ("arrival", "reference")
 REFINE_POINTS = 6  # T_f simulated per round of the arrival polish
 REFINE_ROUNDS = 30  # at most (a bracket shrinks by 2 / 7 per round)
+STALL_T_F = 3  # automatic stall window of a search of T_f alone [generations]
 
 
 @dataclass(frozen=True)
@@ -70,7 +76,9 @@ class GASettings:
         generations: maximum number of generations.
         elites: best individuals carried unchanged into the next generation.
         tolerance: change of the best fitness, in [s], below which the run has stalled.
-        stall_generations: generations over which the tolerance is measured.
+        stall_generations: generations over which the tolerance is measured; 0 chooses
+            it: :data:`STALL_T_F` for a search of T_f alone, none (all generations)
+            with shape parameters.
         seed: random seed; the same seed gives the same result.
         polish_resolution: after the GA, narrow the bracket of the best T_f (see the
             module docstring) to this resolution, in [s]; 0 turns the polish off.
@@ -84,7 +92,7 @@ class GASettings:
     generations: int = 20
     elites: int = 5
     tolerance: float = 1e-8
-    stall_generations: int = 50
+    stall_generations: int = 0
     seed: int = 1
     polish_resolution: float = 1e-4
     objective: str = "arrival"
@@ -112,6 +120,11 @@ class GASettings:
             raise ConfigError(f"generations {self.generations} must be at least 1")
         if not 0 <= self.elites < self.population:
             raise ConfigError(f"elites {self.elites} must be in [0, population)")
+        if isinstance(self.stall_generations, bool) or self.stall_generations < 0:
+            raise ConfigError(
+                f"{option('stall_generations')} = {self.stall_generations!r} must be 0 "
+                "(automatic) or a number of generations"
+            )
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise ConfigError(f"tolerance {self.tolerance!r} must be positive")
         if isinstance(self.seed, bool) or not 0 <= self.seed <= SEED_MAX:
@@ -347,6 +360,14 @@ class _History(Callback):
             self._progress(rec)
 
 
+def stall_window(settings: GASettings, shaped: bool) -> int:
+    """Generations without improvement that end the GA (:attr:`GASettings.stall_generations`;
+    a window longer than the run never ends it)."""
+    if settings.stall_generations:
+        return settings.stall_generations
+    return settings.generations + 1 if shaped else STALL_T_F
+
+
 def search(
     settings: GASettings,
     n_constr: int,
@@ -377,7 +398,7 @@ def search(
         xtol=0.0,
         cvtol=0.0,
         ftol=settings.tolerance,
-        period=settings.stall_generations,
+        period=stall_window(settings, bool(shape_bounds)),
         n_max_gen=settings.generations,
         n_max_evals=10**9,
     )

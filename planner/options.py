@@ -163,6 +163,9 @@ OPTIONS: tuple[Option, ...] = (
     Option("elites", "search.elites", SEARCH, "elite individuals", "int", "N"),
     Option("tolerance", "search.tolerance", SEARCH, "function tolerance on T_f [s]", "float",
            "S"),
+    Option("stall_generations", "search.stall_generations", SEARCH,
+           "end the GA after this many generations without improvement (0: automatic, 3 "
+           "for T_f alone, off with shape parameters)", "int", "N"),
     Option("seed", "search.seed", SEARCH, "random seed", "int", "N"),
     Option("polish_resolution", "search.polish_resolution", SEARCH,
            "narrow the GA's best bracket down to this width [s] (bisection for reference, "
@@ -207,6 +210,7 @@ RANGES: dict[str, str] = {
     "generations": ">= 1",
     "elites": "0 to population - 1",
     "tolerance": "> 0, finite",
+    "stall_generations": ">= 0",
     "seed": f"0 to {2**32 - 1}",
     "polish_resolution": ">= 0, finite",
     "workers": ">= 1; capped at the cores and the population",
@@ -218,7 +222,6 @@ KIND_OF_KEY: dict[str, str] = {
     "robot.urdf": "str",
     "robot.name": "str",
     "robot.components": "strs",
-    "search.stall_generations": "int",
 }
 EXPECTED: dict[str, str] = {
     "float": "a number",

@@ -17,7 +17,7 @@ from .constraints import DIVERGED, Feasibility, Margin
 from .exceptions import option, render
 from .optimizer import GASettings, SearchResult
 from .simulator import INTEGRATOR_ORDER, Rollout, simulate
-from .tracking import Tracking, measure
+from .tracking import Tracking, track
 from .trajectory import ORDER_NAMES
 
 SCHEMA = "cl-planner/plan-result"
@@ -124,7 +124,7 @@ class PlanResult:
             search=search,
             rollout=rollout,
             feasibility=feasibility,
-            tracking=measure(problem, rollout)
+            tracking=track(problem, rollout)
             if not rollout.diverged and rollout.n_samples
             else Tracking(None, {}, float("nan")),
             raw_warnings=edge_warnings(plan.search, float(search.best_duration))

@@ -7,7 +7,8 @@ end of the simulated horizon. None when the last tick is not arrived.
 :func:`measure` computes it from the forward kinematics of every tick (the oracle);
 :func:`arrival_time` from the error norms the rollout stored at every tick (cheap,
 for every candidate of the search), with forward kinematics only for the ticks before
-the reference ends that are arrived.
+the reference ends that are arrived. :func:`track` is :func:`measure` on these stored
+norms and the recorded coordinates, for a result.
 
 Overshoot, two readings of the paper's "độ quá điều chỉnh" (it does not define it):
 
@@ -148,6 +149,30 @@ class Tracking:
         }
 
 
+def track(problem, rollout) -> Tracking:
+    """:func:`measure` from what the rollout stored: :func:`arrival_time` and the
+    recorded coordinates ``z`` (falls back to :func:`measure` without them)."""
+    if rollout.z is None or rollout.e_pos is None:
+        return measure(problem, rollout)
+    arrival = arrival_time(problem, rollout)
+    return _overshoot(problem, rollout.z, arrival)
+
+
+def _overshoot(problem, z: np.ndarray, arrival: float | None) -> Tracking:
+    task = problem.task
+    idx = task.indices
+    z0 = task.coordinates(problem.start)[idx]
+    zf = task.coordinates(problem.goal)[idx]
+    floor = np.where(task.position_mask, problem.arrival.position, problem.arrival.orientation)
+    over = component_overshoot(z, z0, zf, floor)
+    pos = task.position_mask
+    return Tracking(
+        arrival,
+        dict(zip(task.components, over.tolist(), strict=True)),
+        path_overshoot(z[:, pos], z0[pos], zf[pos]) if pos.any() else float("nan"),
+    )
+
+
 def measure(problem, rollout) -> Tracking:
     """Arrival time and overshoot of a recorded rollout of ``problem``."""
     robot, task = problem.robot, problem.task
@@ -158,16 +183,7 @@ def measure(problem, rollout) -> Tracking:
     k = arrival_index(errors[:, 0], errors[:, 1] if has_rot else None,
                       np.abs(rollout.v).max(axis=1), tol)
     idx = task.indices
-    z0 = task.coordinates(problem.start)[idx]
-    zf = task.coordinates(problem.goal)[idx]
     z = rollout.z if rollout.z is not None else np.array(
         [task.coordinates(robot.frame_pose(q))[idx] for q in qs]
     )
-    floor = np.where(task.position_mask, problem.arrival.position, problem.arrival.orientation)
-    over = component_overshoot(z, z0, zf, floor)
-    pos = task.position_mask
-    return Tracking(
-        None if k is None else float(rollout.t[k]),
-        dict(zip(task.components, over.tolist(), strict=True)),
-        path_overshoot(z[:, pos], z0[pos], zf[pos]) if pos.any() else float("nan"),
-    )
+    return _overshoot(problem, z, None if k is None else float(rollout.t[k]))

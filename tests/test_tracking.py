@@ -16,6 +16,7 @@ from planner.tracking import (
     component_overshoot,
     measure,
     path_overshoot,
+    track,
 )
 
 from .conftest import planar3_spec
@@ -113,3 +114,13 @@ def test_arrival_time_of_every_candidate_is_the_oracle_s(plan3, backend):
         ro = p.rollout(t_f)
         assert arrival_time(p, ro) == measure(p, ro).arrival_time
     assert arrival_time(p, p.rollout(1.6)) is not None
+
+
+def test_a_result_s_tracking_is_the_oracle_s(plan3, backend):
+    p = config.build(planar3_spec(**{"task.order": 5, "simulation.backend": backend})).problem
+    for t_f in (1.6, 2.4):
+        ro = p.rollout(t_f, record=True)
+        fast, oracle = track(p, ro), measure(p, ro)
+        assert fast.arrival_time == oracle.arrival_time is not None
+        assert fast.overshoot == pytest.approx(oracle.overshoot, rel=1e-12, abs=1e-15)
+        assert fast.path_overshoot == pytest.approx(oracle.path_overshoot, rel=1e-12)
