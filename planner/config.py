@@ -386,6 +386,13 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
     else:
         kp, kd, tuning = _choose_gains(spec, robot, task, q0_dofs, goal_dofs, rate,
                                        null_damping)
+        unused = [n for n in ("omega", "zeta") if spec.get(f"controller.{n}") is not None]
+        if unused:
+            notes.append(
+                f"{' and '.join(option(n) for n in unused)} set the gains of "
+                f"{option('controller')} osc and are not used by {option('controller')} "
+                f"{law}; give {option('kp')}/{option('kd')} for its gains"
+            )
     if tuning is not None and law == "jtpd":
         notes.append(
             f"automatic gains (omega {', '.join(f'{w:.3g}' for w in tuning.omega)} rad/s, "

@@ -296,6 +296,51 @@ def test_non_integer_order(capsys):
     assert "argument --order: invalid int value: 'five'" in fails(capsys, *URDF, "--order", "five")
 
 
+# ------------------------------------------------------------------ timing law and controller
+
+
+@pytest.mark.parametrize("flag, value, valid", [("--timing", "spline", "'poly', 'topp'"),
+                                                ("--controller", "pid", "'jtpd', 'osc'")])
+def test_unknown_timing_or_controller(capsys, flag, value, valid):
+    line = fails(capsys, *URDF, flag, value)
+    assert f"argument {flag}: invalid choice: '{value}'" in line and valid in line
+
+
+@pytest.mark.parametrize("flag", ["--v0", "--vf", "--a0", "--af"])
+def test_topp_timing_is_rest_to_rest(capsys, flag):
+    line = fails(capsys, *URDF, "--timing", "topp", flag, "0.1", "0", "0")
+    assert line == f"plan: error: --timing topp is rest to rest; drop {flag} or use --timing poly"
+
+
+def test_topp_timing_on_a_path_toppra_cannot_time(capsys, monkeypatch):
+    import planner.bounds as bounds
+
+    def refuse(*args, **kwargs):
+        raise bounds.PathError(bounds._NO_TIMING)
+
+    monkeypatch.setattr(bounds, "toppra_speeds", refuse)
+    line = fails(capsys, *URDF, "--timing", "topp")
+    assert line == ("plan: error: --timing topp needs the TOPP-RA timing of the path: TOPP-RA "
+                    "found no admissible timing of the path under the torque and velocity limits")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--omega", "-3"], "omega = [-3.0, -3.0, -3.0] must be positive numbers [rad/s]"),
+    (["--omega", "nan"], "omega = [nan] must be finite numbers"),
+    (["--omega", "1", "2"], "omega needs 1 or 3 values (x, y, rz)"),
+    (["--zeta", "0"], "zeta = 0.0 must be a positive number"),
+    (["--gains", "manual"], "--controller osc with --gains manual needs --omega"),
+])
+def test_osc_gain_errors(capsys, argv, message):
+    assert fails(capsys, *URDF, "--controller", "osc", *argv) == f"plan: error: {message}"
+
+
+def test_negative_stall_window(capsys):
+    line = fails(capsys, *URDF, "--stall-generations", "-1")
+    assert line == ("plan: error: --stall-generations = -1 must be 0 (automatic) or a number "
+                    "of generations")
+
+
 # ------------------------------------------------------------------ search interval
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from planner import config
 from planner.controller import Gains
-from planner.exceptions import ConfigError
+from planner.exceptions import ConfigError, render
 from planner.gains import osc_gains
 from planner.optimizer import GASettings
 from planner.problem import PlanningProblem
@@ -121,6 +121,19 @@ def test_topp_rejects_boundary_rates_and_unknown_names():
         config.build(planar3_spec(**{"task.timing": "ruckig"}))
     with pytest.raises(ConfigError, match="choose one of"):
         config.build(planar3_spec(**{"controller.law": "pid"}))
+
+
+def test_each_law_notes_the_gain_options_of_the_other():
+    def notes(plan):
+        return " | ".join(render(n, cli=True) for n in plan.notes)
+
+    jtpd = config.build(planar3_spec(**{"controller.omega": 5.0, "controller.zeta": 1.0}))
+    assert "--omega and --zeta set the gains of --controller osc" in notes(jtpd)
+    plain = config.build(planar3_spec())
+    assert jtpd.problem.gains.kp.tolist() == plain.problem.gains.kp.tolist()
+    osc = config.build(planar3_spec(**{"controller.law": "osc", "controller.kp": [9.0]}))
+    assert "are not used by --controller osc" in notes(osc)
+    assert "not used by" not in notes(plain)
 
 
 def test_shaped_search_plans_and_records_the_family():
