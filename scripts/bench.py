@@ -15,10 +15,12 @@ Measures, in one run and on one machine:
 4. the cost of a Pareto front (``plan --pareto time,energy``, planner/pareto.py) on
    planar3 and the UR5: simulations, wall time, seconds per simulation, front size and
    hypervolume, in this process and on 2 worker processes (the fronts must agree).
-5. the timing laws and controllers (issue 13): the median `plan` process wall time of
-   ``--timing topp --controller osc`` against the ``poly`` plan in the same run, for
-   planar3 and the UR5 task, and that repeated runs give the same answer bit for bit
-   (``--laws-only`` runs just this part).
+5. the timing laws and controllers (issues 12, 13): the median `plan` process wall time
+   of the default ``poly`` plan, of ``--timing topp`` and ``--timing topp --controller
+   osc``, and of the previous default (semi-implicit Euler, GA without a stall window),
+   as ratios to the ``poly`` plan in the same run, for planar3 and the UR5 task, with
+   ``plan --help`` as the floor of start-up and imports, and whether repeated runs give
+   the same answer bit for bit (``--laws-only`` runs just this part).
 
 Without a built kernel the compiled columns are left out.
 
@@ -259,25 +261,47 @@ def bench_front(robot: str, repeat: int, population: int = 24,
                same_front=bool(np.array_equal(r.values, fronts[2].values)))
 
 
+LAWS = (
+    # the default before the converged integrator and the stall window (issues 12, 13)
+    ("euler_full_ga", ["--integrator", "euler", "--stall-generations", "50"]),
+    ("poly", []),
+    ("topp", ["--timing", "topp"]),
+    ("topp_osc", ["--timing", "topp", "--controller", "osc"]),
+)
+
+
 def bench_laws(repeat: int) -> list[dict]:
-    """`plan` process wall time (median of ``repeat``) of poly/jtpd and topp/osc."""
+    """`plan` process wall time (median of ``repeat``, default workers) of each of
+    :data:`LAWS`, interleaved run by run so that load changes hit every variant alike,
+    and of ``plan --help`` (interpreter start-up and imports)."""
     out = []
     for robot in ("planar3", "ur5"):
-        cli = ["--robot", robot, "--workers", "1"]
-        row: dict = {"robot": robot}
-        laws = (("poly", []), ("topp_osc", ["--timing", "topp", "--controller", "osc"]))
-        for name, extra in laws:
-            runs = [run_plan_cli([*cli, *extra]) for _ in range(repeat)]
-            row[f"wall_median_{name}"] = float(np.median([r[0] for r in runs]))
-            row[f"wall_min_{name}"] = min(r[0] for r in runs)
-            row[f"t_f_{name}"] = runs[0][2]
-            row[f"same_answer_{name}"] = len({r[2] for r in runs}) == 1
-        row["ratio"] = row["wall_median_topp_osc"] / row["wall_median_poly"]
+        cli = ["--robot", robot]
+        runs: dict[str, list] = {name: [] for name, _ in LAWS}
+        helps = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "planner", "--help"], cwd=ROOT, check=True,
+                           capture_output=True)
+            helps.append(time.perf_counter() - t0)
+            for name, extra in LAWS:
+                runs[name].append(run_plan_cli([*cli, *extra]))
+        row: dict = {"robot": robot, "wall_median_help": float(np.median(helps))}
+        for name, _ in LAWS:
+            row[f"wall_median_{name}"] = float(np.median([r[0] for r in runs[name]]))
+            row[f"wall_min_{name}"] = min(r[0] for r in runs[name])
+            row[f"t_f_{name}"] = runs[name][0][2]
+            row[f"same_answer_{name}"] = len({r[2] for r in runs[name]}) == 1
+        for name, _ in LAWS:
+            row[f"ratio_{name}"] = row[f"wall_median_{name}"] / row["wall_median_poly"]
         out.append(row)
-        print(f"laws {robot}: poly median {row['wall_median_poly']:.2f} s (T_f "
-              f"{row['t_f_poly']:.6f}), topp/osc median {row['wall_median_topp_osc']:.2f} s "
-              f"(T_f {row['t_f_topp_osc']:.6f}), ratio {row['ratio']:.2f}; same answer every "
-              f"run: {row['same_answer_poly'] and row['same_answer_topp_osc']}", flush=True)
+        print(f"laws {robot} (median of {repeat}, `plan --help` {row['wall_median_help']:.2f} s):",
+              flush=True)
+        for name, extra in LAWS:
+            print(f"  {name:14s} {row[f'wall_median_{name}']:6.2f} s  "
+                  f"x{row[f'ratio_{name}']:.2f} of poly  T_f {row[f't_f_{name}']:.6f}  same "
+                  f"answer every run: {row[f'same_answer_{name}']}  ({' '.join(extra)})",
+                  flush=True)
     return out
 
 
@@ -288,7 +312,7 @@ def main() -> int:
                    help="do not run the GA with the plain loop (saves about a minute)")
     p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     p.add_argument("--laws-only", action="store_true",
-                   help="only the timing-law / controller comparison (part 4)")
+                   help="only the timing-law / controller comparison (part 5)")
     a = p.parse_args()
     info = {
         "cpus": os.cpu_count(),
