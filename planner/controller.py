@@ -161,6 +161,45 @@ def null_projector(J: np.ndarray) -> np.ndarray:
     return N
 
 
+# A wide Jacobian whose QR factor of J^T has a diagonal ratio min / max above this is
+# inverted with the QR factors; below it (near a singularity) with the SVD.
+RIGHT_INVERSE_DIAG_RATIO = 1e-6
+
+
+def right_inverse(J: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """J^+ x for a stack of wide Jacobians J (B, m, n), m <= n, and vectors X (B, m).
+
+    With J^T = Q R (reduced QR: Q (n, m), R (m, m) upper triangular) the minimum-norm
+    solution of J y = x is y = Q R^-T x. It equals numpy.linalg.pinv(J) x to rounding
+    where |diag R| has a ratio min / max above :data:`RIGHT_INVERSE_DIAG_RATIO`, at a
+    fraction of the cost of the SVD; elsewhere (near a singularity) pinv(J) x is used.
+    A non-finite J gives NaN (a diverged run, then flagged). The compiled kernel
+    (``RightInverse`` in rollout.cpp) makes the same choice.
+    """
+    B, n = J.shape[0], J.shape[-1]
+    out = np.full((B, n), np.nan)
+    finite = np.isfinite(J).all(axis=(-2, -1)) & np.isfinite(X).all(axis=-1)
+    if not finite.any():
+        return out
+    rows = np.flatnonzero(finite)
+    Q, R = np.linalg.qr(J[rows].transpose(0, 2, 1))
+    d = np.abs(np.diagonal(R, axis1=-2, axis2=-1))
+    fast = d.min(axis=-1) > RIGHT_INVERSE_DIAG_RATIO * d.max(axis=-1)
+    if fast.any():
+        z = np.linalg.solve(R[fast].transpose(0, 2, 1), X[rows[fast]][:, :, None])
+        out[rows[fast]] = np.matmul(Q[fast], z)[:, :, 0]
+    slow = rows[~fast]
+    if slow.size:
+        out[slow] = np.matmul(np.linalg.pinv(J[slow]), X[slow][:, :, None])[:, :, 0]
+    return out
+
+
+def null_component(J: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """(I - J^+ J) v for stacks J (B, m, n) and V (B, n): the part of the joint velocity
+    that does not move the task (:func:`right_inverse`)."""
+    return V - right_inverse(J, np.matmul(J, V[:, :, None])[:, :, 0])
+
+
 CONTROLLERS = ("jtpd", "osc")
 
 
@@ -285,8 +324,7 @@ class JtPDController:
             g_batch = pin.rneaInParallel(1, self._model_pool(), Q.T, zero, zero)
             tau += g_batch.reshape(robot.nv, -1).T
         if self._null:
-            N = null_projector(J)
-            tau -= g.null_damping * np.matmul(N, V[:, :, None])[:, :, 0]
+            tau -= g.null_damping * null_component(J, V)
         return tau
 
     def _workspace(self, B: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -374,10 +412,9 @@ class OscController(JtPDController):
                 if not np.isfinite(J).all():  # a diverged run: NaN torque, flagged
                     tau[b] = np.nan
                     continue
-                Jp = np.linalg.pinv(J)
-                qdd = Jp @ (a_cmd - jdv[rows])
+                qdd = right_inverse(J[None], (a_cmd - jdv[rows])[None])[0]
                 if self._null:
-                    qdd = qdd - g.null_damping * (v - Jp @ (J @ v))
+                    qdd = qdd - g.null_damping * null_component(J[None], v[None])[0]
                 t = M @ qdd + c
             else:
                 Minv = pin.computeMinverse(model, data, q)

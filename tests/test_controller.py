@@ -78,3 +78,25 @@ def test_diverging_redundant_arm_is_flagged_not_raised(backend):
     assert plan.problem.rollout(1.0).diverged
     evaluations = plan.problem.evaluate_many([1.1, 1.7])
     assert all(e.feasibility.diverged and not e.feasible for e in evaluations)
+
+
+def test_right_inverse_is_the_pseudo_inverse_also_near_singularities():
+    from planner.controller import null_component, right_inverse
+
+    rng = np.random.default_rng(3)
+    J = rng.normal(size=(40, 6, 7))
+    J[1, 5] = J[1, 4]  # rank 5: the SVD branch
+    J[2, 5] = J[2, 4] + 1e-9  # nearly rank 5: the SVD branch too
+    J[3, 2, 2] = np.nan  # a diverged run: NaN, not an exception
+    X, V = rng.normal(size=(40, 6)), rng.normal(size=(40, 7))
+    got = right_inverse(J, X)
+    assert np.isnan(got[3]).all()
+    ok = np.arange(40) != 3
+    want = np.matmul(np.linalg.pinv(J[ok]), X[ok][:, :, None])[:, :, 0]
+    np.testing.assert_allclose(got[ok], want, rtol=0, atol=1e-10 * np.abs(want).max())
+    ok[2] = False  # sigma_min ~ 3e-9: J^+ ~ 1e9, the projector only to about 1e-7
+    N = np.eye(7) - np.matmul(np.linalg.pinv(J[ok]), J[ok])
+    np.testing.assert_allclose(null_component(J[ok], V[ok]),
+                               np.matmul(N, V[ok][:, :, None])[:, :, 0], rtol=0, atol=1e-10)
+    # the null-space part does not move the task
+    assert np.abs(np.matmul(J[ok], null_component(J[ok], V[ok])[:, :, None])).max() < 1e-9

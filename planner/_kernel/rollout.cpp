@@ -33,6 +33,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/QR>
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <pinocchio/algorithm/aba.hpp>
@@ -103,6 +104,30 @@ Mat pinv(const Mat &A) {
   return svd.matrixV() * inv.asDiagonal() * svd.matrixU().transpose();
 }
 
+// J^+ x for a wide J, m <= n (planner.controller.right_inverse): with J^T = Q R (Householder,
+// Q n x m, R m x m upper), J^+ x = Q R^-T x when the diagonal of R has a ratio min / max
+// above kRightInverseDiagRatio, else the SVD pseudo-inverse. Factor once, apply to several
+// vectors.
+constexpr double kRightInverseDiagRatio = 1e-6;
+
+struct RightInverse {
+  Eigen::HouseholderQR<Mat> qr;
+  Mat Jp;
+  Index m;
+  bool svd = false;
+  explicit RightInverse(const Mat &J) : qr(J.transpose()), m(J.rows()) {
+    const Vec d = qr.matrixQR().diagonal().cwiseAbs();
+    svd = !(d.minCoeff() > kRightInverseDiagRatio * d.maxCoeff());
+    if (svd) Jp = pinv(J);
+  }
+  Vec apply(const Vec &x) const {
+    if (svd) return Jp * x;
+    Vec z = Vec::Zero(qr.rows());
+    z.head(m) = qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>().transpose().solve(x);
+    return qr.householderQ() * z;
+  }
+};
+
 // The osc law (OscController.batch_torque for one row); zd_d, zdd_d: the task rows' rates.
 void torque_osc(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const double *R_d,
                 const double *zd_d, const double *zdd_d, Workspace &w, Vec &tau) {
@@ -148,9 +173,9 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const 
     pinocchio::crba(K.model, K.data, q);
     w.Minv = K.data.M;  // here M itself
     w.Minv.triangularView<Eigen::StrictlyLower>() = w.Minv.transpose();
-    const Mat Jp = pinv(w.J);
-    Vec qdd = Jp * (a - jdv_rows);
-    if (K.null_damping > 0.0) qdd -= K.null_damping * (v - Jp * w.Jv);
+    const RightInverse Jp(w.J);
+    Vec qdd = Jp.apply(a - jdv_rows);
+    if (K.null_damping > 0.0) qdd -= K.null_damping * (v - Jp.apply(w.Jv));
     tau.noalias() = w.Minv * qdd;
     tau += w.c;
   } else {
@@ -197,8 +222,7 @@ void torque(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const doub
   w.F = K.kp.cwiseProduct(w.e) - K.kd.cwiseProduct(w.Jv);
   tau.noalias() = w.J.transpose() * w.F;
   if (K.gravity) tau += pinocchio::computeGeneralizedGravity(K.model, K.data, q);
-  if (K.null_damping > 0.0)
-    tau -= K.null_damping * ((Mat::Identity(v.size(), v.size()) - pinv(w.J) * w.J) * v);
+  if (K.null_damping > 0.0) tau -= K.null_damping * (v - RightInverse(w.J).apply(w.Jv));
 }
 
 // planner.simulator.EarlyStop.violated for one sample.
