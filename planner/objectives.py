@@ -4,8 +4,10 @@ Every criterion is measured on the controller ticks t_k = k h (h = 1 / rate) of 
 rollout over [0, t_K], t_K the arrival time (:mod:`planner.tracking`), so that the
 settle time simulated after arrival does not count (``docs/modelling.md``, "Objectives"):
 
-- ``time``: the motion time T_f of the reference [s];
-- ``arrival``: the arrival time t_K [s];
+- ``time``: the time criterion of the plan's ``--objective`` [s]: the arrival time t_K
+  under ``arrival`` (the default), the motion time T_f of the reference under
+  ``reference``;
+- ``arrival``: the arrival time t_K [s], whatever the objective;
 - ``energy``: ``sum_{k<K} sum_i tau_ki^2 h``, the exact integral of the squared torque,
   which the controller holds over each period [N^2 m^2 s];
 - ``work``: ``sum_{k<K} sum_i |tau_ki| (|v_ki| + |v_k+1,i|) / 2 h``, the mechanical work
@@ -37,7 +39,7 @@ UNITS = {
     "joint_jerk": "rad/s^3",
 }
 LABELS = {
-    "time": "motion time T_f",
+    "time": "time (arrival time, or T_f under --objective reference)",
     "arrival": "arrival time",
     "energy": "energy, integral of sum tau^2",
     "work": "mechanical work, integral of sum |tau q_dot|",
@@ -92,7 +94,17 @@ def peak_joint_jerk(v: np.ndarray, dt: float) -> float:
 
 @dataclass(frozen=True)
 class Objectives:
-    """The criteria of one motion (units: :data:`UNITS`)."""
+    """The criteria of one motion (units: :data:`UNITS`).
+
+    Attributes:
+        time: the time criterion [s]: ``arrival``, or T_f under the objective
+            ``reference`` (:func:`time_criterion`).
+        arrival: arrival time [s].
+        energy: integral of the squared torques [N^2 m^2 s].
+        work: mechanical work [J].
+        jerk: integral of the squared end-effector jerk [m^2/s^5].
+        joint_jerk: peak joint jerk [rad/s^3 or m/s^3].
+    """
 
     time: float
     arrival: float
@@ -108,6 +120,12 @@ class Objectives:
     def to_dict(self) -> dict[str, float]:
         """Plain data."""
         return {k: float(v) for k, v in asdict(self).items()}
+
+
+def time_criterion(objective: str, t_f: float, arrival: float) -> float:
+    """The ``time`` criterion [s] under the plan's objective: T_f [s] for
+    ``"reference"``, else the arrival time [s] (``"arrival"``, the default)."""
+    return float(t_f) if objective == "reference" else float(arrival)
 
 
 def configurations(robot, dofs: np.ndarray) -> np.ndarray:
@@ -179,9 +197,11 @@ def measure(problem, rollout) -> Objectives | None:
     dt = problem.settings.dt
     v = rollout.v[: k + 1]
     tau = rollout.tau[:k]
+    arrival = float(rollout.t[k])
     return Objectives(
-        time=float(rollout.duration),
-        arrival=float(rollout.t[k]),
+        time=time_criterion(getattr(problem, "objective", "arrival"), rollout.duration,
+                            arrival),
+        arrival=arrival,
         energy=torque_energy(tau, dt),
         work=mechanical_work(tau, v, dt),
         jerk=squared_jerk_integral(P[: k + 1], dt),

@@ -1,9 +1,10 @@
 """Time, energy and smoothness: one criterion under bounds, or their Pareto front.
 
 The decision vector is ``[T_f, *shape, *gains]``: the motion time [s]; the shape
-parameters of the reference's timing family (none for the plain polynomial, so the
-vector is ready for richer timing laws); with ``optimise_gains``, the scale factors of
-Kp and Kd [-] applied to the plan's gains. Every vector is a closed-loop simulation;
+parameters of the reference's timing family (:func:`planner.timing.shape_names` within
+:func:`planner.timing.shape_bounds`: none for ``poly``, the smoothing fraction for
+``topp``); with ``optimise_gains``, the scale factors of Kp and Kd [-] applied to the
+plan's gains. Every vector is a closed-loop simulation;
 its criteria (:mod:`planner.objectives`) are measured on the simulated motion.
 
 Constraints (``g <= 0``): the limit and arrival constraints of
@@ -13,9 +14,12 @@ budget - 1`` of the scaled damping (:func:`planner.gains.damping_mode`). A point
 front is therefore a feasible closed-loop motion.
 
 Search: pymoo's GA for one criterion (:func:`minimise`), NSGA-II for two and NSGA-III
-for three (:func:`front`), seeded with the plan's seed. When the motion time is a
-criterion, the minimum-time end is then bisected down in T_f (the other variables held)
-to the plan's polish resolution, as the single-objective search does.
+for three (:func:`front`), seeded with the plan's seed. ``time`` is the plan's objective
+(:func:`planner.objectives.time_criterion`: the arrival time, or T_f under
+``reference``). When it is a criterion, the minimum-time end is then polished in T_f
+alone, its shape and gains held, with the single-objective search's polish of that
+objective (:mod:`planner.optimizer`: bisection for ``reference``, grid refinement for
+``arrival``) to the plan's polish resolution.
 
 Every vector's result depends only on the vector (:func:`~planner.simulator.
 simulate_batch` gives each run the same steps in any batch), whether it is simulated in
@@ -86,10 +90,17 @@ class DecisionSpace:
 
     @classmethod
     def create(cls, plan: Plan, optimise_gains: bool = False) -> DecisionSpace:
-        """The space of ``plan``: T_f in its search interval, gain scales in
-        :data:`GAIN_RANGE` under the stability budget."""
+        """The space of ``plan``: T_f in its search interval, the shape parameters of
+        its timing family in their GA intervals, gain scales in :data:`GAIN_RANGE` under
+        the stability budget."""
+        from .timing import shape_bounds, shape_names
+
         s = plan.search
+        timing = plan.problem.timing
         variables = [Variable("t_f", s.t_min, s.t_max, "s")]
+        variables += [Variable(name, lo, hi, "-") for name, (lo, hi) in
+                      zip(shape_names(timing), shape_bounds(timing), strict=True)]
+        n_shape = len(variables) - 1
         budget = math.inf
         if optimise_gains:
             from .gains import GainRule
@@ -97,7 +108,7 @@ class DecisionSpace:
             variables += [Variable("kp_scale", *GAIN_RANGE, "-"),
                           Variable("kd_scale", *GAIN_RANGE, "-")]
             budget = max(GainRule.budget, damping_figure(plan, 1.0))
-        return cls(tuple(variables), 0, optimise_gains, budget)
+        return cls(tuple(variables), n_shape, optimise_gains, budget)
 
     @property
     def names(self) -> list[str]:
@@ -117,6 +128,19 @@ class DecisionSpace:
     def duration(self, x: Sequence[float]) -> float:
         """T_f in [s]."""
         return float(x[0])
+
+    def shape(self, x: Sequence[float]) -> tuple[float, ...]:
+        """The timing family's shape parameters of ``x`` [-] (empty for ``poly``)."""
+        return tuple(float(v) for v in x[1:1 + self.n_shape])
+
+    def shape_dict(self, x: Sequence[float]) -> dict[str, float]:
+        """The shape parameters of ``x`` by name."""
+        names = self.names[1:1 + self.n_shape]
+        return dict(zip(names, self.shape(x), strict=True))
+
+    def reference(self, problem, x: Sequence[float]):
+        """The reference of ``x`` on ``problem``: T_f and the shape of ``x``."""
+        return problem.reference(self.duration(x), self.shape(x))
 
     def gain_scales(self, x: Sequence[float]) -> tuple[float, float]:
         """(Kp scale, Kd scale) [-]; (1, 1) when the gains are not optimised."""
@@ -196,7 +220,7 @@ class PointSimulator:
         out: list[PointEvaluation | None] = [None] * len(xs)
         for scales, idx in groups.items():
             problem = self.problem_for(scales)
-            refs = [problem.reference(self.space.duration(xs[i])) for i in idx]
+            refs = [self.space.reference(problem, xs[i]) for i in idx]
             rollouts = simulate_batch(
                 problem.controller, refs, problem.q0, problem.settings, stop=self._stop,
                 backend=problem.backend,
@@ -457,8 +481,10 @@ class ParetoResult:
 
     @property
     def min_time_index(self) -> int:
-        """Index of the point with the shortest T_f."""
-        return int(np.argmin([p.t_f for p in self.points]))
+        """Index of the point with the smallest ``time`` criterion (the arrival time,
+        or T_f under ``--objective reference``; ties: the shorter T_f)."""
+        return min(range(len(self.points)),
+                   key=lambda i: (self.points[i].objectives.time, self.points[i].t_f))
 
     def extremes(self) -> dict[str, int]:
         """Per objective, the index of the point minimising it (ties: shortest T_f)."""
@@ -516,6 +542,8 @@ class ParetoResult:
                 "q0": self.plan.q0_dofs.tolist(),
                 "goal_q": self.plan.goal_q_dofs.tolist(),
                 "controller": p.gains.to_dict(),
+                "timing": p.timing,
+                "objective": p.objective,
                 "search": {k.split(".", 1)[1]: spec[k] for k in spec if k.startswith("search.")},
             },
             "pareto": {
@@ -569,10 +597,12 @@ def point_result(plan: Plan, space: DecisionSpace, x: Sequence[float], wall: flo
     sub = point_plan(plan, space, x)
     problem = sub.problem
     t_f = space.duration(x)
-    (rollout,) = simulate_batch(problem.controller, [problem.reference(t_f)], problem.q0,
-                                problem.settings, record=True, backend=problem.backend)
+    (rollout,) = simulate_batch(problem.controller, [space.reference(problem, x)],
+                                problem.q0, problem.settings, record=True,
+                                backend=problem.backend)
     feasibility = problem.check(rollout)
-    search = SearchResult(t_f, feasibility.feasible, [], [], t_f, 0)
+    search = SearchResult(t_f, feasibility.feasible, [], [], t_f, 0,
+                          objective=problem.objective, best_shape=space.shape(x))
     return PlanResult.create(sub, search, rollout, feasibility, wall)
 
 
@@ -651,10 +681,15 @@ class _Search:
         return _Front()
 
     def polish(self, best: PointEvaluation, resolution: float) -> tuple[PointEvaluation, int]:
-        """Bisect T_f below the feasible ``best`` (other variables held) to
-        ``resolution`` [s]; returns the shortest feasible evaluation and the steps."""
+        """Polish the ``time`` criterion of the feasible ``best`` over T_f alone, its
+        shape and gains held, to ``resolution`` [s], as the single-objective search
+        does: bisection of T_f under ``--objective reference``, grid refinement of the
+        arrival time under ``arrival``. Returns the best feasible evaluation and the
+        simulations it took."""
         if resolution <= 0:
             return best, 0
+        if self.plan.problem.objective != "reference":
+            return self._refine(best)
         rest = best.x[1:]
         below = [ev.x[0] for ev in self.evaluated() if ev.x[1:] == rest
                  and ev.x[0] < best.x[0] and not self.feasible(ev)]
@@ -675,6 +710,30 @@ class _Search:
             else:
                 lo = ev.x[0]
         return hi, steps
+
+    def _refine(self, best: PointEvaluation) -> tuple[PointEvaluation, int]:
+        """The arrival polish of :func:`planner.optimizer._refine` at the shape and gains
+        of ``best``: log and evaluator over T_f alone."""
+        from .optimizer import _refine
+
+        rest = best.x[1:]
+
+        def entry(ev: PointEvaluation) -> tuple[float, float, float]:
+            ok = self.feasible(ev)
+            cv = float(np.sum(np.maximum(self.constraints(ev), 0.0)))
+            value = ev.objectives.time if ok else PLACEHOLDER
+            return ev.x[0], 0.0 if ok else max(cv, 1.0e-12), value
+
+        log = [entry(ev) for ev in self.evaluated() if ev.x[1:] == rest]
+
+        def at_rest(durations):
+            evs = self.evaluate([(float(d), *rest) for d in durations])
+            # (value, g) with g > 0 exactly when the point is infeasible
+            return [(e[2], np.array([e[1]])) for e in map(entry, evs)]
+
+        t_f, steps = _refine(best.x[0], log, at_rest, self.plan.search)
+        (ev,) = self.evaluate([(t_f, *rest)])
+        return ev, steps
 
     def evaluated(self) -> list[PointEvaluation]:
         return list(getattr(self.evaluate, "cache", {}).values())
@@ -752,7 +811,7 @@ def _run(plan: Plan, crit: Criteria, optimise_gains: bool, workers: int | None,
             )
         polish_steps = 0
         if "time" in crit.objectives:
-            fastest = min(feasible, key=lambda ev: ev.x[0])
+            fastest = min(feasible, key=lambda ev: (ev.objectives.time, ev.x[0]))
             polished, polish_steps = search.polish(fastest, plan.search.polish_resolution)
             feasible.append(polished)
     return search, feasible, name, evaluate.where, polish_steps, history

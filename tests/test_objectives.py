@@ -50,10 +50,16 @@ def test_measure_matches_the_recorded_motion(planar3):
     ro = planar3.rollout(3.0, record=True)
     o = crit.measure(planar3, ro)
     arrival = tracking.measure(planar3, ro).arrival_time
-    assert o.time == 3.0 and o.arrival == arrival
+    assert o.time == o.arrival == arrival  # default --objective arrival: time = arrival
     k = int(round(arrival * planar3.settings.rate))
     assert o.energy == pytest.approx(np.sum(ro.tau[:k] ** 2) * planar3.settings.dt)
     assert o.work > 0 and o.jerk > 0 and o.joint_jerk > 0
+
+
+def test_time_is_t_f_under_the_reference_objective():
+    problem = build_plan("planar3", objective="reference").problem
+    o = crit.measure(problem, problem.rollout(3.0))
+    assert o.time == 3.0 and o.arrival > 3.0
 
 
 def test_inertial_energy_scales_as_the_inverse_cube_of_the_motion_time(planar3):
