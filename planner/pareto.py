@@ -688,8 +688,22 @@ class _Search:
         simulations it took."""
         if resolution <= 0:
             return best, 0
-        if self.plan.problem.objective != "reference":
-            return self._refine(best)
+        if self.plan.problem.objective == "reference":
+            return self._bisect(best, resolution)
+        # The arrival time is not monotone in T_f and the refinement is local: first
+        # the feasibility boundary at this shape and gains (often the earliest arrival),
+        # then the refinement around the earliest arrival simulated there.
+        rest = best.x[1:]
+        shortest = min((ev for ev in self.evaluated() if ev.x[1:] == rest
+                        and self.feasible(ev)), key=lambda ev: ev.x[0])
+        _, bisected = self._bisect(shortest, resolution)
+        ev, refined = self._refine(best)
+        return ev, bisected + refined
+
+    def _bisect(self, best: PointEvaluation, resolution: float
+                ) -> tuple[PointEvaluation, int]:
+        """Bisect T_f below the feasible ``best`` (other variables held) to
+        ``resolution`` [s]; returns the shortest feasible evaluation and the steps."""
         rest = best.x[1:]
         below = [ev.x[0] for ev in self.evaluated() if ev.x[1:] == rest
                  and ev.x[0] < best.x[0] and not self.feasible(ev)]

@@ -8,7 +8,9 @@ import pytest
 from planner import config, pareto
 from planner.__main__ import main
 from planner.exceptions import ConfigError
+from planner.exporters.front import csv_text as front_csv
 from planner.solve import solve
+from planner.timing import shape_bounds
 
 from .conftest import planar3_spec
 
@@ -37,9 +39,20 @@ def test_every_front_point_is_a_feasible_closed_loop_motion(planar3_front):
 
 
 def test_min_time_end_matches_the_single_objective_minimum(planar3_front):
-    single = solve(_plan()).t_f
-    assert planar3_front.points[planar3_front.min_time_index].t_f == pytest.approx(
-        single, rel=5e-3)
+    # default --objective arrival: "time" is the arrival time, as plan minimises it
+    single = solve(_plan())
+    end = planar3_front.points[planar3_front.min_time_index]
+    assert end.objectives.time == end.arrival_time
+    assert end.objectives.time == pytest.approx(single.arrival_time, rel=5e-3)
+
+
+def test_time_is_t_f_under_the_reference_objective():
+    r = pareto.front(_plan(**{"search.objective": "reference"}), ("time", "energy"))
+    for p in r.points:
+        assert p.objectives.time == p.t_f != p.arrival_time
+    assert r.points[r.min_time_index].t_f == min(p.t_f for p in r.points)
+    single = solve(_plan(**{"search.objective": "reference"})).t_f
+    assert r.points[r.min_time_index].t_f == pytest.approx(single, rel=5e-3)
 
 
 def test_hypervolume_and_nondominated_by_hand():
@@ -75,13 +88,14 @@ def test_three_objectives_with_gains_stay_within_the_budget():
 
 
 def test_minimum_energy_under_a_time_bound():
-    best = pareto.minimise(_plan(), "energy", bounds={"time": 2.0})
+    # time is the arrival time (default objective): the fastest arrives at about 2.46 s
+    best = pareto.minimise(_plan(), "energy", bounds={"time": 2.8})
     o = best.point.objectives
-    assert o.time <= 2.0 and best.result.is_feasible()
+    assert o.time == o.arrival <= 2.8 and best.result.is_feasible()
     fastest = pareto.minimise(_plan(), "time")
     assert o.energy < fastest.point.objectives.energy
     d = best.to_dict()
-    assert d["result"]["minimise"]["bounds"] == {"time": 2.0}
+    assert d["result"]["minimise"]["bounds"] == {"time": 2.8}
     assert d["result"]["objectives"]["energy"] == o.energy
 
 
@@ -122,3 +136,84 @@ def test_cli_bad_input_exits_2(tmp_path):
     assert main([*base, "--pareto", "time,speed"]) == 2
     assert main([*base, "--csv", str(tmp_path / "x.csv")]) == 2
     assert main([*base, "--minimise", "energy", "--pareto", "time,energy"]) == 2
+
+
+# ---------------------------------------------------------------- topp: shape parameters
+def _topp(**extra):
+    return config.build(planar3_spec(**{**SMALL, "task.timing": "topp", **extra}))
+
+
+@pytest.fixture(scope="module")
+def topp_front():
+    return pareto.front(_topp(), ("time", "energy"))
+
+
+def test_topp_front_has_the_shape_in_its_decision_vector(topp_front):
+    r = topp_front
+    lo, hi = shape_bounds("topp")[0]
+    assert r.space.names == ["t_f", "smoothing"] and r.space.n_shape == 1
+    assert len(r.points) >= 3
+    for p in r.points:
+        assert lo <= r.space.shape(p.x)[0] <= hi
+        assert p.to_dict(r.space)["decision"] == {"t_f": p.x[0], "smoothing": p.x[1]}
+    for i in {0, r.min_time_index, len(r.points) - 1}:
+        res = r.point_result(i)
+        assert res.is_feasible() and res.shape == r.space.shape(r.points[i].x)
+        assert res.arrival_time == r.points[i].arrival_time
+        assert res.timing()["parameters"] == {"smoothing": r.points[i].x[1]}
+    assert front_csv(r).splitlines()[0].startswith("t_f,smoothing,time,arrival")
+    assert r.to_dict()["inputs"]["timing"] == "topp"
+
+
+def test_topp_shape_reaches_the_simulated_reference(topp_front):
+    r = topp_front
+    t_f = 3.0
+    a, b = pareto.PointSimulator(r.plan, r.space).run([(t_f, 0.01), (t_f, 0.25)])
+    assert a.objectives.energy != b.objectives.energy
+    za = pareto.point_result(r.plan, r.space, (t_f, 0.01)).z_d
+    zb = pareto.point_result(r.plan, r.space, (t_f, 0.25)).z_d
+    assert za.shape == zb.shape and not np.allclose(za, zb)
+
+
+def test_topp_min_time_end_is_polished_at_its_shape():
+    # --objective reference: time is T_f and the polish bisects it at the end's shape
+    plan = _topp(**{"search.objective": "reference"})
+    r = pareto.front(plan, ("time", "energy"))
+    end = r.points[r.min_time_index]
+    t_f, shape = end.x[0], r.space.shape(end.x)
+    same = [ev for ev in r.evaluated if r.space.shape(ev.x) == shape]
+    below = [ev.x[0] for ev in same if ev.x[0] < t_f and not ev.limits_hold]
+    assert below and t_f - max(below) <= plan.search.polish_resolution
+    faster, = pareto.PointSimulator(plan, r.space).run([(t_f * (1 - 5e-3), *shape)])
+    assert not faster.limits_hold
+
+
+@pytest.mark.slow
+def test_topp_min_time_end_matches_the_single_objective_minimum():
+    # default search settings (population 20, 20 generations): about 20 s
+    spec = planar3_spec(**{"task.timing": "topp"})
+    r = pareto.front(config.build(spec), ("time", "energy"))
+    single = solve(config.build(spec))
+    assert r.points[r.min_time_index].objectives.time == pytest.approx(
+        single.arrival_time, rel=5e-3)
+
+
+def test_topp_front_is_reproducible_with_its_seed(topp_front):
+    _same(pareto.front(_topp(), ("time", "energy")), topp_front)
+    _same(pareto.front(_topp(), ("time", "energy"), workers=2), topp_front)
+    other = pareto.front(_topp(**{"search.seed": 6}), ("time", "energy"))
+    assert [p.x for p in other.points] != [p.x for p in topp_front.points]
+
+
+def test_cli_topp_front_writes_the_shape(tmp_path):
+    out = tmp_path / "f.json"
+    args = ["--robot", "planar3", "--pareto", "time,energy", "--timing", "topp",
+            "--population", "8", "--generations", "3", "--t-min", "1", "--t-max", "4",
+            "--json", str(out), "--csv", str(tmp_path / "f.csv"), "--quiet"]
+    assert main(args) == 0
+    d = json.loads(out.read_text())
+    names = [v["name"] for v in d["pareto"]["decision_variables"]]
+    assert names == ["t_f", "smoothing"]
+    assert all(set(p["decision"]) == {"t_f", "smoothing"} for p in d["front"])
+    rows = (tmp_path / "f.csv").read_text().splitlines()
+    assert rows[0].startswith("t_f,smoothing,")
