@@ -46,6 +46,7 @@ from .optimizer import EliteSurvival, GenerationRecord, NumpyDuplicateEliminatio
 from .simulator import EarlyStop, simulate_batch
 
 GAIN_RANGE = (0.5, 2.0)  # [-] bounds of the Kp and Kd scale factors
+POLISH_SHAPES = 3  # shapes whose fastest point the minimum-time polish starts from
 PLACEHOLDER = 1e30  # criterion value of an infeasible point (pymoo ranks those by CV only)
 
 
@@ -686,19 +687,36 @@ class _Search:
         does: bisection of T_f under ``--objective reference``, grid refinement of the
         arrival time under ``arrival``. Returns the best feasible evaluation and the
         simulations it took."""
+        return self.polish_from([best], resolution)
+
+    def polish_from(self, starts: Sequence[PointEvaluation], resolution: float
+                    ) -> tuple[PointEvaluation, int]:
+        """Polish :meth:`polish` from each feasible start (each with its own shape and
+        gains, held fixed) and keep the best: the bisection of every start under
+        ``reference``; under ``arrival``, the feasibility boundary of every start (often
+        the earliest arrival) is bisected, then the grid refinement runs at the shape
+        and gains of the earliest arrival simulated. Returns the best feasible
+        evaluation and the simulations it took."""
         if resolution <= 0:
-            return best, 0
+            return min(starts, key=lambda ev: (ev.objectives.time, ev.x[0])), 0
+        steps = 0
         if self.plan.problem.objective == "reference":
-            return self._bisect(best, resolution)
-        # The arrival time is not monotone in T_f and the refinement is local: first
-        # the feasibility boundary at this shape and gains (often the earliest arrival),
-        # then the refinement around the earliest arrival simulated there.
-        rest = best.x[1:]
-        shortest = min((ev for ev in self.evaluated() if ev.x[1:] == rest
-                        and self.feasible(ev)), key=lambda ev: ev.x[0])
-        _, bisected = self._bisect(shortest, resolution)
+            polished = []
+            for ev in starts:
+                out, n = self._bisect(ev, resolution)
+                polished.append(out)
+                steps += n
+            return min(polished, key=lambda ev: (ev.x[0], ev.x[1:])), steps
+        # The arrival time is not monotone in T_f and the refinement is local.
+        rests = [ev.x[1:] for ev in starts]
+        for rest in rests:
+            shortest = min((ev for ev in self.evaluated() if ev.x[1:] == rest
+                            and self.feasible(ev)), key=lambda ev: ev.x[0])
+            steps += self._bisect(shortest, resolution)[1]
+        best = min((ev for ev in self.evaluated() if ev.x[1:] in rests and self.feasible(ev)),
+                   key=lambda ev: (ev.objectives.time, ev.x[0], ev.x[1:]))
         ev, refined = self._refine(best)
-        return ev, bisected + refined
+        return ev, steps + refined
 
     def _bisect(self, best: PointEvaluation, resolution: float
                 ) -> tuple[PointEvaluation, int]:
@@ -825,10 +843,25 @@ def _run(plan: Plan, crit: Criteria, optimise_gains: bool, workers: int | None,
             )
         polish_steps = 0
         if "time" in crit.objectives:
-            fastest = min(feasible, key=lambda ev: (ev.objectives.time, ev.x[0]))
-            polished, polish_steps = search.polish(fastest, plan.search.polish_resolution)
+            starts = [min(feasible, key=lambda ev: (ev.objectives.time, ev.x[0]))]
+            if space.n_shape:
+                starts = _fastest_shapes(search, POLISH_SHAPES)
+            polished, polish_steps = search.polish_from(starts, plan.search.polish_resolution)
             feasible.append(polished)
     return search, feasible, name, evaluate.where, polish_steps, history
+
+
+def _fastest_shapes(search: _Search, n: int) -> list[PointEvaluation]:
+    """The fastest feasible evaluation of each of the ``n`` shapes (and gains) whose
+    fastest is fastest (``time``, then T_f), in that order."""
+    best: dict[tuple[float, ...], PointEvaluation] = {}
+    for ev in search.evaluated():
+        if search.feasible(ev):
+            rest = ev.x[1:]
+            if rest not in best or (ev.objectives.time, ev.x[0]) < (
+                    best[rest].objectives.time, best[rest].x[0]):
+                best[rest] = ev
+    return sorted(best.values(), key=lambda ev: (ev.objectives.time, ev.x[0], ev.x[1:]))[:n]
 
 
 def _broken(search: _Search, ev: PointEvaluation) -> str:
