@@ -22,13 +22,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("objectives and Pareto front (docs/pareto.md)")
     g.add_argument("--minimise", choices=NAMES, metavar="NAME",
                    help=f"criterion to minimise, one of {', '.join(NAMES)} "
-                   "(docs/modelling.md) [default: time]")
+                   "(docs/modelling.md; time: the --objective's, arrival by default) "
+                   "[default: time]")
     g.add_argument("--pareto", metavar="LIST",
                    help="the Pareto front of two or three criteria, e.g. time,energy "
-                   "(NSGA-II; NSGA-III for three)")
+                   "(NSGA-II; NSGA-III for three), over T_f and the --timing shape")
     for n in NAMES:
+        what = "time (the arrival time, or T_f under --objective reference)" if (
+            n == "time") else n
         g.add_argument("--max-" + n.replace("_", "-"), type=float, metavar="X",
-                       dest=f"max_{n}", help=f"bound on {n} [{UNITS[n]}]")
+                       dest=f"max_{n}", help=f"bound on {what} [{UNITS[n]}]")
     g.add_argument("--optimise-gains", action="store_true",
                    help="Kp and Kd scale factors (0.5 to 2) become decision variables, "
                    "within the stability budget of the automatic gains")

@@ -41,7 +41,10 @@ def write_csv(result, path: str | os.PathLike) -> None:
     atomic_write_text(path, csv_text(result))
 
 
-def _label(name: str) -> str:
+def _label(name: str, objective: str = "arrival") -> str:
+    """Axis label; ``time`` says what it is under the plan's objective."""
+    if name == "time":
+        return f"time = {'T_f' if objective == 'reference' else 'arrival'} [{UNITS[name]}]"
     return f"{name} [{UNITS[name]}]"
 
 
@@ -65,8 +68,9 @@ def front_figure(result):
                 linewidth=1.0, label="Pareto front")
         ax.plot(F[m, i], F[m, j], "*", color="#c62828", markersize=14,
                 label=f"minimum time, T_f = {result.points[m].t_f:.4f} s")
-        ax.set_xlabel(_label(names[i]))
-        ax.set_ylabel(_label(names[j]))
+        objective = result.plan.problem.objective
+        ax.set_xlabel(_label(names[i], objective))
+        ax.set_ylabel(_label(names[j], objective))
         ax.grid(True, linewidth=0.4, alpha=0.6)
         ax.legend(fontsize=8)
     p = result.plan.problem
