@@ -255,6 +255,7 @@ def bench_front(robot: str, repeat: int, population: int = 24,
     r = fronts[1]
     out.update(simulations=len(r.evaluated), points=len(r.points),
                hypervolume=r.hypervolume, min_t_f=r.points[r.min_time_index].t_f,
+               min_time=r.points[r.min_time_index].objectives.time,
                s_per_simulation=out["wall_1"] / len(r.evaluated),
                same_front=bool(np.array_equal(r.values, fronts[2].values)))
 
@@ -349,8 +350,9 @@ def main() -> int:
         print(f"front {robot} time,energy (population {r['population']}, {r['generations']} "
               f"generations): {r['simulations']} simulations, {r['wall_1']:.2f} s wall "
               f"({1e3 * r['s_per_simulation']:.1f} ms each), 2 workers {r['wall_2']:.2f} s; "
-              f"{r['points']} points, hypervolume {r['hypervolume']:.4g}, min T_f "
-              f"{r['min_t_f']:.6f} s; same front on 2 workers: {r['same_front']}", flush=True)
+              f"{r['points']} points, hypervolume {r['hypervolume']:.4g}, min time "
+              f"{r['min_time']:.6g} s at T_f {r['min_t_f']:.6f} s; same front on 2 "
+              f"workers: {r['same_front']}", flush=True)
         assert r["same_front"], "the front depends on the workers"
     info["load_after"] = os.getloadavg()
     print(f"machine: {info}")

@@ -205,12 +205,24 @@ def test_topp_front_is_reproducible_with_its_seed(topp_front):
     assert [p.x for p in other.points] != [p.x for p in topp_front.points]
 
 
+def test_topp_front_is_the_same_on_dask(topp_front):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
+        protocol="tcp://", dashboard_address=None,
+    ) as cluster, distributed.Client(cluster) as client:
+        on_dask = pareto.front(_topp(), ("time", "energy"), scheduler=client)
+    _same(on_dask, topp_front)
+
+
 def test_cli_topp_front_writes_the_shape(tmp_path):
     out = tmp_path / "f.json"
     args = ["--robot", "planar3", "--pareto", "time,energy", "--timing", "topp",
             "--population", "8", "--generations", "3", "--t-min", "1", "--t-max", "4",
-            "--json", str(out), "--csv", str(tmp_path / "f.csv"), "--quiet"]
+            "--json", str(out), "--csv", str(tmp_path / "f.csv"),
+            "--html", str(tmp_path / "f.html"), "--quiet"]
     assert main(args) == 0
+    assert (tmp_path / "f-min-time.html").exists() and (tmp_path / "f-min-energy.html").exists()
     d = json.loads(out.read_text())
     names = [v["name"] for v in d["pareto"]["decision_variables"]]
     assert names == ["t_f", "smoothing"]
