@@ -33,7 +33,7 @@ import math
 import time as _time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +44,10 @@ from .exceptions import EXIT_INFEASIBLE, ConfigError, PlannerError, option
 from .objectives import Objectives
 from .optimizer import EliteSurvival, GenerationRecord, NumpyDuplicateElimination
 from .simulator import EarlyStop, simulate_batch
+
+if TYPE_CHECKING:
+    from .problem import PlanningProblem
+    from .reference import PoseReference
 
 GAIN_RANGE = (0.5, 2.0)  # [-] bounds of the Kp and Kd scale factors
 POLISH_SHAPES = 3  # shapes whose fastest point the minimum-time polish starts from
@@ -139,8 +143,8 @@ class DecisionSpace:
         names = self.names[1:1 + self.n_shape]
         return dict(zip(names, self.shape(x), strict=True))
 
-    def reference(self, problem, x: Sequence[float]):
-        """The reference of ``x`` on ``problem``: T_f and the shape of ``x``."""
+    def reference(self, problem: PlanningProblem, x: Sequence[float]) -> PoseReference:
+        """The reference of ``x`` on ``problem``: T_f [s] and the shape [-] of ``x``."""
         return problem.reference(self.duration(x), self.shape(x))
 
     def gain_scales(self, x: Sequence[float]) -> tuple[float, float]:
