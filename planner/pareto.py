@@ -435,9 +435,11 @@ class FrontPoint:
         return self.objectives.arrival
 
     def to_dict(self, space: DecisionSpace) -> dict[str, Any]:
-        """Plain data: decision variables, criteria, active constraint, arrival time."""
+        """Plain data: decision variables, shape parameters, criteria, active
+        constraint, arrival time."""
         return {
             "decision": dict(zip(space.names, map(float, self.x), strict=True)),
+            "shape": space.shape_dict(self.x),
             "objectives": self.objectives.to_dict(),
             "active": self.active.to_dict(),
             "bound_margins": dict(self.bound_margins),

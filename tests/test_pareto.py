@@ -155,7 +155,9 @@ def test_topp_front_has_the_shape_in_its_decision_vector(topp_front):
     assert len(r.points) >= 3
     for p in r.points:
         assert lo <= r.space.shape(p.x)[0] <= hi
-        assert p.to_dict(r.space)["decision"] == {"t_f": p.x[0], "smoothing": p.x[1]}
+        d = p.to_dict(r.space)
+        assert d["decision"] == {"t_f": p.x[0], "smoothing": p.x[1]}
+        assert d["shape"] == {"smoothing": p.x[1]}
     for i in {0, r.min_time_index, len(r.points) - 1}:
         res = r.point_result(i)
         assert res.is_feasible() and res.shape == r.space.shape(r.points[i].x)
