@@ -1,9 +1,10 @@
 """The paper's planar 3-DOF case with the gains of ``configs/planar3-paper.toml``.
 
 The four gains are fitted (scripts/calibrate_gains.py) to the paper's three numbers:
-cubic T_f 1.290893 s, quintic T_f 1.610158 s, overshoot 2.56 %. No set meets all three
-within 1 %, 1 % and 0.5 points (docs/reference-case.md); the fit gives 1.3140 s
-(+1.79 %), 1.5946 s (-0.96 %) and a 2.19 % overshoot. These tests pin that fit.
+cubic T_f 1.290893 s, quintic T_f 1.610158 s, overshoot 2.56 %, on the converged plant
+(Heun, h = 1 ms). No set meets all three within 1 %, 1 % and 0.5 points
+(docs/reference-case.md); the fit gives 1.3119 s (+1.63 %), 1.5916 s (-1.15 %) and a
+2.18 % overshoot. These tests pin that fit.
 
 What they prove, without two full GA runs: at 1.003 T_fit the simulated motion keeps
 every joint limit and arrives; at every T_f on a 0.01 s grid from the GA's lower bound
@@ -28,8 +29,8 @@ from .conftest import PLANAR3, ROOT, planar3_spec
 CONFIG = ROOT / "configs" / "planar3-paper.toml"
 PAPER_T = {3: 1.290893, 5: 1.610158}
 PAPER_OVERSHOOT = 0.0256
-FIT_T = {3: 1.313984, 5: 1.594687}  # scan + bisection to 0.1 ms (calibrate_gains.py)
-FIT_OVERSHOOT = {3: 0.02186, 5: 0.01431}  # largest component excursion / travel
+FIT_T = {3: 1.311875, 5: 1.591641}  # scan + bisection to 0.1 ms (calibrate_gains.py)
+FIT_OVERSHOOT = {3: 0.02184, 5: 0.01438}  # largest component excursion / travel
 
 
 def paper_plan(order: int) -> config.Plan:
@@ -42,10 +43,10 @@ def paper(request):
 
 
 def test_the_fit_is_the_best_compromise_not_a_reproduction():
-    # stated residuals against the paper: outside 1 % for the cubic, inside 0.5 points
+    # stated residuals against the paper: outside 1 % for both T_f, inside 0.5 points
     # for the overshoot (docs/reference-case.md shows that no set meets all three)
-    assert FIT_T[3] / PAPER_T[3] - 1 == pytest.approx(0.0179, abs=5e-4)
-    assert FIT_T[5] / PAPER_T[5] - 1 == pytest.approx(-0.0096, abs=5e-4)
+    assert FIT_T[3] / PAPER_T[3] - 1 == pytest.approx(0.0163, abs=5e-4)
+    assert FIT_T[5] / PAPER_T[5] - 1 == pytest.approx(-0.0115, abs=5e-4)
     assert abs(max(FIT_OVERSHOOT.values()) - PAPER_OVERSHOOT) < 0.005
 
 
@@ -53,6 +54,7 @@ def test_just_above_the_fitted_time_every_limit_holds(paper):
     order, plan = paper
     problem = plan.problem
     assert problem.objective == "reference"
+    assert problem.settings.integrator == "heun"  # the converged plant (docs/modelling.md)
     rollout = problem.rollout(1.003 * FIT_T[order], record=True)
     feas = problem.check(rollout)
     assert feas.feasible, feas.describe_violation()
