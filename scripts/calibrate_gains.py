@@ -50,6 +50,9 @@ Examples::
     python scripts/calibrate_gains.py --gains 5000 380 500 38 --verify   # check only
     python scripts/calibrate_gains.py --free-theta --overshoot component \
         --start 5000 380 500 38 --t-lo-factor 0.7          # four gains, three targets
+    python scripts/calibrate_gains.py --config configs/planar3-paper.toml --free-theta \
+        --overshoot component --start 360 43.5 4000 2 --t-lo-factor 0.6 --max-iter 120
+        # the fit of configs/planar3-paper.toml, on its (converged, Heun) plant (~4 min)
 """
 
 from __future__ import annotations
