@@ -69,6 +69,20 @@ def test_just_above_the_fitted_time_every_limit_holds(paper):
     assert np.max(np.abs(rollout.tau[:, 0])) > 0.95 * lim.effort[0]
 
 
+def test_the_plant_of_the_fit_is_converged(paper):
+    # Halving the integration step (controller rate fixed) leaves the motion at the
+    # fitted time unchanged to far inside the 0.1 % criterion of docs/modelling.md.
+    order, plan = paper
+    t = 1.003 * FIT_T[order]
+    spec = {**config.load_toml(CONFIG), "task.order": order, "simulation.substeps": 2}
+    halved = config.build(planar3_spec(**spec)).problem
+    a = plan.problem.rollout(t, record=True)
+    b = halved.rollout(t, record=True)
+    for x, y in ((a.v, b.v), (a.tau, b.tau)):
+        peak_a, peak_b = np.max(np.abs(x), axis=0), np.max(np.abs(y), axis=0)
+        assert np.all(np.abs(peak_a - peak_b) <= 1e-4 * peak_a)
+
+
 def test_nothing_below_the_fitted_time_is_feasible(paper):
     order, plan = paper
     problem = plan.problem
