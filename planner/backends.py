@@ -18,6 +18,7 @@ The backend is chosen per call, by name or as an object (:func:`resolve_backend`
 from __future__ import annotations
 
 import abc
+import threading
 import weakref
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -340,8 +341,17 @@ class CompiledBackend(Backend):
             return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
                             goal, z_d if record else None, (e_pos, e_rot))
 
+        # Longest runs first, each thread taking the next when it is free: the runs of a
+        # generation differ in length up to tenfold (T_f in [t_min, t_max]).
+        queue = iter(sorted(range(len(references)), key=lambda b: -references[b].duration))
+        lock = threading.Lock()
+
         def work(i: int) -> None:
-            for b in range(i, len(references), threads):
+            while True:
+                with lock:
+                    b = next(queue, None)
+                if b is None:
+                    return
                 out[b] = one(kernels[i], references[b])
 
         if threads == 1:
