@@ -25,12 +25,13 @@ The defaults are the paper's MATLAB settings: population 20, 20 generations, 5 e
 carried over unchanged, function tolerance 1e-8. The stall window differs: a search of
 T_f alone ends after :data:`STALL_T_F` generations without an improvement of the best
 fitness (on planar3 the GA's best stops moving after 3 generations, and the polish
-narrows its bracket afterwards), while a search with shape parameters runs all its
-generations (a short window stopped it 3-4 % above its optimum on the UR5 and the
-Panda). ``configs/planar3-paper.toml`` sets MATLAB's default window of 50 generations,
-which 20 generations never reach. With one
-variable, MATLAB's scattered crossover can only copy a parent; here pymoo's simulated
-binary crossover and polynomial mutation do the exploring.
+narrows its bracket afterwards; a 3-generation window ended 2 of 33 tested tasks in a
+worse basin, 5 none), while a search with shape parameters runs all its generations (a
+short window stopped it 3-4 % above its optimum on the UR5 and the Panda).
+``configs/planar3-paper.toml`` sets MATLAB's default window of 50 generations, which 20
+generations never reach. With one variable, MATLAB's scattered crossover can only copy a
+parent; here pymoo's simulated binary crossover and polynomial mutation do the
+exploring.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ Evaluator = Callable[[Iterable[Any]], list[tuple[float, np.ndarray]]]
 OBJECTIVES = ("arrival", "reference")
 REFINE_POINTS = 6  # T_f simulated per round of the arrival polish
 REFINE_ROUNDS = 30  # at most (a bracket shrinks by 2 / 7 per round)
-STALL_T_F = 3  # automatic stall window of a search of T_f alone [generations]
+STALL_T_F = 5  # automatic stall window of a search of T_f alone [generations]
 
 
 @dataclass(frozen=True)

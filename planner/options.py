@@ -164,7 +164,7 @@ OPTIONS: tuple[Option, ...] = (
     Option("tolerance", "search.tolerance", SEARCH, "function tolerance on T_f [s]", "float",
            "S"),
     Option("stall_generations", "search.stall_generations", SEARCH,
-           "end the GA after this many generations without improvement (0: automatic, 3 "
+           "end the GA after this many generations without improvement (0: automatic, 5 "
            "for T_f alone, off with shape parameters)", "int", "N"),
     Option("seed", "search.seed", SEARCH, "random seed", "int", "N"),
     Option("polish_resolution", "search.polish_resolution", SEARCH,
