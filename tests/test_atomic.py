@@ -212,8 +212,8 @@ def test_signal_mid_run_leaves_the_earlier_result_intact(tmp_path, workers, whol
     """A real process, a long GA, SIGINT or SIGTERM in the middle of the search."""
     out = tmp_path / "out.json"
     out.write_text(GOOD)
-    proc = _start_plan(tmp_path, "--generations", "500", "--workers", workers,
-                       "--json", "out.json")
+    proc = _start_plan(tmp_path, "--generations", "500", "--stall-generations", "1000",
+                       "--workers", workers, "--json", "out.json")
     try:
         assert proc.stderr.readline() == "imported\n"
         time.sleep(3.0)

@@ -30,7 +30,8 @@ TRIALS = 20
 DEADLINE = 30.0  # [s] for the run to end after the signal; it takes well under 2 s
 # From process start: the interpreter starts (up to ~0.1 s; Python's own start-up is
 # out of the planner's reach), the heavy imports run inside main() (~0.7 s), then the
-# plan, the workers, and a GA of 500 generations that never ends on its own in time.
+# plan, the workers, and a GA of 500 generations (no stall window) that never ends on its
+# own in time.
 EARLIEST, LATEST = 0.3, 3.0
 
 
@@ -41,7 +42,8 @@ def _trial(folder: Path, backend: str, signum: int, delay: float) -> dict:
     out.write_text(GOOD)
     proc = subprocess.Popen(
         [sys.executable, "-m", "planner", "--urdf", str(PLANAR3), "--workers", "2",
-         "--generations", "500", "--backend", backend, "--json", "out.json", "--quiet"],
+         "--generations", "500", "--stall-generations", "1000", "--backend", backend,
+         "--json", "out.json", "--quiet"],
         cwd=folder, env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, start_new_session=True,
         # a non-interactive shell starts jobs with SIGINT ignored; a terminal does not
@@ -97,7 +99,8 @@ def test_parent_killed_takes_its_workers_along(tmp_path):
     out.write_text(GOOD)
     proc = subprocess.Popen(
         [sys.executable, "-m", "planner", "--urdf", str(PLANAR3), "--workers", "2",
-         "--generations", "500", "--backend", "python", "--json", "out.json", "--quiet"],
+         "--generations", "500", "--stall-generations", "1000", "--backend", "python",
+         "--json", "out.json", "--quiet"],
         cwd=tmp_path, env=subprocess_env(), stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL, start_new_session=True,
     )

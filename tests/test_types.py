@@ -126,6 +126,7 @@ OUT_OF_RANGE = {
     "pos_tol": ["0"], "rot_tol": ["nan"], "vel_tol": ["-1"], "t_min": ["0"],
     "t_max": ["inf"], "population": ["1"], "generations": ["0"], "elites": ["20"],
     "tolerance": ["0"], "seed": ["-1"], "polish_resolution": ["-1"], "workers": ["0"],
+    "stall_generations": ["-1"],
 }
 
 
