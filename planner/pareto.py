@@ -966,8 +966,9 @@ class Optimum:
         name = self.criteria.objectives[0]
         crit = ", ".join(f"{n} {o.value(n):.6g} {obj.UNITS[n]}" for n in obj.NAMES)
         n = self.result.plan.problem.n_simulations
-        text = self.result.summary(cli).replace(f"; {n} simulations,",
-                                                f"; {self.simulations} simulations,")
+        search = f"minimised {name}; {self.polish_steps} polish simulations"
+        text = self.result.summary(cli, search=search).replace(
+            f"; {n} simulations,", f"; {self.simulations} simulations,")
         lines = [text, f"minimised {name}: {crit}"]
         if self.criteria.bounds:
             lines.append("bounds: " + ", ".join(

@@ -188,8 +188,14 @@ class PlanResult:
         return self.reference().format(digits)
 
     # ------------------------------------------------------------------ text
-    def summary(self, cli: bool = False) -> str:
-        """A short human-readable report."""
+    def summary(self, cli: bool = False, search: str | None = None) -> str:
+        """A short human-readable report.
+
+        Args:
+            cli: name options as ``plan`` flags instead of keywords.
+            search: what the T_f line says about the search that chose T_f (default: the
+                objective and the polish of :func:`planner.solve`).
+        """
         p = self.plan.problem
         lines = []
         status = "feasible" if self.is_feasible() else "INFEASIBLE"
@@ -203,12 +209,11 @@ class PlanResult:
             f"components {', '.join(p.task.components)}, {timing}, "
             f"{p.controller.law} controller"
         )
-        objective = p.objective
-        lines.append(
-            f"T_f = {self.t_f:.6f} s  ({status}; objective {objective}; "
-            f"{self.search.polish_steps} polish simulations after GA best T_f "
-            f"{self.search.ga_best_duration:.6f} s)"
-        )
+        objective = p.objective if search is None else None
+        if search is None:
+            search = (f"objective {objective}; {self.search.polish_steps} polish simulations "
+                      f"after GA best T_f {self.search.ga_best_duration:.6f} s")
+        lines.append(f"T_f = {self.t_f:.6f} s  ({status}; {search})")
         a = self.active
         d = margin_decimals(self.margin_error)
         lines.append(

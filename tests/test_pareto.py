@@ -97,6 +97,10 @@ def test_minimum_energy_under_a_time_bound():
     d = best.to_dict()
     assert d["result"]["minimise"]["bounds"] == {"time": 2.8}
     assert d["result"]["objectives"]["energy"] == o.energy
+    # the summary names the criterion that chose T_f, not the default search's objective
+    head = best.summary().splitlines()
+    assert f"minimised energy; {best.polish_steps} polish simulations" in head[1]
+    assert "objective arrival" not in head[1] and "(minimised;" not in head[3]
 
 
 def test_impossible_bound_is_no_feasible_front():
