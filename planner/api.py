@@ -119,7 +119,14 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
                 f"no robot given; give {option('urdf', 'PATH')} or {option('robot', 'NAME')}"
             )
     layers, model = _robot_layers(robot)
-    spec = config.merge(*layers, user, options_to_spec(options))
+    given = {**user, **options_to_spec(options)}
+    spec = config.merge(*layers, given)
+    task_gains = "controller.kp" in spec and "controller.kp" not in given
+    retune = task_gains and given.get("controller.gains") == "auto"
+    if retune:  # an explicit gains = auto tunes for this task over the task file's gains
+        for key in ("controller.kp", "controller.kd", "controller.null_damping"):
+            if key not in given:
+                spec.pop(key, None)
     if options.get("package_dirs") is not None:
         robot_dirs = next(
             (x["robot.package_dirs"] for x in layers if "robot.package_dirs" in x), []
@@ -135,6 +142,10 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
             limit_overrides=spec.get("limits", {}),
         )
     plan = config.build(spec, robot=model)
+    plan.task_file_gains = task_gains and not retune
+    if retune:
+        plan.notes.insert(0, f"{option('gains', 'auto')}: gains tuned for this task instead "
+                             "of the robot's task-file gains")
     for note in plan.notes:
         logger.info("%s", render(note))
     return plan

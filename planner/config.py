@@ -252,6 +252,8 @@ class Plan:
         goal_q_dofs: joint values reaching the goal (given, or found by IK).
         notes: human-readable remarks (defaults applied, IK used, ...).
         tuning: the :class:`~planner.gains.GainTuning` behind automatic gains, else None.
+        task_file_gains: the gains are the robot's default task file's (tuned for that
+            file's start and goal), not given by the user nor computed for this task.
     """
 
     problem: PlanningProblem
@@ -261,6 +263,7 @@ class Plan:
     goal_q_dofs: np.ndarray
     notes: list[str] = field(default_factory=list)
     tuning: Any = None
+    task_file_gains: bool = False
 
 
 def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
@@ -611,4 +614,5 @@ def check_stable(plan: Plan) -> None:
             float(rollout.t[-1]) if rollout.n_samples else 0.0,
             float(np.max(gains.kp)),
             float(np.max(gains.kd)),
+            from_task_file=plan.task_file_gains,
         )

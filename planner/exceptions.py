@@ -264,19 +264,26 @@ class UnstableGains(InputError):
         time: when the simulation diverged, in [s].
         kp: largest stiffness.
         kd: largest damping.
+        from_task_file: the gains are the robot's default task file's, tuned for that
+            file's start and goal.
     """
 
-    def __init__(self, rate: float, duration: float, time: float, kp: float, kd: float):
+    def __init__(self, rate: float, duration: float, time: float, kp: float, kd: float,
+                 from_task_file: bool = False):
         self.rate = rate
         self.duration = duration
         self.time = time
         self.kp = kp
         self.kd = kd
+        self.from_task_file = from_task_file
+        fix = f"lower {option('kp')}/{option('kd')} or raise {option('rate')}"
+        if from_task_file:
+            fix = (f"they are the robot's task-file gains, tuned for its own start and goal: "
+                   f"give {option('gains', 'auto')} to tune them for this task, or {fix}")
         super().__init__(
             f"the closed loop diverges at t = {time:.3g} s even for the slowest motion "
             f"(T_f = t-max = {duration:g} s): gains up to Kp = {kp:g}, Kd = {kd:g} are too "
-            f"high for the {rate:g} Hz controller rate; lower {option('kp')}/{option('kd')} "
-            f"or raise {option('rate')}"
+            f"high for the {rate:g} Hz controller rate; {fix}"
         )
 
 

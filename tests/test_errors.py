@@ -490,6 +490,37 @@ def test_gains_that_diverge_at_the_controller_rate(capsys, argv):
     assert "lower --kp/--kd or raise --rate" in line
 
 
+XARM7_ELSEWHERE = ["--robot", "xarm7", "--q0", "0", "-0.5", "0", "0.8", "0", "1.3", "0",
+                   "--goal-q", "0.8", "-0.2", "0.3", "1.2", "0.2", "1.0", "0.5"]
+
+
+def test_task_file_gains_that_diverge_elsewhere_point_to_automatic_gains(capsys):
+    """xarm7's task-file gains are tuned for its own start and goal; from another start
+    they diverge, and the message says how to tune them for this task."""
+    line = fails(capsys, *XARM7_ELSEWHERE)
+    assert "the closed loop diverges" in line
+    assert ("they are the robot's task-file gains, tuned for its own start and goal: give "
+            "--gains auto to tune them for this task, or lower --kp/--kd or raise --rate") in line
+
+
+def test_explicit_automatic_gains_replace_the_task_file_gains():
+    from planner.api import build_plan
+
+    task = build_plan("xarm7")
+    assert task.tuning is None and task.task_file_gains
+    kw = dict(q0=[0, -0.5, 0, 0.8, 0, 1.3, 0], goal_q=[0.8, -0.2, 0.3, 1.2, 0.2, 1.0, 0.5])
+    kept = build_plan("xarm7", **kw)
+    assert kept.tuning is None and kept.task_file_gains
+    np.testing.assert_array_equal(kept.problem.gains.kp, task.problem.gains.kp)
+    tuned = build_plan("xarm7", gains="auto", **kw)
+    assert tuned.tuning is not None and not tuned.task_file_gains
+    assert not np.array_equal(tuned.problem.gains.kp, task.problem.gains.kp)
+    assert "gains tuned for this task" in tuned.notes[0]
+    config.check_stable(tuned)  # no longer diverges
+    mine = build_plan("xarm7", gains="auto", kp=[100.0], kd=[10.0], **kw)  # given gains win
+    assert mine.tuning is None and mine.problem.gains.kp.tolist() == [100.0] * 6
+
+
 def _stability_spec(kp: float, rate: float) -> dict:
     return planar3_spec(**{"controller.kp": kp, "controller.rate": rate,
                            "search.t_min": 1.0, "search.t_max": 1.5, "simulation.settle": 0.5})
