@@ -143,6 +143,12 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
         )
     plan = config.build(spec, robot=model)
     plan.task_file_gains = task_gains and not retune
+    moved = [k for k in ("task.q0", "task.start_pose", "task.goal", "task.goal_q") if k in given]
+    if plan.task_file_gains and moved:
+        plan.notes.append(
+            f"the gains are the robot's task-file gains, chosen for its own start and goal; "
+            f"{option('gains', 'auto')} tunes them for this task"
+        )
     if retune:
         plan.notes.insert(0, f"{option('gains', 'auto')}: gains tuned for this task instead "
                              "of the robot's task-file gains")

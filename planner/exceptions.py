@@ -278,7 +278,7 @@ class UnstableGains(InputError):
         self.from_task_file = from_task_file
         fix = f"lower {option('kp')}/{option('kd')} or raise {option('rate')}"
         if from_task_file:
-            fix = (f"they are the robot's task-file gains, tuned for its own start and goal: "
+            fix = (f"they are the robot's task-file gains, chosen for its own start and goal: "
                    f"give {option('gains', 'auto')} to tune them for this task, or {fix}")
         super().__init__(
             f"the closed loop diverges at t = {time:.3g} s even for the slowest motion "

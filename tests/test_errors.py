@@ -495,11 +495,11 @@ XARM7_ELSEWHERE = ["--robot", "xarm7", "--q0", "0", "-0.5", "0", "0.8", "0", "1.
 
 
 def test_task_file_gains_that_diverge_elsewhere_point_to_automatic_gains(capsys):
-    """xarm7's task-file gains are tuned for its own start and goal; from another start
+    """xarm7's task-file gains are chosen for its own start and goal; from another start
     they diverge, and the message says how to tune them for this task."""
     line = fails(capsys, *XARM7_ELSEWHERE)
     assert "the closed loop diverges" in line
-    assert ("they are the robot's task-file gains, tuned for its own start and goal: give "
+    assert ("they are the robot's task-file gains, chosen for its own start and goal: give "
             "--gains auto to tune them for this task, or lower --kp/--kd or raise --rate") in line
 
 
@@ -511,6 +511,8 @@ def test_explicit_automatic_gains_replace_the_task_file_gains():
     kw = dict(q0=[0, -0.5, 0, 0.8, 0, 1.3, 0], goal_q=[0.8, -0.2, 0.3, 1.2, 0.2, 1.0, 0.5])
     kept = build_plan("xarm7", **kw)
     assert kept.tuning is None and kept.task_file_gains
+    assert any("task-file gains, chosen for its own start and goal" in n for n in kept.notes)
+    assert not any("task-file gains" in n for n in task.notes)
     np.testing.assert_array_equal(kept.problem.gains.kp, task.problem.gains.kp)
     tuned = build_plan("xarm7", gains="auto", **kw)
     assert tuned.tuning is not None and not tuned.task_file_gains
