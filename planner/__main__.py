@@ -6,7 +6,14 @@ search interval, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 
 from __future__ import annotations
 
+import os
 import sys
+
+# NumPy's OpenBLAS starts a thread per core that spins after each call; this process's
+# matrices are small (no BLAS threading pays) and its rollouts already use every core,
+# so those threads only take CPU from them (planar3: 3-6 % less wall and CPU time). Set
+# before NumPy loads; a value the user gives is kept; pool workers inherit it.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 # Heavy modules (NumPy, Pinocchio, pymoo: the option table imports the configuration)
 # load inside main(), where Ctrl-C already gives the one-line message, and Ctrl-C during

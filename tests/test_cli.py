@@ -1,6 +1,9 @@
 """`plan` end to end on planar3, for both orders."""
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pinocchio as pin
@@ -14,7 +17,7 @@ from planner.robot import RobotModel
 from planner.simulator import SimulationSettings
 from planner.task_space import TaskSpace
 
-from .conftest import PLANAR3
+from .conftest import PLANAR3, subprocess_env
 
 QUICK = ["--population", "8", "--generations", "4", "--elites", "2", "--t-min", "1.0",
          "--t-max", "3.0", "--quiet"]
@@ -119,3 +122,16 @@ def test_single_joint_arm_plans(urdf_factory, axis, capsys):
     out = capsys.readouterr()
     assert code == 0, out.err
     assert "robot test_arm (1 DOF)" in out.out
+
+
+@pytest.mark.parametrize("given, threads", [(None, 1), ("2", min(2, os.cpu_count() or 1))])
+def test_plan_runs_numpy_blas_on_one_thread_unless_told_otherwise(given, threads):
+    """OpenBLAS starts min(OPENBLAS_NUM_THREADS, cores) - 1 threads when NumPy loads."""
+    env = {k: v for k, v in subprocess_env().items() if k != "OPENBLAS_NUM_THREADS"}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    code = ("import planner.__main__, os; import numpy; "
+            "print(os.environ['OPENBLAS_NUM_THREADS'], len(os.listdir('/proc/self/task')))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert out == [given or "1", str(threads)]
