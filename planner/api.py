@@ -110,7 +110,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
         InputError: a bad value (a subclass of :class:`~planner.exceptions.PlannerError`).
     """
     check_keywords(options, "planner.build_plan()")
-    options_to_spec(options)  # types first: a bad value is named before any file is read
+    from_options = options_to_spec(options)  # first: a bad value is named before any file is read
     user = config.load_toml(options["config"]) if options.get("config") is not None else {}
     if robot is None:
         robot = user.get("robot.urdf")
@@ -119,7 +119,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
                 f"no robot given; give {option('urdf', 'PATH')} or {option('robot', 'NAME')}"
             )
     layers, model = _robot_layers(robot)
-    given = {**user, **options_to_spec(options)}
+    given = {**user, **from_options}
     spec = config.merge(*layers, given)
     task_gains = "controller.kp" in spec and "controller.kp" not in given
     retune = task_gains and given.get("controller.gains") == "auto"

@@ -243,14 +243,20 @@ class PythonBackend(Backend):
                             break
                     k0, check_at = k + 1, min(k + CHECK_EVERY, n_max - 1)
                 for _ in range(substeps):
-                    if scheme == "rk4":
-                        Q, V = rk4_step(accel, advance, h, Q, V, TAU)
-                    elif scheme == "heun":
-                        Q, V = heun_step(accel, advance, h, Q, V, TAU)
-                    else:
-                        V = V + h * accel(Q, V, TAU)
-                        Q = advance(Q, h * V)
+                    Q, V = plant_step(scheme, accel, advance, h, Q, V, TAU)
         return out  # type: ignore[return-value]
+
+
+def plant_step(scheme: str, accel, advance, h: float, Q, V, TAU):
+    """One step of the integrator ``scheme`` (``rk4``, ``heun`` or ``euler``, the
+    semi-implicit Euler step) with the torque held; arguments and result as
+    :func:`rk4_step`."""
+    if scheme == "rk4":
+        return rk4_step(accel, advance, h, Q, V, TAU)
+    if scheme == "heun":
+        return heun_step(accel, advance, h, Q, V, TAU)
+    V = V + h * accel(Q, V, TAU)
+    return advance(Q, h * V), V
 
 
 def heun_step(accel, advance, h: float, Q, V, TAU):

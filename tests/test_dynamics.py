@@ -4,7 +4,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.backends import heun_step, rk4_step
+from planner.backends import plant_step
 from planner.controller import Gains, JtPDController
 from planner.problem import PlanningProblem
 from planner.simulator import SimulationSettings
@@ -60,13 +60,7 @@ def _free_motion(model, q, v, h, duration, integrator="euler"):
     Q, V = q[None], v[None]
     e0, worst = energy(q, v), 0.0
     for _ in range(int(round(duration / h))):
-        if integrator == "rk4":
-            Q, V = rk4_step(accel, advance, h, Q, V, tau)
-        elif integrator == "heun":
-            Q, V = heun_step(accel, advance, h, Q, V, tau)
-        else:
-            V = V + h * accel(Q, V, tau)
-            Q = advance(Q, h * V)
+        Q, V = plant_step(integrator, accel, advance, h, Q, V, tau)
         worst = max(worst, abs(energy(Q[0], V[0]) - e0))
     return e0, worst, (Q[0], V[0])
 
