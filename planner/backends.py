@@ -336,16 +336,23 @@ class CompiledBackend(Backend):
         out: list[Rollout | None] = [None] * len(references)
         robot = controller.robot
 
+        task = controller.task
+
         def one(kernel, reference: PoseReference) -> Rollout:
             n = settings.n_ticks(reference.duration) + 1
-            p_d, R_d, z_d = reference.sample(settings.dt, n)
+            chart = reference.chart(settings.dt, n)
             rates = reference.rates(settings.dt, n) if controller.needs_rates else None
             end = motion_ticks(reference.duration, settings.rate)
-            qs, vs, taus, e_pos, e_rot, diverged, stopped = kernel.run(p_d, R_d, q0, end,
-                                                                       rates)
-            goal = pin.SE3(R_d[-1], p_d[-1])
+            qs, vs, taus, e_pos, e_rot, z, diverged, stopped = kernel.run(
+                chart, n, q0, end, rates, measure=record)
+            goal = pin.SE3(task.rotation_from_chart(chart[-1, 3:]), chart[-1, :3])
+            z_d = None
+            if record:
+                z_d = np.empty((n, task.dim))
+                z_d[: len(chart)] = chart[:, task.indices]
+                z_d[len(chart):] = z_d[len(chart) - 1]
             return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
-                            goal, z_d if record else None, (e_pos, e_rot))
+                            goal, z_d, (e_pos, e_rot), z)
 
         # Longest runs first, each thread taking the next when it is free: the runs of a
         # generation differ in length up to tenfold (T_f in [t_min, t_max]).

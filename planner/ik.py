@@ -63,7 +63,10 @@ def solve_ik(
             if ep < position_tolerance and er < orientation_tolerance:
                 return x
             step = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(task.dim), e)
-            x = np.clip(x + step, lim.lower, lim.upper)
+            x_next = np.clip(x + step, lim.lower, lim.upper)
+            if np.array_equal(x_next, x):  # a fixed point off the target (held by a limit)
+                break
+            x = x_next
         err = ep + er
         if err < best_err:
             best_err = err

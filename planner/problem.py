@@ -209,6 +209,9 @@ class PlanningProblem:
         """The rollout with z (from its joint positions) and z_d (from its reference)."""
         if rollout.z is not None:
             return rollout
+        if self.backend.name == "compiled":  # a rerun measures z in C++: faster than FK here
+            return simulate(self.controller, self.reference(*self.split(key)), self.q0,
+                            self.settings, record=True, backend=self.backend)
         n = rollout.n_samples
         _, _, z_d = self.reference(*self.split(key)).sample(self.settings.dt, n)
         qs = np.array([self.robot.q_from_dofs(q) for q in rollout.q])

@@ -150,15 +150,21 @@ class PoseReference:
             acc[:k] = self.motion.evaluate(t[:k], 2)[:, idx]
         return vel, acc
 
+    def chart(self, dt: float, n: int) -> np.ndarray:
+        """All six chart coordinates (k, 6) at t = 0, dt, ..., (k - 1) dt, up to the first
+        tick at or after T (k <= n): from there on the reference holds that last row (the
+        same numbers evaluate() gives for clamped times)."""
+        t = np.arange(min(int(np.ceil(self.duration / dt)) + 2, n)) * dt
+        k = min(int(np.searchsorted(t, self.duration)) + 1, n)
+        return self.motion.evaluate(t[:k])
+
     def sample(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Target positions (n, 3), rotations (n, 3, 3) and controlled coordinates (n, m)
         at t = 0, dt, ..., (n - 1) dt."""
-        t = np.arange(n) * dt
-        # From the first tick at or after T on, the reference holds its end value: compute
-        # it once and repeat it (the same numbers evaluate() gives for clamped times).
-        k = min(int(np.searchsorted(t, self.duration)) + 1, n)
+        head = self.chart(dt, n)
+        k = len(head)
         z = np.empty((n, 6))
-        z[:k] = self.motion.evaluate(t[:k])
+        z[:k] = head
         z[k:] = z[k - 1]
         R = np.empty((n, 3, 3))
         R[:k] = exp3_batch(z[:k, 3:] - self.task.rho0) @ self.task.R0

@@ -227,6 +227,7 @@ def assemble(
     goal: pin.SE3,
     z_d: np.ndarray | None,
     errors: tuple[np.ndarray, np.ndarray] | None = None,
+    z: np.ndarray | None = None,
 ) -> Rollout:
     """The :class:`Rollout` of one run from its samples (what every backend returns).
 
@@ -243,6 +244,8 @@ def assemble(
         z_d: the reference task coordinates at every tick when recording, else None.
         errors: the task error norms (position [m], orientation [rad]) per simulated
             tick, (N,) each, or None.
+        z: the measured task coordinates per simulated tick when recording, (N, m), if
+            the backend has them; else they are computed here from ``qs``.
     """
     last = len(qs)
     dofs = robot.dofs_from_q(qs)
@@ -263,13 +266,23 @@ def assemble(
         diverged=diverged,
         final_position_error=e_pos,
         final_orientation_error=e_rot,
-        z=task_coordinates(robot, reference.task, qs) if record else None,
+        z=measured_coordinates(robot, reference.task, qs, z) if record else None,
         z_d=z_d[:last] if record else None,
         extra={"early_stop": True} if stopped else {},
         e_pos=None if errors is None else errors[0][:last],
         e_rot=None if errors is None else errors[1][:last],
         motion_end=motion_ticks(reference.duration, settings.rate),
     )
+
+
+def measured_coordinates(robot: RobotModel, task, qs: np.ndarray, z: np.ndarray | None):
+    """The measured task coordinates a backend stored (NaN where q is not finite), or
+    :func:`task_coordinates` of ``qs`` when it stored none."""
+    if z is None:
+        return task_coordinates(robot, task, qs)
+    z = np.array(z, dtype=float)
+    z[~np.isfinite(qs).all(axis=1)] = np.nan
+    return z
 
 
 def task_coordinates(robot: RobotModel, task, qs: np.ndarray) -> np.ndarray:

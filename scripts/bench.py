@@ -306,6 +306,16 @@ def bench_laws(repeat: int) -> list[dict]:
     return out
 
 
+def byte_compile() -> bool:
+    """Byte-compile the planner's modules before timing processes, as ``pip install``
+    does for an installed package: under ``PYTHONDONTWRITEBYTECODE`` (set on this
+    project's machines) an editable install would otherwise compile every module from
+    source at every start. Returns whether every module compiled."""
+    import compileall
+
+    return bool(compileall.compile_dir(ROOT / "planner", quiet=1))
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--repeat", type=int, default=3, help="runs per timing (best is kept)")
@@ -323,6 +333,8 @@ def main() -> int:
         "numpy": np.__version__,
         "machine": platform.machine(),
         "date": time.strftime("%Y-%m-%d %H:%M"),
+        "PYTHONDONTWRITEBYTECODE": os.environ.get("PYTHONDONTWRITEBYTECODE", ""),
+        "byte_compiled": byte_compile(),
     }
     results = {"machine": info, "rollouts": [], "plans": []}
     results["laws"] = bench_laws(a.repeat)

@@ -76,12 +76,15 @@ def test_full_rollouts_agree(which, integrator, request):
     settings = replace(p.settings, integrator=integrator)
 
     def run(backend):
-        return simulate_batch(p.controller, refs, p.q0, settings, backend=backend)
+        return simulate_batch(p.controller, refs, p.q0, settings, backend=backend, record=True)
 
     for py, cc in zip(*both(run), strict=True):
         assert not py.diverged
         assert_close(py, cc)
         assert cc.final_position_error == pytest.approx(py.final_position_error, abs=1e-12)
+        # the kernel measures z itself and rebuilds R_d from the chart coordinates
+        np.testing.assert_allclose(cc.z, py.z, rtol=0, atol=1e-9 * np.abs(py.z).max())
+        np.testing.assert_array_equal(cc.z_d, py.z_d)
 
 
 @needs_kernel

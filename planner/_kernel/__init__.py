@@ -30,7 +30,7 @@ JOINT_KINDS = (
     "JointModelPrismaticUnaligned",
 )
 _UNALIGNED = {9, 10, 11}
-CONTRACT = 5  # version of the make/run contract this module speaks (rollout.cpp says its own)
+CONTRACT = 6  # version of the make/run contract this module speaks (rollout.cpp says its own)
 LAWS = ("jtpd", "osc")  # torque laws, in the order of the law switch in rollout.cpp
 
 _module = None
@@ -174,6 +174,8 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
         "world_base": bool(controller.world_base),
         "base_placement": f64(_se3(robot.base_placement)),  # (12,)
         "task_rows": i64(controller.task.indices),  # (m,) rows of [p; log3], increasing
+        "chart_R0": f64(controller.task.R0),  # (3, 3) orientation chart (task_space)
+        "chart_rho0": f64(controller.task.rho0),  # (3,)
         "law": int(LAWS.index(controller.law)),  # 0 jtpd (eq. 2), 1 osc
         "kp": f64(g.kp),  # (m,)
         "kd": f64(g.kd),  # (m,)
@@ -206,35 +208,42 @@ class Kernel:
                  integrator: str = DEFAULT_INTEGRATOR):
         self.handle = _load().make(parameters(controller, rate, substeps, stop, integrator))
         self.nq, self.nv = controller.robot.model.nq, controller.robot.nv
+        self.m = controller.task.dim
 
-    def run(self, p_d: np.ndarray, R_d: np.ndarray, q0: np.ndarray, motion_end: int,
-            rates: tuple[np.ndarray, np.ndarray] | None = None):
-        """One run over len(p_d) ticks from rest at ``q0``.
+    def run(self, z_d: np.ndarray, n: int, q0: np.ndarray, motion_end: int,
+            rates: tuple[np.ndarray, np.ndarray] | None = None, measure: bool = False):
+        """One run over ``n`` ticks from rest at ``q0``.
 
         Args:
-            p_d: target positions per tick, (n, 3) in [m].
-            R_d: target rotations per tick, (n, 3, 3).
+            z_d: the reference's six chart coordinates (:mod:`planner.task_space`) per
+                tick, (n_ref, 6) with 1 <= n_ref <= n; the last row holds from tick
+                n_ref - 1 on.
+            n: ticks to simulate.
             q0: start configuration (Pinocchio, nq).
             motion_end: first tick at or after the end of the reference motion.
             rates: reference velocities and accelerations of the task rows per tick,
                 (n, m) each (needed by the osc law, else ignored).
+            measure: also return the measured chart coordinates of the task rows.
 
         Returns:
-            (q, v, tau, e_pos, e_rot) over the simulated ticks, diverged, early-stopped;
-            e_pos and e_rot are the norms of the task error z_d - z over the controlled
-            position rows [m] and orientation rows [rad] at each tick.
+            (q, v, tau, e_pos, e_rot, z) over the simulated ticks, diverged,
+            early-stopped; e_pos and e_rot are the norms of the task error z_d - z over
+            the controlled position rows [m] and orientation rows [rad] at each tick; z
+            (N, m) the measured coordinates, None unless ``measure``.
         """
-        n = len(p_d)
         Q, V, T = np.empty((n, self.nq)), np.empty((n, self.nv)), np.empty((n, self.nv))
         EP, ER = np.empty(n), np.empty(n)
         buffers = {}
         if rates is not None:
             buffers["zd_d"] = np.ascontiguousarray(rates[0], dtype=np.float64)
             buffers["zdd_d"] = np.ascontiguousarray(rates[1], dtype=np.float64)
+        Z = np.empty((n, self.m)) if measure else None
+        if measure:
+            buffers["z"] = Z
         end, diverged, stopped = _module.run(self.handle, {
             **buffers,
-            "p_d": np.ascontiguousarray(p_d, dtype=np.float64),
-            "R_d": np.ascontiguousarray(R_d, dtype=np.float64),
+            "z_d": np.ascontiguousarray(z_d, dtype=np.float64),
+            "n_ticks": int(n),
             "q0": np.ascontiguousarray(q0, dtype=np.float64),
             "motion_end": int(motion_end),
             "q": Q,
@@ -244,4 +253,5 @@ class Kernel:
             "e_rot": ER,
         })
         last = end + 1
-        return Q[:last], V[:last], T[:last], EP[:last], ER[:last], diverged, stopped
+        return (Q[:last], V[:last], T[:last], EP[:last], ER[:last],
+                None if Z is None else Z[:last], diverged, stopped)

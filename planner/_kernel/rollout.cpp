@@ -18,7 +18,10 @@
 //     euler: v <- v + h ABA(q, v, tau);  q <- q (+) h v
 //     heun:  the two-stage trapezoidal Runge-Kutta step of planner.backends.heun_step
 //   where q (+) dq is q + dq, or pinocchio::integrate when nq != nv.
-// The reference (p_d, R_d per tick, and for osc its rates zd_d, zdd_d) is sampled in Python. The model is rebuilt here from
+// The reference arrives as its six chart coordinates per tick up to the end of the motion
+// (held afterwards): p_d = z[0:3], R_d = exp3(z[3:6] - rho0) R0 (planner.task_space), and
+// for osc its rates zd_d, zdd_d per tick; Python samples them. On request the measured
+// chart coordinates of the task rows are stored per tick. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
 // prismatic joints only), which hands every parameter over by name (see the glue below).
 // Header-only Pinocchio: nothing links to libpinocchio_default.
@@ -56,6 +59,8 @@ using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
 struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Mat J6, J;
   Vec e, Jv, F;
+  Vec3 p;  // the frame position and rotation (base frame) of the last torque evaluation
+  Mat3 R;
   Vec a1, a2, a3, a4, v1, v2, v3, qs, dq;  // integrator stages (nv; qs: nq)
   Mat Minv, JM, L;  // the osc law (Minv holds M itself on a redundant arm)
   Vec c, zero;
@@ -74,6 +79,8 @@ struct Kernel {
   bool world = true, gravity = true, stop = false;
   Mat3 base_R;  // base frame placement in the world
   Vec3 base_t;
+  Mat3 chart_R0;  // orientation chart: z_rot(R) = rho0 + log3(R R0^T)
+  Vec3 chart_rho0;
   std::vector<Index> rows;  // task rows of [position; rotation], increasing
   Vec kp, kd, v_blowup, lower, upper, velocity, effort;
   std::vector<Index> q_index;  // configuration index of each position-limited DOF
@@ -129,7 +136,7 @@ struct RightInverse {
 };
 
 // The osc law (OscController.batch_torque for one row); zd_d, zdd_d: the task rows' rates.
-void torque_osc(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const double *R_d,
+void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
                 const double *zd_d, const double *zdd_d, Workspace &w, Vec &tau) {
   const Index dim = Index(K.rows.size()), nv = v.size();
   pinocchio::computeFrameJacobian(K.model, K.data, q, K.frame, pinocchio::LOCAL_WORLD_ALIGNED,
@@ -149,11 +156,12 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const 
     p = Rt * (p - K.base_t);
     R = Rt * R;
   }
+  w.p = p;
+  w.R = R;
   Eigen::Matrix<double, 6, 1> e6;
-  e6.head<3>() = Eigen::Map<const Vec3>(p_d) - p;
+  e6.head<3>() = p_d - p;
   e6.tail<3>().setZero();
-  if (K.rows.back() >= 3)
-    e6.tail<3>() = rotation_error(Eigen::Map<const RowMat3>(R_d) * R.transpose());
+  if (K.rows.back() >= 3) e6.tail<3>() = rotation_error(R_d * R.transpose());
   Vec a(dim), jdv_rows(dim);
   for (Index i = 0; i < dim; ++i) {
     w.J.row(i) = w.J6.row(K.rows[i]);
@@ -195,7 +203,7 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const 
 // Eq. 2 at one tick (JtPDController.batch_torque for one row). J6 must hold zeros in the
 // columns of the joints that do not move the frame (they are never written). The task
 // error is left in w.e.
-void torque(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const double *R_d,
+void torque(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
             Workspace &w, Vec &tau) {
   const Index dim = Index(K.rows.size());
   pinocchio::computeFrameJacobian(K.model, K.data, q, K.frame, pinocchio::LOCAL_WORLD_ALIGNED,
@@ -210,10 +218,11 @@ void torque(Kernel &K, const Vec &q, const Vec &v, const double *p_d, const doub
     p = Rt * (p - K.base_t);
     R = Rt * R;
   }
+  w.p = p;
+  w.R = R;
   Eigen::Matrix<double, 6, 1> e6;
-  e6.head<3>() = Eigen::Map<const Vec3>(p_d) - p;
-  if (K.rows.back() >= 3)
-    e6.tail<3>() = rotation_error(Eigen::Map<const RowMat3>(R_d) * R.transpose());
+  e6.head<3>() = p_d - p;
+  if (K.rows.back() >= 3) e6.tail<3>() = rotation_error(R_d * R.transpose());
   for (Index i = 0; i < dim; ++i) {
     w.J.row(i) = w.J6.row(K.rows[i]);
     w.e(i) = e6(K.rows[i]);
@@ -306,26 +315,46 @@ void error_norms(const Kernel &K, const Workspace &w, double &pos, double &rot) 
   rot = std::sqrt(sr);
 }
 
-// One run of n ticks from rest at q0; writes rows 0..end of Q (n x nq), V, T (n x nv),
-// and of EP, ER (n): the task error norms over the position and orientation rows.
-Outcome rollout(Kernel &K, const double *P_d, const double *R_d, const double *ZD,
-                const double *ZDD, const double *q0, long n, long motion_end, double *Q,
-                double *V, double *T, double *EP, double *ER) {
-  const Index nq = K.model.nq, nv = K.model.nv;
+// The chart coordinates of the task rows of the pose (w.p, w.R), into z (m values).
+void chart_coordinates(const Kernel &K, const Workspace &w, double *z) {
+  Vec3 rot = Vec3::Zero();
+  if (K.rows.back() >= 3) rot = K.chart_rho0 + pinocchio::log3(w.R * K.chart_R0.transpose());
+  for (size_t i = 0; i < K.rows.size(); ++i)
+    z[i] = K.rows[i] < 3 ? w.p(K.rows[i]) : rot(K.rows[i] - 3);
+}
+
+// One run of n ticks from rest at q0 after the reference's chart coordinates Z_d (n_ref x
+// 6, the last row held from tick n_ref - 1 on); writes rows 0..end of Q (n x nq), V, T
+// (n x nv), of EP, ER (n): the task error norms over the position and orientation rows,
+// and, when Z is given, of Z (n x m): the measured chart coordinates of the task rows.
+Outcome rollout(Kernel &K, const double *Z_d, long n_ref, const double *ZD, const double *ZDD,
+                const double *q0, long n, long motion_end, double *Q, double *V, double *T,
+                double *EP, double *ER, double *Z) {
+  const Index nq = K.model.nq, nv = K.model.nv, m = Index(K.rows.size());
   Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv);
-  Workspace w(Index(K.rows.size()), nq, nv);
+  Workspace w(m, nq, nv);
+  Vec3 p_d;
+  Mat3 R_d = Mat3::Identity();
+  long row = -1;  // the reference row p_d and R_d hold
   long k_div = -1, k_viol = -1;
   Outcome out{n - 1, false, false};
   for (long k = 0; k < n; ++k) {
-    const Index m = Index(K.rows.size());
+    if (std::min(k, n_ref - 1) != row) {
+      row = std::min(k, n_ref - 1);
+      const double *z = Z_d + 6 * row;
+      p_d = Eigen::Map<const Vec3>(z);
+      if (K.rows.back() >= 3)
+        R_d = pinocchio::exp3(Vec3(Eigen::Map<const Vec3>(z + 3) - K.chart_rho0)) * K.chart_R0;
+    }
     if (K.law == 1)
-      torque_osc(K, q, v, P_d + 3 * k, R_d + 9 * k, ZD + m * k, ZDD + m * k, w, tau);
+      torque_osc(K, q, v, p_d, R_d, ZD + m * k, ZDD + m * k, w, tau);
     else
-      torque(K, q, v, P_d + 3 * k, R_d + 9 * k, w, tau);
+      torque(K, q, v, p_d, R_d, w, tau);
     Eigen::Map<Vec>(Q + k * nq, nq) = q;
     Eigen::Map<Vec>(V + k * nv, nv) = v;
     Eigen::Map<Vec>(T + k * nv, nv) = tau;
     error_norms(K, w, EP[k], ER[k]);
+    if (Z) chart_coordinates(K, w, Z + m * k);
     // _Watch.check, decided at every tick: the same first ticks, so the same end.
     bool bad = false;
     for (Index i = 0; i < nv; ++i)
@@ -493,6 +522,8 @@ void set_controller(Kernel &K, PyObject *p) {
   const pinocchio::SE3 base = to_se3(Buffer(p, "base_placement", 'd', 12).f64());
   K.base_R = base.rotation();
   K.base_t = base.translation();
+  K.chart_R0 = Mat3(Eigen::Map<const RowMat3>(Buffer(p, "chart_R0", 'd', 9).f64()));
+  K.chart_rho0 = Buffer(p, "chart_rho0", 'd', 3).vec();
   K.rows = Buffer(p, "task_rows", 'q', -1).index();
   const Index m = Index(K.rows.size());
   for (Index i = 0; i < m; ++i)
@@ -554,15 +585,20 @@ PyObject *run(PyObject *, PyObject *args) {
   Outcome o{};
   std::string error;
   try {
-    const Buffer p_d(b, "p_d", 'd', -1);
-    const Py_ssize_t n = p_d.size() / 3;
-    if (n < 1 || p_d.size() != 3 * n) throw std::invalid_argument(bad("p_d", "not (n, 3)"));
-    const Buffer R_d(b, "R_d", 'd', 9 * n), q0(b, "q0", 'd', nq);
+    const long long n = integer(b, "n_ticks");
+    if (n < 1) throw std::invalid_argument(bad("n_ticks", "must be >= 1"));
+    const Buffer z_d(b, "z_d", 'd', -1);
+    const Py_ssize_t n_ref = z_d.size() / 6;
+    if (n_ref < 1 || n_ref > n || z_d.size() != 6 * n_ref)
+      throw std::invalid_argument(bad("z_d", "not (n_ref, 6) with 1 <= n_ref <= n_ticks"));
+    const Buffer q0(b, "q0", 'd', nq);
     const Buffer Q(b, "q", 'd', n * nq, true), V(b, "v", 'd', n * nv, true);
     const Buffer T(b, "tau", 'd', n * nv, true);
     const Buffer EP(b, "e_pos", 'd', n, true), ER(b, "e_rot", 'd', n, true);
     const long long motion_end = integer(b, "motion_end");
     const Py_ssize_t m = Py_ssize_t(K->rows.size());
+    std::unique_ptr<Buffer> z;  // the measured chart coordinates, when asked for
+    if (PyDict_GetItemString(b, "z")) z.reset(new Buffer(b, "z", 'd', n * m, true));
     std::unique_ptr<Buffer> zd, zdd;  // the reference rates, read by the osc law only
     if (K->law == 1) {
       zd.reset(new Buffer(b, "zd_d", 'd', n * m));
@@ -571,8 +607,8 @@ PyObject *run(PyObject *, PyObject *args) {
     const double *ZD = zd ? zd->f64() : nullptr, *ZDD = zdd ? zdd->f64() : nullptr;
     Py_BEGIN_ALLOW_THREADS;
     try {
-      o = rollout(*K, p_d.f64(), R_d.f64(), ZD, ZDD, q0.f64(), long(n), long(motion_end),
-                  Q.out(), V.out(), T.out(), EP.out(), ER.out());
+      o = rollout(*K, z_d.f64(), long(n_ref), ZD, ZDD, q0.f64(), long(n), long(motion_end),
+                  Q.out(), V.out(), T.out(), EP.out(), ER.out(), z ? z->out() : nullptr);
     } catch (const std::exception &exc) {
       error = exc.what();
     }
@@ -606,7 +642,7 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",
 // The version of the make/run contract; planner._kernel refuses a build of another one.
 PyMODINIT_FUNC PyInit__rollout() {
   PyObject *m = PyModule_Create(&module);
-  if (m && PyModule_AddIntConstant(m, "CONTRACT", 5) != 0) {
+  if (m && PyModule_AddIntConstant(m, "CONTRACT", 6) != 0) {
     Py_DECREF(m);
     return nullptr;
   }
