@@ -222,3 +222,25 @@ def test_compiled_without_the_kernel_is_a_one_line_error(planar3_problem, monkey
         "reinstall with a C++ compiler or choose backend 'python'"
     )
     assert "--" not in str(err.value)
+
+
+@needs_kernel
+@pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
+def test_both_forward_dynamics_give_the_same_run(which, request):
+    """ABA and CRBA + RNEA + Cholesky: the same accelerations to rounding over a run."""
+    from planner.simulator import motion_ticks
+
+    p = request.getfixturevalue(which)
+    s = p.settings
+    ref = p.reference(1.2)
+    n = s.n_ticks(ref.duration) + 1
+    runs = {}
+    for dynamics in _kernel.DYNAMICS:
+        k = _kernel.Kernel(p.controller, s.rate, s.substeps, None, s.integrator, dynamics)
+        runs[dynamics] = k.run(ref.chart(s.dt, n), n, p.q0, motion_ticks(ref.duration, s.rate))
+    aba, crba = runs["aba"], runs["crba"]
+    assert len(aba[0]) == len(crba[0]) == n
+    for a, b in zip(aba[:3], crba[:3], strict=True):  # q, v, tau
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9 * np.abs(a).max())
+    assert _kernel.forward_dynamics(p.robot.nv) == "crba"
+    assert _kernel.forward_dynamics(_kernel.CRBA_MAX_NV + 1) == "aba"

@@ -32,6 +32,8 @@ JOINT_KINDS = (
 _UNALIGNED = {9, 10, 11}
 CONTRACT = 6  # version of the make/run contract this module speaks (rollout.cpp says its own)
 LAWS = ("jtpd", "osc")  # torque laws, in the order of the law switch in rollout.cpp
+DYNAMICS = ("aba", "crba")  # forward dynamics, in the order of the Dynamics enum
+CRBA_MAX_NV = 7  # forward_dynamics: the crba route up to this many DOF (measured to 7)
 
 _module = None
 _missing: str | None = None
@@ -119,8 +121,15 @@ def _se3(M) -> np.ndarray:
     return np.concatenate([np.asarray(M.rotation).reshape(9), np.asarray(M.translation)])
 
 
+def forward_dynamics(nv: int) -> str:
+    """The kernel's forward dynamics for a robot of ``nv`` DOF: ``"crba"`` (the joint
+    inertia matrix by CRBA, the nonlinear effects by RNEA, a Cholesky solve) up to
+    :data:`CRBA_MAX_NV`, else ``"aba"`` (Pinocchio's articulated-body algorithm)."""
+    return "crba" if nv <= CRBA_MAX_NV else "aba"
+
+
 def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
-               integrator: str = DEFAULT_INTEGRATOR) -> dict:
+               integrator: str = DEFAULT_INTEGRATOR, dynamics: str | None = None) -> dict:
     """The named parameters ``rollout.cpp`` builds a kernel from (see its ``make``).
 
     Arrays are C-contiguous float64 or int64; nj joints, nv DOF, m task rows.
@@ -132,6 +141,7 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
         stop: the early-stop rule, or None.
         integrator: the plant integration scheme, one of
             :data:`planner.simulator.INTEGRATORS`.
+        dynamics: one of :data:`DYNAMICS`; None chooses by :func:`forward_dynamics`.
     """
     robot = controller.robot
     model = robot.model
@@ -185,6 +195,7 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
         "h": 1.0 / (rate * substeps),  # [s]
         "substeps": int(substeps),
         "integrator": INTEGRATORS.index(integrator),  # index into simulator.INTEGRATORS
+        "dynamics": DYNAMICS.index(dynamics or forward_dynamics(robot.nv)),  # into DYNAMICS
         "v_blowup": f64(DIVERGENCE_FACTOR * lim.velocity),  # (nv,)
         "early_stop": early_stop,
         "stop_q_index": i64(stop.q_index),  # (k,) configuration index per limited DOF
@@ -205,8 +216,9 @@ class Kernel:
     """
 
     def __init__(self, controller, rate: float, substeps: int, stop: EarlyStop | None,
-                 integrator: str = DEFAULT_INTEGRATOR):
-        self.handle = _load().make(parameters(controller, rate, substeps, stop, integrator))
+                 integrator: str = DEFAULT_INTEGRATOR, dynamics: str | None = None):
+        self.handle = _load().make(parameters(controller, rate, substeps, stop, integrator,
+                                              dynamics))
         self.nq, self.nv = controller.robot.model.nq, controller.robot.nv
         self.m = controller.task.dim
 

@@ -14,10 +14,11 @@
 //   early-stop tick exactly as _Watch
 //   substeps x one step of h with tau held (planner.simulator.INTEGRATORS):
 //     rk4:   the classical Runge-Kutta step of planner.backends.rk4_step, the same operations
-//            in the same order (ABA at four stages)
+//            in the same order (the forward dynamics at four stages)
 //     euler: v <- v + h ABA(q, v, tau);  q <- q (+) h v
 //     heun:  the two-stage trapezoidal Runge-Kutta step of planner.backends.heun_step
-//   where q (+) dq is q + dq, or pinocchio::integrate when nq != nv.
+//   where q (+) dq is q + dq, or pinocchio::integrate when nq != nv, and the forward
+//   dynamics is ABA or, cheaper on short chains, CRBA + RNEA + Cholesky (accel below).
 // The reference arrives as its six chart coordinates per tick up to the end of the motion
 // (held afterwards): p_d = z[0:3], R_d = exp3(z[3:6] - rho0) R0 (planner.task_space), and
 // for osc its rates zd_d, zdd_d per tick; Python samples them. On request the measured
@@ -37,6 +38,7 @@
 #include <vector>
 
 #include <Eigen/QR>
+#include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <pinocchio/algorithm/aba.hpp>
@@ -64,13 +66,16 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Vec a1, a2, a3, a4, v1, v2, v3, qs, dq;  // integrator stages (nv; qs: nq)
   Mat Minv, JM, L;  // the osc law (Minv holds M itself on a redundant arm)
   Vec c, zero;
+  Eigen::LLT<Mat, Eigen::Upper> llt;  // M = L L^T for the crba forward dynamics
+  Vec ddq;
   Workspace(Index dim, Index nq, Index nv)
       : J6(Mat::Zero(6, nv)), J(dim, nv), e(dim), Jv(dim), F(dim), a1(nv), a2(nv), a3(nv),
         a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv), Minv(nv, nv), JM(dim, nv), L(dim, dim),
-        c(nv), zero(Vec::Zero(nv)) {}
+        c(nv), zero(Vec::Zero(nv)), llt(nv), ddq(nv) {}
 };
 
 enum Integrator { RK4 = 0, EULER = 1, HEUN = 2 };  // the order of planner.simulator.INTEGRATORS
+enum Dynamics { ABA = 0, CRBA = 1 };  // the order of planner._kernel.DYNAMICS
 
 struct Kernel {
   pinocchio::Model model;
@@ -87,6 +92,7 @@ struct Kernel {
   double null_damping = 0.0, h = 0.0;
   int substeps = 1;
   Integrator integrator = RK4;
+  Dynamics dynamics = ABA;
   int law = 0;  // 0 jtpd, 1 osc (planner._kernel.LAWS)
 };
 
@@ -260,11 +266,23 @@ void advance(const Kernel &K, const Vec &q, const Vec &dq, Vec &out) {
     pinocchio::integrate(K.model, q, dq, out);
 }
 
+// The joint accelerations M(q)^-1 (tau - c(q, v) - g(q)): Pinocchio's ABA, or the joint
+// inertia matrix (CRBA, upper triangle) and the nonlinear effects (RNEA) with a Cholesky
+// solve, which costs less on short chains (planner._kernel.forward_dynamics).
+const Vec &accel(Kernel &K, const Vec &q, const Vec &v, const Vec &tau, Workspace &w) {
+  if (K.dynamics == ABA) return pinocchio::aba(K.model, K.data, q, v, tau);
+  pinocchio::crba(K.model, K.data, q);
+  w.llt.compute(K.data.M);
+  w.ddq = tau - pinocchio::nonLinearEffects(K.model, K.data, q, v);
+  w.llt.solveInPlace(w.ddq);
+  return w.ddq;
+}
+
 // One integration step of K.h from (q, v) with tau held, in place.
 void step(Kernel &K, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
   const double h = K.h;
   if (K.integrator == EULER) {
-    v += h * pinocchio::aba(K.model, K.data, q, v, tau);
+    v += h * accel(K, q, v, tau, w);
     w.dq = h * v;
     advance(K, q, w.dq, w.qs);
     q = w.qs;
@@ -272,11 +290,11 @@ void step(Kernel &K, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
   }
   if (K.integrator == HEUN) {  // planner.backends.heun_step
     const double h2 = 0.5 * h;
-    w.a1 = pinocchio::aba(K.model, K.data, q, v, tau);
+    w.a1 = accel(K, q, v, tau, w);
     w.v1 = v + h * w.a1;
     w.dq = h * v;
     advance(K, q, w.dq, w.qs);
-    w.a2 = pinocchio::aba(K.model, K.data, w.qs, w.v1, tau);
+    w.a2 = accel(K, w.qs, w.v1, tau, w);
     w.dq = h2 * (v + w.v1);
     advance(K, q, w.dq, w.qs);
     q = w.qs;
@@ -284,19 +302,19 @@ void step(Kernel &K, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
     return;
   }
   const double h2 = 0.5 * h, h6 = h / 6.0;
-  w.a1 = pinocchio::aba(K.model, K.data, q, v, tau);
+  w.a1 = accel(K, q, v, tau, w);
   w.v1 = v + h2 * w.a1;
   w.dq = h2 * v;
   advance(K, q, w.dq, w.qs);
-  w.a2 = pinocchio::aba(K.model, K.data, w.qs, w.v1, tau);
+  w.a2 = accel(K, w.qs, w.v1, tau, w);
   w.v2 = v + h2 * w.a2;
   w.dq = h2 * w.v1;
   advance(K, q, w.dq, w.qs);
-  w.a3 = pinocchio::aba(K.model, K.data, w.qs, w.v2, tau);
+  w.a3 = accel(K, w.qs, w.v2, tau, w);
   w.v3 = v + h * w.a3;
   w.dq = h * w.v2;
   advance(K, q, w.dq, w.qs);
-  w.a4 = pinocchio::aba(K.model, K.data, w.qs, w.v3, tau);
+  w.a4 = accel(K, w.qs, w.v3, tau, w);
   w.dq = h6 * (v + 2.0 * w.v1 + 2.0 * w.v2 + w.v3);
   advance(K, q, w.dq, w.qs);
   q = w.qs;
@@ -545,6 +563,10 @@ void set_controller(Kernel &K, PyObject *p) {
   if (integrator != RK4 && integrator != EULER && integrator != HEUN)
     throw std::invalid_argument(bad("integrator", "unknown integrator"));
   K.integrator = Integrator(integrator);
+  const long long dynamics = integer(p, "dynamics");
+  if (dynamics != ABA && dynamics != CRBA)
+    throw std::invalid_argument(bad("dynamics", "not 0 (aba) or 1 (crba)"));
+  K.dynamics = Dynamics(dynamics);
   K.v_blowup = Buffer(p, "v_blowup", 'd', nv).vec();
   K.stop = flag(p, "early_stop");
   K.q_index = Buffer(p, "stop_q_index", 'q', -1).index();
