@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import os
 import signal
 import sys
@@ -72,8 +73,22 @@ def _signals_unwind(received: list[int]):
 
 
 def run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str] | None) -> int:
-    """Call ``run(argv)`` and turn every exception into a message and an exit code."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+    """Call ``run(argv)`` and turn every exception into a message and an exit code.
+
+    With ``argv`` None (the process's own command line, which exits next) the objects
+    left are frozen out of the garbage collector (:func:`gc.freeze`) at the end: the
+    interpreter's collections at exit would walk them all, about 60 ms after a plan.
+    """
+    if argv is None:
+        try:
+            return _run_guarded(prog, run, sys.argv[1:])
+        finally:
+            gc.freeze()
+    return _run_guarded(prog, run, argv)
+
+
+def _run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str]) -> int:
+    argv = list(argv)
     debug = "--debug" in argv
     received: list[int] = []
     try:

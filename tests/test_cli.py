@@ -135,3 +135,23 @@ def test_plan_runs_numpy_blas_on_one_thread_unless_told_otherwise(given, threads
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True).stdout.split()
     assert out == [given or "1", str(threads)]
+
+
+def test_the_process_command_line_freezes_the_objects_left_for_a_fast_exit():
+    """main() on the process's own argv ends with gc.freeze() (the collections at exit
+    would walk every object of the imports); main([...]) called by a program does not."""
+    import gc
+
+    before = gc.get_freeze_count()
+    assert main(["--robot", "planar3", "--t-max", "oops"]) != 0
+    assert gc.get_freeze_count() == before
+    code = (
+        "import gc, sys\n"
+        "from planner.__main__ import main\n"
+        "sys.argv = ['plan', '--robot', 'planar3', '--t-max', 'oops']\n"
+        "code = main()\n"
+        "print(code, gc.get_freeze_count())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=subprocess_env(), check=True).stdout.split()
+    assert out[0] != "0" and int(out[1]) > 1000
