@@ -43,16 +43,19 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from pymoo.algorithms.soo.nonconvex.ga import GA
-from pymoo.core.callback import Callback
-from pymoo.core.duplicate import DefaultDuplicateElimination
-from pymoo.core.population import Population
-from pymoo.core.problem import Problem
-from pymoo.core.survival import Survival
-from pymoo.optimize import minimize
-from pymoo.termination.default import DefaultSingleObjectiveTermination
 
+from ._deferred import deferred_functions
 from .exceptions import ConfigError, option
+
+with deferred_functions("moocore"):  # pymoo's indicators import it; the GA never calls it
+    from pymoo.algorithms.soo.nonconvex.ga import GA
+    from pymoo.core.callback import Callback
+    from pymoo.core.duplicate import DefaultDuplicateElimination
+    from pymoo.core.population import Population
+    from pymoo.core.problem import Problem
+    from pymoo.core.survival import Survival
+    from pymoo.optimize import minimize
+    from pymoo.termination.default import DefaultSingleObjectiveTermination
 
 SEED_MAX = 2**32 - 1  # NumPy's legacy seeding, which pymoo uses, takes 32 bits
 

@@ -14,6 +14,7 @@ import io
 import logging
 import math
 import os
+import threading
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -34,6 +35,9 @@ from .exceptions import (
 
 LIMIT_QUANTITIES = ("lower", "upper", "velocity", "effort")
 _SUPPORTED_JOINTS = {"revolute", "continuous", "prismatic", "fixed"}
+
+# Serialises frame_pose(): the backend threads assemble their runs with it.
+_DATA_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -355,9 +359,12 @@ class RobotModel:
 
     # --------------------------------------------------------- kinematics
     def frame_pose(self, q: np.ndarray) -> pin.SE3:
-        """Placement of the end-effector frame in the base frame."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return self.base_placement.actInv(self.data.oMf[self.frame_id])
+        """Placement of the end-effector frame in the base frame (safe to call from the
+        threads of the compiled backend: another thread's call cannot come between the
+        forward kinematics and the read of ``data``)."""
+        with _DATA_LOCK:
+            pin.framesForwardKinematics(self.model, self.data, q)
+            return self.base_placement.actInv(self.data.oMf[self.frame_id])
 
     def frame_jacobian(self, q: np.ndarray) -> np.ndarray:
         """6 x nv frame Jacobian [linear; angular] in LOCAL_WORLD_ALIGNED axes, rotated

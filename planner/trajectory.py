@@ -97,12 +97,15 @@ class PolynomialTrajectory:
         t_arr = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration)
         c = self.coefficients
         n = c.shape[0]
-        out = np.zeros((t_arr.size, c.shape[1]))
-        for k in range(derivative, n):
-            factor = 1.0
+        if derivative < n:  # the powers of t times the derivative's coefficients
+            k = np.arange(derivative, n)
+            factor = np.ones(k.size)
             for i in range(derivative):
                 factor *= k - i
-            out += factor * np.outer(t_arr ** (k - derivative), c[k])
+            out = np.vander(t_arr, n - derivative, increasing=True) @ (
+                c[derivative:] * factor[:, None])
+        else:
+            out = np.zeros((t_arr.size, c.shape[1]))
         return out[0] if np.ndim(t) == 0 else out
 
     def sample(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -89,3 +89,28 @@ def test_duplicate_test_matches_pymoos():
         theirs = DefaultDuplicateElimination().calc_dist(*args)
         np.testing.assert_array_equal(ours <= 1e-16, theirs <= 1e-16)
         np.testing.assert_allclose(ours, theirs, rtol=1e-15)
+
+
+def test_pymoo_gets_moocore_only_when_it_calls_it():
+    """The GA's import leaves moocore (about 40 ms of imports) unloaded; pymoo's
+    hypervolume still works, loading the real module at its first call, and a later
+    ``import moocore`` gets the real module."""
+    import subprocess
+    import sys
+
+    from .conftest import subprocess_env
+
+    code = (
+        "import sys\n"
+        "import numpy as np\n"
+        "import planner.optimizer\n"
+        "assert 'moocore' not in sys.modules, 'moocore was imported'\n"
+        "from pymoo.indicators.hv import HV\n"
+        "hv = HV(ref_point=np.array([3.0, 3.0]))(np.array([[1.0, 2.0], [2.0, 1.0]]))\n"
+        "import moocore\n"
+        "real = moocore.hypervolume([[1.0, 1.0]], ref=[2.0, 2.0])\n"
+        "print(hv, hasattr(moocore, '__file__'), real)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env=subprocess_env(), check=True).stdout.split()
+    assert out == ["3.0", "True", "1.0"]
