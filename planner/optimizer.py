@@ -55,7 +55,11 @@ with deferred_functions("moocore"):  # pymoo's indicators import it; the GA neve
     from pymoo.core.problem import Problem
     from pymoo.core.survival import Survival
     from pymoo.optimize import minimize
-    from pymoo.termination.default import DefaultSingleObjectiveTermination
+    from pymoo.termination.collection import TerminationCollection
+    from pymoo.termination.cv import ConstraintViolationTermination
+    from pymoo.termination.ftol import SingleObjectiveSpaceTermination
+    from pymoo.termination.max_gen import MaximumGenerationTermination
+    from pymoo.termination.robust import RobustTermination
 
 SEED_MAX = 2**32 - 1  # NumPy's legacy seeding, which pymoo uses, takes 32 bits
 
@@ -398,14 +402,7 @@ def search(
         survival=EliteSurvival(settings.elites),
         eliminate_duplicates=NumpyDuplicateElimination(),
     )
-    termination = DefaultSingleObjectiveTermination(
-        xtol=0.0,
-        cvtol=0.0,
-        ftol=settings.tolerance,
-        period=stall_window(settings, bool(shape_bounds)),
-        n_max_gen=settings.generations,
-        n_max_evals=10**9,
-    )
+    termination = _termination(settings, bool(shape_bounds))
     history = _History(log, progress)
     res = minimize(
         problem,
@@ -432,6 +429,25 @@ def search(
     polish = _bisect if settings.objective == "reference" else _refine
     best, steps = polish(ga_best, log, evaluator, settings)
     return outcome(best, True, ga_best, steps)
+
+
+def _termination(settings: GASettings, shaped: bool) -> TerminationCollection:
+    """pymoo's default single-objective termination without its design-space test: the
+    stall window on the best feasible fitness (``tolerance``), the same window on the
+    least constraint violation (tolerance 0), and the generation limit. The design-space
+    test (the IGD between successive populations, computed by moocore every generation)
+    could never end this GA: only the elites of a generation are in the next one, so
+    the IGD is never 0, the tolerance this search would set for it."""
+    period = stall_window(settings, shaped)
+    return TerminationCollection(
+        RobustTermination(
+            ConstraintViolationTermination(0.0, terminate_when_feasible=False), period=period
+        ),
+        RobustTermination(
+            SingleObjectiveSpaceTermination(settings.tolerance, only_feas=True), period=period
+        ),
+        MaximumGenerationTermination(settings.generations),
+    )
 
 
 def _shaped_outcome(res, log, evaluator: Evaluator, settings: GASettings,

@@ -92,9 +92,9 @@ def test_duplicate_test_matches_pymoos():
 
 
 def test_pymoo_gets_moocore_only_when_it_calls_it():
-    """The GA's import leaves moocore (about 40 ms of imports) unloaded; pymoo's
-    hypervolume still works, loading the real module at its first call, and a later
-    ``import moocore`` gets the real module."""
+    """Neither the GA's import nor a whole plan loads moocore (about 40 ms of imports);
+    pymoo's hypervolume still works, loading the real module at its first call, and a
+    later ``import moocore`` gets the real module."""
     import subprocess
     import sys
 
@@ -103,7 +103,9 @@ def test_pymoo_gets_moocore_only_when_it_calls_it():
     code = (
         "import sys\n"
         "import numpy as np\n"
-        "import planner.optimizer\n"
+        "import planner\n"
+        "from planner.solve import solve\n"
+        "solve(planner.build_plan('planar3'))\n"
         "assert 'moocore' not in sys.modules, 'moocore was imported'\n"
         "from pymoo.indicators.hv import HV\n"
         "hv = HV(ref_point=np.array([3.0, 3.0]))(np.array([[1.0, 2.0], [2.0, 1.0]]))\n"
