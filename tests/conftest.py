@@ -17,6 +17,16 @@ ROOT = Path(__file__).resolve().parent.parent
 PLANAR3 = ROOT / "urdf" / "planar3.urdf"
 Q0_PAPER = [np.pi / 6, np.pi / 12, np.pi / 12]
 
+def python_output(code: str) -> list[str]:
+    """The words a child ``python -c code`` prints (it imports this checkout's planner);
+    the child must exit 0."""
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=subprocess_env(), check=True).stdout.split()
+
+
 def subprocess_env(**extra: str) -> dict[str, str]:
     """Environment for a ``python -m planner`` child that imports this checkout's
     ``planner`` (not an editable install elsewhere), whatever its working folder."""

@@ -17,7 +17,7 @@ from planner.robot import RobotModel
 from planner.simulator import SimulationSettings
 from planner.task_space import TaskSpace
 
-from .conftest import PLANAR3, subprocess_env
+from .conftest import PLANAR3, python_output, subprocess_env
 
 QUICK = ["--population", "8", "--generations", "4", "--elites", "2", "--t-min", "1.0",
          "--t-max", "3.0", "--quiet"]
@@ -152,6 +152,5 @@ def test_the_process_command_line_freezes_the_objects_left_for_a_fast_exit():
         "code = main()\n"
         "print(code, gc.get_freeze_count())\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=subprocess_env(), check=True).stdout.split()
+    out = python_output(code)
     assert out[0] != "0" and int(out[1]) > 1000

@@ -95,10 +95,7 @@ def test_pymoo_gets_moocore_only_when_it_calls_it():
     """Neither the GA's import nor a whole plan loads moocore (about 40 ms of imports);
     pymoo's hypervolume still works, loading the real module at its first call, and a
     later ``import moocore`` gets the real module."""
-    import subprocess
-    import sys
-
-    from .conftest import subprocess_env
+    from .conftest import python_output
 
     code = (
         "import sys\n"
@@ -113,6 +110,4 @@ def test_pymoo_gets_moocore_only_when_it_calls_it():
         "real = moocore.hypervolume([[1.0, 1.0]], ref=[2.0, 2.0])\n"
         "print(hv, hasattr(moocore, '__file__'), real)\n"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         env=subprocess_env(), check=True).stdout.split()
-    assert out == ["3.0", "True", "1.0"]
+    assert python_output(code) == ["3.0", "True", "1.0"]
