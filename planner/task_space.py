@@ -97,7 +97,8 @@ class TaskSpace:
         if values.size != self.dim:
             raise ConfigError(
                 f"the goal needs {self.dim} values ({', '.join(self.components)}), "
-                f"got {values.size}"
+                f"got {values.size}; give {option('goal')} with {self.dim} values, or "
+                f"{option('components')} to match the goal's"
             )
         if not np.all(np.isfinite(values)):
             raise ConfigError(f"goal values must be finite numbers, got {values.tolist()}")

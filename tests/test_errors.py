@@ -283,7 +283,14 @@ def test_goal_configuration_outside_the_joint_limits(capsys):
 
 
 def test_goal_of_the_wrong_length_names_the_components(capsys):
-    assert "needs 3 values (x, y, rz), got 2" in fails(capsys, *URDF, "--goal", "1", "1")
+    line = fails(capsys, *URDF, "--goal", "1", "1")
+    assert "needs 3 values (x, y, rz), got 2; give --goal with 3 values" in line
+
+
+def test_fewer_components_than_the_task_files_goal_say_how_to_match(capsys):
+    line = fails(capsys, "--robot", "planar3", "--components", "x,y", *TINY)
+    assert "the goal needs 2 values (x, y), got 3" in line
+    assert "give --goal with 2 values, or --components to match" in line
 
 
 @pytest.mark.parametrize("order", ["0", "2", "4", "7"])
