@@ -54,7 +54,11 @@ def solve_ik(
     best_err = np.inf
     mask = task.position_mask
     for x in starts:
-        for _ in range(iterations):
+        # The iteration is a fixed map of x: once it reaches a fixed point or a 2-cycle
+        # off the target (held by a limit), it stays there, so the seed is given up at
+        # once, with the error its last iteration would have had.
+        x_prev = err_prev = None
+        for i in range(iterations):
             q = robot.q_from_dofs(x)
             J = robot.frame_jacobian(q)[task.indices]
             pose = robot.base_placement.actInv(robot.data.oMf[robot.frame_id])
@@ -62,12 +66,16 @@ def solve_ik(
             ep, er = np.linalg.norm(e[mask]), np.linalg.norm(e[~mask])
             if ep < position_tolerance and er < orientation_tolerance:
                 return x
+            err = ep + er
             step = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(task.dim), e)
             x_next = np.clip(x + step, lim.lower, lim.upper)
-            if np.array_equal(x_next, x):  # a fixed point off the target (held by a limit)
+            if np.array_equal(x_next, x):
                 break
-            x = x_next
-        err = ep + er
+            if x_prev is not None and np.array_equal(x_next, x_prev):
+                if (iterations - 1 - i) % 2:  # the last iteration would be at x_prev
+                    err = err_prev
+                break
+            x_prev, err_prev, x = x, err, x_next
         if err < best_err:
             best_err = err
     raise UnreachablePose(what, best_err, "position [m] + orientation [rad] error")
