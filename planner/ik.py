@@ -13,6 +13,19 @@ from .robot import RobotModel
 from .task_space import TaskSpace
 
 
+def starting_points(robot: RobotModel, seeds: list[np.ndarray], n_random: int,
+                    seed: int) -> list[np.ndarray]:
+    """The IK's starts: the given seeds clipped into the position limits, then
+    ``n_random`` points drawn uniformly within them (in [-pi, pi] for a joint without
+    position limits) from random seed ``seed``."""
+    lim = robot.limits
+    lo = np.where(lim.has_position_limit, lim.lower, -np.pi)
+    hi = np.where(lim.has_position_limit, lim.upper, np.pi)
+    rng = np.random.default_rng(seed)
+    starts = [np.clip(np.asarray(s, dtype=float), lim.lower, lim.upper) for s in seeds]
+    return starts + [rng.uniform(lo, hi) for _ in range(n_random)]
+
+
 def solve_ik(
     robot: RobotModel,
     task: TaskSpace,
@@ -46,14 +59,9 @@ def solve_ik(
         UnreachablePose: no seed converged within the limits.
     """
     lim = robot.limits
-    lo = np.where(lim.has_position_limit, lim.lower, -np.pi)
-    hi = np.where(lim.has_position_limit, lim.upper, np.pi)
-    rng = np.random.default_rng(seed)
-    starts = [np.clip(np.asarray(s, dtype=float), lim.lower, lim.upper) for s in seeds]
-    starts += [rng.uniform(lo, hi) for _ in range(n_random)]
     best_err = np.inf
     mask = task.position_mask
-    for x in starts:
+    for x in starting_points(robot, seeds, n_random, seed):
         # The iteration is a fixed map of x: once it reaches a fixed point or a 2-cycle
         # off the target (held by a limit), it stays there, so the seed is given up at
         # once, with the error its last iteration would have had.

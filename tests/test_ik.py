@@ -7,21 +7,17 @@ import pytest
 
 from planner import config
 from planner.exceptions import UnreachablePose
-from planner.ik import solve_ik
+from planner.ik import solve_ik, starting_points
 
 from .conftest import planar3_spec
 
 
 def plain_ik(robot, task, target, seeds, iterations=300, damping=1e-4, n_random=20, seed=0):
-    """The damped least-squares iteration of solve_ik without any early exit."""
+    """The damped least-squares iteration of solve_ik, from the same starts, without any
+    early exit."""
     lim = robot.limits
-    lo = np.where(lim.has_position_limit, lim.lower, -np.pi)
-    hi = np.where(lim.has_position_limit, lim.upper, np.pi)
-    rng = np.random.default_rng(seed)
-    starts = [np.clip(np.asarray(s, dtype=float), lim.lower, lim.upper) for s in seeds]
-    starts += [rng.uniform(lo, hi) for _ in range(n_random)]
     best, mask = np.inf, task.position_mask
-    for x in starts:
+    for x in starting_points(robot, seeds, n_random, seed):
         for _ in range(iterations):
             J = robot.frame_jacobian(robot.q_from_dofs(x))[task.indices]
             pose = robot.base_placement.actInv(robot.data.oMf[robot.frame_id])
