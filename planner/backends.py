@@ -29,7 +29,7 @@ import pinocchio as pin
 from . import _kernel
 from .controller import JtPDController
 from .exceptions import ConfigError
-from .reference import PoseReference
+from .reference import PoseReference, held
 from .simulator import (
     DIVERGENCE_FACTOR,
     EarlyStop,
@@ -334,9 +334,7 @@ class CompiledBackend(Backend):
         threads = min(_kernel.threads(), len(references))
         kernels = [self._kernel(controller, settings, stop, i) for i in range(threads)]
         out: list[Rollout | None] = [None] * len(references)
-        robot = controller.robot
-
-        task = controller.task
+        robot, task = controller.robot, controller.task
 
         def one(kernel, reference: PoseReference) -> Rollout:
             n = settings.n_ticks(reference.duration) + 1
@@ -346,11 +344,7 @@ class CompiledBackend(Backend):
             qs, vs, taus, e_pos, e_rot, z, diverged, stopped = kernel.run(
                 chart, n, q0, end, rates, measure=record)
             goal = pin.SE3(task.rotation_from_chart(chart[-1, 3:]), chart[-1, :3])
-            z_d = None
-            if record:
-                z_d = np.empty((n, task.dim))
-                z_d[: len(chart)] = chart[:, task.indices]
-                z_d[len(chart):] = z_d[len(chart) - 1]
+            z_d = held(chart[:, task.indices], n) if record else None
             return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
                             goal, z_d, (e_pos, e_rot), z)
 

@@ -687,24 +687,18 @@ class _Search:
 
         return _Front()
 
-    def polish(self, best: PointEvaluation, resolution: float) -> tuple[PointEvaluation, int]:
-        """Polish the ``time`` criterion of the feasible ``best`` over T_f alone, its
-        shape and gains held, to ``resolution`` [s], as the single-objective search
-        does: bisection of T_f under ``--objective reference``, grid refinement of the
-        arrival time under ``arrival``. Returns the best feasible evaluation and the
-        simulations it took."""
-        return self.polish_from([best], resolution)
-
-    def polish_from(self, starts: Sequence[PointEvaluation], resolution: float
-                    ) -> tuple[PointEvaluation, int]:
-        """Polish :meth:`polish` from each feasible start (each with its own shape and
-        gains, held fixed) and keep the best: the bisection of every start under
-        ``reference``; under ``arrival``, the feasibility boundary of every start (often
-        the earliest arrival) is bisected, then the grid refinement runs at the shape
-        and gains of the earliest arrival simulated. Returns the best feasible
-        evaluation and the simulations it took."""
+    def polish(self, starts: Sequence[PointEvaluation], resolution: float
+               ) -> tuple[PointEvaluation, int]:
+        """Polish the ``time`` criterion over T_f alone to ``resolution`` [s], as the
+        single-objective search does, from each feasible start (each with its own shape
+        and gains, held fixed), and keep the best: under ``--objective reference`` the
+        bisection of T_f from every start; under ``arrival``, the feasibility boundary
+        of every start (often the earliest arrival) is bisected, then the grid
+        refinement of the arrival time runs at the shape and gains of the earliest
+        arrival simulated. Returns the best feasible evaluation and the simulations it
+        took."""
         if resolution <= 0:
-            return min(starts, key=lambda ev: (ev.objectives.time, ev.x[0])), 0
+            return min(starts, key=_speed), 0
         steps = 0
         if self.plan.problem.objective == "reference":
             polished = []
@@ -720,7 +714,7 @@ class _Search:
                             and self.feasible(ev)), key=lambda ev: ev.x[0])
             steps += self._bisect(shortest, resolution)[1]
         best = min((ev for ev in self.evaluated() if ev.x[1:] in rests and self.feasible(ev)),
-                   key=lambda ev: (ev.objectives.time, ev.x[0], ev.x[1:]))
+                   key=lambda ev: (*_speed(ev), ev.x[1:]))
         ev, refined = self._refine(best)
         return ev, steps + refined
 
@@ -849,25 +843,29 @@ def _run(plan: Plan, crit: Criteria, optimise_gains: bool, workers: int | None,
             )
         polish_steps = 0
         if "time" in crit.objectives:
-            starts = [min(feasible, key=lambda ev: (ev.objectives.time, ev.x[0]))]
+            starts = [min(feasible, key=_speed)]
             if space.n_shape:
                 starts = _fastest_shapes(search, POLISH_SHAPES)
-            polished, polish_steps = search.polish_from(starts, plan.search.polish_resolution)
+            polished, polish_steps = search.polish(starts, plan.search.polish_resolution)
             feasible.append(polished)
     return search, feasible, name, evaluate.where, polish_steps, history
 
 
+def _speed(ev: PointEvaluation) -> tuple[float, float]:
+    """Sort key of the fastest point: the ``time`` criterion, then T_f [s]."""
+    return ev.objectives.time, ev.x[0]
+
+
 def _fastest_shapes(search: _Search, n: int) -> list[PointEvaluation]:
     """The fastest feasible evaluation of each of the ``n`` shapes (and gains) whose
-    fastest is fastest (``time``, then T_f), in that order."""
+    fastest is fastest (:func:`_speed`), in that order."""
     best: dict[tuple[float, ...], PointEvaluation] = {}
     for ev in search.evaluated():
         if search.feasible(ev):
             rest = ev.x[1:]
-            if rest not in best or (ev.objectives.time, ev.x[0]) < (
-                    best[rest].objectives.time, best[rest].x[0]):
+            if rest not in best or _speed(ev) < _speed(best[rest]):
                 best[rest] = ev
-    return sorted(best.values(), key=lambda ev: (ev.objectives.time, ev.x[0], ev.x[1:]))[:n]
+    return sorted(best.values(), key=lambda ev: (*_speed(ev), ev.x[1:]))[:n]
 
 
 def _broken(search: _Search, ev: PointEvaluation) -> str:

@@ -12,7 +12,7 @@ import sys
 from typing import Any
 
 from .exceptions import EXIT_OK, ConfigError
-from .objectives import NAMES, UNITS
+from .objectives import LABELS, NAMES, UNITS
 
 BOUNDS = tuple(f"max_{n}" for n in NAMES)
 
@@ -28,8 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="the Pareto front of two or three criteria, e.g. time,energy "
                    "(NSGA-II; NSGA-III for three), over T_f and the --timing shape")
     for n in NAMES:
-        what = "time (the arrival time, or T_f under --objective reference)" if (
-            n == "time") else n
+        what = LABELS["time"] if n == "time" else n
         g.add_argument("--max-" + n.replace("_", "-"), type=float, metavar="X",
                        dest=f"max_{n}", help=f"bound on {what} [{UNITS[n]}]")
     g.add_argument("--optimise-gains", action="store_true",

@@ -162,14 +162,17 @@ class PoseReference:
         """Target positions (n, 3), rotations (n, 3, 3) and controlled coordinates (n, m)
         at t = 0, dt, ..., (n - 1) dt."""
         head = self.chart(dt, n)
-        k = len(head)
-        z = np.empty((n, 6))
-        z[:k] = head
-        z[k:] = z[k - 1]
-        R = np.empty((n, 3, 3))
-        R[:k] = exp3_batch(z[:k, 3:] - self.task.rho0) @ self.task.R0
-        R[k:] = R[k - 1]
+        z = held(head, n)
+        R = held(exp3_batch(head[:, 3:] - self.task.rho0) @ self.task.R0, n)
         return z[:, :3].copy(), R, z[:, self.task.indices]
+
+
+def held(rows: np.ndarray, n: int) -> np.ndarray:
+    """``rows`` (k, ...) extended to ``n`` rows by holding the last one (k <= n)."""
+    out = np.empty((n, *rows.shape[1:]))
+    out[: len(rows)] = rows
+    out[len(rows):] = rows[-1]
+    return out
 
 
 def exp3_batch(w: np.ndarray) -> np.ndarray:
