@@ -1,10 +1,10 @@
-"""Builds the optional compiled rollout kernel, planner/_kernel/rollout.cpp.
+"""Builds the optional compiled rollout kernel, planner/sim/kernel/rollout.cpp.
 
 Everything else about the package is in pyproject.toml. The kernel needs a C++17
 compiler, Python's headers and the Pinocchio, Boost and Eigen headers of the cmeel
 wheels (``pin`` and ``cmeel-eigen``, build requirements in pyproject.toml). It is
 optional: when any of that is missing, or PLANNER_NO_KERNEL is set, the install still
-succeeds and the planner simulates with its Python path (planner/_kernel/__init__.py).
+succeeds and the planner simulates with its Python path (planner/sim/kernel/__init__.py).
 Building it takes about 2 minutes and 4 GB of memory (one file, heavy templates).
 
 The project's own robot descriptions stay in ``urdf/`` at the top level; the build
@@ -64,8 +64,8 @@ def kernel_extensions() -> list[Extension]:
         return []
     return [
         Extension(
-            "planner._kernel._rollout",
-            sources=["planner/_kernel/rollout.cpp"],
+            "planner.sim.kernel._rollout",
+            sources=["planner/sim/kernel/rollout.cpp"],
             include_dirs=[str(prefix / "include"), str(prefix / "include" / "eigen3")],
             define_macros=[
                 # as Pinocchio's own CMake targets (lib/cmake/pinocchio)

@@ -25,17 +25,17 @@ _EXPORTS = {
     "build_plan": "api",
     "compare": "api",
     "task_options": "api",
-    "solve": "solve",
-    "Plan": "config",
-    "PlanResult": "result",
-    "Margin": "constraints",
-    "RobotModel": "robot",
-    "PlannerError": "exceptions",
-    "InputError": "exceptions",
-    "ConfigError": "exceptions",
-    "UnknownName": "exceptions",
-    "URDFError": "exceptions",
-    "NoFeasiblePlan": "exceptions",
+    "solve": "run",
+    "Plan": "build",
+    "PlanResult": "output.result",
+    "Margin": "evaluation.constraints",
+    "RobotModel": "model.robot",
+    "PlannerError": "core.exceptions",
+    "InputError": "core.exceptions",
+    "ConfigError": "core.exceptions",
+    "UnknownName": "core.exceptions",
+    "URDFError": "core.exceptions",
+    "NoFeasiblePlan": "core.exceptions",
 }
 
 __all__ = ["__version__", *sorted(_EXPORTS)]
@@ -55,10 +55,9 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # pragma: no cover
-    from .api import build_plan, compare, plan, task_options  # noqa: F401
-    from .config import Plan  # noqa: F401
-    from .constraints import Margin  # noqa: F401
-    from .exceptions import (  # noqa: F401
+    from planner.api import build_plan, compare, plan, task_options  # noqa: F401
+    from planner.build import Plan  # noqa: F401
+    from planner.core.exceptions import (  # noqa: F401
         ConfigError,
         InputError,
         NoFeasiblePlan,
@@ -66,6 +65,7 @@ if TYPE_CHECKING:  # pragma: no cover
         UnknownName,
         URDFError,
     )
-    from .result import PlanResult  # noqa: F401
-    from .robot import RobotModel  # noqa: F401
-    from .solve import solve  # noqa: F401
+    from planner.evaluation.constraints import Margin  # noqa: F401
+    from planner.model.robot import RobotModel  # noqa: F401
+    from planner.output.result import PlanResult  # noqa: F401
+    from planner.run import solve  # noqa: F401

@@ -8,8 +8,8 @@
 
 A robot is a URDF path, a robot name (``"planar3"``, ``"ur5"``, ...: its default task
 file applies, as with ``plan --robot``), a ``pinocchio.Model`` or a
-:class:`~planner.robot.RobotModel`. Every keyword mirrors a ``plan`` option
-(:mod:`planner.options`) with the same default; the ``plan`` command is a thin layer
+:class:`~planner.model.robot.RobotModel`. Every keyword mirrors a ``plan`` option
+(:mod:`planner.spec.options`) with the same default; the ``plan`` command is a thin layer
 over these functions and gives the same T_f bit for bit.
 """
 
@@ -23,12 +23,12 @@ from typing import Any
 
 import pinocchio as pin
 
-from . import config
-from .exceptions import ConfigError, option, render
-from .optimizer import GenerationRecord
-from .options import BY_NAME, check_keywords
-from .result import PlanResult
-from .robot import RobotModel
+from planner import build as config
+from planner.core.exceptions import ConfigError, option, render
+from planner.model.robot import RobotModel
+from planner.output.result import PlanResult
+from planner.search.ga import GenerationRecord
+from planner.spec.options import BY_NAME, check_keywords
 
 logger = logging.getLogger("planner")
 
@@ -37,7 +37,7 @@ RobotLike = str | os.PathLike | pin.Model | RobotModel
 
 def _robot_layers(robot: RobotLike) -> tuple[list[dict[str, Any]], RobotModel | None]:
     """Specification layers that load ``robot`` (its default task first), or a model."""
-    from .robots import LOCAL_ROBOTS, available_robots, registered_name, robot_layer
+    from planner.model.registry import LOCAL_ROBOTS, available_robots, registered_name, robot_layer
 
     if isinstance(robot, RobotModel):
         return [{"robot.name": robot.name}], robot
@@ -55,7 +55,7 @@ def _robot_layers(robot: RobotLike) -> tuple[list[dict[str, Any]], RobotModel | 
         name = text
     else:
         if is_name:
-            from .exceptions import UnknownName
+            from planner.core.exceptions import UnknownName
 
             raise UnknownName("robot", text, available_robots())
         layer = {"robot.urdf": text}
@@ -70,7 +70,7 @@ def _robot_layers(robot: RobotLike) -> tuple[list[dict[str, Any]], RobotModel | 
 
 def options_to_spec(options: Mapping[str, Any]) -> dict[str, Any]:
     """Dotted specification keys from :func:`plan` keywords (already checked)."""
-    from .options import KIND_OF_KEY, expected_type, shown_value
+    from planner.spec.options import KIND_OF_KEY, expected_type, shown_value
 
     spec: dict[str, Any] = {}
     for name, value in options.items():
@@ -98,7 +98,7 @@ def options_to_spec(options: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
-    """Resolve a robot and options into a :class:`~planner.config.Plan`, without searching.
+    """Resolve a robot and options into a :class:`~planner.build.Plan`, without searching.
 
     Args:
         robot: URDF path, robot name, ``pinocchio.Model`` or RobotModel; None takes
@@ -107,7 +107,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
 
     Raises:
         TypeError: an unknown keyword (the message names the closest valid one).
-        InputError: a bad value (a subclass of :class:`~planner.exceptions.PlannerError`).
+        InputError: a bad value (a subclass of :class:`~planner.core.exceptions.PlannerError`).
     """
     check_keywords(options, "planner.build_plan()")
     from_options = options_to_spec(options)  # first: a bad value is named before any file is read
@@ -163,7 +163,7 @@ def default_workers(plan: config.Plan) -> int:
     cores."""
     if plan.problem.backend.name == "compiled":
         return 1
-    from .budget import usable_cores
+    from planner.core.budget import usable_cores
 
     return max(1, min(usable_cores(), plan.search.population))
 
@@ -175,8 +175,8 @@ def resolve_workers(plan: config.Plan, workers: int | None) -> tuple[int, str | 
     Raises:
         ConfigError: ``workers`` is not a positive integer.
     """
-    from .budget import usable_workers
-    from .parallel import check_workers
+    from planner.core.budget import usable_workers
+    from planner.search.parallel import check_workers
 
     if workers is None:
         return default_workers(plan), None
@@ -195,9 +195,9 @@ def plan(
 
     Args:
         robot: URDF path, robot name (``"planar3"``, ``"ur5"``, ...), ``pinocchio.Model``
-            or :class:`~planner.robot.RobotModel`.
+            or :class:`~planner.model.robot.RobotModel`.
         progress: called after every GA generation with a
-            :class:`~planner.optimizer.GenerationRecord`.
+            :class:`~planner.search.ga.GenerationRecord`.
         workers: processes evaluating the population; default: one per core on the
             Python backend, one with the compiled kernel.
         **options: the ``plan`` options in snake_case (``order``, ``q0``, ``goal``,
@@ -215,7 +215,7 @@ def plan(
         NoFeasiblePlan: no T_f in [t_min, t_max] passed; ``exc.result`` holds the
             least-violating one.
     """
-    from .solve import solve
+    from planner.run import solve
 
     check_keywords({**options, "progress": progress, "workers": workers})
     resolved = build_plan(robot, **options)
@@ -246,14 +246,14 @@ def compare(
         elites: elite individuals; default a quarter of the population, at least 1.
         bounds: also compute the TOPP-RA and open-loop bounds of each path.
         mapper: ``mapper(fn, jobs)`` running the jobs (builtin ``map`` by default; see
-            :func:`planner.parallel.dask_mapper` for a cluster).
+            :func:`planner.search.parallel.dask_mapper` for a cluster).
         progress: called with (1-based count, row) as each row arrives.
 
     Returns:
-        One :class:`planner.suite.Row` per job, robots outermost. A robot that cannot
+        One :class:`planner.cli.compare.Row` per job, robots outermost. A robot that cannot
         be planned is a row with its reason, never an exception.
     """
-    from .suite import run_suite, suite_jobs
+    from planner.cli.compare import run_suite, suite_jobs
 
     jobs = suite_jobs(
         list(robots),
@@ -272,8 +272,8 @@ def task_options(name: str) -> dict[str, Any]:
     loaded elsewhere: ``planner.plan(model, **planner.task_options("ur5"))``."""
     path = config.task_file(name)
     if path is None:
-        from .exceptions import UnknownName
-        from .robots import robots_with_default_task
+        from planner.core.exceptions import UnknownName
+        from planner.model.registry import robots_with_default_task
 
         raise UnknownName("robot with a default task", name, robots_with_default_task())
     by_key = {o.key: o.name for o in BY_NAME.values() if o.key}

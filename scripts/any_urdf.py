@@ -70,7 +70,7 @@ class Case:
         """The URDF path; ``erd:NAME`` is the file of example-robot-data robot NAME."""
         assert self.urdf is not None
         if self.urdf.startswith("erd:"):
-            from planner.robots import resolve_robot
+            from planner.model.registry import resolve_robot
 
             return resolve_robot(self.urdf[4:], allow_floating=True).urdf
         path = Path(self.urdf)
@@ -245,7 +245,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"any_urdf.py: no case matches {args.only!r}", file=sys.stderr)
             return 2
     if args.commands:
-        from planner.robots import resolve_robot
+        from planner.model.registry import resolve_robot
 
         erd = str(Path(resolve_robot("ur5").urdf).parents[2])  # example-robot-data's robots/
         print(f"# ERD={erd}")

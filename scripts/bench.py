@@ -24,7 +24,7 @@ Measures, in one run and on one machine:
 
 Without a built kernel the compiled columns are left out.
 
-The plain loop is :func:`planner.oracle.plain_rollout`, the tests' oracle. Timings are the best of
+The plain loop is :func:`planner.sim.oracle.plain_rollout`, the tests' oracle. Timings are the best of
 ``--repeat`` runs (the machine is shared; the best run is the least disturbed one).
 
     python scripts/bench.py                 # everything (about five minutes)
@@ -49,12 +49,12 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from planner import config  # noqa: E402
-from planner.backends import available_backends  # noqa: E402
-from planner.oracle import plain_rollout  # noqa: E402
-from planner.problem import PlanningProblem  # noqa: E402
-from planner.robots import resolve_robot  # noqa: E402
-from planner.simulator import simulate  # noqa: E402
-from planner.solve import solve  # noqa: E402
+from planner.evaluation.problem import PlanningProblem  # noqa: E402
+from planner.model.registry import resolve_robot  # noqa: E402
+from planner.run import solve  # noqa: E402
+from planner.sim.backends import available_backends  # noqa: E402
+from planner.sim.oracle import plain_rollout  # noqa: E402
+from planner.sim.simulator import simulate  # noqa: E402
 
 COMPILED = "compiled" in available_backends()
 
@@ -240,7 +240,7 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
 def bench_front(robot: str, repeat: int, population: int = 24,
                 generations: int = 8) -> dict:
     """Wall time of one time-energy front (best of ``repeat``), serial and 2 workers."""
-    from planner import pareto
+    from planner.search import pareto
 
     spec = spec_for(robot, 5 if robot == "planar3" else None)
     spec.update({"search.population": population, "search.generations": generations})
@@ -393,7 +393,7 @@ def main() -> int:
     info["load_after"] = os.getloadavg()
     print(f"machine: {info}")
     if a.json:
-        from planner.io import atomic_write_text
+        from planner.core.io import atomic_write_text
 
         atomic_write_text(a.json, json.dumps(results, indent=2, default=float))
     return 0

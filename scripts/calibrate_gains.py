@@ -28,7 +28,7 @@ relative residuals (T_f / T_paper - 1) of the two orders.
 
 The paper's third number (``--overshoot component|path``): the end effector's tracking
 "with an overshoot of 2.56 %". At each order's minimum T_f the motion is simulated once
-more with recording and its overshoot measured (:mod:`planner.tracking`): ``component``,
+more with recording and its overshoot measured (:mod:`planner.evaluation.tracking`): ``component``,
 the largest excursion of x, y or theta past its goal over its travel; ``path``, the
 largest progress past the end of the straight x-y line. The fitted number is the larger
 of the two orders' (the paper gives one number for both figures). The cost is then the
@@ -69,10 +69,10 @@ from typing import Any
 import numpy as np
 from scipy.optimize import minimize
 
-from planner import config
-from planner.problem import PlanningProblem
-from planner.solve import solve
-from planner.tracking import measure as measure_tracking
+from planner import build as config
+from planner.evaluation.problem import PlanningProblem
+from planner.evaluation.tracking import measure as measure_tracking
+from planner.run import solve
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF = ROOT / "urdf" / "planar3.urdf"

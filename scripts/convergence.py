@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import planner  # noqa: E402
-from planner.constraints import QUANTITIES  # noqa: E402
+from planner.evaluation.constraints import QUANTITIES  # noqa: E402
 
 # name -> (robot, plan keywords)
 TASKS = {

@@ -1,7 +1,7 @@
 """Numbers and figures of docs/reference-case.md (the paper's planar 3-DOF case).
 
 Runs the real GA (``planner.solve``) for the cubic and the quintic with
-``configs/planar3-paper.toml``, writes the project's figures (planner.exporters.plots)
+``configs/planar3-paper.toml``, writes the project's figures (planner.output.plots)
 plus two comparison figures into ``docs/figures/reference-case/``, and prints every
 number the document quotes, as Markdown, with a JSON copy next to the figures.
 
@@ -22,11 +22,11 @@ import numpy as np
 import pinocchio as pin
 
 from planner import bounds, config
-from planner.exporters.plots import export_plots
-from planner.io import atomic_path, atomic_write_text
-from planner.result import PlanResult
-from planner.solve import solve
-from planner.trajectory import ORDER_NAMES
+from planner.core.io import atomic_path, atomic_write_text
+from planner.output.plots import export_plots
+from planner.output.result import PlanResult
+from planner.reference.polynomial import ORDER_NAMES
+from planner.run import solve
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF = ROOT / "urdf" / "planar3.urdf"

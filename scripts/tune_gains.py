@@ -1,7 +1,7 @@
 """Recompute the controller gains of the default task files from the task-space inertia.
 
 The gains of ``planner/tasks/<robot>.toml`` for the spatial arms follow one rule,
-:func:`planner.gains.auto_gains` (its module docstring and docs/robots.md, "Gains"):
+:func:`planner.control.gains.auto_gains` (its module docstring and docs/robots.md, "Gains"):
 Kp_i = Lambda_i w_i^2, Kd_i = 2 zeta Lambda_i w_i with Lambda_i sampled along the joint
 line from ``q0`` to ``goal_q``, w lowered per component until h * l_max <= 0.8 at the
 task file's controller rate and null-space damping, both rounded to two significant
@@ -35,9 +35,8 @@ from pathlib import Path
 import numpy as np
 
 from planner import build_plan, config
-from planner.cli_errors import print_stdout
-from planner.exceptions import ConfigError, PlannerError, UnknownName
-from planner.gains import (
+from planner.cli.errors import print_stdout
+from planner.control.gains import (
     DEFAULT_RULE,
     GainCheck,
     GainRule,
@@ -45,7 +44,8 @@ from planner.gains import (
     auto_gains,
     check_gains,
 )
-from planner.robots import robots_with_default_task
+from planner.core.exceptions import ConfigError, PlannerError, UnknownName
+from planner.model.registry import robots_with_default_task
 
 EXIT_AGREE = 0
 EXIT_DIFFER = 1
@@ -86,7 +86,7 @@ def tune(plan: config.Plan, rule: GainRule = DEFAULT_RULE) -> GainTuning:
     """The rule's gains for a task plan (its robot, task, joint line, rate and null damping).
 
     Raises:
-        ConfigError: see :func:`planner.gains.auto_gains`.
+        ConfigError: see :func:`planner.control.gains.auto_gains`.
     """
     problem = plan.problem
     return auto_gains(

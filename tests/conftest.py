@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from planner import _kernel, config
-from planner.backends import BACKENDS, available_backends
-from planner.robot import RobotModel
+from planner.model.robot import RobotModel
+from planner.sim.backends import BACKENDS, available_backends
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANAR3 = ROOT / "urdf" / "planar3.urdf"
@@ -74,11 +74,11 @@ def planar3() -> RobotModel:
 
 def ur5_problem(settle: float = 1.0, backend: str = "auto"):
     """A UR5 task with stiff 6-D gains, used to compare simulation paths."""
-    from planner.controller import Gains
-    from planner.problem import PlanningProblem
-    from planner.robots import resolve_robot
-    from planner.simulator import SimulationSettings
-    from planner.task_space import TaskSpace
+    from planner.control.controller import Gains
+    from planner.evaluation.problem import PlanningProblem
+    from planner.model.registry import resolve_robot
+    from planner.model.task_space import TaskSpace
+    from planner.sim.simulator import SimulationSettings
 
     src = resolve_robot("ur5")
     robot = RobotModel.from_urdf(src.urdf, frame="tool0", package_dirs=src.package_dirs)
@@ -95,10 +95,10 @@ def rotated_base_problem(urdf_factory, third_axis: str, substeps: int, backend: 
     (nq != nv), gravity torques and null-space damping (x, y, z only: redundant)."""
     import pinocchio as pin
 
-    from planner.controller import Gains
-    from planner.problem import PlanningProblem
-    from planner.simulator import SimulationSettings
-    from planner.task_space import TaskSpace
+    from planner.control.controller import Gains
+    from planner.evaluation.problem import PlanningProblem
+    from planner.model.task_space import TaskSpace
+    from planner.sim.simulator import SimulationSettings
 
     mount = (
         '<link name="mount"/><joint name="mount_joint" type="fixed"><parent link="base"/>'
@@ -171,8 +171,8 @@ def urdf_factory(tmp_path):
 def plan_refuses(capsys, argv) -> str:
     """Run ``plan argv``; check exit 2, nothing on stdout and one ``plan: error:`` line on
     stderr, and return that line."""
-    from planner.__main__ import main
-    from planner.exceptions import EXIT_BAD_INPUT
+    from planner.cli.plan import main
+    from planner.core.exceptions import EXIT_BAD_INPUT
 
     code = main(list(argv))
     out, err = capsys.readouterr()

@@ -11,15 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner.__main__ import main
 from planner.api import build_plan
-from planner.exceptions import ConfigError, MissingLimit
-from planner.result import arrival_warnings
-from planner.robot import RobotModel
-from planner.robots import fixed_base_robots, resolve_robot
-from planner.solve import infeasible_advice
-from planner.task_space import infer_components
-from planner.tracking import component_overshoot
+from planner.cli.plan import main
+from planner.core.exceptions import ConfigError, MissingLimit
+from planner.evaluation.tracking import component_overshoot
+from planner.model.registry import fixed_base_robots, resolve_robot
+from planner.model.robot import RobotModel
+from planner.model.task_space import infer_components
+from planner.output.result import arrival_warnings
+from planner.run import infeasible_advice
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "urdf" / "examples"
 FINGERS = (

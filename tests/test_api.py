@@ -10,11 +10,10 @@ import pinocchio as pin
 import pytest
 
 import planner
-from planner import config
-from planner.__main__ import main as plan_main
-from planner.exceptions import ConfigError, PlannerError, UnknownName
-
-from .conftest import PLANAR3
+from planner import build as config
+from planner.cli.plan import main as plan_main
+from planner.core.exceptions import ConfigError, PlannerError, UnknownName
+from tests.conftest import PLANAR3
 
 QUICK = {"population": 8, "generations": 4, "elites": 2, "t_min": 1.0, "t_max": 3.0}
 
@@ -152,7 +151,7 @@ def test_compare_returns_rows():
 def test_task_options_are_plan_keywords():
     options = planner.task_options("ur5")
     assert options["frame"] == "tool0" and len(options["goal_q"]) == 6
-    planner.options.check_keywords(options)
+    planner.spec.options.check_keywords(options)
     with pytest.raises(UnknownName, match="robot with a default task"):
         planner.task_options("nope")
 

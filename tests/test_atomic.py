@@ -14,12 +14,11 @@ from pathlib import Path
 
 import pytest
 
-import planner.solve
-from planner.__main__ import main
-from planner.exceptions import EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_TERMINATED, ConfigError
-from planner.io import atomic_path, atomic_write_bytes, atomic_write_text
-
-from .conftest import PLANAR3, group_gone, subprocess_env
+import planner.run
+from planner.cli.plan import main
+from planner.core.exceptions import EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_TERMINATED, ConfigError
+from planner.core.io import atomic_path, atomic_write_bytes, atomic_write_text
+from tests.conftest import PLANAR3, group_gone, subprocess_env
 
 GOOD = '{"earlier": "good result"}\n'
 
@@ -176,8 +175,8 @@ def test_ctrl_c_during_the_json_rename_in_process(tmp_path, capsys, monkeypatch)
 # (measured: a whole 2-individual, 1-generation run takes 0.9 s), while 500 generations
 # take minutes, so a SIGINT 3 s later lands in the middle of the search.
 _RUNNER = (
-    "import sys; import planner.solve, planner.result, yourdfpy; "
-    "from planner.__main__ import main; "
+    "import sys; import planner.solve, planner.output.result, yourdfpy; "
+    "from planner.cli.plan import main; "
     "print('imported', file=sys.stderr, flush=True); sys.exit(main(sys.argv[1:]))"
 )
 

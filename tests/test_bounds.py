@@ -1,4 +1,4 @@
-"""Perfect-tracking bounds (planner.bounds) against closed-form optima and each other."""
+"""Perfect-tracking bounds (planner.baselines.bounds) against closed-form optima and each other."""
 
 from __future__ import annotations
 
@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 
 from planner import bounds, config
-from planner.exceptions import ConfigError, PostureBeyondLimit
-from planner.robot import RobotModel
-
-from .conftest import planar3_spec
+from planner.core.exceptions import ConfigError, PostureBeyondLimit
+from planner.model.robot import RobotModel
+from tests.conftest import planar3_spec
 
 # One horizontal rotor: link mass 1 kg, centre of mass 0.15 m from the axis, izz 0.01.
 ROTOR_INERTIA = 0.01 + 1.0 * 0.15**2  # [kg m^2] about the joint axis

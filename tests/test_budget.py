@@ -11,11 +11,10 @@ import numpy as np
 import pytest
 
 from planner import budget, config
-from planner.__main__ import main
-from planner.exceptions import EXIT_BAD_INPUT, ConfigError
-from planner.optimizer import has_earlier_twin, has_twin
-
-from .conftest import plan_refuses, planar3_spec, subprocess_env
+from planner.cli.plan import main
+from planner.core.exceptions import EXIT_BAD_INPUT, ConfigError
+from planner.search.ga import has_earlier_twin, has_twin
+from tests.conftest import plan_refuses, planar3_spec, subprocess_env
 
 
 def _one_error_line(capsys, *argv: str) -> str:
@@ -40,7 +39,7 @@ def test_beyond_budget_is_refused_with_the_option_and_the_limit(capsys, argv, na
 
 def test_budget_is_checked_before_simulating(monkeypatch):
     """The plan is refused in config.build: no PlanningProblem, no rollout exists yet."""
-    from planner import problem
+    from planner.evaluation import problem
 
     def no_problem(*args, **kwargs):  # pragma: no cover - must not be reached
         raise AssertionError("a problem was built before the budget check")
@@ -105,7 +104,7 @@ def test_cli_notes_the_worker_cap(capsys, monkeypatch):
 
 @pytest.mark.parametrize("bad", [0, -1, 2.5, "2", True])
 def test_workers_must_be_a_positive_integer(bad):
-    from planner.parallel import check_workers
+    from planner.search.parallel import check_workers
 
     with pytest.raises(ConfigError, match="workers"):
         check_workers(bad)

@@ -9,15 +9,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import config
-from planner.__main__ import get_argument_parser, main
-from planner.controller import Gains
-from planner.problem import PlanningProblem
-from planner.robot import RobotModel
-from planner.simulator import SimulationSettings
-from planner.task_space import TaskSpace
-
-from .conftest import PLANAR3, python_output, subprocess_env
+from planner import build as config
+from planner.cli.plan import get_argument_parser, main
+from planner.control.controller import Gains
+from planner.evaluation.problem import PlanningProblem
+from planner.model.robot import RobotModel
+from planner.model.task_space import TaskSpace
+from planner.sim.simulator import SimulationSettings
+from tests.conftest import PLANAR3, python_output, subprocess_env
 
 QUICK = ["--population", "8", "--generations", "4", "--elites", "2", "--t-min", "1.0",
          "--t-max", "3.0", "--quiet"]
@@ -130,7 +129,7 @@ def test_plan_runs_numpy_blas_on_one_thread_unless_told_otherwise(given, threads
     env = {k: v for k, v in subprocess_env().items() if k != "OPENBLAS_NUM_THREADS"}
     if given is not None:
         env["OPENBLAS_NUM_THREADS"] = given
-    code = ("import planner.__main__, os; import numpy; "
+    code = ("import planner.cli.plan, os; import numpy; "
             "print(os.environ['OPENBLAS_NUM_THREADS'], len(os.listdir('/proc/self/task')))")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                          text=True, check=True).stdout.split()
@@ -147,7 +146,7 @@ def test_the_process_command_line_freezes_the_objects_left_for_a_fast_exit():
     assert gc.get_freeze_count() == before
     code = (
         "import gc, sys\n"
-        "from planner.__main__ import main\n"
+        "from planner.cli.plan import main\n"
         "sys.argv = ['plan', '--robot', 'planar3', '--t-max', 'oops']\n"
         "code = main()\n"
         "print(code, gc.get_freeze_count())\n"

@@ -9,9 +9,8 @@ import pickle
 
 import pytest
 
-from planner import config
-from planner.robots import robot_layer
-from planner.suite import (
+from planner import build as config
+from planner.cli.compare import (
     CSV_COLUMNS,
     FILE_NAMES,
     Job,
@@ -25,6 +24,7 @@ from planner.suite import (
     run_job,
     run_suite,
 )
+from planner.model.registry import robot_layer
 
 SMALL = ["--population", "6", "--generations", "3", "--seed", "3"]
 SUBSET = ["--robots", "planar3,ur5", "--orders", "5", *SMALL]

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from planner.constraints import DIVERGED, ArrivalTolerance, evaluate, n_constraints
-from planner.robot import JointLimits
-from planner.simulator import Rollout
+from planner.evaluation.constraints import DIVERGED, ArrivalTolerance, evaluate, n_constraints
+from planner.model.robot import JointLimits
+from planner.sim.simulator import Rollout
 
 LIMITS = JointLimits(("a", "b"), np.array([-1.0, -2.0]), np.array([1.0, 2.0]),
                      np.array([3.0, 4.0]), np.array([10.0, 20.0]))

@@ -15,10 +15,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from planner.__main__ import main
-from planner.options import BY_NAME
-
-from .conftest import PLANAR3
+from planner.cli.plan import main
+from planner.spec.options import BY_NAME
+from tests.conftest import PLANAR3
 
 GOOD = '{"earlier": "result"}\n'
 # The GA stays tiny unless an example overrides it (and the budget bounds the rest).

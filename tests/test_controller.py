@@ -3,14 +3,13 @@
 import numpy as np
 import pytest
 
-from planner.controller import Gains
-from planner.problem import PlanningProblem
-from planner.robot import RobotModel
-from planner.robots import resolve_robot
-from planner.simulator import SimulationSettings
-from planner.task_space import TaskSpace
-
-from .conftest import Q0_PAPER
+from planner.control.controller import Gains
+from planner.evaluation.problem import PlanningProblem
+from planner.model.registry import resolve_robot
+from planner.model.robot import RobotModel
+from planner.model.task_space import TaskSpace
+from planner.sim.simulator import SimulationSettings
+from tests.conftest import Q0_PAPER
 
 
 def _tracking(problem, T):
@@ -67,8 +66,8 @@ def test_six_dof_arm_tracks_a_slow_reference_with_gravity(ur5, backend):
 def test_diverging_redundant_arm_is_flagged_not_raised(backend):
     """Null-space damping needs J^+; a blown-up Jacobian must give a diverged run (an
     infeasible individual), not an SVD error, on single and lockstep runs."""
-    from planner import config
-    from planner.robots import robot_layer
+    from planner import build as config
+    from planner.model.registry import robot_layer
 
     spec = config.merge(config.load_toml(config.task_file("panda")), robot_layer("panda"),
                         {"controller.kp": 1e7, "controller.kd": 1e5,
@@ -81,7 +80,7 @@ def test_diverging_redundant_arm_is_flagged_not_raised(backend):
 
 
 def test_right_inverse_is_the_pseudo_inverse_also_near_singularities():
-    from planner.controller import null_component, right_inverse
+    from planner.control.controller import null_component, right_inverse
 
     rng = np.random.default_rng(3)
     J = rng.normal(size=(40, 6, 7))

@@ -4,13 +4,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.backends import plant_step
-from planner.controller import Gains, JtPDController
-from planner.problem import PlanningProblem
-from planner.simulator import SimulationSettings
-from planner.task_space import TaskSpace
-
-from .conftest import Q0_PAPER
+from planner.control.controller import Gains, JtPDController
+from planner.evaluation.problem import PlanningProblem
+from planner.model.task_space import TaskSpace
+from planner.sim.backends import plant_step
+from planner.sim.simulator import SimulationSettings
+from tests.conftest import Q0_PAPER
 
 
 def test_rnea_inverts_aba(planar3):
@@ -42,7 +41,7 @@ def test_planar3_mass_and_inertia_follow_table1(planar3):
 
 
 def _free_motion(model, q, v, h, duration, integrator="euler"):
-    """Zero-torque motion with the planner's step (planner.backends); returns the initial
+    """Zero-torque motion with the planner's step (planner.sim.backends); returns the initial
     energy, the largest energy error and the final (q, v)."""
     data = model.createData()
     tau = np.zeros((1, model.nv))

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import config
-from planner.__main__ import main
-from planner.exceptions import (
+from planner import build as config
+from planner.cli.plan import main
+from planner.core.exceptions import (
     EXIT_BAD_INPUT,
     EXIT_INFEASIBLE,
     FloatingBaseError,
@@ -26,10 +26,9 @@ from planner.exceptions import (
     NoFeasiblePlan,
     UnstableGains,
 )
-from planner.robot import RobotModel
-from planner.solve import solve
-
-from .conftest import PLANAR3, planar3_spec
+from planner.model.robot import RobotModel
+from planner.run import solve
+from tests.conftest import PLANAR3, planar3_spec
 
 URDF = ["--urdf", str(PLANAR3)]
 # A GA so small that a case which wrongly got past validation still ends fast.
@@ -191,7 +190,7 @@ def test_humanoid_by_name_lists_fixed_base_robots(capsys):
 
 
 def test_every_listed_fixed_base_robot_is_accepted():
-    from planner.robots import resolve_robot
+    from planner.model.registry import resolve_robot
 
     with pytest.raises(FloatingBaseError) as exc:
         resolve_robot("talos")
@@ -320,7 +319,7 @@ def test_topp_timing_is_rest_to_rest(capsys, flag):
 
 
 def test_topp_timing_on_a_path_toppra_cannot_time(capsys, monkeypatch):
-    import planner.bounds as bounds
+    import planner.baselines.bounds as bounds
 
     def refuse(*args, **kwargs):
         raise bounds.PathError(bounds._NO_TIMING)
@@ -660,7 +659,7 @@ def test_package_dir_finds_the_mesh(tmp_path, with_option):
     """--package-dir points package:// paths at a folder: the mesh is found (no warning)
     and embedded; without it the same URDF warns (checked in a real process, where the
     warning reaches the user)."""
-    from planner.robots import resolve_robot
+    from planner.model.registry import resolve_robot
 
     ur5 = Path(resolve_robot("ur5").urdf).parent.parent / "meshes" / "ur5" / "collision"
     stl = sorted(ur5.glob("*.stl"))[0]

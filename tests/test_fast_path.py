@@ -1,4 +1,4 @@
-"""Every simulation backend against the plain per-tick loop of :mod:`planner.oracle`.
+"""Every simulation backend against the plain per-tick loop of :mod:`planner.sim.oracle`.
 
 The oracle calls Pinocchio's frame Jacobian, frame placement and gravity at every tick,
 forms eq. 2 with ``pinocchio.log3`` and integrates with ``pinocchio.integrate``; each
@@ -11,15 +11,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import config
-from planner.constraints import ConstraintLayout
-from planner.controller import gravity_vanishes, rotation_error_batch
-from planner.oracle import plain_rollout
-from planner.problem import PlanningProblem
-from planner.robot import RobotModel
-from planner.simulator import EarlyStop, simulate, simulate_batch
-
-from .conftest import Q0_PAPER, planar3_spec, rotated_base_problem, ur5_problem
+from planner import build as config
+from planner.control.controller import gravity_vanishes, rotation_error_batch
+from planner.evaluation.constraints import ConstraintLayout
+from planner.evaluation.problem import PlanningProblem
+from planner.model.robot import RobotModel
+from planner.sim.oracle import plain_rollout
+from planner.sim.simulator import EarlyStop, simulate, simulate_batch
+from tests.conftest import Q0_PAPER, planar3_spec, rotated_base_problem, ur5_problem
 
 
 def assert_same_run(problem, rollout, duration, rtol=1e-10):
@@ -193,7 +192,7 @@ def test_evaluate_many_caches_and_record_reuses_the_best_rollout(
     assert evs[3].early_stop
     fresh = simulate(p.controller, p.reference(1.8), p.q0, p.settings, record=True,
                      backend=backend)
-    import planner.problem as problem_module
+    import planner.evaluation.problem as problem_module
 
     def fail(*args, **kwargs):
         raise AssertionError("the best feasible T_f was simulated again")

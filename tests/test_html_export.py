@@ -19,14 +19,13 @@ import pinocchio as pin
 import pytest
 import umsgpack
 
-from planner import config
-from planner.exceptions import ConfigError
-from planner.exporters import html as page
-from planner.robot import RobotModel
-from planner.robots import resolve_robot
-from planner.solve import solve
-
-from .conftest import PLANAR3, QUICK_SEARCH, planar3_spec
+from planner import build as config
+from planner.core.exceptions import ConfigError
+from planner.model.registry import resolve_robot
+from planner.model.robot import RobotModel
+from planner.output import html as page
+from planner.run import solve
+from tests.conftest import PLANAR3, QUICK_SEARCH, planar3_spec
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 needs_chromium = pytest.mark.skipif(
@@ -169,7 +168,7 @@ def test_missing_mesh_only_warns(tmp_path, caplog):
     urdf = tmp_path / "planar3_cam.urdf"
     urdf.write_text(text)
     robot = RobotModel.from_urdf(urdf)  # the planner itself never needs meshes
-    with caplog.at_level(logging.WARNING, logger="planner.exporters.html"):
+    with caplog.at_level(logging.WARNING, logger="planner.output.html"):
         html = page.render_page(robot, _synthetic_motion(robot))
     assert "package://nowhere/cam.stl" in caplog.text
     clips = _animation(scene_commands(html))["animations"]
@@ -178,7 +177,7 @@ def test_missing_mesh_only_warns(tmp_path, caplog):
 
 def test_a_kind_the_urdf_lacks_falls_back_with_a_warning(caplog):
     robot = RobotModel.from_urdf(PLANAR3)  # visual primitives only, no <collision>
-    with caplog.at_level(logging.WARNING, logger="planner.exporters.html"):
+    with caplog.at_level(logging.WARNING, logger="planner.output.html"):
         kind, geom = page.choose_geometry(robot, "collision")
     assert kind == "visual" and geom.ngeoms == 5
     assert "no collision elements" in caplog.text

@@ -5,11 +5,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import config
-from planner.exceptions import UnreachablePose
-from planner.ik import solve_ik, starting_points
-
-from .conftest import planar3_spec
+from planner import build as config
+from planner.core.exceptions import UnreachablePose
+from planner.model.ik import solve_ik, starting_points
+from tests.conftest import planar3_spec
 
 
 def plain_ik(robot, task, target, seeds, iterations=300, damping=1e-4, n_random=20, seed=0):

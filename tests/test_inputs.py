@@ -15,13 +15,12 @@ from pathlib import Path
 
 import pytest
 
-from planner import budget
-from planner.__main__ import main
-from planner.exceptions import EXIT_BAD_INPUT, EXIT_INTERRUPTED
-from planner.io import InputFileError, read_input_file
-from planner.robots import _root_name, registered_name
-
-from .conftest import PLANAR3, subprocess_env
+from planner.cli.plan import main
+from planner.core import budget
+from planner.core.exceptions import EXIT_BAD_INPUT, EXIT_INTERRUPTED
+from planner.core.io import InputFileError, read_input_file
+from planner.model.registry import _root_name, registered_name
+from tests.conftest import PLANAR3, subprocess_env
 
 TINY = ["--population", "2", "--generations", "1", "--elites", "0", "--quiet"]
 
@@ -132,8 +131,8 @@ def test_interrupt_while_loading_a_huge_urdf(tmp_path):
     path = _with_comment(tmp_path, 150)
     proc = subprocess.Popen(
         [sys.executable, "-c",
-         "import sys, planner.robot; print('imported', file=sys.stderr, flush=True); "
-         "from planner.__main__ import main; sys.exit(main(sys.argv[1:]))",
+         "import sys, planner.model.robot; print('imported', file=sys.stderr, flush=True); "
+         "from planner.cli.plan import main; sys.exit(main(sys.argv[1:]))",
          "--urdf", str(path), "--generations", "500"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=subprocess_env(),
         start_new_session=True,

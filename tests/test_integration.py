@@ -10,10 +10,9 @@ import numpy as np
 import pytest
 
 import planner
-from planner.constraints import QUANTITIES
-from planner.result import margin_decimals
-
-from .conftest import PLANAR3
+from planner.evaluation.constraints import QUANTITIES
+from planner.output.result import margin_decimals
+from tests.conftest import PLANAR3
 
 QUICK = {"population": 8, "generations": 4, "elites": 2, "t_min": 1.0, "t_max": 3.0}
 

@@ -13,25 +13,30 @@ import numpy as np
 import pytest
 
 from planner import _kernel, config
-from planner.backends import (
+from planner.control.controller import Gains
+from planner.core.exceptions import ConfigError
+from planner.evaluation.problem import PlanningProblem
+from planner.run import solve
+from planner.sim.backends import (
     CompiledBackend,
     PythonBackend,
     available_backends,
     resolve_backend,
 )
-from planner.controller import Gains
-from planner.exceptions import ConfigError
-from planner.problem import PlanningProblem
-from planner.simulator import (
+from planner.sim.simulator import (
     INTEGRATORS,
     EarlyStop,
     SimulationSettings,
     simulate,
     simulate_batch,
 )
-from planner.solve import solve
-
-from .conftest import REQUIRE_KERNEL, needs_kernel, planar3_spec, rotated_base_problem, ur5_problem
+from tests.conftest import (
+    REQUIRE_KERNEL,
+    needs_kernel,
+    planar3_spec,
+    rotated_base_problem,
+    ur5_problem,
+)
 
 
 def test_kernel_is_built_when_required():
@@ -228,7 +233,7 @@ def test_compiled_without_the_kernel_is_a_one_line_error(planar3_problem, monkey
 @pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
 def test_both_forward_dynamics_give_the_same_run(which, request):
     """ABA and CRBA + RNEA + Cholesky: the same accelerations to rounding over a run."""
-    from planner.simulator import motion_ticks
+    from planner.sim.simulator import motion_ticks
 
     p = request.getfixturevalue(which)
     s = p.settings

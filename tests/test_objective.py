@@ -1,4 +1,4 @@
-"""The objective (planner.optimizer, --objective): the arrival time or the reference's
+"""The objective (planner.search.ga, --objective): the arrival time or the reference's
 duration T_f, with T_f the searched variable in both; the settle time is only a horizon."""
 
 from __future__ import annotations
@@ -9,12 +9,11 @@ import numpy as np
 import pytest
 
 import planner
-from planner import config
-from planner.exceptions import ConfigError, NoFeasiblePlan
-from planner.optimizer import GASettings, search
-from planner.solve import solve
-
-from .conftest import QUICK_SEARCH, planar3_spec
+from planner import build as config
+from planner.core.exceptions import ConfigError, NoFeasiblePlan
+from planner.run import solve
+from planner.search.ga import GASettings, search
+from tests.conftest import QUICK_SEARCH, planar3_spec
 
 
 def _lagging_arm(durations):

@@ -1,12 +1,12 @@
-"""The criteria of planner.objectives on hand-computed series and on simulated motions."""
+"""The criteria of planner.evaluation.objectives on hand-computed series and on simulated motions."""
 
 import numpy as np
 import pytest
 
-from planner import objectives as crit
-from planner import tracking
 from planner.api import build_plan
-from planner.exceptions import ConfigError
+from planner.core.exceptions import ConfigError
+from planner.evaluation import objectives as crit
+from planner.evaluation import tracking
 
 
 def test_energy_is_the_integral_of_the_held_squared_torque():

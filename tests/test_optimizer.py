@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from planner.exceptions import ConfigError
-from planner.optimizer import GASettings, search
+from planner.core.exceptions import ConfigError
+from planner.search.ga import GASettings, search
 
 
 def _threshold(t_star):
@@ -77,7 +77,7 @@ def test_duplicate_test_matches_pymoos():
     from pymoo.core.duplicate import DefaultDuplicateElimination
     from pymoo.core.population import Population
 
-    from planner.optimizer import NumpyDuplicateElimination
+    from planner.search.ga import NumpyDuplicateElimination
 
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.uniform(0.2, 5.0, 30), [1.0, 1.0, np.nextafter(1.0, 2.0), 0.2,
@@ -95,7 +95,7 @@ def test_pymoo_gets_moocore_only_when_it_calls_it():
     """Neither the GA's import nor a whole plan loads moocore (about 40 ms of imports);
     pymoo's hypervolume still works, loading the real module at its first call, and a
     later ``import moocore`` gets the real module."""
-    from .conftest import python_output
+    from tests.conftest import python_output
 
     code = (
         "import sys\n"

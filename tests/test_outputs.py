@@ -14,11 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from planner import io
-from planner.__main__ import main
-from planner.exceptions import EXIT_BAD_INPUT, ConfigError
-
-from .conftest import PLANAR3, plan_refuses, subprocess_env
+from planner.cli.plan import main
+from planner.core import io
+from planner.core.exceptions import EXIT_BAD_INPUT, ConfigError
+from tests.conftest import PLANAR3, plan_refuses, subprocess_env
 
 QUICK = ["--population", "4", "--generations", "2", "--elites", "1", "--t-min", "1",
          "--t-max", "3", "--quiet"]
@@ -107,7 +106,7 @@ def test_atomic_write_never_replaces_a_special_file(specials):
 
 
 def test_compare_refuses_a_special_file_in_its_folder(capsys, tmp_path):
-    from planner.suite import main as compare_main
+    from planner.cli.compare import main as compare_main
 
     os.mkfifo(tmp_path / "compare.csv")
     code = compare_main(["--robots", "planar3", "--orders", "5", "--out", str(tmp_path)])
@@ -231,7 +230,7 @@ def test_temporary_file_of_a_killed_run_is_removed_by_the_next(tmp_path):
     out = tmp_path / "out.json"
     out.write_text(GOOD)
     code = (
-        "import os, signal, sys; from planner.io import atomic_path\n"
+        "import os, signal, sys; from planner.core.io import atomic_path\n"
         "with atomic_path(sys.argv[1]) as tmp:\n"
         "    tmp.write_text('half a res')\n"
         "    os.kill(os.getpid(), signal.SIGKILL)\n"

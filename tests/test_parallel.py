@@ -7,11 +7,10 @@ import numpy as np
 import pytest
 
 from planner import config, parallel
-from planner.__main__ import main
-from planner.exceptions import ConfigError
-from planner.solve import solve
-
-from .conftest import PLANAR3, QUICK_SEARCH, planar3_spec
+from planner.cli.plan import main
+from planner.core.exceptions import ConfigError
+from planner.run import solve
+from tests.conftest import PLANAR3, QUICK_SEARCH, planar3_spec
 
 
 def test_partition_balances_cost_deterministically():
@@ -59,7 +58,7 @@ def test_process_evaluator_matches_in_process_evaluation():
 
 def test_dask_local_cluster_gives_the_local_rows():
     distributed = pytest.importorskip("distributed")
-    from planner import suite as compare
+    from planner.cli import compare
 
     overrides = {"search.population": 4, "search.generations": 2, "search.elites": 1,
                  "search.seed": 3}
@@ -91,7 +90,7 @@ def test_unreachable_scheduler_is_a_clear_error(monkeypatch):
 def test_compare_scheduler_option_reaches_the_cluster(tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
     monkeypatch.setattr(parallel, "CONNECT_TIMEOUT", "1s")
-    from planner import suite as compare
+    from planner.cli import compare
 
     with distributed.LocalCluster(
         n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1", protocol="tcp://",

@@ -1,4 +1,4 @@
-"""Pareto fronts and bounded minima of closed-loop motions (planner.pareto)."""
+"""Pareto fronts and bounded minima of closed-loop motions (planner.search.pareto)."""
 
 import json
 
@@ -6,13 +6,12 @@ import numpy as np
 import pytest
 
 from planner import config, pareto
-from planner.__main__ import main
-from planner.exceptions import ConfigError
-from planner.exporters.front import csv_text as front_csv
-from planner.solve import solve
-from planner.timing import shape_bounds
-
-from .conftest import planar3_spec
+from planner.cli.plan import main
+from planner.core.exceptions import ConfigError
+from planner.output.front import csv_text as front_csv
+from planner.reference.timing import shape_bounds
+from planner.run import solve
+from tests.conftest import planar3_spec
 
 SMALL = {"search.population": 10, "search.generations": 4, "search.t_min": 1.0,
          "search.t_max": 4.0, "search.seed": 5}

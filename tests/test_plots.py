@@ -10,12 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import config
-from planner.__main__ import main
-from planner.exporters import plots
-from planner.solve import solve
-
-from .conftest import PLANAR3, QUICK_SEARCH, planar3_spec
+from planner import build as config
+from planner.cli.plan import main
+from planner.output import plots
+from planner.run import solve
+from tests.conftest import PLANAR3, QUICK_SEARCH, planar3_spec
 
 ROWS = {
     "joint-angles": 3,

@@ -8,9 +8,9 @@ import os
 
 import pytest
 
-from planner import progress as pg
-from planner.optimizer import GenerationRecord
-from planner.progress import GAProgress, ga_progress, render
+from planner.cli import progress as pg
+from planner.cli.progress import GAProgress, ga_progress, render
+from planner.search.ga import GenerationRecord
 
 
 class _Terminal(io.StringIO):

@@ -1,4 +1,4 @@
-"""Property-based tests (hypothesis) of the limit checker, planner.constraints.evaluate.
+"""Property-based tests (hypothesis) of the limit checker, planner.evaluation.constraints.evaluate.
 
 Random limits and random sampled motions are checked against a direct, sample-by-sample
 restatement of eq. 6 (every joint inside its position, velocity and effort limit at every
@@ -16,15 +16,15 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from planner.constraints import (
+from planner.evaluation.constraints import (
     ARRIVAL,
     DIVERGED,
     ArrivalTolerance,
     evaluate,
     n_constraints,
 )
-from planner.robot import JointLimits
-from planner.simulator import Rollout
+from planner.model.robot import JointLimits
+from planner.sim.simulator import Rollout
 
 DT = 0.01
 TOL = ArrivalTolerance(position=5e-3, orientation=1e-2, velocity=5e-2)

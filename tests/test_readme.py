@@ -26,7 +26,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import ROOT
+from tests.conftest import ROOT
 
 MARKER = re.compile(r"<!-- readme: (run|slow|python|output|skip)\b.*?-->")
 NUMBER = re.compile(r"-?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
@@ -75,7 +75,7 @@ def _run(kind: str, body: list[str], cwd: Path) -> str:
         for line in body:
             argv = shlex.split(line)
             if argv[0] in ("plan", "plan-compare"):
-                module = "planner" if argv[0] == "plan" else "planner.suite"
+                module = "planner" if argv[0] == "plan" else "planner.cli.compare"
                 argv = [sys.executable, "-m", module, *argv[1:]]
             cmds.append(argv)
     printed = []

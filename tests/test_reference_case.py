@@ -22,9 +22,8 @@ import numpy as np
 import pytest
 
 from planner import bounds, config
-from planner.__main__ import main
-
-from .conftest import PLANAR3, ROOT, planar3_spec
+from planner.cli.plan import main
+from tests.conftest import PLANAR3, ROOT, planar3_spec
 
 CONFIG = ROOT / "configs" / "planar3-paper.toml"
 PAPER_T = {3: 1.290893, 5: 1.610158}

@@ -14,10 +14,9 @@ import sys
 
 import pytest
 
-from planner import config
-from planner.solve import solve
-
-from .conftest import PLANAR3, planar3_spec
+from planner import build as config
+from planner.run import solve
+from tests.conftest import PLANAR3, planar3_spec
 
 SMALL = {"search.population": 6, "search.generations": 3, "search.elites": 2,
          "search.t_min": 1.0, "search.t_max": 3.0}

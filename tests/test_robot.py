@@ -4,12 +4,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.exceptions import ConfigError, MissingLimit, UnknownName, URDFError
-from planner.robot import RobotModel
-from planner.robots import resolve_robot
-from planner.task_space import COMPONENTS, infer_components
-
-from .conftest import PLANAR3
+from planner.core.exceptions import ConfigError, MissingLimit, UnknownName, URDFError
+from planner.model.registry import resolve_robot
+from planner.model.robot import RobotModel
+from planner.model.task_space import COMPONENTS, infer_components
+from tests.conftest import PLANAR3
 
 
 def test_planar3_limits_follow_table2(planar3):

@@ -11,16 +11,16 @@ import pinocchio as pin
 import pytest
 
 from planner import build_plan, config
-from planner.exceptions import FloatingBaseError, UnknownName
-from planner.gains import damping_mode
-from planner.robots import (
+from planner.cli.compare import SUITE
+from planner.control.gains import damping_mode
+from planner.core.exceptions import FloatingBaseError, UnknownName
+from planner.model.registry import (
     available_robots,
     fixed_base_robots,
     resolve_robot,
     robot_layer,
     robots_with_default_task,
 )
-from planner.suite import SUITE
 
 PLANNED = [n for n in SUITE if config.task_file(n) is not None]
 SPATIAL = [n for n in PLANNED if n != "planar3"]

@@ -21,9 +21,8 @@ from pathlib import Path
 
 import pytest
 
-from planner.exceptions import EXIT_INTERRUPTED, EXIT_TERMINATED
-
-from .conftest import PLANAR3, group_gone, subprocess_env
+from planner.core.exceptions import EXIT_INTERRUPTED, EXIT_TERMINATED
+from tests.conftest import PLANAR3, group_gone, subprocess_env
 
 GOOD = '{"earlier": "result"}\n'
 TRIALS = 20

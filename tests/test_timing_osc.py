@@ -1,4 +1,4 @@
-"""Timing laws along the straight path (planner.timing) and the osc controller.
+"""Timing laws along the straight path (planner.reference.timing) and the osc controller.
 
 The topp law is checked against its definition (rest to rest, monotone, continuous
 acceleration, jerk bound, derivatives that are the derivatives); osc against the
@@ -10,17 +10,16 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import config
-from planner.controller import Gains
-from planner.exceptions import ConfigError, render
-from planner.gains import osc_gains
-from planner.optimizer import GASettings
-from planner.problem import PlanningProblem
-from planner.simulator import simulate
-from planner.solve import solve
-from planner.timing import SmoothedTopp, ToppProfile
-
-from .conftest import needs_kernel, planar3_spec, rotated_base_problem
+from planner import build as config
+from planner.control.controller import Gains
+from planner.control.gains import osc_gains
+from planner.core.exceptions import ConfigError, render
+from planner.evaluation.problem import PlanningProblem
+from planner.reference.timing import SmoothedTopp, ToppProfile
+from planner.run import solve
+from planner.search.ga import GASettings
+from planner.sim.simulator import simulate
+from tests.conftest import needs_kernel, planar3_spec, rotated_base_problem
 
 
 def trapezoid_profile() -> ToppProfile:
@@ -165,8 +164,8 @@ def test_ga_settings_interval_still_checked():
 
 def test_osc_redundant_arm_follows_the_minimum_norm_joint_path(urdf_factory):
     """4 DOF, 3 task rows: the self-motion is damped towards q_dot = J^+ z_dot, the path
-    that planner.bounds.joint_path (minimum-norm Gauss-Newton steps) computes."""
-    from planner.bounds import joint_path
+    that planner.baselines.bounds.joint_path (minimum-norm Gauss-Newton steps) computes."""
+    from planner.baselines.bounds import joint_path
 
     p = rotated_base_problem(urdf_factory, "0 0.6 0.8", substeps=1)
     goal = pin.SE3(p.goal.rotation, p.start.translation + np.array([0.03, -0.03, 0.03]))

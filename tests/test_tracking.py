@@ -1,4 +1,4 @@
-"""Arrival time and overshoot (planner.tracking) on series checked by hand."""
+"""Arrival time and overshoot (planner.evaluation.tracking) on series checked by hand."""
 
 from __future__ import annotations
 
@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 import planner
-from planner import config
-from planner.simulator import Rollout
-from planner.tracking import (
+from planner import build as config
+from planner.evaluation.tracking import (
     arrival_index,
     arrival_time,
     component_overshoot,
@@ -18,8 +17,8 @@ from planner.tracking import (
     path_overshoot,
     track,
 )
-
-from .conftest import planar3_spec
+from planner.sim.simulator import Rollout
+from tests.conftest import planar3_spec
 
 TOL = (0.005, 0.01, 0.05)
 

@@ -3,8 +3,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from planner.exceptions import ConfigError
-from planner.trajectory import PolynomialTrajectory
+from planner.core.exceptions import ConfigError
+from planner.reference.polynomial import PolynomialTrajectory
 
 finite = st.floats(-10, 10, allow_nan=False)
 vec3 = st.lists(finite, min_size=3, max_size=3)
@@ -123,8 +123,8 @@ def test_pose_reference_starts_and_ends_at_the_given_poses(order, p0, w0, pf, dw
     orientation included, at rest, for any goal less than a half turn from the start."""
     import pinocchio as pin
 
-    from planner.reference import PoseReference
-    from planner.task_space import COMPONENTS, TaskSpace
+    from planner.model.task_space import COMPONENTS, TaskSpace
+    from planner.reference.pose import PoseReference
 
     assume(np.linalg.norm(dw) < np.pi - 1e-3)
     R0 = pin.exp3(np.array(w0))

@@ -11,11 +11,10 @@ import pinocchio as pin
 import pytest
 
 import planner
-from planner.__main__ import main as plan_main
-from planner.exceptions import ConfigError
-from planner.exporters import trajectory as tx
-
-from .conftest import PLANAR3
+from planner.cli.plan import main as plan_main
+from planner.core.exceptions import ConfigError
+from planner.output import trajectory as tx
+from tests.conftest import PLANAR3
 
 QUICK = {"population": 8, "generations": 4, "elites": 2, "t_min": 1.0, "t_max": 3.0}
 POINT_FIELDS = {"positions", "velocities", "accelerations", "effort", "time_from_start"}
@@ -138,7 +137,7 @@ def test_a_failed_write_leaves_the_earlier_file(result, tmp_path, monkeypatch):
     def full(fd):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("planner.io.os.fsync", full)
+    monkeypatch.setattr("planner.core.io.os.fsync", full)
     with pytest.raises(ConfigError, match="left unchanged"):
         result.write_trajectory(path)
     assert path.read_text() == "earlier\n"

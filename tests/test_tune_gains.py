@@ -1,4 +1,4 @@
-"""planner.gains and scripts/tune_gains.py: the default tasks' gains are what the rule gives.
+"""planner.control.gains and scripts/tune_gains.py: the default tasks' gains are what the rule gives.
 
 The check recomputes Kp = Lambda w^2, Kd = 2 zeta Lambda w (w lowered until the 1 kHz
 damping budget holds) from the robot model and compares every value with the task
@@ -20,8 +20,7 @@ import pinocchio as pin
 import pytest
 
 from planner import build_plan, config
-from planner.exceptions import ConfigError
-from planner.gains import (
+from planner.control.gains import (
     DEFAULT_RULE,
     GainRule,
     auto_gains,
@@ -30,8 +29,8 @@ from planner.gains import (
     mass_matrix,
     task_inertia,
 )
-
-from .conftest import ROOT
+from planner.core.exceptions import ConfigError
+from tests.conftest import ROOT
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -147,7 +146,7 @@ def test_an_edited_gain_is_reported(tmp_path):
 
 
 def test_bad_inputs_raise_config_errors(planar3):
-    from planner.task_space import TaskSpace
+    from planner.model.task_space import TaskSpace
 
     task = TaskSpace.create(["x", "y", "rz"], np.eye(3))
     with pytest.raises(ConfigError, match="budget"):

@@ -10,12 +10,11 @@ import sys
 import pytest
 
 import planner
-from planner import config
-from planner.__main__ import get_argument_parser, main
-from planner.exceptions import EXIT_BAD_INPUT, ConfigError
-from planner.options import BY_NAME, EXPECTED, KIND_OF_KEY, OPTIONS, RANGES
-
-from .conftest import PLANAR3, subprocess_env
+from planner import build as config
+from planner.cli.plan import get_argument_parser, main
+from planner.core.exceptions import EXIT_BAD_INPUT, ConfigError
+from planner.spec.options import BY_NAME, EXPECTED, KIND_OF_KEY, OPTIONS, RANGES
+from tests.conftest import PLANAR3, subprocess_env
 
 TINY = ["--population", "2", "--generations", "1", "--elites", "0", "--quiet"]
 
@@ -145,7 +144,7 @@ def test_out_of_range_is_refused(capsys, name):
 
 
 def test_seed_range_of_plan_compare(capsys, tmp_path):
-    from planner.suite import main as compare_main
+    from planner.cli.compare import main as compare_main
 
     for seed in ("-1", str(2**32)):
         code = compare_main(["--robots", "planar3", "--seed", seed, "--out", str(tmp_path)])
@@ -189,7 +188,7 @@ def test_continuous_joints_without_a_start_are_quiet(tmp_path):
     """neutral_dofs took the middle of (-inf, inf): a RuntimeWarning on every load."""
     import warnings
 
-    from planner.robot import RobotModel
+    from planner.model.robot import RobotModel
 
     text = PLANAR3.read_text().replace('type="revolute"', 'type="continuous"')
     path = tmp_path / "wheel.urdf"

@@ -1,0 +1,431 @@
+"""Perfect-tracking bounds on the motion time of the planned end-effector path.
+
+Both bounds ignore the controller: they assume the joints follow the reference exactly
+and take the torque from inverse dynamics (Pinocchio RNEA). They answer two questions
+about the same geometric path, the straight line in task coordinates from the start
+pose to the goal pose that every rest-to-rest polynomial reference of
+:class:`planner.evaluation.problem.PlanningProblem` follows:
+
+- :func:`open_loop_bound` -- the smallest T_f for which the *polynomial* timing
+  z(t) = z0 + (zf - z0) sigma(t / T_f) of the problem's order (cubic or quintic) keeps
+  the inverse-dynamics torques, the joint velocities and the joint positions within
+  the limits. This is what earlier work did, without a controller in the loop.
+- :func:`toppra_bound` -- the time-optimal duration of the same path under the joint
+  torque and velocity limits (TOPP-RA, the ``toppra`` package): no timing of this
+  path can be faster with perfect tracking.
+
+Joint path. The task path z(s) = z0 + s (zf - z0), s in [0, 1], is solved for the
+joints on a uniform grid of s by a local Newton (Gauss-Newton, minimum-norm for
+redundant arms) step from the previous grid point, starting at q0, so the joint path
+is the continuous branch through q0 (the one a tracking controller follows from rest).
+A cubic spline through the grid points (:class:`toppra.SplineInterpolator`) supplies
+q(s), q'(s), q''(s).
+
+Search of the open-loop T_f. With s = sigma(t / T), q_dot = q' sigma' / T and
+q_ddot = (q'' sigma'^2 + q' sigma'') / T^2, and RNEA is linear in q_ddot and
+quadratic in q_dot, so at every sample
+
+    tau(T) = A / T^2 + G(q),   A = RNEA(q, q' sigma', q'' sigma'^2 + q' sigma'') - G(q).
+
+With u = 1 / T^2 each torque bound |A u + G| <= tau_max is an interval of u that
+contains u = 0 whenever the static torque |G| is within the limit, the velocity
+bound is |q' sigma'| <= T q_dot_max, and the position bound does not depend on T.
+Feasibility is therefore exactly monotone in T (infeasible below one T*, feasible
+above it), and T* follows in closed form from the smallest admissible u and the
+largest velocity ratio; :func:`open_loop_check` re-checks any T directly.
+
+TOPP-RA grid. The duration converges from above as the grid of s is refined (on the
+planar3 case 0.976 s with 201 points, 0.958 s with 2001, the default of
+:func:`toppra_bound`, 0.9556 s with 8001); :func:`converged_toppra_bound` doubles the
+grid until the bound changes by less than 0.1 % (what ``plan-compare`` reports); the re-sampled
+profile keeps the torque limits to about 1e-5 relative.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from planner.core.exceptions import ConfigError, InputError
+from planner.core.toppra_import import ta, tc, toppra
+from planner.evaluation.problem import PlanningProblem
+from planner.model.robot import RobotModel
+from planner.reference.polynomial import PolynomialTrajectory
+from planner.reference.pose import line_ends
+
+PATH_POINTS = 1001
+TIME_SAMPLES = 4001
+TOPPRA_GRID = 2001
+
+
+class PathError(InputError):
+    """The task path cannot be followed by a continuous joint path."""
+
+
+@dataclass(frozen=True)
+class JointPath:
+    """Joint values along the straight task-space path, s in [0, 1].
+
+    Attributes:
+        s: path parameter of the IK grid points, (N,).
+        q: joint values per DOF at those points in [rad] or [m], (N, nv).
+        spline: cubic spline through them; ``spline(s, k)`` is the k-th derivative.
+        residual: largest task error of the IK grid points ([m] and [rad] mixed).
+    """
+
+    s: np.ndarray
+    q: np.ndarray
+    spline: toppra.SplineInterpolator
+    residual: float
+
+    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """q(s), q'(s) or q''(s) for ``order`` 0, 1, 2."""
+        return self.spline(s, order)
+
+
+@dataclass(frozen=True)
+class Peaks:
+    """Worst values of a perfect-tracking joint trajectory against the limits.
+
+    Attributes:
+        q_min: lowest joint values per DOF.
+        q_max: highest joint values per DOF.
+        velocity: largest |q_dot| per DOF.
+        effort: largest |tau| per DOF.
+        velocity_ratio: largest |q_dot| / q_dot_max over all DOF.
+        effort_ratio: largest |tau| / tau_max over all DOF.
+        within_position: every joint stays inside its position limits.
+    """
+
+    q_min: np.ndarray
+    q_max: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+    velocity_ratio: float
+    effort_ratio: float
+    within_position: bool
+
+    def feasible(self, tolerance: float = 0.0) -> bool:
+        """Every limit holds, with ``tolerance`` as a relative slack on velocity and effort."""
+        return (
+            self.within_position
+            and self.velocity_ratio <= 1.0 + tolerance
+            and self.effort_ratio <= 1.0 + tolerance
+        )
+
+    def active(self, names: tuple[str, ...], limits) -> str:
+        """The tightest limit, as "joint quantity"."""
+        v = self.velocity / limits.velocity
+        e = self.effort / limits.effort
+        if e.max() >= v.max():
+            return f"{names[int(np.argmax(e))]} effort"
+        return f"{names[int(np.argmax(v))]} velocity"
+
+
+@dataclass(frozen=True)
+class TimedProfile:
+    """A perfect-tracking joint trajectory sampled in time.
+
+    Attributes:
+        duration: motion time in [s].
+        t: sample times in [s], (K,).
+        q, v, a: joint positions, velocities, accelerations per DOF, (K, nv).
+        tau: inverse-dynamics torques (RNEA), (K, nv).
+        peaks: their worst values against the limits.
+    """
+
+    duration: float
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    tau: np.ndarray
+    peaks: Peaks
+
+
+# ------------------------------------------------------------------ joint path
+
+
+def _check_rest_to_rest(problem: PlanningProblem) -> None:
+    for name in ("v0", "vf", "a0", "af"):
+        value = getattr(problem, name)
+        if value is not None and np.any(np.asarray(value, dtype=float) != 0.0):
+            raise ConfigError(
+                f"the perfect-tracking bounds need a rest-to-rest reference, but {name} is "
+                f"{list(np.asarray(value, dtype=float))}; drop --{name.replace('_', '-')}"
+            )
+
+
+def joint_path(
+    problem: PlanningProblem,
+    n_points: int = PATH_POINTS,
+    tolerance: float = 1e-10,
+    iterations: int = 50,
+) -> JointPath:
+    """IK of the straight task-space path, continuous from the start configuration.
+
+    Args:
+        problem: the planning problem (start, goal, task components).
+        n_points: IK grid points over s in [0, 1].
+        tolerance: task error at which a Newton solve stops ([m] / [rad]).
+        iterations: Newton iterations per grid point.
+
+    Raises:
+        ConfigError: the reference has non-zero boundary rates (its path is not a line).
+        PathError: Newton does not converge at some point (singular or unreachable path).
+    """
+    _check_rest_to_rest(problem)
+    robot, task = problem.robot, problem.task
+    z0, zf = line_ends(task, problem.start, problem.goal)
+    s_grid = np.linspace(0.0, 1.0, n_points)
+    x = robot.dofs_from_q(problem.q0[None, :])[0]
+    qs = np.empty((n_points, robot.nv))
+    worst = 0.0
+    for k, s in enumerate(s_grid):
+        z = z0 + s * (zf - z0)
+        target = pin.SE3(task.rotation_from_chart(z[3:]), z[:3])
+        for _ in range(iterations):
+            q = robot.q_from_dofs(x)
+            J = np.reshape(robot.frame_jacobian(q), (6, robot.nv))[task.indices]
+            pose = robot.base_placement.actInv(robot.data.oMf[robot.frame_id])
+            e = task.error(pose, target)
+            if np.linalg.norm(e) < tolerance:
+                break
+            x = x + np.linalg.lstsq(J, e, rcond=None)[0]
+        else:
+            raise PathError(
+                f"IK of the straight end-effector path did not converge at s = {s:.4f} "
+                f"(error {np.linalg.norm(e):.2e}); the path passes a singularity or leaves "
+                "the workspace"
+            )
+        worst = max(worst, float(np.linalg.norm(e)))
+        qs[k] = x
+    return JointPath(s_grid, qs, toppra.SplineInterpolator(s_grid, qs), worst)
+
+
+def _peaks(robot: RobotModel, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> Peaks:
+    lim = robot.limits
+    q_min, q_max = q.min(axis=0), q.max(axis=0)
+    inside = bool(np.all(q_min >= lim.lower - 1e-12) and np.all(q_max <= lim.upper + 1e-12))
+    vel = np.abs(v).max(axis=0)
+    eff = np.abs(tau).max(axis=0)
+    return Peaks(
+        q_min,
+        q_max,
+        vel,
+        eff,
+        float(np.max(vel / lim.velocity)),
+        float(np.max(eff / lim.effort)),
+        inside,
+    )
+
+
+def _rnea(robot: RobotModel, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    model, data = robot.model, robot.data
+    rows = zip(q, v, a, strict=True)
+    return np.array([pin.rnea(model, data, robot.q_from_dofs(qk), vk, ak) for qk, vk, ak in rows])
+
+
+# ------------------------------------------------------------------ open loop
+
+
+def _unit_timing(order: int) -> PolynomialTrajectory:
+    """sigma(tau) on [0, 1]: the problem's polynomial from 0 to 1 at rest."""
+    return PolynomialTrajectory.from_boundary(order, 1.0, [0.0], [1.0])
+
+
+def open_loop_profile(
+    problem: PlanningProblem,
+    duration: float,
+    path: JointPath | None = None,
+    n_samples: int = TIME_SAMPLES,
+) -> TimedProfile:
+    """The polynomial reference of ``duration`` [s], perfectly tracked, with RNEA torques.
+
+    The samples are uniform in the normalised time t / T_f, so the same path points
+    are checked for every duration.
+    """
+    path = path or joint_path(problem)
+    sigma = _unit_timing(problem.order)
+    r = np.linspace(0.0, 1.0, n_samples)
+    s = sigma.evaluate(r)[:, 0]
+    sd = sigma.evaluate(r, 1)[:, 0] / duration
+    sdd = sigma.evaluate(r, 2)[:, 0] / duration**2
+    q = path(s)
+    dq, ddq = path(s, 1), path(s, 2)
+    v = dq * sd[:, None]
+    a = ddq * sd[:, None] ** 2 + dq * sdd[:, None]
+    tau = _rnea(problem.robot, q, v, a)
+    return TimedProfile(duration, r * duration, q, v, a, tau, _peaks(problem.robot, q, v, tau))
+
+
+def open_loop_check(
+    problem: PlanningProblem, duration: float, path: JointPath | None = None
+) -> bool:
+    """True if the perfectly tracked polynomial of ``duration`` [s] keeps every limit."""
+    return open_loop_profile(problem, duration, path).peaks.feasible()
+
+
+def open_loop_bound(
+    problem: PlanningProblem,
+    path: JointPath | None = None,
+    n_samples: int = TIME_SAMPLES,
+) -> float:
+    """Smallest polynomial T_f in [s] whose perfect-tracking inverse dynamics, joint
+    velocities and joint positions stay within the limits (closed form, see the module
+    docstring); ``inf`` if the path leaves the position limits or the static torque
+    alone exceeds a limit."""
+    path = path or joint_path(problem)
+    robot = problem.robot
+    lim = robot.limits
+    unit = open_loop_profile(problem, 1.0, path, n_samples)
+    if not unit.peaks.within_position:
+        return math.inf
+    zeros = np.zeros_like(unit.v)
+    G = _rnea(robot, unit.q, zeros, zeros)
+    A = unit.tau - G
+    L = lim.effort[None, :]
+    if np.any(np.abs(G) > L):
+        return math.inf
+    with np.errstate(divide="ignore"):
+        u_max = np.where(np.abs(A) > 0, (L - np.sign(A) * G) / np.abs(A), np.inf)
+    u = float(np.min(u_max))
+    t_torque = 0.0 if math.isinf(u) else 1.0 / math.sqrt(u)
+    t_velocity = unit.peaks.velocity_ratio
+    return max(t_torque, t_velocity)
+
+
+# ------------------------------------------------------------------ TOPP-RA
+
+
+def _toppra(problem: PlanningProblem, path: JointPath, n_grid: int) -> ta.TOPPRA:
+    """The TOPP-RA instance of the path: joint velocity and RNEA torque limits, the
+    interpolation discretisation on ``n_grid`` uniform points of s."""
+    robot = problem.robot
+    lim = robot.limits
+    model, data = robot.model, robot.data
+
+    def inverse_dynamics(q, v, a):
+        return pin.rnea(model, data, robot.q_from_dofs(q), v, a)
+
+    velocity = tc.JointVelocityConstraint(np.column_stack([-lim.velocity, lim.velocity]))
+    torque = tc.JointTorqueConstraint(
+        inverse_dynamics,
+        np.column_stack([-lim.effort, lim.effort]),
+        np.zeros(robot.nv),
+        discretization_scheme=tc.DiscretizationType.Interpolation,
+    )
+    grid = np.linspace(0.0, 1.0, n_grid)
+    return ta.TOPPRA(
+        [velocity, torque],
+        path.spline,
+        gridpoints=grid,
+        solver_wrapper="seidel",
+        parametrizer="ParametrizeConstAccel",
+    )
+
+
+_NO_TIMING = (
+    "TOPP-RA found no admissible timing of the path under the torque and velocity limits"
+)
+
+
+def toppra_speeds(
+    problem: PlanningProblem, path: JointPath | None = None, n_grid: int = TOPPRA_GRID
+) -> tuple[np.ndarray, np.ndarray]:
+    """The time-optimal path speed s_dot [1/s] at ``n_grid`` uniform points of s
+    (rest to rest), as (grid, s_dot).
+
+    Raises:
+        PathError: no admissible timing, or the joint path leaves the position limits.
+    """
+    path = path or joint_path(problem)
+    lim = problem.robot.limits
+    if np.any(path.q < lim.lower) or np.any(path.q > lim.upper):
+        raise PathError("the joint path of the straight end-effector path leaves the "
+                        "position limits")
+    algo = _toppra(problem, path, n_grid)
+    _, sd, _ = algo.compute_parameterization(0.0, 0.0)
+    if sd is None or not np.all(np.isfinite(sd)):
+        raise PathError(_NO_TIMING)
+    return np.linspace(0.0, 1.0, n_grid), np.asarray(sd, dtype=float)
+
+
+def toppra_profile(
+    problem: PlanningProblem,
+    path: JointPath | None = None,
+    n_grid: int = TOPPRA_GRID,
+    dt: float = 1e-4,
+) -> TimedProfile:
+    """Time-optimal rest-to-rest timing of the path under joint torque and velocity limits.
+
+    TOPP-RA with the interpolation discretisation on ``n_grid`` uniform points of s, the
+    torque constraint built from RNEA, and a constant path acceleration between grid
+    points. The returned profile is re-sampled every ``dt`` [s] and its torques are
+    recomputed with RNEA, so its peaks show how well the discretised limits hold.
+
+    Raises:
+        PathError: TOPP-RA found no admissible parameterisation (for example the static
+            torque already exceeds a limit).
+    """
+    path = path or joint_path(problem)
+    robot = problem.robot
+    traj = _toppra(problem, path, n_grid).compute_trajectory(0.0, 0.0)
+    if traj is None:
+        raise PathError(_NO_TIMING)
+    duration = float(traj.duration)
+    t = np.linspace(0.0, duration, max(int(math.ceil(duration / dt)), 2) + 1)
+    q, v, a = traj(t), traj(t, 1), traj(t, 2)
+    tau = _rnea(robot, q, v, a)
+    return TimedProfile(duration, t, q, v, a, tau, _peaks(robot, q, v, tau))
+
+
+def toppra_bound(
+    problem: PlanningProblem,
+    path: JointPath | None = None,
+    n_grid: int = TOPPRA_GRID,
+) -> float:
+    """Time-optimal duration in [s] of the problem's straight task-space path under the
+    joint torque and velocity limits with perfect tracking (TOPP-RA); ``inf`` if the
+    joint path leaves the position limits or no timing meets the torque limits (the
+    static torque alone exceeds one)."""
+    path = path or joint_path(problem)
+    lim = problem.robot.limits
+    if np.any(path.q < lim.lower) or np.any(path.q > lim.upper):
+        return math.inf
+    try:
+        return toppra_profile(problem, path, n_grid).duration
+    except PathError:
+        return math.inf
+
+
+BOUND_TOLERANCE = 1e-3  # relative change of the bound on doubling the grid
+MAX_GRID = 16001
+
+
+def converged_toppra_bound(
+    problem: PlanningProblem,
+    path: JointPath | None = None,
+    tolerance: float = BOUND_TOLERANCE,
+    n_grid: int = 1001,
+    max_grid: int = MAX_GRID,
+) -> tuple[float, int]:
+    """The TOPP-RA bound on a grid where doubling the intervals changes it by less than
+    ``tolerance`` (relative): (bound [s] on the finer grid, its grid points).
+
+    The grid starts at ``n_grid`` points and doubles its intervals (2 n - 1 points) until
+    two successive bounds agree; at ``max_grid`` the finest value is returned with its
+    grid. ``inf`` (with the first grid) when no timing meets the limits.
+    """
+    path = path or joint_path(problem)
+    prev = toppra_bound(problem, path, n_grid)
+    while math.isfinite(prev) and n_grid < max_grid:
+        n_grid = 2 * n_grid - 1
+        value = toppra_bound(problem, path, n_grid)
+        if abs(prev - value) <= tolerance * value:
+            return value, n_grid
+        prev = value
+    return prev, n_grid

@@ -1,0 +1,282 @@
+"""Command line: ``plan --urdf urdf/planar3.urdf --order 5``.
+
+Exit codes: 0 plan found, 1 internal error, 2 bad input, 3 no feasible T_f in the
+search interval, 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+# NumPy's OpenBLAS starts a thread per core that spins after each call; this process's
+# matrices are small (no BLAS threading pays) and its rollouts already use every core,
+# so those threads only take CPU from them (planar3: 3-6 % less wall and CPU time). Set
+# before NumPy loads; a value the user gives is kept; pool workers inherit it.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+# Heavy modules (NumPy, Pinocchio, pymoo: the option table imports the configuration)
+# load inside main(), where Ctrl-C already gives the one-line message, and Ctrl-C during
+# the few light imports here gives it too: no traceback from the first moment of a run
+# on (only the interpreter's own start-up, before this line, is out of reach).
+try:
+    import argparse
+    from collections.abc import Sequence
+    from typing import TYPE_CHECKING, Any
+
+    from planner import __version__
+    from planner.cli.errors import OneLineParser, print_stdout, run_guarded
+    from planner.core.exceptions import EXIT_OK, ConfigError, render
+except KeyboardInterrupt:  # pragma: no cover - timing dependent, tested in a loop
+    sys.stderr.write("plan: interrupted; no file was left half-written\n")
+    raise SystemExit(130) from None
+
+if TYPE_CHECKING:
+    from planner.spec.options import Option
+
+_GROUPS = {
+    "robot": "robot",
+    "task": "task",
+    "controller and simulation": "controller and simulation",
+    "search": "search (genetic algorithm)",
+}
+
+
+def _add_option(group: argparse._ArgumentGroup, o: Option) -> None:
+    from planner.spec.options import help_text
+
+    kw: dict[str, Any] = {"help": help_text(o)}
+    if o.kind in ("float", "int"):
+        kw.update(type=float if o.kind == "float" else int, metavar=o.metavar)
+    elif o.kind == "floats":
+        kw.update(nargs="+", metavar=o.metavar)
+    elif o.kind in ("assign", "limits", "dirs"):
+        kw.update(action="append", metavar=o.metavar)
+    elif o.kind == "choice":
+        kw.update(choices=o.choices)
+    else:
+        kw.update(metavar=o.metavar)
+    group.add_argument(o.flag, **kw)
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The parser of the ``plan`` command (its options: :data:`planner.spec.options.OPTIONS`)."""
+    from planner.spec.options import OPTIONS
+
+    p = OneLineParser(
+        prog="plan",
+        description=(
+            "Find the minimum motion time T_f of a polynomial end-effector trajectory that "
+            "a robot driven by a task-space J^T-PD controller with gravity compensation "
+            "executes in simulation without breaking any joint position, velocity or "
+            "torque limit, and arriving at the goal. A genetic algorithm (pymoo) searches "
+            "T_f. Lists of numbers may be given space- or comma-separated."
+        ),
+        epilog="Exit codes: 0 plan found, 1 internal error, 2 bad input, "
+        "3 no feasible T_f in the search interval, 130 interrupted (Ctrl-C), "
+        "143 terminated (SIGTERM).",
+        argument_default=argparse.SUPPRESS,
+    )
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    groups = {key: p.add_argument_group(title) for key, title in _GROUPS.items()}
+    g = groups["robot"]
+    src = g.add_mutually_exclusive_group()
+    src.add_argument("--urdf", metavar="PATH", help="URDF file of a fixed-base arm")
+    src.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="robot by name (planar3 or an example-robot-data arm, with its default "
+        "task); see docs/robots.md",
+    )
+    g.add_argument(
+        "--config",
+        metavar="TOML",
+        help="configuration file (docs/configuration.md); command-line options override it",
+    )
+    g.add_argument(
+        "--limits", metavar="TOML", help="file of [limits.JOINT] tables overriding URDF limits"
+    )
+    for o in OPTIONS:
+        _add_option(groups[o.group], o)
+    g = p.add_argument_group("output")
+    g.add_argument("--json", metavar="PATH", help="write the full result (docs/result-json.md)")
+    g.add_argument("--trajectory", metavar="FILE",
+                   help="write the simulated joint trajectory (t, q, q̇, q̈, τ per "
+                   "controller tick): FILE.csv, or FILE.json as a ROS JointTrajectory "
+                   "(docs/result-json.md)")
+    g.add_argument("--html", metavar="PATH",
+                   help="write a standalone animated meshcat page of the simulated motion")
+    g.add_argument("--html-geometry", choices=("visual", "collision"),
+                   help="meshes for --html: the URDF's visual or (lighter) collision "
+                   "geometry [default: visual for primitives, collision for large meshes; "
+                   "see docs/visualisation.md]")
+    g.add_argument("--plots", metavar="DIR",
+                   help="write PNG (and SVG) figures of joints, torques, end effector and GA "
+                   "convergence into DIR")
+    g.add_argument("--quiet", action="store_true", help="print only the result summary")
+    g.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
+    from planner.cli.pareto_flags import add_arguments as add_objective_arguments
+
+    add_objective_arguments(p)
+    return p
+
+
+def parse_numbers(tokens: Sequence[str], flag: str) -> list[float]:
+    """Numbers from tokens separated by spaces and/or commas."""
+    out = []
+    for token in tokens:
+        for part in token.replace(",", " ").split():
+            try:
+                out.append(float(part))
+            except ValueError:
+                raise ConfigError(f"{flag}: '{part}' is not a number") from None
+    if not out:
+        raise ConfigError(f"{flag} needs at least one number")
+    return out
+
+
+def _assignments(items: Sequence[str], flag: str, dotted: bool) -> dict:
+    out: dict = {}
+    form = "JOINT.QUANTITY=VALUE" if dotted else "JOINT=VALUE"
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"{flag} {item!r}: expected {form}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise ConfigError(f"{flag} {item!r}: '{value}' is not a number") from None
+        if dotted:
+            joint, dot, quantity = key.rpartition(".")
+            if not dot or not joint:
+                raise ConfigError(f"{flag} {item!r}: expected {form}")
+            out.setdefault(joint, {})[quantity] = number
+        else:
+            out[key] = number
+    return out
+
+
+def keywords_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """:func:`planner.plan` keywords from parsed ``plan`` arguments."""
+    from planner.spec.options import OPTIONS
+
+    ns = vars(args)
+    kw: dict[str, Any] = {}
+    if "config" in ns:
+        kw["config"] = ns["config"]
+    limits: dict = {}
+    if "limits" in ns:
+        from planner import build as config
+
+        file = config.load_toml(ns["limits"])
+        extra = set(file) - {"limits"}
+        if extra:
+            raise ConfigError(f"--limits file may only hold [limits.JOINT] tables, found {extra}")
+        limits = file.get("limits", {})
+    for o in OPTIONS:
+        if o.name not in ns:
+            continue
+        value = ns[o.name]
+        if o.kind == "floats":
+            kw[o.name] = parse_numbers(value, o.flag)
+        elif o.kind == "assign":
+            kw[o.name] = _assignments(value, o.flag, dotted=False)
+        elif o.kind == "limits":
+            for joint, values in _assignments(value, o.flag, dotted=True).items():
+                limits.setdefault(joint, {}).update(values)
+        elif o.kind == "dirs":
+            kw["package_dirs"] = list(value)
+        else:
+            kw[o.name] = value
+    if limits:
+        kw["limits"] = limits
+    return kw
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``plan``; returns the exit code."""
+    return run_guarded("plan", _run, argv)
+
+
+def _run(argv: list[str]) -> int:
+    parser = get_argument_parser()
+    args = parser.parse_args(argv)
+    json_path = getattr(args, "json", None)
+    html_path = getattr(args, "html", None)
+    plots_dir = getattr(args, "plots", None)
+    traj_path = getattr(args, "trajectory", None)
+    check_output_args(args)
+    return _plan(args, json_path, html_path, plots_dir, traj_path)
+
+
+def check_output_args(args: argparse.Namespace) -> None:
+    """Every output of ``plan`` checked before any work: writable, a regular file (or a
+    folder for ``--plots``), a name that fits, no two outputs on one path, and no output
+    on an input file (``docs/errors.md``).
+
+    Raises:
+        ConfigError: the first output that cannot be used.
+    """
+    from planner.core.io import check_outputs
+    from planner.output.plots import FIGURES, FORMATS
+
+    traj_path = getattr(args, "trajectory", None)
+    if traj_path:
+        from planner.output.trajectory import trajectory_format
+
+        trajectory_format(traj_path, "--trajectory")
+    check_outputs(
+        {"--json": getattr(args, "json", None), "--trajectory": traj_path,
+         "--html": getattr(args, "html", None)},
+        {"--plots": getattr(args, "plots", None)},
+        [f"*-{name}.{fmt}" for name in FIGURES for fmt in FORMATS],
+        {"--urdf": getattr(args, "urdf", None), "--config": getattr(args, "config", None),
+         "--limits": getattr(args, "limits", None), "--srdf": getattr(args, "srdf", None)},
+    )
+
+
+def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=None) -> int:
+    from planner.api import build_plan, resolve_workers
+    from planner.cli.progress import ga_progress
+    from planner.run import solve
+
+    quiet = getattr(args, "quiet", False)
+    kw = keywords_from_args(args)
+    workers = kw.pop("workers", None)
+    plan = build_plan(getattr(args, "robot", None) or getattr(args, "urdf", None), **kw)
+    n, workers_note = resolve_workers(plan, workers)
+    if not quiet:
+        for note in [*plan.notes, *filter(None, [workers_note])]:
+            print(f"note: {render(note, cli=True)}", file=sys.stderr)
+    from planner.cli import pareto_flags as pareto_cli
+
+    if pareto_cli.wanted(args):
+        return pareto_cli.run(args, plan, n, json_path, html_path, plots_dir, quiet)
+    with ga_progress(plan.search.generations, quiet=quiet) as progress:
+        result = solve(plan, progress=progress, workers=n)
+    print_stdout(result.summary(cli=True))
+    if json_path:
+        result.write_json(json_path)
+        if not quiet:
+            print(f"wrote {json_path}", file=sys.stderr)
+    if traj_path:
+        result.write_trajectory(traj_path)
+        if not quiet:
+            print(f"wrote {traj_path}", file=sys.stderr)
+    if html_path:
+        from planner.output.html import export_html
+
+        export_html(result, html_path, geometry=getattr(args, "html_geometry", None))
+        if not quiet:
+            print(f"wrote {html_path}", file=sys.stderr)
+    if plots_dir:
+        from planner.output.plots import export_plots
+
+        written = export_plots(result, plots_dir)
+        if not quiet:
+            print(f"wrote {len(written)} files to {plots_dir}", file=sys.stderr)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,250 @@
+"""Feasibility of a simulated motion: joint limits over the whole run (eq. 6) and arrival.
+
+Every constraint is normalised so that ``g <= 0`` means satisfied and ``g`` is about the
+relative size of the violation, which lets the GA rank infeasible individuals:
+
+- position: ``(q - q_max) / (q_max - q_min)`` and ``(q_min - q) / (q_max - q_min)``, worst side;
+- velocity: ``max |q_dot| / q_dot_max - 1``;
+- effort:   ``max |tau| / tau_max - 1``;
+- arrival:  final position error / tolerance - 1, final orientation error / tolerance - 1,
+  and final max |q_dot| / rest tolerance - 1.
+
+The margin reported to users is ``-g``: the fraction of the limit still free.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planner.core.exceptions import ConfigError, option
+from planner.model.robot import JointLimits
+from planner.sim.simulator import Rollout
+
+DIVERGED = 1.0e3
+QUANTITIES = ("position", "velocity", "effort")
+ARRIVAL = ("arrival_position", "arrival_orientation", "arrival_rest")
+
+
+@dataclass(frozen=True)
+class ArrivalTolerance:
+    """What "arrived" means at the end of the settle time.
+
+    Attributes:
+        position: end-effector position error in [m].
+        orientation: end-effector orientation error in [rad].
+        velocity: largest joint speed in [rad/s] or [m/s].
+    """
+
+    position: float = 5e-3
+    orientation: float = 1e-2
+    velocity: float = 5e-2
+
+    def __post_init__(self) -> None:
+        for name in ("position", "orientation", "velocity"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"arrival tolerance {name} = {value!r} must be positive")
+
+
+@dataclass(frozen=True)
+class Margin:
+    """One constraint of one joint (or of the arrival).
+
+    Attributes:
+        joint: joint name, or "end_effector" for arrival constraints.
+        quantity: "position", "velocity", "effort" or one of :data:`ARRIVAL`.
+        peak: worst value reached (signed joint value for position).
+        limit: the bound it is compared to.
+        time: when the worst value occurs, in [s].
+        g: normalised violation, <= 0 when satisfied.
+    """
+
+    joint: str
+    quantity: str
+    peak: float
+    limit: float
+    time: float
+    g: float
+
+    @property
+    def margin(self) -> float:
+        """Fraction of the limit still free (negative when violated)."""
+        return -self.g
+
+    @property
+    def ok(self) -> bool:
+        """True when the constraint holds."""
+        return self.g <= 0.0
+
+    def to_dict(self) -> dict:
+        """Plain-data form."""
+        return {
+            "joint": self.joint,
+            "quantity": self.quantity,
+            "peak": _finite(self.peak),
+            "limit": _finite(self.limit),
+            "time": _finite(self.time),
+            "margin": _finite(self.margin),
+        }
+
+
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+@dataclass(frozen=True)
+class Feasibility:
+    """All constraints of one rollout.
+
+    Attributes:
+        margins: one :class:`Margin` per checked constraint.
+        g: the constraint vector handed to the optimiser (fixed length for a robot).
+        diverged: the simulation blew up.
+    """
+
+    margins: tuple[Margin, ...]
+    g: np.ndarray
+    diverged: bool
+
+    @property
+    def feasible(self) -> bool:
+        """Every constraint holds and the simulation stayed finite."""
+        return not self.diverged and bool(np.all(self.g <= 0.0))
+
+    @property
+    def active(self) -> Margin:
+        """The tightest constraint (smallest margin)."""
+        return min(self.margins, key=lambda m: m.margin)
+
+    @property
+    def violated(self) -> list[Margin]:
+        """Constraints that do not hold, worst first."""
+        return sorted((m for m in self.margins if not m.ok), key=lambda m: m.margin)
+
+    def describe_violation(self) -> str:
+        """Short text naming the worst broken constraint."""
+        if self.diverged:
+            return "the simulation (it diverged: lower the gains or raise the controller rate)"
+        bad = self.violated
+        if not bad:
+            return "nothing"
+        m = bad[0]
+        if m.quantity in ARRIVAL:
+            return (
+                f"{m.quantity}: the end effector did not arrive within the horizon T_f + "
+                f"{option('settle')} ({m.peak:.4g} against {m.limit:.4g} at t = "
+                f"{m.time:.3f} s)"
+            )
+        where = f"joint '{m.joint}' "
+        return f"{where}{m.quantity} ({m.peak:.4g} against {m.limit:.4g} at t = {m.time:.3f} s)"
+
+
+@dataclass(frozen=True)
+class ConstraintLayout:
+    """Where each constraint sits in the vector g handed to the optimiser.
+
+    ``[position (nv) | velocity (nv) | effort (nv) | arrival (3)]``: one row per DOF and
+    limited quantity, in :data:`QUANTITIES` order, then the :data:`ARRIVAL` rows.
+
+    Attributes:
+        n_dof: degrees of freedom nv.
+    """
+
+    n_dof: int
+
+    def quantity(self, name: str) -> slice:
+        """Rows of one of :data:`QUANTITIES`, one per DOF."""
+        k = QUANTITIES.index(name)
+        return slice(k * self.n_dof, (k + 1) * self.n_dof)
+
+    @property
+    def limits(self) -> slice:
+        """Rows of all joint-limit constraints."""
+        return slice(0, len(QUANTITIES) * self.n_dof)
+
+    @property
+    def arrival(self) -> slice:
+        """Rows of the arrival constraints, in :data:`ARRIVAL` order."""
+        return slice(self.limits.stop, self.size)
+
+    @property
+    def size(self) -> int:
+        """Length of g."""
+        return len(QUANTITIES) * self.n_dof + len(ARRIVAL)
+
+
+def n_constraints(n_dof: int) -> int:
+    """Length of the constraint vector for ``n_dof`` degrees of freedom."""
+    return ConstraintLayout(n_dof).size
+
+
+def evaluate(
+    rollout: Rollout,
+    limits: JointLimits,
+    arrival: ArrivalTolerance,
+    has_orientation: bool,
+) -> Feasibility:
+    """Check a rollout against the joint limits and the arrival tolerance."""
+    nv = len(limits.names)
+    layout = ConstraintLayout(nv)
+    g = np.full(layout.size, -1.0)
+    pos, vel, eff = (layout.quantity(name).start for name in QUANTITIES)
+    arr = layout.arrival.start
+    if rollout.diverged or rollout.n_samples == 0:
+        g[:] = DIVERGED
+        return Feasibility((), g, True)
+    t = rollout.t
+    margins: list[Margin] = []
+    span = limits.upper - limits.lower
+    has_pos = limits.has_position_limit
+    q, v, tau = rollout.q, rollout.v, rollout.tau
+    k_hi, k_lo = np.argmax(q, axis=0), np.argmin(q, axis=0)
+    k_v = np.argmax(np.abs(v), axis=0)
+    k_t = np.argmax(np.abs(tau), axis=0)
+    for j, name in enumerate(limits.names):
+        if has_pos[j]:
+            hi, lo = q[k_hi[j], j], q[k_lo[j], j]
+            g_hi = (hi - limits.upper[j]) / span[j]
+            g_lo = (limits.lower[j] - lo) / span[j]
+            if g_hi >= g_lo:
+                margins.append(Margin(name, "position", hi, limits.upper[j], t[k_hi[j]], g_hi))
+            else:
+                margins.append(Margin(name, "position", lo, limits.lower[j], t[k_lo[j]], g_lo))
+            g[pos + j] = max(g_hi, g_lo)
+        peak_v = abs(v[k_v[j], j])
+        g[vel + j] = peak_v / limits.velocity[j] - 1.0
+        margins.append(Margin(name, "velocity", peak_v, limits.velocity[j], t[k_v[j]], g[vel + j]))
+        peak_t = abs(tau[k_t[j], j])
+        g[eff + j] = peak_t / limits.effort[j] - 1.0
+        margins.append(Margin(name, "effort", peak_t, limits.effort[j], t[k_t[j]], g[eff + j]))
+    t_end = float(t[-1])
+    g[arr] = rollout.final_position_error / arrival.position - 1.0
+    margins.append(
+        Margin(
+            "end_effector",
+            ARRIVAL[0],
+            rollout.final_position_error,
+            arrival.position,
+            t_end,
+            g[arr],
+        )
+    )
+    if has_orientation:
+        g[arr + 1] = rollout.final_orientation_error / arrival.orientation - 1.0
+        margins.append(
+            Margin(
+                "end_effector",
+                ARRIVAL[1],
+                rollout.final_orientation_error,
+                arrival.orientation,
+                t_end,
+                g[arr + 1],
+            )
+        )
+    rest = float(np.max(np.abs(v[-1])))
+    g[arr + 2] = rest / arrival.velocity - 1.0
+    margins.append(Margin("end_effector", ARRIVAL[2], rest, arrival.velocity, t_end, g[arr + 2]))
+    g = np.where(np.isfinite(g), g, DIVERGED)
+    return Feasibility(tuple(margins), g, False)

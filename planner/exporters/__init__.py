@@ -1,1 +1,0 @@
-"""Exporters of plan results: animated meshcat HTML and matplotlib figures."""

@@ -1,0 +1,489 @@
+"""Plan results and their JSON form (the contract is ``docs/result-json.md``)."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from planner import __version__
+from planner.build import Plan
+from planner.core.exceptions import option, render
+from planner.evaluation.constraints import DIVERGED, Feasibility, Margin
+from planner.evaluation.tracking import Tracking, track
+from planner.reference.polynomial import ORDER_NAMES
+from planner.search.ga import GASettings, SearchResult
+from planner.sim.simulator import INTEGRATOR_ORDER, Rollout, simulate
+
+SCHEMA = "cl-planner/plan-result"
+SCHEMA_VERSION = 2  # 2: t_f is the T_f of the best objective (arrival by default)
+
+
+@dataclass
+class PlanResult:
+    """The best motion time found and its simulated closed-loop motion.
+
+    Build it with :meth:`create`. The arrays hold one row per controller tick,
+    t_k = k / rate, from 0 to T_f + settle (fewer after a divergence).
+
+    Attributes:
+        t_f: the chosen motion time T_f in [s] (the reference's duration): the one with
+            the earliest arrival (objective ``arrival``) or the shortest feasible one
+            (objective ``reference``).
+        feasible: every limit and arrival constraint holds on the simulated motion.
+        active: the tightest constraint.
+        margins: every constraint's margin, peak, limit and time.
+        backend: the simulation backend that ran, ``python`` or ``compiled``.
+        wall_time_s: time spent planning in [s].
+        t: tick times in [s], (N,).
+        q: joint positions in [rad] or [m], (N, nv) (continuous joints unwrapped).
+        v: joint velocities in [rad/s] or [m/s], (N, nv).
+        tau: controller torques in [N·m] or [N], (N, nv); tau[k] is held on [t_k, t_k+1).
+        z: measured controlled coordinates [m, rad], (N, m).
+        z_d: reference controlled coordinates [m, rad], (N, m).
+        joint_names: joint of each column of q, v and tau.
+        components: controlled component of each column of z and z_d.
+        notes: remarks on how the inputs were completed (defaults, IK, ...).
+        plan: the resolved inputs.
+        search: the GA outcome.
+        rollout: the recorded rollout behind the arrays.
+        feasibility: its constraint checks.
+        tracking: arrival time and overshoot of the recorded motion.
+        margin_error: how far the integration may be off in every margin, as a fraction
+            of its limit (:func:`margin_error`); margins are printed to that precision.
+    """
+
+    t_f: float
+    feasible: bool
+    active: Margin
+    margins: tuple[Margin, ...] = field(repr=False)
+    backend: str
+    wall_time_s: float
+    t: np.ndarray = field(repr=False)
+    q: np.ndarray = field(repr=False)
+    v: np.ndarray = field(repr=False)
+    tau: np.ndarray = field(repr=False)
+    z: np.ndarray = field(repr=False)
+    z_d: np.ndarray = field(repr=False)
+    joint_names: tuple[str, ...] = field(repr=False)
+    components: tuple[str, ...] = field(repr=False)
+    notes: list[str] = field(repr=False)
+    plan: Plan = field(repr=False)
+    search: SearchResult = field(repr=False)
+    rollout: Rollout = field(repr=False)
+    feasibility: Feasibility = field(repr=False)
+    tracking: Tracking = field(repr=False)
+    raw_warnings: list[str] = field(default_factory=list, repr=False)
+    margin_error: float = field(default=float("nan"), repr=False)
+
+    @property
+    def warnings(self) -> list[str]:
+        """Doubts about the answer (a T_f at an end of the search interval, ...)."""
+        return [render(w) for w in self.raw_warnings]
+
+    @property
+    def arrival_time(self) -> float | None:
+        """Seconds from the start until the end effector is within the arrival tolerances
+        with every joint at rest, and stays so to the end of the horizon (None: it never
+        settles within the simulated horizon)."""
+        return self.tracking.arrival_time
+
+    @classmethod
+    def create(
+        cls,
+        plan: Plan,
+        search: SearchResult,
+        rollout: Rollout,
+        feasibility: Feasibility,
+        wall_time: float,
+    ) -> PlanResult:
+        """The result of a search: its best T_f and the recorded rollout of it."""
+        problem = plan.problem
+        return cls(
+            t_f=float(search.best_duration),
+            feasible=feasibility.feasible,
+            active=feasibility.active if feasibility.margins else _diverged(rollout),
+            margins=feasibility.margins,
+            backend=problem.backend.name,
+            wall_time_s=float(wall_time),
+            t=rollout.t,
+            q=rollout.q,
+            v=rollout.v,
+            tau=rollout.tau,
+            z=rollout.z,
+            z_d=rollout.z_d,
+            joint_names=tuple(problem.robot.dof_names),
+            components=tuple(problem.task.components),
+            notes=[render(n) for n in plan.notes],
+            plan=plan,
+            search=search,
+            rollout=rollout,
+            feasibility=feasibility,
+            tracking=track(problem, rollout)
+            if not rollout.diverged and rollout.n_samples
+            else Tracking(None, {}, float("nan")),
+            raw_warnings=edge_warnings(plan.search, float(search.best_duration))
+            + arrival_warnings(plan, feasibility),
+            margin_error=margin_error(problem, rollout, feasibility, search.best_shape),
+        )
+
+    def is_feasible(self) -> bool:
+        """Re-check: every margin of the recorded motion is non-negative."""
+        return self.feasibility.feasible
+
+    def sample(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint positions, velocities and torques at time(s) ``t`` in [s].
+
+        q and v are interpolated linearly between ticks; tau is the torque held at that
+        time (zero-order hold, as the simulated controller applies it). Times are clamped
+        to the simulated interval.
+
+        Returns:
+            (q, v, tau), each (nv,) for a scalar ``t``, else (len(t), nv).
+        """
+        ts = np.atleast_1d(np.asarray(t, dtype=float))
+        tt = np.clip(ts, self.t[0], self.t[-1])
+        q = np.stack([np.interp(tt, self.t, self.q[:, j]) for j in range(self.q.shape[1])], 1)
+        v = np.stack([np.interp(tt, self.t, self.v[:, j]) for j in range(self.v.shape[1])], 1)
+        k = np.clip(np.searchsorted(self.t, tt, side="right") - 1, 0, len(self.t) - 1)
+        tau = self.tau[k]
+        if np.ndim(t) == 0:
+            return q[0], v[0], tau[0]
+        return q, v, tau
+
+    @property
+    def shape(self) -> tuple[float, ...]:
+        """The timing law's shape parameters of the plan (empty for ``poly``)."""
+        return tuple(self.search.best_shape)
+
+    def reference(self):
+        """The planned reference (:class:`~planner.reference.pose.PoseReference`)."""
+        return self.plan.problem.reference(self.t_f, self.shape)
+
+    def timing(self) -> dict[str, Any]:
+        """The timing law: family, shape parameters by name, and for ``topp`` the
+        TOPP-RA profile it smooths."""
+        from planner.reference.timing import shape_names
+
+        p = self.plan.problem
+        out: dict[str, Any] = {
+            "family": p.timing,
+            "parameters": dict(zip(shape_names(p.timing), self.shape, strict=True)),
+        }
+        if p.timing == "poly":
+            out["order"] = p.order
+        else:
+            out["toppra_duration_s"] = p.profile.duration
+            out["profile"] = p.profile.to_dict()
+        return out
+
+    def polynomials(self, digits: int = 4) -> list[str]:
+        """The reference polynomials in powers of t (another timing law: each component
+        as z0 + (zf - z0) s(t))."""
+        return self.reference().format(digits)
+
+    # ------------------------------------------------------------------ text
+    def summary(self, cli: bool = False, search: str | None = None) -> str:
+        """A short human-readable report.
+
+        Args:
+            cli: name options as ``plan`` flags instead of keywords.
+            search: what the T_f line says about the search that chose T_f (default: the
+                objective and the polish of :func:`planner.solve`).
+        """
+        p = self.plan.problem
+        lines = []
+        status = "feasible" if self.is_feasible() else "INFEASIBLE"
+        if p.timing == "poly":
+            timing = f"{ORDER_NAMES[p.order]} reference"
+        else:
+            params = ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items())
+            timing = f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s)"
+        lines.append(
+            f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
+            f"components {', '.join(p.task.components)}, {timing}, "
+            f"{p.controller.law} controller"
+        )
+        objective = p.objective if search is None else None
+        if search is None:
+            search = (f"objective {objective}; {self.search.polish_steps} polish simulations "
+                      f"after GA best T_f {self.search.ga_best_duration:.6f} s")
+        lines.append(f"T_f = {self.t_f:.6f} s  ({status}; {search})")
+        a = self.active
+        d = margin_decimals(self.margin_error)
+        lines.append(
+            f"active constraint: {a.joint} {a.quantity}, margin {100 * a.margin:.{d}f} % "
+            f"at t = {a.time:.3f} s"
+        )
+        tr = self.tracking
+        if tr.arrival_time is None:
+            arrival = (
+                f"did not arrive within the horizon (T_f + {p.settings.settle:g} s "
+                f"= {self.t[-1]:.3f} s)"
+            )
+        else:
+            minimised = "minimised; " if objective == "arrival" else ""
+            arrival = (
+                f"{tr.arrival_time:.3f} s ({minimised}T_f {tr.arrival_time - self.t_f:+.3f} s)"
+            )
+        over = ", ".join(
+            f"{c} {100 * v:.2f} %" for c, v in tr.overshoot.items() if math.isfinite(v)
+        )
+        lines.append(f"arrival: {arrival}; overshoot: {over or 'n/a'}")
+        g = p.gains
+        source = "automatic" if self.plan.tuning is not None else "given"
+        lines.append(
+            f"gains ({source}): Kp {', '.join(f'{k:.4g}' for k in g.kp)}; "
+            f"Kd {', '.join(f'{k:.4g}' for k in g.kd)}"
+        )
+        lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
+        lines.append("reference (t in s):")
+        lines += ["  " + s for s in self.polynomials()]
+        lines.append(
+            "margins (fraction of the limit still free, integration error "
+            f"{_percent(self.margin_error)}; peak / limit, time):"
+        )
+        for m in self.feasibility.margins:
+            lines.append(
+                f"  {m.joint:<16} {m.quantity:<20} {100 * m.margin:{6 + d}.{d}f} %   "
+                f"{m.peak: .4g} / {m.limit:.4g}  at {m.time:.3f} s"
+            )
+        lines.append(
+            f"final error: {1e3 * self.rollout.final_position_error:.3f} mm, "
+            f"{self.rollout.final_orientation_error:.2e} rad; "
+            f"{p.n_simulations} simulations, {self.wall_time_s:.2f} s wall, "
+            f"{self.backend} rollouts"
+        )
+        return "\n".join(lines)
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict[str, Any]:
+        """The full result as plain data (schema ``cl-planner/plan-result``, version
+        :data:`SCHEMA_VERSION`)."""
+        p = self.plan.problem
+        robot, task = p.robot, p.task
+        coeffs = self.reference().coefficients()
+        ro = self.rollout
+        spec = self.plan.spec
+        return {
+            "schema": SCHEMA,
+            "version": SCHEMA_VERSION,
+            "planner_version": __version__,
+            "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "inputs": {
+                "urdf": str(robot.urdf_path),
+                "robot": robot.name,
+                "frame": robot.frame_name,
+                "base_frame": robot.base_frame,
+                "locked_joints": dict(robot.locked),
+                "components": list(task.components),
+                "units": list(task.units),
+                "order": p.order,
+                "timing": self.timing(),
+                "q0": self.plan.q0_dofs.tolist(),
+                "goal": {
+                    "components": _vec(task.coordinates(p.goal)[task.indices]),
+                    "position": _vec(p.goal.translation),
+                    "rotation": np.asarray(p.goal.rotation).tolist(),
+                    "q": self.plan.goal_q_dofs.tolist(),
+                },
+                "start": {
+                    "components": _vec(task.coordinates(p.start)[task.indices]),
+                    "position": _vec(p.start.translation),
+                    "rotation": np.asarray(p.start.rotation).tolist(),
+                },
+                "boundary": {
+                    k: (None if getattr(p, k) is None else _vec(getattr(p, k)))
+                    for k in ("v0", "vf", "a0", "af")
+                },
+                "controller": {
+                    "name": p.controller.law,
+                    "law": p.controller.formula,
+                    **p.gains.to_dict(),
+                    "rate_hz": p.settings.rate,
+                    "gains_source": "auto" if self.plan.tuning is not None else "given",
+                    "auto_gains": None
+                    if self.plan.tuning is None
+                    else self.plan.tuning.to_dict(),
+                },
+                "simulation": {
+                    "integrator": p.settings.integrator,  # torque held between ticks
+                    "substeps": p.settings.substeps,
+                    "step_s": p.settings.h,
+                    "settle_s": p.settings.settle,
+                    "gravity": _vec(robot.model.gravity.linear),
+                },
+                "arrival": {
+                    "position_m": p.arrival.position,
+                    "orientation_rad": p.arrival.orientation,
+                    "velocity": p.arrival.velocity,
+                },
+                "search": {k.split(".", 1)[1]: spec[k] for k in spec if k.startswith("search.")},
+                "limits": robot.limits.to_dict(),
+            },
+            "result": {
+                "feasible": self.is_feasible(),
+                "objective": p.objective,
+                "t_f": self.t_f,
+                "ga_t_f": _num(self.search.ga_best_duration),
+                "polish_steps": self.search.polish_steps,
+                "margin_error": _num(self.margin_error),
+                **self.tracking.to_dict(),
+                "warnings": list(self.warnings),
+                "active": self.active.to_dict(),
+                "margins": [m.to_dict() for m in self.feasibility.margins],
+                "final_error": {
+                    "position_m": _num(ro.final_position_error),
+                    "orientation_rad": _num(ro.final_orientation_error),
+                },
+                "coefficients": None if coeffs is None else {
+                    "powers": list(range(coeffs.shape[0])),
+                    **{c: coeffs[:, i].tolist() for i, c in enumerate(task.components)},
+                },
+                "polynomials": self.polynomials(),
+                "simulations": p.n_simulations,
+                "wall_time_s": self.wall_time_s,
+                "backend": self.backend,
+            },
+            "history": [
+                {
+                    "generation": h.generation,
+                    "evaluations": h.evaluations,
+                    "best_t_f": _num(h.best_duration),
+                    "best_objective": _num(h.best_value),
+                    "feasible_share": h.feasible_share,
+                }
+                for h in self.search.history
+            ],
+            "series": {
+                "t": ro.t.tolist(),
+                "q": ro.q.tolist(),
+                "v": ro.v.tolist(),
+                "tau": ro.tau.tolist(),
+                "z": None if ro.z is None else ro.z.tolist(),
+                "z_d": None if ro.z_d is None else ro.z_d.tolist(),
+            },
+        }
+
+    def to_json(self) -> str:
+        """JSON text of :meth:`to_dict`."""
+        return json.dumps(self.to_dict(), indent=1, allow_nan=False)
+
+    def write_json(self, path: str | os.PathLike) -> None:
+        """Write :meth:`to_json` to ``path`` atomically (a failure leaves any earlier file
+        untouched)."""
+        from planner.core.io import atomic_write_text
+
+        atomic_write_text(path, self.to_json())
+
+    def write_trajectory(self, path: str | os.PathLike) -> None:
+        """Write the joint trajectory (t, q, q̇, q̈, τ per tick) atomically: CSV for a
+        ``.csv`` name, ROS JointTrajectory JSON for ``.json``
+        (:mod:`planner.output.trajectory`)."""
+        from planner.output.trajectory import export_trajectory
+
+        export_trajectory(self, path)
+
+
+def edge_warnings(search: GASettings, t_f: float) -> list[str]:
+    """Warnings for a T_f within a polish step (or 0.1 %) of the search interval's ends:
+    the true minimum may lie outside it. Messages name options with
+    :func:`~planner.core.exceptions.option`."""
+    step = max(search.polish_resolution, 1e-3 * t_f)
+    out = []
+    if t_f - search.t_min <= step:
+        out.append(
+            f"T_f is at the lower end of the search interval ({option('t_min')} = "
+            f"{search.t_min:g} s): the limits may allow a shorter motion; lower "
+            f"{option('t_min')} and check the limits are real"
+        )
+    if search.t_max - t_f <= step:
+        out.append(
+            f"T_f is at the upper end of the search interval ({option('t_max')} = "
+            f"{search.t_max:g} s): only the slowest motions passed; raise {option('t_max')}"
+        )
+    return out
+
+
+def arrival_warnings(plan: Plan, feasibility: Feasibility) -> list[str]:
+    """A warning when the tightest constraint of a feasible motion is an arrival one: T_f
+    then measures the controller's settling, not what the robot's limits allow."""
+    if not (feasibility.feasible and feasibility.margins):
+        return []
+    active = feasibility.active
+    if not active.quantity.startswith("arrival"):
+        return []
+    settle = plan.problem.settings.settle
+    head = (
+        f"T_f is bound by {active.quantity} (settling within {option('settle')} = "
+        f"{settle:g} s after T_f), not by a joint limit"
+    )
+    weak = plan.tuning.weakness(plan.problem.robot.frame_name) if plan.tuning else None
+    if weak:
+        return [f"{head}; {weak}"]
+    return [
+        f"{head}: stiffer gains ({option('kp')}/{option('kd')}) or a longer "
+        f"{option('settle')} let the robot's limits bind"
+    ]
+
+
+MAX_DECIMALS = 3  # of a margin in [%]
+
+
+def margin_error(problem, rollout: Rollout, feasibility: Feasibility,
+                 shape: tuple[float, ...] = ()) -> float:
+    """How far the integration may be off in the margins of ``rollout``: the largest
+    change of a constraint (as a fraction of its limit) when the plant step is halved,
+    scaled by Richardson's factor 2^p / (2^p - 1) for an integrator of order p (RK4: 4,
+    Euler: 1). NaN for a diverged run.
+
+    Args:
+        problem: the planning problem the rollout was simulated for.
+        rollout: the recorded rollout of the chosen T_f.
+        feasibility: its constraint checks.
+        shape: the timing law's shape parameters of the rollout (empty for ``poly``).
+    """
+    if feasibility.diverged or not feasibility.margins:
+        return float("nan")
+    s = problem.settings
+    fine = replace(s, substeps=2 * s.substeps)
+    ro = simulate(problem.controller, problem.reference(rollout.duration, shape), problem.q0,
+                  fine, backend=problem.backend)
+    g = problem.check(ro).g
+    if ro.diverged or len(g) != len(feasibility.g):
+        return float("nan")
+    p = INTEGRATOR_ORDER[s.integrator]
+    return float(np.max(np.abs(g - feasibility.g))) * 2**p / (2**p - 1)
+
+
+def margin_decimals(error: float) -> int:
+    """Decimals of a margin in [%] that an integration error ``error`` (fraction)
+    supports: the last digit printed is no finer than the error, at most
+    :data:`MAX_DECIMALS`."""
+    if not math.isfinite(error):  # not estimated (a diverged run)
+        return 2
+    if error <= 0:
+        return MAX_DECIMALS
+    return int(min(MAX_DECIMALS, max(0, math.floor(-math.log10(100 * error)))))
+
+
+def _percent(error: float) -> str:
+    return "unknown" if not math.isfinite(error) else f"{100 * error:.1g} %"
+
+
+def _diverged(rollout: Rollout) -> Margin:
+    t = float(rollout.t[-1]) if rollout.n_samples else 0.0
+    return Margin("simulation", "diverged", float("inf"), float("inf"), t, DIVERGED)
+
+
+def _num(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _vec(a) -> list[float]:
+    return [float(x) for x in np.asarray(a).reshape(-1)]

@@ -1,0 +1,331 @@
+"""Evaluating the GA population in parallel, and running suites on a dask cluster.
+
+:class:`ProcessEvaluator` is an :data:`~planner.search.ga.Evaluator` backed by worker
+processes, each with a pipe to the parent (no ``multiprocessing.Pool``: nothing restarts
+a worker, and the workers ignore SIGINT and SIGTERM, which the parent handles for the
+whole process group; see ``docs/errors.md``). Forked workers (Linux) inherit the
+parent's plan, so a plan built by hand from a ``pinocchio.Model`` runs in parallel too;
+spawned workers (elsewhere) rebuild it from its specification
+(:func:`planner.build.build` on ``plan.spec``). Each then simulates its share of every
+generation in lockstep (:meth:`~planner.evaluation.problem.PlanningProblem.evaluate_many`). A
+generation is split by expected cost (T_f + settle time) so that the workers finish
+together.
+
+The result is bit for bit the one of a serial run with the same seed:
+
+- a motion time's verdict depends only on that motion time, never on which process
+  simulated it or which other motion times shared its batch (a test checks this);
+- the parent keeps the cache, so no motion time is sent out twice, and it decides,
+  as the serial evaluator does, whether a call is a batch (several new motion times:
+  lockstep in the workers) or a single one (the polish: simulated in the parent);
+- the GA itself, with its random numbers, runs only in the parent.
+
+Workers are forked on Linux (they inherit the imported modules, so they start in a
+few milliseconds); elsewhere they are spawned.
+
+:func:`dask_mapper` turns a ``dask.distributed`` scheduler address into the ``mapper``
+that :func:`planner.cli.compare.run_suite` takes, so a suite runs on a cluster with rows
+identical to a local run (every job is seeded and independent).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing as mp
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from planner.core import signals
+from planner.core.exceptions import ConfigError, option
+
+_PLAN = None  # the worker's own plan, built by _init_worker
+
+
+def check_workers(workers: int) -> int:
+    """``workers`` as a positive int.
+
+    Raises:
+        ConfigError: not a positive integer.
+    """
+    integral = isinstance(workers, (int, np.integer)) or (
+        isinstance(workers, float) and workers.is_integer()
+    )
+    if isinstance(workers, bool) or not integral or workers < 1:
+        raise ConfigError(f"{option('workers')} {workers!r}: give a positive number of processes")
+    return int(workers)
+
+
+def partition(costs: Sequence[float], n: int) -> list[list[int]]:
+    """Split item indices into at most ``n`` groups of nearly equal total cost.
+
+    Longest-processing-time rule: items by decreasing cost (ties by index) go to the
+    currently cheapest group (ties to the lowest group). Deterministic; empty groups
+    are dropped; each group lists its indices in increasing order.
+    """
+    order = sorted(range(len(costs)), key=lambda i: (-costs[i], i))
+    groups: list[list[int]] = [[] for _ in range(max(1, n))]
+    load = [0.0] * len(groups)
+    for i in order:
+        g = min(range(len(groups)), key=lambda j: (load[j], j))
+        groups[g].append(i)
+        load[g] += costs[i]
+    return [sorted(g) for g in groups if g]
+
+
+def _init_worker(spec: dict[str, Any] | None, q0: np.ndarray, goal: np.ndarray) -> None:
+    """Worker start: forked workers already hold the parent's plan (``_PLAN``, set before
+    the fork); spawned ones rebuild it from its specification."""
+    global _PLAN
+    if spec is not None:
+        from planner import build as config
+
+        _PLAN = config.build(spec)
+    problem = _PLAN.problem
+    if not (np.array_equal(problem.q0, q0) and np.array_equal(problem.goal.homogeneous, goal)):
+        raise RuntimeError("a worker rebuilt a different problem from the plan specification")
+
+
+def _evaluate_chunk(durations: list[float]):
+    """Worker side: evaluate in lockstep; return each evaluation, plus the rollout of
+    the chunk's motion time that became this worker's best feasible one."""
+    problem = _PLAN.problem
+    evaluations = problem.evaluate_many(durations, lockstep=True)
+    out = []
+    for ev in evaluations:
+        rollout = problem.best_rollout if problem.is_best(ev.key) else None
+        out.append((ev, rollout))
+    return out
+
+
+def _worker_main(conn, spec, q0, goal, parent: int) -> None:
+    """A worker process: run the (function, chunk) tasks the parent sends until it sends
+    None or its end of the pipe closes.
+
+    SIGINT and SIGTERM are ignored (they were blocked from the fork on, so none slipped
+    through): the parent receives them too, unwinds and stops the workers. The kernel
+    kills the worker if the parent dies without doing so (SIGKILL).
+    """
+    import os
+
+    signals.ignore_in_child()
+    signals.die_with_parent()
+    if os.getppid() != parent:  # the parent died before the line above
+        return
+    try:
+        _init_worker(spec, q0, goal)
+    except Exception as exc:  # noqa: BLE001 - reported by the parent
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    while True:
+        try:
+            task = conn.recv()
+        except (EOFError, OSError):
+            return
+        if task is None:
+            return
+        fn, chunk = task
+        try:
+            conn.send(("ok", fn(chunk)))
+        except Exception as exc:  # noqa: BLE001 - reported by the parent
+            conn.send(("error", f"{type(exc).__name__}: {exc}"))
+
+
+class ProcessEvaluator:
+    """GA evaluator over ``workers`` processes (use as a context manager, or close()).
+
+    Each worker is a process of its own with a pipe to the parent; a generation's
+    chunks go out one per worker and come back in order. Nothing restarts a worker: a
+    worker that dies is an error, never a silent replacement (multiprocessing.Pool
+    re-forked workers from a helper thread, and after ``kill -TERM -PGID`` those could
+    hang on a lock the fork had copied; #15).
+
+    Args:
+        plan: the resolved plan (where workers are spawned, ``plan.spec`` must rebuild it).
+        workers: number of worker processes (>= 1).
+    """
+
+    def __init__(self, plan, workers: int):
+        import os
+
+        self.plan = plan
+        self.workers = check_workers(workers)
+        method = "fork" if sys.platform.startswith("linux") else "spawn"
+        ctx = mp.get_context(method)
+        problem = plan.problem
+        global _PLAN
+        _PLAN = plan  # inherited by forked workers, so a plan built by hand runs too
+        spec = None if method == "fork" else dict(plan.spec)
+        self._procs: list = []
+        self._conns: list = []
+        try:
+            for _ in range(self.workers):
+                with signals.deferred():  # the child starts with both signals blocked
+                    mine, theirs = ctx.Pipe(duplex=True)
+                    proc = ctx.Process(
+                        target=_worker_main,
+                        args=(theirs, spec, problem.q0, problem.goal.homogeneous, os.getpid()),
+                        daemon=True,
+                    )
+                    proc.start()
+                    self._procs.append(proc)
+                    self._conns.append(mine)
+                    theirs.close()
+        except BaseException:
+            self.terminate()
+            raise
+
+    def __call__(self, durations: Iterable[float]) -> list[tuple[float, np.ndarray]]:
+        problem = self.plan.problem
+        keys = [problem.key(d) for d in durations]
+        new = list(dict.fromkeys(k for k in keys if not problem.has_evaluated(k)))
+        if len(new) == 1:
+            problem.evaluate_many(new)
+        elif new:
+            settle = problem.settings.settle
+            groups = partition([problem.split(k)[0] + settle for k in new], self.workers)
+            chunks = [[new[i] for i in g] for g in groups]
+            for result in self._map(chunks):
+                for ev, rollout in result:
+                    problem.adopt(ev, rollout)
+        evaluations = problem.evaluate_many(keys)
+        return [(ev.value, ev.feasibility.g) for ev in evaluations]
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        """``fn`` on each item in the workers, results in order (``fn`` is a top-level
+        function; it reads the worker's plan with :func:`worker_plan`)."""
+        items = list(items)
+        out: list[Any] = []
+        for start in range(0, len(items), self.workers):
+            out += self._map(items[start : start + self.workers], fn)
+        return out
+
+    def _map(self, chunks: list, fn: Callable[[Any], Any] | None = None) -> list:
+        """Send chunk i to worker i (``fn(chunk)`` there, :func:`_evaluate_chunk` by
+        default); return the results in chunk order.
+
+        Raises:
+            RuntimeError: a worker failed or died.
+        """
+        from multiprocessing.connection import wait
+
+        for conn, chunk in zip(self._conns, chunks, strict=False):
+            conn.send((fn or _evaluate_chunk, chunk))
+        results: list = [None] * len(chunks)
+        pending = dict(zip(self._conns, range(len(chunks)), strict=False))
+        while pending:
+            sentinels = {self._procs[i].sentinel: i for i in pending.values()}
+            ready = wait([*pending, *sentinels])
+            for conn in [r for r in ready if r in pending]:
+                i = pending.pop(conn)
+                try:
+                    status, payload = conn.recv()
+                except (EOFError, OSError):
+                    raise self._died(i) from None
+                if status != "ok":
+                    raise RuntimeError(f"worker process {self._procs[i].pid} failed: {payload}")
+                results[i] = payload
+            for sentinel, i in sentinels.items():
+                if sentinel in ready and self._conns[i] in pending and not self._conns[i].poll():
+                    raise self._died(i)
+        return results
+
+    def _died(self, i: int) -> RuntimeError:
+        proc = self._procs[i]
+        proc.join(1.0)
+        code = proc.exitcode
+        how = f"killed by signal {-code}" if code is not None and code < 0 else f"exit {code}"
+        return RuntimeError(
+            f"worker process {proc.pid} ended unexpectedly ({how}; out of memory?)"
+        )
+
+    def close(self) -> None:
+        """Stop the worker processes: ask them to end, then kill any that does not at
+        once. Signals wait until this is done, so that no worker is left behind."""
+        with signals.deferred():
+            for conn in self._conns:
+                with contextlib.suppress(OSError, ValueError):
+                    conn.send(None)
+            for proc in self._procs:
+                proc.join(1.0)
+            self._stop()
+
+    def terminate(self) -> None:
+        """Kill the worker processes now (SIGKILL: they ignore SIGINT and SIGTERM)."""
+        with signals.deferred():
+            self._stop()
+
+    def _stop(self) -> None:
+        global _PLAN
+        for proc in self._procs:
+            if proc.exitcode is None:
+                with contextlib.suppress(OSError, ValueError, AttributeError):
+                    proc.kill()
+        for proc in self._procs:
+            with contextlib.suppress(OSError, ValueError, AssertionError):
+                proc.join(5.0)
+        for conn in self._conns:
+            with contextlib.suppress(OSError):
+                conn.close()
+        self._procs, self._conns = [], []
+        _PLAN = None
+
+    def __enter__(self) -> ProcessEvaluator:
+        return self
+
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.terminate()
+
+
+def worker_plan():
+    """The plan of this worker process (inherited or rebuilt at its start)."""
+    return _PLAN
+
+
+def can_fork_workers() -> bool:
+    """False inside a daemonic process (a pool worker), which may not have children."""
+    return not mp.current_process().daemon
+
+
+CONNECT_TIMEOUT = "10s"  # how long dask_mapper waits for the scheduler
+Mapper = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
+
+
+def dask_mapper(address: str | Any) -> Mapper:
+    """A ``mapper(fn, items)`` that runs ``fn`` on a dask.distributed cluster.
+
+    Args:
+        address: scheduler address such as ``tcp://10.0.0.5:8786``, or a
+            ``distributed.Client`` already connected.
+
+    Returns:
+        A function returning the results in the order of ``items``.
+
+    Raises:
+        ConfigError: the scheduler cannot be reached.
+    """
+    from distributed import Client
+
+    if isinstance(address, Client):
+        client = address
+    else:
+        try:
+            client = Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(
+                f"{option('scheduler')} {address}: cannot reach the dask scheduler ({exc}); start "
+                "one with 'dask scheduler' and give its tcp://HOST:PORT address"
+            ) from None
+
+    def mapper(fn: Callable[[Any], Any], items: Iterable[Any]) -> list[Any]:
+        items = list(items)
+        futures = client.map(fn, items, pure=False)
+        return client.gather(futures)
+
+    mapper.client = client  # type: ignore[attr-defined]
+    return mapper

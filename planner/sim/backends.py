@@ -1,0 +1,410 @@
+"""Simulation backends: who runs the closed loop of :mod:`planner.sim.simulator`.
+
+A backend runs a batch of closed-loop rollouts of one controller (a single run is a
+batch of one) and returns one :class:`~planner.sim.simulator.Rollout` per reference:
+
+- :class:`PythonBackend`: the runs in lockstep, with Pinocchio's Python bindings
+  (``abaInParallel`` for the dynamics, the controller's ``batch_torque`` for the law;
+  a law with feed-forward also gets the reference rates per tick);
+- :class:`CompiledBackend`: the same steps in C++ (:mod:`planner.sim.kernel`), one run at
+  a time per thread, agreeing with the Python backend to rounding (about 1e-14
+  relative) and ending every run at the same tick.
+
+The backend is chosen per call, by name or as an object (:func:`resolve_backend`):
+``"auto"`` (compiled when it is built and supports the robot, else python),
+``"python"`` or ``"compiled"``. Nothing is chosen per process.
+"""
+
+from __future__ import annotations
+
+import abc
+import threading
+import weakref
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pinocchio as pin
+
+from planner.control.controller import JtPDController
+from planner.core.exceptions import ConfigError
+from planner.reference.pose import PoseReference, held
+from planner.sim import kernel as _kernel
+from planner.sim.simulator import (
+    DIVERGENCE_FACTOR,
+    EarlyStop,
+    Rollout,
+    SimulationSettings,
+    assemble,
+    motion_ticks,
+)
+
+BACKENDS = ("auto", "python", "compiled")
+CHECK_EVERY = 64  # ticks between the Python backend's divergence / early-stop checks
+
+
+class Backend(abc.ABC):
+    """Runs closed-loop rollouts.
+
+    Attributes:
+        name: ``"python"`` or ``"compiled"``.
+    """
+
+    name: str
+
+    def unusable(self, controller: JtPDController) -> str | None:
+        """Why this backend cannot simulate ``controller`` (None when it can)."""
+        return None
+
+    @abc.abstractmethod
+    def run(
+        self,
+        controller: JtPDController,
+        references: Sequence[PoseReference],
+        q0: np.ndarray,
+        settings: SimulationSettings,
+        *,
+        record: bool = False,
+        stop: EarlyStop | None = None,
+    ) -> list[Rollout]:
+        """Run the closed loop from rest at ``q0`` over [0, T_f + settle] per reference.
+
+        Args:
+            controller: the J^T-PD controller (it holds the robot).
+            references: the target pose trajectories (at least one).
+            q0: common start configuration (Pinocchio, size nq).
+            settings: rate, substeps, integrator and settle time.
+            record: also store the measured and reference task coordinates.
+            stop: early-stop rule (see :class:`~planner.sim.simulator.EarlyStop`).
+
+        Returns:
+            One rollout per reference, in order; each depends only on its reference.
+        """
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+    def __reduce__(self):  # a backend pickles as its kind (caches are rebuilt)
+        return (type(self), ())
+
+
+def _first(mask: np.ndarray, offset: int) -> np.ndarray:
+    """Index (plus ``offset``) of the first True along axis 0 per column, -1 if none."""
+    hit = mask.any(axis=0)
+    return np.where(hit, mask.argmax(axis=0) + offset, -1)
+
+
+class _Watch:
+    """Divergence and early-stop bookkeeping of a batch of runs, checked block-wise.
+
+    A run diverges at a non-finite torque or a speed beyond ``DIVERGENCE_FACTOR`` times
+    its limit. The outcome depends only on the first diverged tick, the first violating
+    tick and the last tick of each run, never on where the blocks fall, so a run is cut
+    at the exact tick where it would have ended had it been checked at every tick.
+    """
+
+    def __init__(self, last: np.ndarray, motion_end: np.ndarray, v_blowup, stop):
+        self.last = last
+        self.motion_end = motion_end
+        self.v_blowup = v_blowup
+        self.stop = stop
+        self.k_div = np.full(last.shape, -1)
+        self.k_viol = np.full(last.shape, -1)
+
+    def check(self, rows, k0, q, v, tau):
+        """Look at samples k0.. of ``rows`` and return (end tick, diverged, stopped) per
+        row, end = -1 where the run goes on."""
+        bad = ~np.isfinite(tau).all(axis=-1) | ~(np.abs(v) < self.v_blowup).all(axis=-1)
+        first = _first(bad, k0)
+        new = (self.k_div[rows] < 0) & (first >= 0)
+        self.k_div[rows[new]] = first[new]
+        end = self.last[rows].copy()
+        k_div = self.k_div[rows]
+        stopped = np.zeros(rows.shape, dtype=bool)
+        if self.stop is not None:
+            first = _first(self.stop.violated(q, v, tau), k0)
+            new = (self.k_viol[rows] < 0) & (first >= 0)
+            self.k_viol[rows[new]] = first[new]
+            k_viol = self.k_viol[rows]
+            s = np.maximum(k_viol, self.motion_end[rows])
+            stopped = (k_viol >= 0) & (s < end)
+            end = np.where(stopped, s, end)
+        diverged = (k_div >= 0) & (k_div <= end)
+        end = np.where(diverged, k_div, end)
+        stopped &= ~diverged
+        return end, diverged, stopped
+
+
+class PythonBackend(Backend):
+    """The runs in lockstep with Pinocchio's Python bindings.
+
+    Every tick evaluates the controller (:meth:`JtPDController.batch_torque`) and the
+    forward dynamics (``pinocchio.abaInParallel``) for all runs still going at once,
+    with operations that act row by row, so a run's numbers are the same, bit for bit,
+    alone or in any batch. Divergence and early stop are checked every
+    :data:`CHECK_EVERY` ticks on the stored samples (:class:`_Watch`); a run leaves the
+    batch at the first check after its end.
+    """
+
+    name = "python"
+
+    def run(self, controller, references, q0, settings, *, record=False, stop=None):
+        robot = controller.robot
+        model = robot.model
+        B = len(references)
+        dt = settings.dt
+        substeps = settings.substeps
+        h = settings.h
+        scheme = settings.integrator
+        nv, nq = robot.nv, model.nq
+        ns = np.array([settings.n_ticks(r.duration) + 1 for r in references])
+        n_max = int(ns.max())
+        P_d = np.empty((n_max, B, 3))
+        R_d = np.empty((n_max, B, 3, 3))
+        zds = []
+        rates = controller.needs_rates
+        m = controller.task.dim
+        VD = np.zeros((n_max, B, m)) if rates else None
+        AD = np.zeros((n_max, B, m)) if rates else None
+        for b, r in enumerate(references):
+            p, R, z_d = r.sample(dt, int(ns[b]))
+            P_d[: ns[b], b], P_d[ns[b] :, b] = p, p[-1]
+            R_d[: ns[b], b], R_d[ns[b] :, b] = R, R[-1]
+            if rates:
+                VD[: ns[b], b], AD[: ns[b], b] = r.rates(dt, int(ns[b]))
+            zds.append(z_d if record else None)
+        HQ = np.empty((n_max, B, nq))
+        HV = np.empty((n_max, B, nv))
+        HT = np.empty((n_max, B, nv))
+        HE = np.empty((n_max, B, controller.task.dim))  # task error z_d - z
+        pos = controller.task.position_mask
+        watch = _Watch(
+            ns - 1,
+            np.array([motion_ticks(r.duration, settings.rate) for r in references]),
+            DIVERGENCE_FACTOR * robot.limits.velocity,
+            stop,
+        )
+        pool = controller._model_pool()
+        aba, integrate = pin.abaInParallel, pin.integrate
+        euclidean = nq == nv
+
+        def accel(Q, V, TAU):  # reshape: Pinocchio returns a flat array when nv = 1
+            return aba(1, pool, Q.T, V.T, TAU.T).reshape(nv, -1).T
+
+        def advance(Q, dQ):  # q (+) dq per row
+            if euclidean:
+                return Q + dQ
+            return np.array([integrate(model, Q[i], dQ[i]) for i in range(len(Q))])
+
+        torque = controller.batch_torque
+        rows = np.arange(B)
+        full = True
+        Q = np.tile(np.asarray(q0, dtype=float), (B, 1))
+        V = np.zeros((B, nv))
+        out: list[Rollout | None] = [None] * B
+        k0, check_at = 0, min(CHECK_EVERY - 1, n_max - 1)
+        with np.errstate(all="ignore"):
+            for k in range(n_max):
+                if full:
+                    if rates:
+                        TAU = torque(Q, V, P_d[k], R_d[k], HE[k], VD[k], AD[k])
+                    else:
+                        TAU = torque(Q, V, P_d[k], R_d[k], HE[k])
+                    HQ[k], HV[k], HT[k] = Q, V, TAU
+                else:
+                    E = np.empty((rows.size, HE.shape[2]))
+                    if rates:
+                        TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E, VD[k, rows],
+                                     AD[k, rows])
+                    else:
+                        TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E)
+                    HQ[k, rows], HV[k, rows], HT[k, rows], HE[k, rows] = Q, V, TAU, E
+                if k == check_at:
+                    sl = slice(k0, k + 1)
+                    end, diverged, stopped = watch.check(
+                        rows, k0, HQ[sl][:, rows], HV[sl][:, rows], HT[sl][:, rows]
+                    )
+                    done = (end >= 0) & (end <= k)
+                    for i in np.flatnonzero(done):
+                        b, last = rows[i], int(end[i]) + 1
+                        goal = pin.SE3(R_d[ns[b] - 1, b], P_d[ns[b] - 1, b])
+                        e = HE[:last, b]
+                        out[b] = assemble(
+                            robot, references[b], settings, HQ[:last, b].copy(),
+                            HV[:last, b].copy(), HT[:last, b].copy(), bool(diverged[i]),
+                            bool(stopped[i]), goal, zds[b],
+                            (np.linalg.norm(e[:, pos], axis=1), np.linalg.norm(e[:, ~pos], axis=1)),
+                        )
+                    if done.any():
+                        keep = ~done
+                        rows, Q, V, TAU = rows[keep], Q[keep], V[keep], TAU[keep]
+                        full = False
+                        if rows.size == 0:
+                            break
+                    k0, check_at = k + 1, min(k + CHECK_EVERY, n_max - 1)
+                for _ in range(substeps):
+                    Q, V = plant_step(scheme, accel, advance, h, Q, V, TAU)
+        return out  # type: ignore[return-value]
+
+
+def plant_step(scheme: str, accel, advance, h: float, Q, V, TAU):
+    """One step of the integrator ``scheme`` (``rk4``, ``heun`` or ``euler``, the
+    semi-implicit Euler step) with the torque held; arguments and result as
+    :func:`rk4_step`."""
+    if scheme == "rk4":
+        return rk4_step(accel, advance, h, Q, V, TAU)
+    if scheme == "heun":
+        return heun_step(accel, advance, h, Q, V, TAU)
+    V = V + h * accel(Q, V, TAU)
+    return advance(Q, h * V), V
+
+
+def heun_step(accel, advance, h: float, Q, V, TAU):
+    """One step of Heun's (trapezoidal) second-order Runge-Kutta method with the torque
+    held; arguments and result as :func:`rk4_step` (``rollout.cpp`` writes the same
+    operations in the same order)."""
+    h2 = 0.5 * h
+    a1 = accel(Q, V, TAU)
+    V1 = V + h * a1
+    a2 = accel(advance(Q, h * V), V1, TAU)
+    Q = advance(Q, h2 * (V + V1))
+    return Q, V + h2 * (a1 + a2)
+
+
+def rk4_step(accel, advance, h: float, Q, V, TAU):
+    """One classical Runge-Kutta step with the torque held (the scheme of
+    :mod:`planner.sim.simulator`; ``rollout.cpp`` writes the same operations in the same
+    order).
+
+    Args:
+        accel: ``accel(Q, V, TAU)``, the joint accelerations (ABA) per row.
+        advance: ``advance(Q, dQ)``, q (+) dq per row.
+        h: the step in [s].
+        Q: configurations, (B, nq).
+        V: joint velocities, (B, nv).
+        TAU: the held torques, (B, nv).
+
+    Returns:
+        (Q, V) after the step.
+    """
+    h2, h6 = 0.5 * h, h / 6.0
+    a1 = accel(Q, V, TAU)
+    V1 = V + h2 * a1
+    a2 = accel(advance(Q, h2 * V), V1, TAU)
+    V2 = V + h2 * a2
+    a3 = accel(advance(Q, h2 * V1), V2, TAU)
+    V3 = V + h * a3
+    a4 = accel(advance(Q, h * V2), V3, TAU)
+    Q = advance(Q, h6 * (V + 2.0 * V1 + 2.0 * V2 + V3))
+    return Q, V + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+
+
+class CompiledBackend(Backend):
+    """The runs in C++ (:mod:`planner.sim.kernel`), spread over ``_kernel.threads()``
+    threads, each with its own kernel; a run's numbers depend only on its own reference,
+    never on the thread or the other runs.
+
+    The kernels built for a controller are kept on this backend (per rate, substep
+    count, integrator, stop rule and thread), for as long as the controller lives.
+    """
+
+    name = "compiled"
+
+    def __init__(self) -> None:
+        self._kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    def unusable(self, controller: JtPDController) -> str | None:
+        if controller in self._kernels:
+            return None
+        reason = _kernel.unsupported(controller)
+        if reason is None:
+            self._kernels[controller] = {}
+        return reason
+
+    def _kernel(self, controller, settings: SimulationSettings, stop, slot: int):
+        cache = self._kernels[controller]
+        key = (float(settings.rate), int(settings.substeps), settings.integrator, id(stop), slot)
+        if key not in cache:  # the stop rule is kept with its kernel, so its id stays unique
+            cache[key] = (stop, _kernel.Kernel(controller, settings.rate, settings.substeps,
+                                                 stop, settings.integrator))
+        return cache[key][1]
+
+    def run(self, controller, references, q0, settings, *, record=False, stop=None):
+        _check(self, controller)
+        threads = min(_kernel.threads(), len(references))
+        kernels = [self._kernel(controller, settings, stop, i) for i in range(threads)]
+        out: list[Rollout | None] = [None] * len(references)
+        robot, task = controller.robot, controller.task
+
+        def one(kernel, reference: PoseReference) -> Rollout:
+            n = settings.n_ticks(reference.duration) + 1
+            chart = reference.chart(settings.dt, n)
+            rates = reference.rates(settings.dt, n) if controller.needs_rates else None
+            end = motion_ticks(reference.duration, settings.rate)
+            qs, vs, taus, e_pos, e_rot, z, diverged, stopped = kernel.run(
+                chart, n, q0, end, rates, measure=record)
+            goal = pin.SE3(task.rotation_from_chart(chart[-1, 3:]), chart[-1, :3])
+            z_d = held(chart[:, task.indices], n) if record else None
+            return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
+                            goal, z_d, (e_pos, e_rot), z)
+
+        # Longest runs first, each thread taking the next when it is free: the runs of a
+        # generation differ in length up to tenfold (T_f in [t_min, t_max]).
+        queue = iter(sorted(range(len(references)), key=lambda b: -references[b].duration))
+        lock = threading.Lock()
+
+        def work(i: int) -> None:
+            while True:
+                with lock:
+                    b = next(queue, None)
+                if b is None:
+                    return
+                out[b] = one(kernels[i], references[b])
+
+        if threads == 1:
+            work(0)
+        else:
+            with ThreadPoolExecutor(threads) as pool:
+                list(pool.map(work, range(threads)))
+        return out  # type: ignore[return-value]
+
+
+def available_backends() -> list[str]:
+    """The concrete backends usable in this installation: ``python``, and ``compiled``
+    when the kernel is built (it may still not support every robot)."""
+    return ["python", "compiled"] if _kernel.available() else ["python"]
+
+
+def resolve_backend(choice: str | Backend, controller: JtPDController) -> Backend:
+    """The backend that is to simulate ``controller``.
+
+    Args:
+        choice: ``"auto"`` (compiled when the kernel is built and supports the robot's
+            joints, else python), ``"python"``, ``"compiled"``, or a backend object.
+        controller: the controller to simulate.
+
+    Raises:
+        ConfigError: an unknown name, or a compiled backend that cannot simulate this
+            controller (the kernel is not built, or the robot has a joint it lacks).
+    """
+    if isinstance(choice, Backend):
+        backend = choice
+    elif choice == "python":
+        return PythonBackend()
+    elif choice == "auto":
+        compiled = CompiledBackend()
+        return PythonBackend() if compiled.unusable(controller) else compiled
+    elif choice == "compiled":
+        backend = CompiledBackend()
+    else:
+        raise ConfigError(f"backend {choice!r}: choose one of {', '.join(BACKENDS)}")
+    _check(backend, controller)
+    return backend
+
+
+def _check(backend: Backend, controller: JtPDController) -> None:
+    """Raise ConfigError when ``backend`` cannot simulate ``controller``."""
+    reason = backend.unusable(controller)
+    if reason is not None:
+        hint = "reinstall with a C++ compiler or " if not _kernel.available() else ""
+        raise ConfigError(f"backend {backend.name!r}: {reason}; {hint}choose backend 'python'")

@@ -1,0 +1,3 @@
+"""The plan specification: the option table, defaults and TOML files.
+
+May import: planner.core."""
