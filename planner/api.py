@@ -28,6 +28,8 @@ from planner.core.exceptions import ConfigError, option, render
 from planner.model.robot import RobotModel
 from planner.output.result import PlanResult
 from planner.search.ga import GenerationRecord
+from planner.search.plan import Plan
+from planner.spec import config as spec_config
 from planner.spec.options import BY_NAME, check_keywords
 
 logger = logging.getLogger("planner")
@@ -61,9 +63,9 @@ def _robot_layers(robot: RobotLike) -> tuple[list[dict[str, Any]], RobotModel | 
         layer = {"robot.urdf": text}
         name = registered_name(text)
     layers = []
-    task = config.task_file(name) if name else None
+    task = spec_config.task_file(name) if name else None
     if task is not None:
-        layers.append({**config.load_toml(task), "robot.name": name})
+        layers.append({**spec_config.load_toml(task), "robot.name": name})
     layers.append(layer)
     return layers, None
 
@@ -97,7 +99,7 @@ def options_to_spec(options: Mapping[str, Any]) -> dict[str, Any]:
     return spec
 
 
-def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
+def build_plan(robot: RobotLike | None, **options: Any) -> Plan:
     """Resolve a robot and options into a :class:`~planner.build.Plan`, without searching.
 
     Args:
@@ -111,7 +113,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
     """
     check_keywords(options, "planner.build_plan()")
     from_options = options_to_spec(options)  # first: a bad value is named before any file is read
-    user = config.load_toml(options["config"]) if options.get("config") is not None else {}
+    user = spec_config.load_toml(options["config"]) if options.get("config") is not None else {}
     if robot is None:
         robot = user.get("robot.urdf")
         if robot is None:
@@ -120,7 +122,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
             )
     layers, model = _robot_layers(robot)
     given = {**user, **from_options}
-    spec = config.merge(*layers, given)
+    spec = spec_config.merge(*layers, given)
     task_gains = "controller.kp" in spec and "controller.kp" not in given
     retune = task_gains and given.get("controller.gains") == "auto"
     if retune:  # an explicit gains = auto tunes for this task over the task file's gains
@@ -138,7 +140,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
             name=spec.get("robot.name"),
             frame=spec.get("robot.frame"),
             base_frame=spec.get("robot.base_frame"),
-            locked=config.locked_values(spec),
+            locked=spec_config.locked_values(spec),
             limit_overrides=spec.get("limits", {}),
         )
     plan = config.build(spec, robot=model)
@@ -157,7 +159,7 @@ def build_plan(robot: RobotLike | None, **options: Any) -> config.Plan:
     return plan
 
 
-def default_workers(plan: config.Plan) -> int:
+def default_workers(plan: Plan) -> int:
     """Processes for the population: one per core on the Python backend (at most one per
     individual), one when the compiled kernel already spreads each generation over the
     cores."""
@@ -168,7 +170,7 @@ def default_workers(plan: config.Plan) -> int:
     return max(1, min(usable_cores(), plan.search.population))
 
 
-def resolve_workers(plan: config.Plan, workers: int | None) -> tuple[int, str | None]:
+def resolve_workers(plan: Plan, workers: int | None) -> tuple[int, str | None]:
     """The worker processes to start for ``plan``: the default, or ``workers`` capped at
     what can be used (the cores, the population), with a note saying so.
 
@@ -270,7 +272,7 @@ def compare(
 def task_options(name: str) -> dict[str, Any]:
     """The default task of a named robot as :func:`plan` keywords, to reuse on a model
     loaded elsewhere: ``planner.plan(model, **planner.task_options("ur5"))``."""
-    path = config.task_file(name)
+    path = spec_config.task_file(name)
     if path is None:
         from planner.core.exceptions import UnknownName
         from planner.model.registry import robots_with_default_task
@@ -278,7 +280,7 @@ def task_options(name: str) -> dict[str, Any]:
         raise UnknownName("robot with a default task", name, robots_with_default_task())
     by_key = {o.key: o.name for o in BY_NAME.values() if o.key}
     out: dict[str, Any] = {}
-    for key, value in config.load_toml(Path(path)).items():
+    for key, value in spec_config.load_toml(Path(path)).items():
         if key == "limits":
             out["limits"] = value
         elif key == "robot.package_dirs":

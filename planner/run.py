@@ -1,4 +1,5 @@
-"""Run the GA on a resolved plan and record the best motion.
+"""Run the searches on a resolved plan and record the best motion: :func:`solve` (the GA
+of T_f and the timing shape), :func:`front` and :func:`minimise` (docs/pareto.md).
 
 The population is evaluated in this process (lockstep batches) or, with ``workers`` > 1,
 by a pool of worker processes (:mod:`planner.search.parallel`); both give the same result
@@ -8,14 +9,19 @@ for the same seed.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
-from planner.build import Plan, check_stable
-from planner.core.exceptions import NoFeasiblePlan, option
+import numpy as np
+
+from planner.core.exceptions import ConfigError, NoFeasiblePlan, option
 from planner.evaluation.constraints import Feasibility, n_constraints
+from planner.output.pareto import Optimum, ParetoResult, point_result
 from planner.output.result import PlanResult
 from planner.search import parallel
 from planner.search.ga import Evaluator, GenerationRecord, search
+from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
+from planner.search.plan import Plan, check_stable
 
 
 def serial_evaluator(plan: Plan) -> Evaluator:
@@ -99,3 +105,78 @@ def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:
     if weak:
         return f"{head}: {weak}"
     return f"{head}: raise {option('settle')} or {option('t_max')}, or give stiffer gains"
+
+
+
+def front(
+    plan: Plan,
+    objectives: Sequence[str] = ("time", "energy"),
+    *,
+    bounds: Mapping[str, float] | None = None,
+    optimise_gains: bool = False,
+    workers: int | None = None,
+    scheduler: Any = None,
+    progress: Callable[[GenerationRecord], None] | None = None,
+) -> ParetoResult:
+    """The Pareto front of two or three criteria of ``plan``'s closed-loop motion.
+
+    Args:
+        plan: the resolved plan; its search settings (interval, population, generations,
+            seed, polish resolution) apply.
+        objectives: two or three names of :data:`.objectives.NAMES`.
+        bounds: largest value per criterion, extra constraints.
+        optimise_gains: Kp and Kd scale factors become decision variables.
+        workers: processes simulating the population (None or 1: this process).
+        scheduler: dask.distributed scheduler address or Client (wins over workers).
+        progress: called after every generation.
+
+    Raises:
+        ConfigError: bad objectives or bounds.
+        NoFeasibleFront: no feasible point.
+    """
+    start = time.perf_counter()
+    crit = Criteria.create(objectives, bounds)
+    if len(crit.objectives) < 2:
+        raise ConfigError("--pareto: give two or three objectives, e.g. time,energy")
+    search, feasible, name, where, steps, history = run_search(
+        plan, crit, optimise_gains, workers, scheduler, progress
+    )
+    F = np.array([search.values(ev) for ev in feasible])
+    keep = nondominated(F)
+    points = sorted((search.point(feasible[i]) for i in keep),
+                    key=lambda p: (p.objectives.value(crit.objectives[0]), p.t_f))
+    Ff = np.array([[p.objectives.value(n) for n in crit.objectives] for p in points])
+    top = Ff.max(axis=0)
+    ref = np.where(top > 0, 1.1 * top, 1.0)
+    return ParetoResult(
+        plan, search.space, crit, points, hypervolume(Ff, ref), ref, search.evaluated(),
+        history, name, steps, time.perf_counter() - start, where,
+    )
+
+
+def minimise(
+    plan: Plan,
+    objective: str = "time",
+    *,
+    bounds: Mapping[str, float] | None = None,
+    optimise_gains: bool = False,
+    workers: int | None = None,
+    scheduler: Any = None,
+    progress: Callable[[GenerationRecord], None] | None = None,
+) -> Optimum:
+    """Minimise one criterion of ``plan``'s closed-loop motion under bounds on others.
+
+    Args: as :func:`front`, with one ``objective``.
+
+    Raises:
+        ConfigError: bad objective or bounds.
+        NoFeasibleFront: no feasible point.
+    """
+    start = time.perf_counter()
+    crit = Criteria.create([objective], bounds, "--minimise")
+    search, feasible, _, _, steps, _ = run_search(plan, crit, optimise_gains, workers, scheduler,
+                                           progress)
+    best = min(feasible, key=lambda ev: (search.values(ev)[0], ev.x[0]))
+    result = point_result(plan, search.space, best.x, time.perf_counter() - start)
+    return Optimum(search.point(best), result, crit, search.space,
+                   len(search.evaluated()), steps)

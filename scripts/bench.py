@@ -24,7 +24,8 @@ Measures, in one run and on one machine:
 
 Without a built kernel the compiled columns are left out.
 
-The plain loop is :func:`planner.sim.oracle.plain_rollout`, the tests' oracle. Timings are the best of
+The plain loop is :func:`planner.sim.oracle.plain_rollout`, the tests' oracle. Timings are the
+best of
 ``--repeat`` runs (the machine is shared; the best run is the least disturbed one).
 
     python scripts/bench.py                 # everything (about five minutes)
@@ -55,6 +56,7 @@ from planner.run import solve  # noqa: E402
 from planner.sim.backends import available_backends  # noqa: E402
 from planner.sim.oracle import plain_rollout  # noqa: E402
 from planner.sim.simulator import simulate  # noqa: E402
+from planner.spec import config as spec_config  # noqa: E402
 
 COMPILED = "compiled" in available_backends()
 
@@ -87,18 +89,18 @@ def best_of(fn, repeat: int) -> float:
 
 def spec_for(robot: str, order: int | None = None) -> dict:
     if robot == "planar3":
-        layers = [config.load_toml(config.task_file("planar3")),
+        layers = [spec_config.load_toml(spec_config.task_file("planar3")),
                   {"robot.urdf": str(ROOT / "urdf" / "planar3.urdf")}]
     else:
         src = resolve_robot(robot)
-        task = config.task_file(robot)
+        task = spec_config.task_file(robot)
         if task is None:
             raise SystemExit(f"no default task file for {robot}")
-        layers = [config.load_toml(task),
+        layers = [spec_config.load_toml(task),
                   {"robot.urdf": src.urdf, "robot.package_dirs": src.package_dirs}]
     if order is not None:
         layers.append({"task.order": order})
-    return config.merge(*layers)
+    return spec_config.merge(*layers)
 
 
 def generation(problem_spec: dict, n: int = 15, seed: int = 0) -> list[float]:
@@ -240,7 +242,7 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
 def bench_front(robot: str, repeat: int, population: int = 24,
                 generations: int = 8) -> dict:
     """Wall time of one time-energy front (best of ``repeat``), serial and 2 workers."""
-    from planner.search import pareto
+    from planner import run as pareto
 
     spec = spec_for(robot, 5 if robot == "planar3" else None)
     spec.update({"search.population": population, "search.generations": generations})

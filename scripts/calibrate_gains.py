@@ -73,6 +73,8 @@ from planner import build as config
 from planner.evaluation.problem import PlanningProblem
 from planner.evaluation.tracking import measure as measure_tracking
 from planner.run import solve
+from planner.search.plan import Plan
+from planner.spec import config as spec_config
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF = ROOT / "urdf" / "planar3.urdf"
@@ -114,10 +116,10 @@ def gains_spec(gains: Sequence[float]) -> dict[str, Any]:
 
 def build_problem(
     order: int, gains: Sequence[float], extra: Mapping[str, Any] | None = None
-) -> config.Plan:
+) -> Plan:
     """The paper's task on planar3 with the given gains and extra settings (dotted keys)."""
-    task = config.load_toml(config.task_file("planar3"))
-    spec = config.merge(
+    task = spec_config.load_toml(spec_config.task_file("planar3"))
+    spec = spec_config.merge(
         task,
         {"robot.urdf": str(URDF), "task.order": order},
         dict(extra or {}),
@@ -350,7 +352,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.config is not None:
         extra = {
             k: v
-            for k, v in config.load_toml(args.config).items()
+            for k, v in spec_config.load_toml(args.config).items()
             if not k.startswith("controller.k")
         }
     objective = Objective(args, extra)

@@ -21,12 +21,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from planner import bounds, config
+from planner import build as config
+from planner.baselines import bounds
 from planner.core.io import atomic_path, atomic_write_text
 from planner.output.plots import export_plots
 from planner.output.result import PlanResult
 from planner.reference.polynomial import ORDER_NAMES
 from planner.run import solve
+from planner.search.plan import Plan
+from planner.spec import config as spec_config
 
 ROOT = Path(__file__).resolve().parent.parent
 URDF = ROOT / "urdf" / "planar3.urdf"
@@ -50,15 +53,15 @@ NAME = ORDER_NAMES
 
 def paper_spec(order: int, **overrides: Any) -> dict[str, Any]:
     """The paper's task with the reference configuration and ``overrides`` (dotted keys)."""
-    return config.merge(
-        config.load_toml(config.task_file("planar3")),
-        config.load_toml(CONFIG),
+    return spec_config.merge(
+        spec_config.load_toml(spec_config.task_file("planar3")),
+        spec_config.load_toml(CONFIG),
         {"robot.urdf": str(URDF), "task.order": order},
         overrides,
     )
 
 
-def min_feasible(plan: config.Plan, step: float = 0.02, resolution: float = 1e-4) -> float:
+def min_feasible(plan: Plan, step: float = 0.02, resolution: float = 1e-4) -> float:
     """Scan + bisection of the minimum feasible T_f in [s] (as scripts/calibrate_gains.py)."""
     problem = plan.problem
     prev = None
@@ -123,7 +126,7 @@ def track_errors(ro) -> tuple[np.ndarray, np.ndarray]:
     return along, cross
 
 
-def vertical_plane_torque(plan: config.Plan) -> dict[str, Any]:
+def vertical_plane_torque(plan: Plan) -> dict[str, Any]:
     """Static joint torques if gravity lay in the plane of motion (-y), uniform rods."""
     robot = plan.problem.robot
     model = robot.model.copy()
@@ -137,7 +140,7 @@ def vertical_plane_torque(plan: config.Plan) -> dict[str, Any]:
     return {"at_q0": at_q0.tolist(), "max_along_path": np.abs(along).max(axis=0).tolist()}
 
 
-def bound_numbers(plan: config.Plan, plan_t_f: float) -> dict[str, Any]:
+def bound_numbers(plan: Plan, plan_t_f: float) -> dict[str, Any]:
     """Open-loop polynomial T_f and the TOPP-RA bound, with their peaks, and the
     perfect-tracking torques of the polynomial at the planned ``plan_t_f`` [s]."""
     problem = plan.problem
@@ -166,7 +169,7 @@ def bound_numbers(plan: config.Plan, plan_t_f: float) -> dict[str, Any]:
 
 def sensitivity(orders: Sequence[int]) -> list[dict[str, Any]]:
     """Minimum feasible T_f (scan + bisection) around the reference configuration."""
-    base = config.load_toml(CONFIG)
+    base = spec_config.load_toml(CONFIG)
     kp, kd = base["controller.kp"], base["controller.kd"]
     cases: list[tuple[str, dict[str, Any]]] = [
         ("reference configuration", {}),

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planner import build_plan, config
+from planner import build_plan
 from planner.cli.errors import print_stdout
 from planner.control.gains import (
     DEFAULT_RULE,
@@ -46,6 +46,8 @@ from planner.control.gains import (
 )
 from planner.core.exceptions import ConfigError, PlannerError, UnknownName
 from planner.model.registry import robots_with_default_task
+from planner.search.plan import Plan
+from planner.spec import config as spec_config
 
 EXIT_AGREE = 0
 EXIT_DIFFER = 1
@@ -70,19 +72,19 @@ def task_path(name: str) -> Path:
             f"the gains of '{name}' are fitted to the paper by scripts/calibrate_gains.py, "
             f"not set by this rule; choose from {', '.join(tuned_robots())}"
         )
-    path = config.task_file(name)
+    path = spec_config.task_file(name)
     if name not in tuned_robots() or path is None:
         raise UnknownName("robot", name, tuned_robots())
     return path
 
 
-def load_plan(name: str, path: Path | None = None) -> config.Plan:
+def load_plan(name: str, path: Path | None = None) -> Plan:
     """Build the plan of robot ``name`` from its task file (``path`` on top of it, if given)."""
     task_path(name)
     return build_plan(name, config=path)
 
 
-def tune(plan: config.Plan, rule: GainRule = DEFAULT_RULE) -> GainTuning:
+def tune(plan: Plan, rule: GainRule = DEFAULT_RULE) -> GainTuning:
     """The rule's gains for a task plan (its robot, task, joint line, rate and null damping).
 
     Raises:

@@ -9,9 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planner import _kernel, config
 from planner.model.robot import RobotModel
+from planner.sim import kernel as _kernel
 from planner.sim.backends import BACKENDS, available_backends
+from planner.spec import config as spec_config
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANAR3 = ROOT / "urdf" / "planar3.urdf"
@@ -78,7 +79,7 @@ def ur5_problem(settle: float = 1.0, backend: str = "auto"):
     from planner.evaluation.problem import PlanningProblem
     from planner.model.registry import resolve_robot
     from planner.model.task_space import TaskSpace
-    from planner.sim.simulator import SimulationSettings
+    from planner.sim.types import SimulationSettings
 
     src = resolve_robot("ur5")
     robot = RobotModel.from_urdf(src.urdf, frame="tool0", package_dirs=src.package_dirs)
@@ -98,7 +99,7 @@ def rotated_base_problem(urdf_factory, third_axis: str, substeps: int, backend: 
     from planner.control.controller import Gains
     from planner.evaluation.problem import PlanningProblem
     from planner.model.task_space import TaskSpace
-    from planner.sim.simulator import SimulationSettings
+    from planner.sim.types import SimulationSettings
 
     mount = (
         '<link name="mount"/><joint name="mount_joint" type="fixed"><parent link="base"/>'
@@ -126,8 +127,8 @@ def rotated_base_problem(urdf_factory, third_axis: str, substeps: int, backend: 
 
 def planar3_spec(**overrides) -> dict:
     """The planar3 default task merged with ``overrides`` (dotted keys)."""
-    task = config.load_toml(config.task_file("planar3"))
-    return config.merge(task, {"robot.urdf": str(PLANAR3)}, overrides)
+    task = spec_config.load_toml(spec_config.task_file("planar3"))
+    return spec_config.merge(task, {"robot.urdf": str(PLANAR3)}, overrides)
 
 
 @pytest.fixture

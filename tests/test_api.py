@@ -13,6 +13,7 @@ import planner
 from planner import build as config
 from planner.cli.plan import main as plan_main
 from planner.core.exceptions import ConfigError, PlannerError, UnknownName
+from planner.spec.defaults import DEFAULTS
 from tests.conftest import PLANAR3
 
 QUICK = {"population": 8, "generations": 4, "elites": 2, "t_min": 1.0, "t_max": 3.0}
@@ -161,7 +162,7 @@ def test_help_defaults_come_from_the_defaults_table(capsys):
         plan_main(["--help"])
     text = " ".join(capsys.readouterr().out.split())
     for flag, key in (("--t-max", "search.t_max"), ("--rate", "controller.rate")):
-        value = config.DEFAULTS[key]
+        value = DEFAULTS[key]
         assert re.search(re.escape(flag) + r".*?\[default: " + f"{value:g}" + r"\]", text)
 
 

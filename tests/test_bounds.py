@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from planner import bounds, config
+from planner import build as config
+from planner.baselines import bounds
 from planner.core.exceptions import ConfigError, PostureBeyondLimit
 from planner.model.robot import RobotModel
 from tests.conftest import planar3_spec

@@ -10,10 +10,13 @@ import sys
 import numpy as np
 import pytest
 
-from planner import budget, config
+from planner import build as config
 from planner.cli.plan import main
+from planner.core import budget
 from planner.core.exceptions import EXIT_BAD_INPUT, ConfigError
 from planner.search.ga import has_earlier_twin, has_twin
+from planner.spec import config as spec_config
+from planner.spec.defaults import DEFAULTS
 from tests.conftest import plan_refuses, planar3_spec, subprocess_env
 
 
@@ -61,8 +64,8 @@ def test_estimate_counts_population_ticks_and_values():
 
 def test_default_tasks_are_far_within_budget():
     for name in ("planar3", "ur5", "panda"):
-        spec = config.load_toml(config.task_file(name))
-        s = {**config.DEFAULTS, **spec}
+        spec = spec_config.load_toml(spec_config.task_file(name))
+        s = {**DEFAULTS, **spec}
         cost = budget.estimate(s["search.t_max"], s["simulation.settle"],
                                s["controller.rate"], s["simulation.substeps"],
                                s["search.population"], 7, 7, 6)

@@ -15,7 +15,8 @@ from planner.control.controller import Gains
 from planner.evaluation.problem import PlanningProblem
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
-from planner.sim.simulator import SimulationSettings
+from planner.sim.types import SimulationSettings
+from planner.spec import config as spec_config
 from tests.conftest import PLANAR3, python_output, subprocess_env
 
 QUICK = ["--population", "8", "--generations", "4", "--elites", "2", "--t-min", "1.0",
@@ -82,7 +83,7 @@ def test_help_documents_units(capsys):
 def test_defaults_reproduce_the_paper_task(planar3):
     """The planar3 defaults start at q0 = (pi/6, pi/12, pi/12), whose forward kinematics is
     the paper's printed start, and head for the paper's goal."""
-    spec = config.merge(config.load_toml(config.task_file("planar3")),
+    spec = spec_config.merge(spec_config.load_toml(spec_config.task_file("planar3")),
                         {"robot.urdf": str(PLANAR3)})
     plan = config.build(spec)
     z0 = plan.problem.task.coordinates(plan.problem.start)[[0, 1, 5]]

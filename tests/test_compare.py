@@ -9,7 +9,6 @@ import pickle
 
 import pytest
 
-from planner import build as config
 from planner.cli.compare import (
     CSV_COLUMNS,
     FILE_NAMES,
@@ -25,6 +24,8 @@ from planner.cli.compare import (
     run_suite,
 )
 from planner.model.registry import robot_layer
+from planner.spec import config as spec_config
+from planner.spec.defaults import DEFAULTS
 
 SMALL = ["--population", "6", "--generations", "3", "--seed", "3"]
 SUBSET = ["--robots", "planar3,ur5", "--orders", "5", *SMALL]
@@ -62,17 +63,17 @@ def test_subset_writes_table_csv_and_chart(subset_run):
 def test_subset_rows_obey_physics_and_the_limits(subset_run):
     _, out = subset_run
     for row in _csv_rows(out / FILE_NAMES["csv"]):
-        task = config.load_toml(config.task_file(row["robot"]))
-        t_min = task.get("search.t_min", config.DEFAULTS["search.t_min"])
-        t_max = task.get("search.t_max", config.DEFAULTS["search.t_max"])
+        task = spec_config.load_toml(spec_config.task_file(row["robot"]))
+        t_min = task.get("search.t_min", DEFAULTS["search.t_min"])
+        t_max = task.get("search.t_max", DEFAULTS["search.t_max"])
         t_f = float(row["t_f"])
         assert row["status"] == "planned"
         assert t_min <= t_f <= t_max
         # the recorded motion keeps every limit and arrives
         assert float(row["effort_ratio"]) <= 1.0 + 1e-9
         assert float(row["velocity_ratio"]) <= 1.0 + 1e-9
-        assert float(row["position_error"]) <= config.DEFAULTS["arrival.position"]
-        assert float(row["orientation_error"]) <= config.DEFAULTS["arrival.orientation"]
+        assert float(row["position_error"]) <= DEFAULTS["arrival.position"]
+        assert float(row["orientation_error"]) <= DEFAULTS["arrival.orientation"]
         # a tracking controller cannot beat the time-optimal timing of the same path with
         # perfect tracking (2 % allowance for TOPP-RA's path discretisation)
         bound = float(row["toppra_bound"])

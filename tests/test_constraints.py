@@ -5,7 +5,7 @@ import pytest
 
 from planner.evaluation.constraints import DIVERGED, ArrivalTolerance, evaluate, n_constraints
 from planner.model.robot import JointLimits
-from planner.sim.simulator import Rollout
+from planner.sim.types import Rollout
 
 LIMITS = JointLimits(("a", "b"), np.array([-1.0, -2.0]), np.array([1.0, 2.0]),
                      np.array([3.0, 4.0]), np.array([10.0, 20.0]))

@@ -8,7 +8,8 @@ from planner.evaluation.problem import PlanningProblem
 from planner.model.registry import resolve_robot
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
-from planner.sim.simulator import SimulationSettings
+from planner.sim.types import SimulationSettings
+from planner.spec import config as spec_config
 from tests.conftest import Q0_PAPER
 
 
@@ -69,8 +70,9 @@ def test_diverging_redundant_arm_is_flagged_not_raised(backend):
     from planner import build as config
     from planner.model.registry import robot_layer
 
-    spec = config.merge(config.load_toml(config.task_file("panda")), robot_layer("panda"),
-                        {"controller.kp": 1e7, "controller.kd": 1e5,
+    spec = spec_config.merge(
+        spec_config.load_toml(spec_config.task_file("panda")), robot_layer("panda"),
+        {"controller.kp": 1e7, "controller.kd": 1e5,
                          "simulation.backend": backend})
     plan = config.build(spec)
     assert plan.problem.controller.redundant

@@ -8,7 +8,7 @@ from planner.control.controller import Gains, JtPDController
 from planner.evaluation.problem import PlanningProblem
 from planner.model.task_space import TaskSpace
 from planner.sim.backends import plant_step
-from planner.sim.simulator import SimulationSettings
+from planner.sim.types import SimulationSettings
 from tests.conftest import Q0_PAPER
 
 

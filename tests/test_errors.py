@@ -28,6 +28,7 @@ from planner.core.exceptions import (
 )
 from planner.model.robot import RobotModel
 from planner.run import solve
+from planner.search.plan import check_stable
 from tests.conftest import PLANAR3, planar3_spec
 
 URDF = ["--urdf", str(PLANAR3)]
@@ -319,12 +320,12 @@ def test_topp_timing_is_rest_to_rest(capsys, flag):
 
 
 def test_topp_timing_on_a_path_toppra_cannot_time(capsys, monkeypatch):
-    import planner.baselines.bounds as bounds
+    from planner.reference import topp
 
     def refuse(*args, **kwargs):
-        raise bounds.PathError(bounds._NO_TIMING)
+        raise topp.PathError(topp.NO_TIMING)
 
-    monkeypatch.setattr(bounds, "toppra_speeds", refuse)
+    monkeypatch.setattr(topp, "toppra_speeds", refuse)
     line = fails(capsys, *URDF, "--timing", "topp")
     assert line == ("plan: error: --timing topp needs the TOPP-RA timing of the path: TOPP-RA "
                     "found no admissible timing of the path under the torque and velocity limits")
@@ -524,7 +525,7 @@ def test_explicit_automatic_gains_replace_the_task_file_gains():
     assert tuned.tuning is not None and not tuned.task_file_gains
     assert not np.array_equal(tuned.problem.gains.kp, task.problem.gains.kp)
     assert "gains tuned for this task" in tuned.notes[0]
-    config.check_stable(tuned)  # no longer diverges
+    check_stable(tuned)  # no longer diverges
     mine = build_plan("xarm7", gains="auto", kp=[100.0], kd=[10.0], **kw)  # given gains win
     assert mine.tuning is None and mine.problem.gains.kp.tolist() == [100.0] * 6
 
@@ -540,10 +541,10 @@ def test_raising_the_rate_cures_the_divergence():
     one-step semi-implicit Euler of earlier versions was stable from 4 kHz, a numerical
     artefact of its staggered position update.)"""
     with pytest.raises(UnstableGains) as exc:
-        config.check_stable(config.build(_stability_spec(1e6, 1000.0)))
+        check_stable(config.build(_stability_spec(1e6, 1000.0)))
     assert exc.value.rate == 1000.0 and exc.value.kp == 1e6
     assert 0 < exc.value.time < 0.1
-    config.check_stable(config.build(_stability_spec(1e6, 24000.0)))
+    check_stable(config.build(_stability_spec(1e6, 24000.0)))
 
 
 def test_divergence_is_caught_before_the_ga():

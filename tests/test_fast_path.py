@@ -17,7 +17,8 @@ from planner.evaluation.constraints import ConstraintLayout
 from planner.evaluation.problem import PlanningProblem
 from planner.model.robot import RobotModel
 from planner.sim.oracle import plain_rollout
-from planner.sim.simulator import EarlyStop, simulate, simulate_batch
+from planner.sim.simulator import simulate, simulate_batch
+from planner.sim.types import EarlyStop
 from tests.conftest import Q0_PAPER, planar3_spec, rotated_base_problem, ur5_problem
 
 

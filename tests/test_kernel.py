@@ -12,24 +12,20 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from planner import _kernel, config
+from planner import build as config
 from planner.control.controller import Gains
 from planner.core.exceptions import ConfigError
 from planner.evaluation.problem import PlanningProblem
 from planner.run import solve
+from planner.sim import kernel as _kernel
 from planner.sim.backends import (
     CompiledBackend,
     PythonBackend,
     available_backends,
     resolve_backend,
 )
-from planner.sim.simulator import (
-    INTEGRATORS,
-    EarlyStop,
-    SimulationSettings,
-    simulate,
-    simulate_batch,
-)
+from planner.sim.simulator import simulate, simulate_batch
+from planner.sim.types import INTEGRATORS, EarlyStop, SimulationSettings
 from tests.conftest import (
     REQUIRE_KERNEL,
     needs_kernel,
@@ -233,7 +229,7 @@ def test_compiled_without_the_kernel_is_a_one_line_error(planar3_problem, monkey
 @pytest.mark.parametrize("which", ["planar3_problem", "ur5_problem"])
 def test_both_forward_dynamics_give_the_same_run(which, request):
     """ABA and CRBA + RNEA + Cholesky: the same accelerations to rounding over a run."""
-    from planner.sim.simulator import motion_ticks
+    from planner.sim.types import motion_ticks
 
     p = request.getfixturevalue(which)
     s = p.settings

@@ -1,4 +1,4 @@
-"""The criteria of planner.evaluation.objectives on hand-computed series and on simulated motions."""
+"""planner.evaluation.objectives: the criteria on hand-computed series and simulated motions."""
 
 import numpy as np
 import pytest

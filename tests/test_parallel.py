@@ -6,10 +6,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from planner import config, parallel
+from planner import build as config
 from planner.cli.plan import main
 from planner.core.exceptions import ConfigError
 from planner.run import solve
+from planner.search import parallel
 from tests.conftest import PLANAR3, QUICK_SEARCH, planar3_spec
 
 

@@ -5,12 +5,15 @@ import json
 import numpy as np
 import pytest
 
-from planner import config, pareto
+from planner import build as config
+from planner import run
 from planner.cli.plan import main
 from planner.core.exceptions import ConfigError
 from planner.output.front import csv_text as front_csv
+from planner.output.pareto import point_result
 from planner.reference.timing import shape_bounds
 from planner.run import solve
+from planner.search import pareto, points
 from tests.conftest import planar3_spec
 
 SMALL = {"search.population": 10, "search.generations": 4, "search.t_min": 1.0,
@@ -23,7 +26,7 @@ def _plan(**extra):
 
 @pytest.fixture(scope="module")
 def planar3_front():
-    return pareto.front(_plan(), ("time", "energy"))
+    return run.front(_plan(), ("time", "energy"))
 
 
 def test_every_front_point_is_a_feasible_closed_loop_motion(planar3_front):
@@ -46,7 +49,7 @@ def test_min_time_end_matches_the_single_objective_minimum(planar3_front):
 
 
 def test_time_is_t_f_under_the_reference_objective():
-    r = pareto.front(_plan(**{"search.objective": "reference"}), ("time", "energy"))
+    r = run.front(_plan(**{"search.objective": "reference"}), ("time", "energy"))
     for p in r.points:
         assert p.objectives.time == p.t_f != p.arrival_time
     assert r.points[r.min_time_index].t_f == min(p.t_f for p in r.points)
@@ -68,30 +71,30 @@ def _same(a, b):
 
 def test_same_seed_same_front_in_processes_and_on_dask(planar3_front):
     distributed = pytest.importorskip("distributed")
-    _same(pareto.front(_plan(), ("time", "energy"), workers=2), planar3_front)
+    _same(run.front(_plan(), ("time", "energy"), workers=2), planar3_front)
     with distributed.LocalCluster(
         n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
         protocol="tcp://", dashboard_address=None,
     ) as cluster, distributed.Client(cluster) as client:
-        on_dask = pareto.front(_plan(), ("time", "energy"), scheduler=client)
+        on_dask = run.front(_plan(), ("time", "energy"), scheduler=client)
     assert on_dask.where == "dask cluster"
     _same(on_dask, planar3_front)
 
 
 def test_three_objectives_with_gains_stay_within_the_budget():
-    r = pareto.front(_plan(), ("time", "energy", "jerk"), optimise_gains=True)
+    r = run.front(_plan(), ("time", "energy", "jerk"), optimise_gains=True)
     assert r.algorithm == "NSGA-III" and r.space.names == ["t_f", "kp_scale", "kd_scale"]
     for p in r.points:
-        assert pareto.damping_figure(r.plan, p.x[2]) <= r.space.budget
+        assert points.damping_figure(r.plan, p.x[2]) <= r.space.budget
     assert r.point_result(r.min_time_index).is_feasible()
 
 
 def test_minimum_energy_under_a_time_bound():
     # time is the arrival time (default objective): the fastest arrives at about 2.46 s
-    best = pareto.minimise(_plan(), "energy", bounds={"time": 2.8})
+    best = run.minimise(_plan(), "energy", bounds={"time": 2.8})
     o = best.point.objectives
     assert o.time == o.arrival <= 2.8 and best.result.is_feasible()
-    fastest = pareto.minimise(_plan(), "time")
+    fastest = run.minimise(_plan(), "time")
     assert o.energy < fastest.point.objectives.energy
     d = best.to_dict()
     assert d["result"]["minimise"]["bounds"] == {"time": 2.8}
@@ -104,14 +107,14 @@ def test_minimum_energy_under_a_time_bound():
 
 def test_impossible_bound_is_no_feasible_front():
     with pytest.raises(pareto.NoFeasibleFront, match="energy bound"):
-        pareto.minimise(_plan(), "time", bounds={"energy": 1e-6})
+        run.minimise(_plan(), "time", bounds={"energy": 1e-6})
 
 
 def test_bad_criteria_are_input_errors():
     with pytest.raises(ConfigError, match="one to three"):
         pareto.Criteria.create(["time", "energy", "jerk", "work"])
     with pytest.raises(ConfigError, match="two or three"):
-        pareto.front(_plan(), ["time"])
+        run.front(_plan(), ["time"])
     with pytest.raises(ConfigError, match="positive"):
         pareto.Criteria.create(["time"], {"energy": -1.0})
 
@@ -148,7 +151,7 @@ def _topp(**extra):
 
 @pytest.fixture(scope="module")
 def topp_front():
-    return pareto.front(_topp(), ("time", "energy"))
+    return run.front(_topp(), ("time", "energy"))
 
 
 def test_topp_front_has_the_shape_in_its_decision_vector(topp_front):
@@ -173,23 +176,23 @@ def test_topp_front_has_the_shape_in_its_decision_vector(topp_front):
 def test_topp_shape_reaches_the_simulated_reference(topp_front):
     r = topp_front
     t_f = 3.0
-    a, b = pareto.PointSimulator(r.plan, r.space).run([(t_f, 0.01), (t_f, 0.25)])
+    a, b = points.PointSimulator(r.plan, r.space).run([(t_f, 0.01), (t_f, 0.25)])
     assert a.objectives.energy != b.objectives.energy
-    za = pareto.point_result(r.plan, r.space, (t_f, 0.01)).z_d
-    zb = pareto.point_result(r.plan, r.space, (t_f, 0.25)).z_d
+    za = point_result(r.plan, r.space, (t_f, 0.01)).z_d
+    zb = point_result(r.plan, r.space, (t_f, 0.25)).z_d
     assert za.shape == zb.shape and not np.allclose(za, zb)
 
 
 def test_topp_min_time_end_is_polished_at_its_shape():
     # --objective reference: time is T_f and the polish bisects it at the end's shape
     plan = _topp(**{"search.objective": "reference"})
-    r = pareto.front(plan, ("time", "energy"))
+    r = run.front(plan, ("time", "energy"))
     end = r.points[r.min_time_index]
     t_f, shape = end.x[0], r.space.shape(end.x)
     same = [ev for ev in r.evaluated if r.space.shape(ev.x) == shape]
     below = [ev.x[0] for ev in same if ev.x[0] < t_f and not ev.limits_hold]
     assert below and t_f - max(below) <= plan.search.polish_resolution
-    faster, = pareto.PointSimulator(plan, r.space).run([(t_f * (1 - 5e-3), *shape)])
+    faster, = points.PointSimulator(plan, r.space).run([(t_f * (1 - 5e-3), *shape)])
     assert not faster.limits_hold
 
 
@@ -197,16 +200,16 @@ def test_topp_min_time_end_is_polished_at_its_shape():
 def test_topp_min_time_end_matches_the_single_objective_minimum():
     # default search settings (population 20, 20 generations): about 20 s
     spec = planar3_spec(**{"task.timing": "topp"})
-    r = pareto.front(config.build(spec), ("time", "energy"))
+    r = run.front(config.build(spec), ("time", "energy"))
     single = solve(config.build(spec))
     assert r.points[r.min_time_index].objectives.time == pytest.approx(
         single.arrival_time, rel=5e-3)
 
 
 def test_topp_front_is_reproducible_with_its_seed(topp_front):
-    _same(pareto.front(_topp(), ("time", "energy")), topp_front)
-    _same(pareto.front(_topp(), ("time", "energy"), workers=2), topp_front)
-    other = pareto.front(_topp(**{"search.seed": 6}), ("time", "energy"))
+    _same(run.front(_topp(), ("time", "energy")), topp_front)
+    _same(run.front(_topp(), ("time", "energy"), workers=2), topp_front)
+    other = run.front(_topp(**{"search.seed": 6}), ("time", "energy"))
     assert [p.x for p in other.points] != [p.x for p in topp_front.points]
 
 
@@ -216,7 +219,7 @@ def test_topp_front_is_the_same_on_dask(topp_front):
         n_workers=1, threads_per_worker=1, processes=False, host="127.0.0.1",
         protocol="tcp://", dashboard_address=None,
     ) as cluster, distributed.Client(cluster) as client:
-        on_dask = pareto.front(_topp(), ("time", "energy"), scheduler=client)
+        on_dask = run.front(_topp(), ("time", "energy"), scheduler=client)
     _same(on_dask, topp_front)
 
 

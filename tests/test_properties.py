@@ -24,7 +24,7 @@ from planner.evaluation.constraints import (
     n_constraints,
 )
 from planner.model.robot import JointLimits
-from planner.sim.simulator import Rollout
+from planner.sim.types import Rollout
 
 DT = 0.01
 TOL = ArrivalTolerance(position=5e-3, orientation=1e-2, velocity=5e-2)

@@ -21,8 +21,11 @@ import json
 import numpy as np
 import pytest
 
-from planner import bounds, config
+from planner import build as config
+from planner.baselines import bounds
 from planner.cli.plan import main
+from planner.search.plan import Plan
+from planner.spec import config as spec_config
 from tests.conftest import PLANAR3, ROOT, planar3_spec
 
 CONFIG = ROOT / "configs" / "planar3-paper.toml"
@@ -32,8 +35,8 @@ FIT_T = {3: 1.311875, 5: 1.591641}  # scan + bisection to 0.1 ms (calibrate_gain
 FIT_OVERSHOOT = {3: 0.02184, 5: 0.01438}  # largest component excursion / travel
 
 
-def paper_plan(order: int) -> config.Plan:
-    return config.build(planar3_spec(**config.load_toml(CONFIG), **{"task.order": order}))
+def paper_plan(order: int) -> Plan:
+    return config.build(planar3_spec(**spec_config.load_toml(CONFIG), **{"task.order": order}))
 
 
 @pytest.fixture(scope="module", params=[3, 5], ids=["cubic", "quintic"])
@@ -73,7 +76,7 @@ def test_the_plant_of_the_fit_is_converged(paper):
     # fitted time unchanged to far inside the 0.1 % criterion of docs/modelling.md.
     order, plan = paper
     t = 1.003 * FIT_T[order]
-    spec = {**config.load_toml(CONFIG), "task.order": order, "simulation.substeps": 2}
+    spec = {**spec_config.load_toml(CONFIG), "task.order": order, "simulation.substeps": 2}
     halved = config.build(planar3_spec(**spec)).problem
     a = plan.problem.rollout(t, record=True)
     b = halved.rollout(t, record=True)

@@ -10,7 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import build_plan, config
+from planner import build as config
+from planner import build_plan
 from planner.cli.compare import SUITE
 from planner.control.gains import damping_mode
 from planner.core.exceptions import FloatingBaseError, UnknownName
@@ -21,15 +22,17 @@ from planner.model.registry import (
     robot_layer,
     robots_with_default_task,
 )
+from planner.search.plan import Plan
+from planner.spec import config as spec_config
 
-PLANNED = [n for n in SUITE if config.task_file(n) is not None]
+PLANNED = [n for n in SUITE if spec_config.task_file(n) is not None]
 SPATIAL = [n for n in PLANNED if n != "planar3"]
 EXPECTED_DOF = {"planar3": 3, "ur5": 6, "ur10": 6, "panda": 7, "kinova": 6, "xarm7": 7,
                 "z1": 6, "talos_arm": 6}
 
 
 @pytest.fixture(scope="module")
-def plans() -> dict[str, config.Plan]:
+def plans() -> dict[str, Plan]:
     return {name: build_plan(name) for name in PLANNED}
 
 

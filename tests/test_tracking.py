@@ -17,7 +17,7 @@ from planner.evaluation.tracking import (
     path_overshoot,
     track,
 )
-from planner.sim.simulator import Rollout
+from planner.sim.types import Rollout
 from tests.conftest import planar3_spec
 
 TOL = (0.005, 0.01, 0.05)

@@ -1,4 +1,4 @@
-"""planner.control.gains and scripts/tune_gains.py: the default tasks' gains are what the rule gives.
+"""planner.control.gains, scripts/tune_gains.py: the default tasks' gains are what the rule gives.
 
 The check recomputes Kp = Lambda w^2, Kd = 2 zeta Lambda w (w lowered until the 1 kHz
 damping budget holds) from the robot model and compares every value with the task
@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner import build_plan, config
+from planner import build_plan
 from planner.control.gains import (
     DEFAULT_RULE,
     GainRule,
@@ -30,6 +30,8 @@ from planner.control.gains import (
     task_inertia,
 )
 from planner.core.exceptions import ConfigError
+from planner.search.plan import Plan
+from planner.spec import config as spec_config
 from tests.conftest import ROOT
 
 if sys.version_info >= (3, 11):
@@ -41,7 +43,7 @@ SCRIPT = ROOT / "scripts" / "tune_gains.py"
 FAST = ["ur5", "panda"]
 
 
-def _tune(plan: config.Plan, rule: GainRule = DEFAULT_RULE):
+def _tune(plan: Plan, rule: GainRule = DEFAULT_RULE):
     p = plan.problem
     return auto_gains(p.robot, p.task, plan.q0_dofs, plan.goal_q_dofs, p.settings.rate,
                       p.gains.null_damping, rule)
@@ -132,7 +134,7 @@ def test_the_budget_figure_is_the_decay_of_one_explicit_damped_step():
 def test_an_edited_gain_is_reported(tmp_path):
     """One step to the next two-digit value, and a value within rounding of the
     recomputed one that is not the rounded value, both count as edits."""
-    text = config.task_file("ur5").read_text()
+    text = spec_config.task_file("ur5").read_text()
     kp = "kp = [12000.0, 10000.0, 6200.0, 500.0, 500.0, 27.0]"
     kd = "kd = [430.0, 360.0, 220.0, 17.0, 18.0, 0.96]"
     assert kp in text and kd in text
@@ -165,7 +167,7 @@ def test_write_prints_a_controller_table_equal_to_the_task_file(capsys):
     assert _script_main()(["--write", "panda"]) == 0
     snippet = capsys.readouterr().out
     written = tomllib.loads(snippet)["controller"]
-    task = tomllib.loads(config.task_file("panda").read_text())["controller"]
+    task = tomllib.loads(spec_config.task_file("panda").read_text())["controller"]
     assert written == task
 
 

@@ -10,9 +10,9 @@ import sys
 import pytest
 
 import planner
-from planner import build as config
 from planner.cli.plan import get_argument_parser, main
 from planner.core.exceptions import EXIT_BAD_INPUT, ConfigError
+from planner.spec.defaults import DEFAULTS
 from planner.spec.options import BY_NAME, EXPECTED, KIND_OF_KEY, OPTIONS, RANGES
 from tests.conftest import PLANAR3, subprocess_env
 
@@ -44,7 +44,7 @@ def one_error(capsys, argv) -> str:
 
 
 def test_every_key_has_a_kind():
-    assert set(KIND_OF_KEY) == set(config.DEFAULTS)
+    assert set(KIND_OF_KEY) == set(DEFAULTS)
     assert set(KIND_OF_KEY.values()) <= set(EXPECTED)
 
 

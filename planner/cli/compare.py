@@ -44,6 +44,7 @@ from planner.core.exceptions import (
     option,
 )
 from planner.reference.polynomial import ORDER_NAMES
+from planner.spec import config as spec_config
 
 SUITE = (
     "planar3",
@@ -234,10 +235,12 @@ def _build(job: Job):
     try:
         if job.task is not None:
             return config.build(
-                config.merge(task_spec(job.task), {"task.order": job.order}, dict(job.overrides))
+                spec_config.merge(
+                    task_spec(job.task), {"task.order": job.order}, dict(job.overrides)
+                )
             )
         layer = robot_layer(job.robot)
-        task = config.task_file(job.robot)
+        task = spec_config.task_file(job.robot)
         if task is None:
             robot = RobotModel.from_urdf(
                 layer["robot.urdf"], package_dirs=layer["robot.package_dirs"]
@@ -248,8 +251,8 @@ def _build(job: Job):
                 "(docs/robots.md)",
                 robot.nv,
             )
-        spec = config.merge(
-            config.load_toml(task), layer, {"task.order": job.order}, dict(job.overrides)
+        spec = spec_config.merge(
+            spec_config.load_toml(task), layer, {"task.order": job.order}, dict(job.overrides)
         )
         return config.build(spec)
     except InputError as exc:
@@ -263,19 +266,18 @@ def task_spec(path: str | Path) -> dict[str, Any]:
     Raises:
         ConfigError: the file names no robot.
     """
-    from planner import build as config
     from planner.model.registry import available_robots, robot_layer
 
-    spec = config.load_toml(path)
+    spec = spec_config.load_toml(path)
     urdf = spec.get("robot.urdf")
     if urdf:
         spec["robot.urdf"] = str((Path(path).parent / str(urdf)).resolve())
         return spec
     name = spec.get("robot.name")
     if name in available_robots():
-        default = config.task_file(name)
-        base = config.load_toml(default) if default else {}
-        return config.merge(base, robot_layer(name), spec)
+        default = spec_config.task_file(name)
+        base = spec_config.load_toml(default) if default else {}
+        return spec_config.merge(base, robot_layer(name), spec)
     raise ConfigError(
         f"task file '{path}' names no robot: give [robot] urdf = \"PATH\" (relative to the "
         "file) or name = \"ROBOT\" (planar3 or an example-robot-data name)"
@@ -284,9 +286,8 @@ def task_spec(path: str | Path) -> dict[str, Any]:
 
 def task_label(path: str | Path) -> str:
     """A task file's label in the table: its ``robot.name``, else the file's stem."""
-    from planner import build as config
 
-    return str(config.load_toml(path).get("robot.name") or Path(path).stem)
+    return str(spec_config.load_toml(path).get("robot.name") or Path(path).stem)
 
 
 def _measure(result) -> dict[str, Any]:

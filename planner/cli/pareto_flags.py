@@ -59,9 +59,9 @@ def bounds_of(args: argparse.Namespace) -> dict[str, float]:
 def run(args: argparse.Namespace, plan, workers: int | None, json_path, html_path,
         plots_dir, quiet: bool) -> int:
     """Run ``--minimise`` or ``--pareto`` on a resolved plan and write the outputs."""
+    from planner import run as pareto
     from planner.cli.errors import print_stdout
     from planner.cli.progress import ga_progress
-    from planner.search import pareto
 
     ns = vars(args)
     common: dict[str, Any] = {

@@ -166,9 +166,9 @@ def keywords_from_args(args: argparse.Namespace) -> dict[str, Any]:
         kw["config"] = ns["config"]
     limits: dict = {}
     if "limits" in ns:
-        from planner import build as config
+        from planner.spec import config as spec_config
 
-        file = config.load_toml(ns["limits"])
+        file = spec_config.load_toml(ns["limits"])
         extra = set(file) - {"limits"}
         if extra:
             raise ConfigError(f"--limits file may only hold [limits.JOINT] tables, found {extra}")

@@ -20,7 +20,7 @@ import numpy as np
 
 from planner.core.exceptions import ConfigError, option
 from planner.model.robot import JointLimits
-from planner.sim.simulator import Rollout
+from planner.sim.types import Rollout
 
 DIVERGED = 1.0e3
 QUANTITIES = ("position", "velocity", "effort")

@@ -15,7 +15,7 @@ violation counted). Feasible runs are always simulated in full, so early stoppin
 changes which T_f are feasible; it only lowers the total violation of some infeasible
 ones by what the skipped settle phase would have added.
 
-Every evaluation also carries the run's arrival time (:func:`planner.evaluation.tracking.arrival_time`,
+Every evaluation also carries the run's arrival time (:func:`.tracking.arrival_time`,
 from the error norms the rollout stores) and its objective value: the arrival time
 (``objective = "arrival"``) or T_f itself (``"reference"``). "Best" means the feasible
 evaluation with the smallest objective value (ties: the smaller T_f).
@@ -43,16 +43,12 @@ from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
 from planner.reference.pose import PoseReference
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
-from planner.search.ga import OBJECTIVES
 from planner.sim.backends import Backend, resolve_backend
-from planner.sim.simulator import (
-    EarlyStop,
-    Rollout,
-    SimulationSettings,
-    simulate,
-    simulate_batch,
-    task_coordinates,
-)
+from planner.sim.rollout import task_coordinates
+from planner.sim.simulator import simulate, simulate_batch
+from planner.sim.types import EarlyStop, Rollout, SimulationSettings
+
+OBJECTIVES = ("arrival", "reference")  # what the search minimises: arrival time or T_f
 
 
 @dataclass

@@ -1,4 +1,4 @@
-"""Outputs of a Pareto front (:class:`planner.search.pareto.ParetoResult`): CSV, figure, pages.
+"""Outputs of a Pareto front (:class:`planner.output.pareto.ParetoResult`): CSV, figure, pages.
 
 - :func:`write_csv`: one row per front point: decision variables, every criterion of
   :data:`planner.evaluation.objectives.NAMES`, the active constraint and its margin;

@@ -12,13 +12,14 @@ from typing import Any
 import numpy as np
 
 from planner import __version__
-from planner.build import Plan
 from planner.core.exceptions import option, render
 from planner.evaluation.constraints import DIVERGED, Feasibility, Margin
 from planner.evaluation.tracking import Tracking, track
 from planner.reference.polynomial import ORDER_NAMES
 from planner.search.ga import GASettings, SearchResult
-from planner.sim.simulator import INTEGRATOR_ORDER, Rollout, simulate
+from planner.search.plan import Plan
+from planner.sim.simulator import simulate
+from planner.sim.types import INTEGRATOR_ORDER, Rollout
 
 SCHEMA = "cl-planner/plan-result"
 SCHEMA_VERSION = 2  # 2: t_f is the T_f of the best objective (arrival by default)

@@ -24,28 +24,11 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.exceptions import ConfigError
-from planner.model.task_space import TaskSpace
+from planner.model.task_space import TaskSpace, line_ends
 from planner.reference.polynomial import PolynomialTrajectory
 
 if TYPE_CHECKING:
     from planner.reference.timing import SmoothedTopp, StraightLine
-
-
-def line_ends(task: TaskSpace, start: pin.SE3, goal: pin.SE3) -> tuple[np.ndarray, np.ndarray]:
-    """Chart coordinates (6,) of the start and goal poses: the ends of the straight path.
-
-    Raises:
-        ConfigError: the goal orientation is a half turn from the start.
-    """
-    z0 = task.coordinates(start)
-    zf = np.concatenate([goal.translation, z0[3:]])
-    zf[3:] = task.rho0 + pin.log3(goal.rotation @ task.R0.T)
-    if np.linalg.norm(zf[3:] - task.rho0) > np.pi - 1e-6:
-        raise ConfigError(
-            "the goal orientation is a half turn from the start; the rotation "
-            "direction is ambiguous, pick a goal within 180 degrees"
-        )
-    return z0, zf
 
 
 @dataclass(frozen=True)

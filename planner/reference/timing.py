@@ -197,16 +197,16 @@ class StraightLine:
 
 
 def topp_profile(problem, n_grid: int = TOPP_GRID) -> ToppProfile:
-    """TOPP-RA profile of the problem's straight path (:func:`planner.baselines.bounds.toppra_speeds`).
+    """TOPP-RA profile of the problem's straight path (:func:`.topp.toppra_speeds`).
 
     Raises:
         ConfigError: no admissible timing of the path (the message says why).
     """
-    from planner.baselines.bounds import joint_path, toppra_speeds
     from planner.core.exceptions import InputError
+    from planner.reference import topp
 
     try:
-        grid, speed = toppra_speeds(problem, joint_path(problem, PATH_POINTS), n_grid)
+        grid, speed = topp.toppra_speeds(problem, topp.joint_path(problem, PATH_POINTS), n_grid)
     except InputError as exc:
         raise ConfigError(
             f"{option('timing')} topp needs the TOPP-RA timing of the path: {exc}"

@@ -46,6 +46,7 @@ import numpy as np
 
 from planner.core.deferred import deferred_functions
 from planner.core.exceptions import ConfigError, option
+from planner.evaluation.problem import OBJECTIVES
 
 with deferred_functions("moocore"):  # pymoo's indicators import it; the GA never calls it
     from pymoo.algorithms.soo.nonconvex.ga import GA
@@ -67,7 +68,7 @@ SEED_MAX = 2**32 - 1  # NumPy's legacy seeding, which pymoo uses, takes 32 bits
 # Maps candidates to (objective value, g): a candidate is T_f [s] (a float) when there is
 # no shape parameter, else the tuple (T_f, *shape) (planner.reference.timing).
 Evaluator = Callable[[Iterable[Any]], list[tuple[float, np.ndarray]]]
-OBJECTIVES = ("arrival", "reference")
+
 REFINE_POINTS = 6  # T_f simulated per round of the arrival polish
 REFINE_ROUNDS = 30  # at most (a bracket shrinks by 2 / 7 per round)
 STALL_T_F = 5  # automatic stall window of a search of T_f alone [generations]

@@ -75,14 +75,13 @@ def partition(costs: Sequence[float], n: int) -> list[list[int]]:
     return [sorted(g) for g in groups if g]
 
 
-def _init_worker(spec: dict[str, Any] | None, q0: np.ndarray, goal: np.ndarray) -> None:
+def _init_worker(spec: dict[str, Any] | None, q0: np.ndarray, goal: np.ndarray,
+                 rebuild: Callable | None = None) -> None:
     """Worker start: forked workers already hold the parent's plan (``_PLAN``, set before
-    the fork); spawned ones rebuild it from its specification."""
+    the fork); spawned ones rebuild it from its specification with the plan's builder."""
     global _PLAN
     if spec is not None:
-        from planner import build as config
-
-        _PLAN = config.build(spec)
+        _PLAN = rebuild(spec)
     problem = _PLAN.problem
     if not (np.array_equal(problem.q0, q0) and np.array_equal(problem.goal.homogeneous, goal)):
         raise RuntimeError("a worker rebuilt a different problem from the plan specification")
@@ -100,7 +99,7 @@ def _evaluate_chunk(durations: list[float]):
     return out
 
 
-def _worker_main(conn, spec, q0, goal, parent: int) -> None:
+def _worker_main(conn, spec, q0, goal, parent: int, rebuild: Callable | None = None) -> None:
     """A worker process: run the (function, chunk) tasks the parent sends until it sends
     None or its end of the pipe closes.
 
@@ -115,7 +114,7 @@ def _worker_main(conn, spec, q0, goal, parent: int) -> None:
     if os.getppid() != parent:  # the parent died before the line above
         return
     try:
-        _init_worker(spec, q0, goal)
+        _init_worker(spec, q0, goal, rebuild)
     except Exception as exc:  # noqa: BLE001 - reported by the parent
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
@@ -166,7 +165,8 @@ class ProcessEvaluator:
                     mine, theirs = ctx.Pipe(duplex=True)
                     proc = ctx.Process(
                         target=_worker_main,
-                        args=(theirs, spec, problem.q0, problem.goal.homogeneous, os.getpid()),
+                        args=(theirs, spec, problem.q0, problem.goal.homogeneous, os.getpid(),
+                              plan.rebuild),
                         daemon=True,
                     )
                     proc.start()

@@ -30,12 +30,12 @@ from planner.control.controller import JtPDController
 from planner.core.exceptions import ConfigError
 from planner.reference.pose import PoseReference, held
 from planner.sim import kernel as _kernel
-from planner.sim.simulator import (
+from planner.sim.rollout import assemble
+from planner.sim.types import (
     DIVERGENCE_FACTOR,
     EarlyStop,
     Rollout,
     SimulationSettings,
-    assemble,
     motion_ticks,
 )
 

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from planner.sim.simulator import DIVERGENCE_FACTOR, Rollout
+from planner.sim.types import DIVERGENCE_FACTOR, Rollout
 
 # Explicit Runge-Kutta tableaus (A, b) of the integrators of planner.sim.simulator. Stage i
 # sees x + h sum_j A[i][j] k_j; the step is x + h sum_i b[i] k_i, with x = (q, v) and

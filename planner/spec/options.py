@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from planner.build import DEFAULTS
+from planner.spec.defaults import DEFAULTS
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import os
 
 import numpy as np
 
-from planner.sim.simulator import DEFAULT_INTEGRATOR, DIVERGENCE_FACTOR, INTEGRATORS, EarlyStop
+from planner.sim.types import DEFAULT_INTEGRATOR, DIVERGENCE_FACTOR, INTEGRATORS, EarlyStop
 
 # Joint kinds the kernel rebuilds, in the order of joint_model() in rollout.cpp.
 JOINT_KINDS = (

@@ -1,0 +1,172 @@
+"""The joint path of the straight task-space line and its TOPP-RA speed profile.
+
+The task path z(s) = z0 + s (zf - z0), s in [0, 1], is solved for the joints on a uniform
+grid of s by a local Newton step (Gauss-Newton, minimum-norm for redundant arms) from the
+previous grid point, starting at q0: the continuous branch a tracking controller follows
+from rest. A cubic spline through the grid points supplies q(s), q'(s), q''(s).
+TOPP-RA (the ``toppra`` package) gives the time-optimal path speed under the joint
+velocity and RNEA torque limits. The ``topp`` timing law (:mod:`planner.reference.timing`)
+and the perfect-tracking bounds (:mod:`planner.baselines.bounds`) both build on it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from planner.core.exceptions import ConfigError, InputError
+from planner.core.toppra_import import ta, tc, toppra
+from planner.model.task_space import line_ends
+
+PATH_POINTS = 1001
+TOPPRA_GRID = 2001
+
+
+class PathProblem(Protocol):
+    """What a joint path needs of a problem: the robot, its task space, the start and
+    goal poses, the start configuration and the reference's boundary rates."""
+
+    robot: Any
+    task: Any
+    start: Any
+    goal: Any
+    q0: np.ndarray
+    v0: Any
+    vf: Any
+    a0: Any
+    af: Any
+
+
+class PathError(InputError):
+    """The task path cannot be followed by a continuous joint path."""
+
+@dataclass(frozen=True)
+class JointPath:
+    """Joint values along the straight task-space path, s in [0, 1].
+
+    Attributes:
+        s: path parameter of the IK grid points, (N,).
+        q: joint values per DOF at those points in [rad] or [m], (N, nv).
+        spline: cubic spline through them; ``spline(s, k)`` is the k-th derivative.
+        residual: largest task error of the IK grid points ([m] and [rad] mixed).
+    """
+
+    s: np.ndarray
+    q: np.ndarray
+    spline: toppra.SplineInterpolator
+    residual: float
+
+    def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
+        """q(s), q'(s) or q''(s) for ``order`` 0, 1, 2."""
+        return self.spline(s, order)
+
+def _check_rest_to_rest(problem: PathProblem) -> None:
+    for name in ("v0", "vf", "a0", "af"):
+        value = getattr(problem, name)
+        if value is not None and np.any(np.asarray(value, dtype=float) != 0.0):
+            raise ConfigError(
+                f"the perfect-tracking bounds need a rest-to-rest reference, but {name} is "
+                f"{list(np.asarray(value, dtype=float))}; drop --{name.replace('_', '-')}"
+            )
+
+
+def joint_path(
+    problem: PathProblem,
+    n_points: int = PATH_POINTS,
+    tolerance: float = 1e-10,
+    iterations: int = 50,
+) -> JointPath:
+    """IK of the straight task-space path, continuous from the start configuration.
+
+    Args:
+        problem: the planning problem (start, goal, task components).
+        n_points: IK grid points over s in [0, 1].
+        tolerance: task error at which a Newton solve stops ([m] / [rad]).
+        iterations: Newton iterations per grid point.
+
+    Raises:
+        ConfigError: the reference has non-zero boundary rates (its path is not a line).
+        PathError: Newton does not converge at some point (singular or unreachable path).
+    """
+    _check_rest_to_rest(problem)
+    robot, task = problem.robot, problem.task
+    z0, zf = line_ends(task, problem.start, problem.goal)
+    s_grid = np.linspace(0.0, 1.0, n_points)
+    x = robot.dofs_from_q(problem.q0[None, :])[0]
+    qs = np.empty((n_points, robot.nv))
+    worst = 0.0
+    for k, s in enumerate(s_grid):
+        z = z0 + s * (zf - z0)
+        target = pin.SE3(task.rotation_from_chart(z[3:]), z[:3])
+        for _ in range(iterations):
+            q = robot.q_from_dofs(x)
+            J = np.reshape(robot.frame_jacobian(q), (6, robot.nv))[task.indices]
+            pose = robot.base_placement.actInv(robot.data.oMf[robot.frame_id])
+            e = task.error(pose, target)
+            if np.linalg.norm(e) < tolerance:
+                break
+            x = x + np.linalg.lstsq(J, e, rcond=None)[0]
+        else:
+            raise PathError(
+                f"IK of the straight end-effector path did not converge at s = {s:.4f} "
+                f"(error {np.linalg.norm(e):.2e}); the path passes a singularity or leaves "
+                "the workspace"
+            )
+        worst = max(worst, float(np.linalg.norm(e)))
+        qs[k] = x
+    return JointPath(s_grid, qs, toppra.SplineInterpolator(s_grid, qs), worst)
+
+def toppra_instance(problem: PathProblem, path: JointPath, n_grid: int) -> ta.TOPPRA:
+    """The TOPP-RA instance of the path: joint velocity and RNEA torque limits, the
+    interpolation discretisation on ``n_grid`` uniform points of s."""
+    robot = problem.robot
+    lim = robot.limits
+    model, data = robot.model, robot.data
+
+    def inverse_dynamics(q, v, a):
+        return pin.rnea(model, data, robot.q_from_dofs(q), v, a)
+
+    velocity = tc.JointVelocityConstraint(np.column_stack([-lim.velocity, lim.velocity]))
+    torque = tc.JointTorqueConstraint(
+        inverse_dynamics,
+        np.column_stack([-lim.effort, lim.effort]),
+        np.zeros(robot.nv),
+        discretization_scheme=tc.DiscretizationType.Interpolation,
+    )
+    grid = np.linspace(0.0, 1.0, n_grid)
+    return ta.TOPPRA(
+        [velocity, torque],
+        path.spline,
+        gridpoints=grid,
+        solver_wrapper="seidel",
+        parametrizer="ParametrizeConstAccel",
+    )
+
+
+NO_TIMING = (
+    "TOPP-RA found no admissible timing of the path under the torque and velocity limits"
+)
+
+
+def toppra_speeds(
+    problem: PathProblem, path: JointPath | None = None, n_grid: int = TOPPRA_GRID
+) -> tuple[np.ndarray, np.ndarray]:
+    """The time-optimal path speed s_dot [1/s] at ``n_grid`` uniform points of s
+    (rest to rest), as (grid, s_dot).
+
+    Raises:
+        PathError: no admissible timing, or the joint path leaves the position limits.
+    """
+    path = path or joint_path(problem)
+    lim = problem.robot.limits
+    if np.any(path.q < lim.lower) or np.any(path.q > lim.upper):
+        raise PathError("the joint path of the straight end-effector path leaves the "
+                        "position limits")
+    algo = toppra_instance(problem, path, n_grid)
+    _, sd, _ = algo.compute_parameterization(0.0, 0.0)
+    if sd is None or not np.all(np.isfinite(sd)):
+        raise PathError(NO_TIMING)
+    return np.linspace(0.0, 1.0, n_grid), np.asarray(sd, dtype=float)
