@@ -26,7 +26,7 @@ _EXPORTS = {
     "compare": "api",
     "task_options": "api",
     "solve": "run",
-    "Plan": "build",
+    "Plan": "search.plan",
     "PlanResult": "output.result",
     "Margin": "evaluation.constraints",
     "RobotModel": "model.robot",
@@ -56,7 +56,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # pragma: no cover
     from planner.api import build_plan, compare, plan, task_options  # noqa: F401
-    from planner.build import Plan  # noqa: F401
+    from planner.search.plan import Plan  # noqa: F401
     from planner.core.exceptions import (  # noqa: F401
         ConfigError,
         InputError,

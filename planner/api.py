@@ -252,10 +252,10 @@ def compare(
         progress: called with (1-based count, row) as each row arrives.
 
     Returns:
-        One :class:`planner.cli.compare.Row` per job, robots outermost. A robot that cannot
+        One :class:`planner.output.suite.Row` per job, robots outermost. A robot that cannot
         be planned is a row with its reason, never an exception.
     """
-    from planner.cli.compare import run_suite, suite_jobs
+    from planner.suite import run_suite, suite_jobs
 
     jobs = suite_jobs(
         list(robots),

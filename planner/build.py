@@ -244,7 +244,8 @@ def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):
     component; omega given (``controller.omega``) or by :func:`planner.control.gains.osc_gains`.
     J^T-PD gains (``controller.kp``/``kd``, of the task files) are in other units and
     not used."""
-    from planner.control.gains import DEFAULT_RULE, osc_gains
+    from planner.control.gains import DEFAULT_RULE
+    from planner.control.osc_gains import osc_gains
 
     if not (np.isfinite(rate) and rate > 0):
         raise ConfigError(f"controller rate {rate!r} Hz must be positive")

@@ -142,7 +142,7 @@ def test_ctrl_c_during_the_search_in_process(tmp_path, capsys, monkeypatch):
         plan.problem.evaluate(plan.search.t_max)  # some real work first
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(planner.solve, "solve", interrupted_solve)
+    monkeypatch.setattr(planner.run, "solve", interrupted_solve)
     code = main(["--urdf", str(PLANAR3), "--json", str(out), *QUICK])
     assert code == EXIT_INTERRUPTED
     assert capsys.readouterr().err == "plan: interrupted; no file was left half-written\n"
@@ -175,7 +175,7 @@ def test_ctrl_c_during_the_json_rename_in_process(tmp_path, capsys, monkeypatch)
 # (measured: a whole 2-individual, 1-generation run takes 0.9 s), while 500 generations
 # take minutes, so a SIGINT 3 s later lands in the middle of the search.
 _RUNNER = (
-    "import sys; import planner.solve, planner.output.result, yourdfpy; "
+    "import sys; import planner.run, planner.output.result, yourdfpy; "
     "from planner.cli.plan import main; "
     "print('imported', file=sys.stderr, flush=True); sys.exit(main(sys.argv[1:]))"
 )

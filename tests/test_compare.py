@@ -9,23 +9,12 @@ import pickle
 
 import pytest
 
-from planner.cli.compare import (
-    CSV_COLUMNS,
-    FILE_NAMES,
-    Job,
-    Row,
-    csv_text,
-    get_argument_parser,
-    jobs_from_args,
-    main,
-    make_jobs,
-    markdown_table,
-    run_job,
-    run_suite,
-)
+from planner.cli.compare import get_argument_parser, jobs_from_args, main
 from planner.model.registry import robot_layer
+from planner.output.suite import CSV_COLUMNS, FILE_NAMES, Row, csv_text, markdown_table
 from planner.spec import config as spec_config
 from planner.spec.defaults import DEFAULTS
+from planner.suite import Job, make_jobs, run_job, run_suite
 
 SMALL = ["--population", "6", "--generations", "3", "--seed", "3"]
 SUBSET = ["--robots", "planar3,ur5", "--orders", "5", *SMALL]

@@ -101,7 +101,7 @@ def test_pymoo_gets_moocore_only_when_it_calls_it():
         "import sys\n"
         "import numpy as np\n"
         "import planner\n"
-        "from planner.solve import solve\n"
+        "from planner.run import solve\n"
         "solve(planner.build_plan('planar3'))\n"
         "assert 'moocore' not in sys.modules, 'moocore was imported'\n"
         "from pymoo.indicators.hv import HV\n"

@@ -59,7 +59,7 @@ def test_process_evaluator_matches_in_process_evaluation():
 
 def test_dask_local_cluster_gives_the_local_rows():
     distributed = pytest.importorskip("distributed")
-    from planner.cli import compare
+    from planner import suite as compare
 
     overrides = {"search.population": 4, "search.generations": 2, "search.elites": 1,
                  "search.seed": 3}

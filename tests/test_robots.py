@@ -12,7 +12,6 @@ import pytest
 
 from planner import build as config
 from planner import build_plan
-from planner.cli.compare import SUITE
 from planner.control.gains import damping_mode
 from planner.core.exceptions import FloatingBaseError, UnknownName
 from planner.model.registry import (
@@ -24,6 +23,7 @@ from planner.model.registry import (
 )
 from planner.search.plan import Plan
 from planner.spec import config as spec_config
+from planner.suite import SUITE
 
 PLANNED = [n for n in SUITE if spec_config.task_file(n) is not None]
 SPATIAL = [n for n in PLANNED if n != "planar3"]

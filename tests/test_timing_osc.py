@@ -12,7 +12,7 @@ import pytest
 
 from planner import build as config
 from planner.control.controller import Gains
-from planner.control.gains import osc_gains
+from planner.control.osc_gains import osc_gains
 from planner.core.exceptions import ConfigError, render
 from planner.evaluation.problem import PlanningProblem
 from planner.reference.timing import SmoothedTopp, ToppProfile

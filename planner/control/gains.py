@@ -237,10 +237,10 @@ class GainTuning:
         """Summary lines: inertia, omega, the stability budget, the null space."""
         rule = self.rule
         lines = [
-            f"Lambda_i [kg | kg m^2]: {_numbers(self.inertia)}"
-            f" (range along the line {_numbers(self.inertia_range[0])} .. "
-            f"{_numbers(self.inertia_range[1])})",
-            f"omega [rad/s]: {_numbers(self.omega, '.1f')} ({self.steps} reduction steps)",
+            f"Lambda_i [kg | kg m^2]: {numbers_text(self.inertia)}"
+            f" (range along the line {numbers_text(self.inertia_range[0])} .. "
+            f"{numbers_text(self.inertia_range[1])})",
+            f"omega [rad/s]: {numbers_text(self.omega, '.1f')} ({self.steps} reduction steps)",
             f"worst h*l_max along the line: {self.worst.hl:.3f} at s = {self.worst.s:.2f}"
             f" (at omega = {rule.omega:g} rad/s: {self.worst_start.hl:.3f}; budget "
             f"{rule.budget}; h = {self.dt * 1e3:g} ms)",
@@ -580,98 +580,7 @@ def check_gains(
     return rows
 
 
-def _numbers(values: np.ndarray, fmt: str = ".3g") -> str:
+def numbers_text(values: np.ndarray, fmt: str = ".3g") -> str:
     return " ".join(f"{x:{fmt}}" for x in values)
 
 
-@dataclass(frozen=True)
-class OscTuning:
-    """Gains of the osc law (:class:`planner.control.controller.OscController`).
-
-    With an exact model the task error obeys e_ddot + Kd e_dot + Kp e = 0 per component,
-    so the gains are a natural frequency and a damping ratio, whatever the arm::
-
-        Kp_i = omega_i^2 [1/s^2],   Kd_i = 2 zeta omega_i [1/s]
-
-    Stability budget: the held torque and explicit velocity update make the damped error
-    decay by 1 - h Kd_i per tick, so the automatic omega gives h Kd_i = budget / 2 (the
-    other half is the null-space damping's, :func:`null_damping_limit`): omega = budget
-    / (4 zeta h), 286 rad/s at 1 kHz with the default rule; Kp and Kd are rounded to
-    ``rule.digits`` significant digits.
-
-    Attributes:
-        components: controlled components.
-        omega: natural frequency per component in [rad/s].
-        zeta: damping ratio [-].
-        kp: [1/s^2] per component.
-        kd: [1/s] per component.
-        dt: controller period h in [s].
-        source: "auto" (the budget rule) or "given" (omega given).
-    """
-
-    components: tuple[str, ...]
-    omega: np.ndarray
-    zeta: float
-    kp: np.ndarray
-    kd: np.ndarray
-    dt: float
-    source: str
-
-    @property
-    def hl_max(self) -> float:
-        """Largest h Kd_i [-] (the decay per tick of the fastest damped error mode)."""
-        return float(self.dt * np.max(self.kd))
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON summary."""
-        return {
-            "law": "osc",
-            "components": list(self.components),
-            "omega": self.omega.tolist(),
-            "zeta": self.zeta,
-            "kp": self.kp.tolist(),
-            "kd": self.kd.tolist(),
-            "hl_max": self.hl_max,
-            "rate": 1.0 / self.dt,
-            "source": self.source,
-        }
-
-    def describe(self) -> list[str]:
-        """Summary line."""
-        return [f"osc omega [rad/s]: {_numbers(self.omega, '.1f')}, zeta {self.zeta:g}, "
-                f"h*Kd {self.hl_max:.3f}"]
-
-
-def osc_gains(
-    task: TaskSpace,
-    rate: float,
-    omega: Sequence[float] | None = None,
-    zeta: float = DEFAULT_RULE.zeta,
-    rule: GainRule = DEFAULT_RULE,
-) -> OscTuning:
-    """The osc gains of :class:`OscTuning`: ``omega`` per component, or the budget rule.
-
-    Raises:
-        ConfigError: a rate, omega or zeta that is not positive, or given gains whose
-            h Kd reaches 2 (the damped mode diverges).
-    """
-    if not (math.isfinite(rate) and rate > 0):
-        raise ConfigError(f"controller rate {rate!r} Hz must be positive")
-    if not (math.isfinite(zeta) and zeta > 0):
-        raise ConfigError(f"zeta = {zeta!r} must be a positive number")
-    dt = 1.0 / rate
-    if omega is None:
-        w = np.full(task.dim, rule.budget / (4.0 * zeta * dt))
-        kp = round_significant(w**2, rule.digits)
-        kd = round_significant(2.0 * zeta * w, rule.digits)
-        return OscTuning(tuple(task.components), w, float(zeta), kp, kd, dt, "auto")
-    w = np.asarray(omega, dtype=float).reshape(-1)
-    if not (np.all(np.isfinite(w)) and np.all(w > 0)):
-        raise ConfigError(f"omega = {w.tolist()} must be positive numbers [rad/s]")
-    kp, kd = w**2, 2.0 * zeta * w
-    if dt * kd.max() >= 2.0:
-        raise ConfigError(
-            f"osc gains: h*Kd = {dt * kd.max():.3g} >= 2 diverges at {rate:g} Hz; lower "
-            f"{option('omega')} below {1.0 / (zeta * dt):.3g} rad/s or raise the rate"
-        )
-    return OscTuning(tuple(task.components), w, float(zeta), kp, kd, dt, "given")

@@ -15,7 +15,7 @@ from pathlib import Path
 import pinocchio as pin
 
 from planner.core.exceptions import ConfigError, UnknownName
-from planner.model.robot import chain_joints, find_frame
+from planner.model.frames import chain_joints, find_frame
 
 
 @dataclass(frozen=True)

@@ -23,9 +23,7 @@ import json
 import logging
 import math
 import os
-import re
 import warnings
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from html import escape
 from pathlib import Path
@@ -34,8 +32,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from planner.core.exceptions import ConfigError, option
 from planner.core.io import atomic_write_text
+from planner.output.geometry import (
+    choose_geometry,
+    collada_parts,
+    fixed,
+    geometry_colours,
+    material,
+    meshcat_parts,
+    translate,
+)
+from planner.output.html_page import PAGE
 from planner.reference.polynomial import ORDER_NAMES
 
 if TYPE_CHECKING:
@@ -44,10 +51,6 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 
-GEOMETRY_KINDS = ("visual", "collision")
-# With geometry=None, visual meshes larger than this in total are replaced by lighter
-# collision meshes (UR5: 6.7 MB of Collada visuals against 0.27 MB of STL collisions).
-LEAN_MESH_BYTES = 2_000_000
 FPS = 30.0
 MAX_FRAMES = 1800
 MAX_PATH_POINTS = 600
@@ -58,7 +61,6 @@ BACKGROUND = (0.97, 0.97, 0.96)  # near white: the URDF and Collada colours stan
 REFERENCE_RGB = 0xC2188F
 ACTUAL_RGB = 0x1F1F1F
 GRID_RGB = 0xD2D4D8  # faint against the background
-DEFAULT_RGBA = (0.55, 0.58, 0.62, 1.0)  # no colour in the URDF or the mesh: mid grey
 PATH_RADIUS = 0.004  # path tubes, as a fraction of the scene's diagonal
 FILL = 0.9  # the camera frames the swept volume in this fraction of the view
 BAR_PX = 64  # height of the page's control bar below the 3-D view
@@ -166,382 +168,7 @@ def render_page(robot: RobotModel, motion: Motion, geometry: str | None = None) 
 # ------------------------------------------------------------------ geometry
 
 
-def choose_geometry(robot: RobotModel, geometry: str | None) -> tuple[str, pin.GeometryModel]:
-    """The geometry kind used and its model (reduced like ``robot.model``).
-
-    ``None`` picks the visual elements, unless their meshes exceed
-    :data:`LEAN_MESH_BYTES` and the collision meshes are lighter. A requested kind the
-    URDF does not have falls back to the other one with a warning.
-
-    Raises:
-        ConfigError: ``geometry`` is not one of :data:`GEOMETRY_KINDS` or ``None``.
-    """
-    if geometry is not None and geometry not in GEOMETRY_KINDS:
-        raise ConfigError(
-            f"{option('html_geometry')} '{geometry}' is not known; choose "
-            f"{' or '.join(GEOMETRY_KINDS)}"
-        )
-    if geometry is not None:
-        chosen = load_geometry(robot, geometry)
-        if chosen.ngeoms:
-            return geometry, chosen
-        other = "collision" if geometry == "visual" else "visual"
-        logger.warning(
-            "warning: %s has no %s elements in its URDF; the page shows its %s geometry",
-            robot.name,
-            geometry,
-            other,
-        )
-        return other, load_geometry(robot, other)
-    visual = load_geometry(robot, "visual")
-    heavy = mesh_bytes(visual)
-    if heavy <= LEAN_MESH_BYTES and visual.ngeoms:
-        return "visual", visual
-    collision = load_geometry(robot, "collision")
-    if collision.ngeoms and (visual.ngeoms == 0 or mesh_bytes(collision) < heavy):
-        return "collision", collision
-    return "visual", visual
-
-
-def mesh_bytes(geom_model: pin.GeometryModel) -> int:
-    """Total size in [bytes] of the distinct mesh files of a geometry model."""
-    files = {o.meshPath for o in geom_model.geometryObjects if _is_mesh_file(o.meshPath)}
-    return sum(os.path.getsize(f) for f in files if os.path.isfile(f))
-
-
-def load_geometry(robot: RobotModel, kind: str) -> pin.GeometryModel:
-    """Pinocchio's geometry model of the URDF's ``kind`` elements, matching ``robot.model``.
-
-    Elements whose mesh file cannot be found are dropped with a warning.
-    """
-    gtype = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
-    xml = robot.urdf_xml
-    missing: list[str] = []
-    while True:
-        try:
-            geom = pin.buildGeomFromUrdfString(
-                robot.full_model, xml, gtype, package_dirs=list(robot.package_dirs)
-            )
-            break
-        except ValueError as exc:
-            # Pinocchio reports a package:// or relative path it cannot resolve as "Mesh
-            # ... could not be found", and an absolute or file:// path (which it does not
-            # check) as coal's "Could not load resource ...".
-            match = re.search(r"Mesh (.+) could not be found", str(exc)) or re.search(
-                r"Could not load resource ([^\n]+)", str(exc)
-            )
-            if match is None:
-                raise
-            names = _mesh_filenames(xml, kind, match.group(1).strip())
-            if not names or set(names) <= set(missing):
-                raise
-            for name in names:
-                missing.append(name)
-                readable = os.path.isfile(_strip_file_scheme(name))
-                logger.warning(
-                    "warning: mesh '%s' of %s (%s geometry) %s; the page shows the robot "
-                    "without it (for package:// paths, add the folder that holds the "
-                    "package with --package-dir, package_dirs in Python, or to "
-                    "ROS_PACKAGE_PATH)",
-                    name,
-                    robot.name,
-                    kind,
-                    "cannot be read as a mesh" if readable else "was not found",
-                )
-                xml = _drop_mesh(xml, kind, name)
-    if robot.locked_joint_ids:
-        _, geom = pin.buildReducedModel(
-            robot.full_model, geom, robot.locked_joint_ids, robot.q_lock_reference
-        )
-    return geom
-
-
-def _strip_file_scheme(filename: str) -> str:
-    return filename[len("file://"):] if filename.startswith("file://") else filename
-
-
-def _mesh_filenames(xml: str, kind: str, reported: str) -> list[str]:
-    """The mesh filenames of the URDF's ``kind`` elements that Pinocchio reported as
-    ``reported``: the name as written, without ``file://``, or resolved to a path
-    ending with it."""
-    root = ET.fromstring(xml)
-    found = []
-    for mesh in root.iterfind(f"link/{kind}/geometry/mesh"):
-        name = mesh.get("filename") or ""
-        plain = _strip_file_scheme(name)
-        tail = plain.lstrip("./")
-        if reported in (name, plain) or (tail and reported.endswith("/" + tail)):
-            found.append(name)
-    return list(dict.fromkeys(found))
-
-
-def _drop_mesh(xml: str, kind: str, filename: str) -> str:
-    root = ET.fromstring(xml)
-    for link in root.iter("link"):
-        for element in list(link.findall(kind)):
-            mesh = element.find("geometry/mesh")
-            if mesh is not None and mesh.get("filename") == filename:
-                link.remove(element)
-    return ET.tostring(root, encoding="unicode")
-
-
-def _is_mesh_file(path: str) -> bool:
-    return bool(path) and path.upper() not in _PRIMITIVE_TAGS
-
-
-_PRIMITIVE_TAGS = {"BOX", "CYLINDER", "SPHERE", "CAPSULE", "CONE", "ELLIPSOID", "PLANE", ""}
-
-
 # ------------------------------------------------------------------ colours
-
-
-@dataclass(frozen=True)
-class _Element:
-    """One <visual> or <collision> element of a link in the URDF."""
-
-    rgba: tuple[float, ...] | None  # its URDF material colour, if any
-    mesh: str | None  # its mesh file name as written in the URDF
-
-
-def _urdf_elements(xml: str) -> dict[str, dict[str, list[_Element]]]:
-    """{link: {"visual": [...], "collision": [...]}} in URDF order, with the colours of
-    inline and of named (robot-level) materials."""
-    root = ET.fromstring(xml)
-    named = {}
-    for m in root.findall("material"):
-        c = m.find("color")
-        if m.get("name") and c is not None and c.get("rgba"):
-            named[m.get("name")] = _rgba(c.get("rgba"))
-    out: dict[str, dict[str, list[_Element]]] = {}
-    for link in root.iter("link"):
-        entry = out.setdefault(link.get("name", ""), {"visual": [], "collision": []})
-        for kind in GEOMETRY_KINDS:
-            for el in link.findall(kind):
-                rgba = None
-                mat = el.find("material")
-                if mat is not None:
-                    c = mat.find("color")
-                    if c is not None and c.get("rgba"):
-                        rgba = _rgba(c.get("rgba"))
-                    else:
-                        rgba = named.get(mat.get("name", ""))
-                mesh = el.find("geometry/mesh")
-                entry[kind].append(_Element(rgba, None if mesh is None else mesh.get("filename")))
-    return out
-
-
-def _rgba(text: str) -> tuple[float, ...] | None:
-    try:
-        values = tuple(float(x) for x in text.split())
-    except ValueError:
-        return None
-    return values if len(values) == 4 else None
-
-
-def resolve_mesh(filename: str, robot: RobotModel) -> Path | None:
-    """The file of a URDF mesh name (``package://``, ``file://`` or relative), searched
-    like Pinocchio does: package folders, ``ROS_PACKAGE_PATH``, the URDF's folder."""
-    base = Path(robot.urdf_path).parent if robot.urdf_path else Path(".")
-    if filename.startswith("file://"):
-        candidates = [Path(filename[7:])]
-    elif filename.startswith("package://"):
-        rest = filename[len("package://"):]
-        dirs = [*robot.package_dirs, *os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)]
-        tail = rest.split("/", 1)[1] if "/" in rest else rest
-        candidates = [Path(d) / rest for d in dirs if d] + [Path(d) / tail for d in dirs if d]
-    else:
-        candidates = [base / filename]
-    return next((c for c in candidates if c.is_file()), None)
-
-
-def collada_colour(path: str | os.PathLike) -> tuple[float, ...] | None:
-    """The diffuse colour that covers most triangles of a Collada file, or None."""
-    try:
-        root = ET.parse(path).getroot()
-    except (OSError, ET.ParseError):
-        return None
-    ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
-    effects = {}
-    for eff in root.iter(f"{ns}effect"):
-        c = eff.find(f".//{ns}diffuse/{ns}color")
-        if c is not None and c.text:
-            effects[eff.get("id")] = _rgba(c.text)
-    materials = {}
-    for mat in root.iter(f"{ns}material"):
-        inst = mat.find(f"{ns}instance_effect")
-        if inst is not None:
-            materials[mat.get("id")] = effects.get(inst.get("url", "").lstrip("#"))
-    for inst in root.iter(f"{ns}instance_material"):  # symbol -> material bindings
-        target = materials.get(inst.get("target", "").lstrip("#"))
-        if inst.get("symbol") and target is not None:
-            materials.setdefault(inst.get("symbol"), target)
-    weight: dict[tuple[float, ...], float] = {}
-    for tag in ("triangles", "polylist", "polygons"):
-        for prim in root.iter(f"{ns}{tag}"):
-            rgba = materials.get(prim.get("material", ""))
-            if rgba is not None:
-                weight[rgba] = weight.get(rgba, 0.0) + float(prim.get("count", 1))
-    return max(weight, key=weight.get) if weight else None
-
-
-def geometry_colours(robot: RobotModel, geom_model: pin.GeometryModel, kind: str) -> list[
-    tuple[tuple[float, ...], str]
-]:
-    """Colour (RGBA) of every geometry object and where it comes from.
-
-    In order: the element's own URDF material (``"urdf"``); for a collision element,
-    the colour of its link's first coloured visual element (``"visual"``: its URDF
-    material, else its Collada mesh's main colour); for a Collada mesh, its main diffuse
-    colour (``"collada"``); else :data:`DEFAULT_RGBA` (``"default"``).
-    """
-    try:
-        elements = _urdf_elements(robot.urdf_xml)
-    except ET.ParseError:
-        elements = {}
-    cache: dict[str, tuple[float, ...] | None] = {}
-
-    def mesh_colour(filename: str | None) -> tuple[float, ...] | None:
-        if not filename or not filename.lower().endswith(".dae"):
-            return None
-        if filename not in cache:
-            path = resolve_mesh(filename, robot)
-            cache[filename] = collada_colour(path) if path is not None else None
-        return cache[filename]
-
-    out = []
-    for obj in geom_model.geometryObjects:
-        link, _, index = obj.name.rpartition("_")
-        own = elements.get(link, {}).get(kind, [])
-        el = own[int(index)] if index.isdigit() and int(index) < len(own) else None
-        if el is not None and el.rgba is not None:
-            out.append((el.rgba, "urdf"))
-            continue
-        if kind == "collision":
-            found = None
-            for v in elements.get(link, {}).get("visual", []):
-                found = v.rgba or mesh_colour(v.mesh)
-                if found is not None:
-                    break
-            if found is not None:
-                out.append((found, "visual"))
-                continue
-        colour = mesh_colour(el.mesh if el is not None else None)
-        if colour is None and obj.meshPath.lower().endswith(".dae"):
-            colour = collada_colour(obj.meshPath)
-        out.append((colour, "collada") if colour is not None else (DEFAULT_RGBA, "default"))
-    return out
-
-
-def _rgb(rgba) -> int:
-    r, g, b = (min(255, max(0, round(255 * float(c)))) for c in rgba[:3])
-    return (r << 16) | (g << 8) | b
-
-
-def _material(rgba):
-    import meshcat.geometry as mg
-
-    alpha = float(rgba[3])
-    return mg.MeshPhongMaterial(color=_rgb(rgba), opacity=alpha, transparent=alpha < 1.0)
-
-
-def _rot_x(angle: float) -> np.ndarray:
-    M = np.eye(4)
-    M[:3, :3] = pin.utils.rotate("x", angle)
-    return M
-
-
-def _translate(p) -> np.ndarray:
-    M = np.eye(4)
-    M[:3, 3] = p
-    return M
-
-
-def _fixed(inner, matrix: np.ndarray):
-    """``inner`` meshcat geometry drawn with a fixed transform inside its scene node."""
-    import meshcat.geometry as mg
-
-    class Fixed(mg.Geometry):
-        def __init__(self):
-            super().__init__()
-            self.uuid = inner.uuid
-
-        def lower(self, object_data):
-            return inner.lower(object_data)
-
-        def intrinsic_transform(self):
-            # meshcat flattens this row by row; three.js reads matrices column by column.
-            return matrix.T
-
-    return Fixed()
-
-
-def meshcat_parts(obj: pin.GeometryObject) -> list[tuple[object, np.ndarray]] | None:
-    """meshcat geometries with their placement in the geometry frame; None if unsupported.
-
-    Three.js cylinders and cones run along y, Pinocchio's (coal's) along z.
-    """
-    import coal
-    import meshcat.geometry as mg
-
-    g = obj.geometry
-    along_z = _rot_x(math.pi / 2)
-    if isinstance(g, coal.Box):
-        return [(mg.Box((2.0 * np.asarray(g.halfSide)).tolist()), np.eye(4))]
-    if isinstance(g, coal.Sphere):
-        return [(mg.Sphere(float(g.radius)), np.eye(4))]
-    if isinstance(g, coal.Ellipsoid):
-        return [(mg.Ellipsoid(np.asarray(g.radii, dtype=float)), np.eye(4))]
-    if isinstance(g, coal.Cylinder):
-        return [(mg.Cylinder(2.0 * g.halfLength, float(g.radius)), along_z)]
-    if isinstance(g, coal.Cone):
-        cone = mg.Cylinder(2.0 * g.halfLength, radiusTop=0.0, radiusBottom=float(g.radius))
-        return [(cone, along_z)]
-    if isinstance(g, coal.Capsule):
-        h, r = float(g.halfLength), float(g.radius)
-        return [
-            (mg.Cylinder(2.0 * h, r), along_z),
-            (mg.Sphere(r), _translate([0.0, 0.0, h])),
-            (mg.Sphere(r), _translate([0.0, 0.0, -h])),
-        ]
-    path = obj.meshPath
-    if not _is_mesh_file(path):
-        return None
-    ext = Path(path).suffix.lower()
-    loaders = {
-        ".stl": _stl_geometry,
-        ".dae": mg.DaeMeshGeometry.from_file,
-        ".obj": mg.ObjMeshGeometry.from_file,
-    }
-    if ext not in loaders:
-        return None
-    mesh = loaders[ext](path)
-    return [(mesh, np.diag([*np.asarray(obj.meshScale, dtype=float), 1.0]))]
-
-
-_STL_FACET = np.dtype([("normal", "<f4", (3,)), ("vertices", "<f4", (3, 3)), ("attr", "<u2")])
-
-
-def _stl_geometry(path: str):
-    """meshcat geometry of an STL file; binary files with zero normals (as UR5's
-    collision meshes have) get their facet normals computed, or they render black."""
-    import io
-
-    import meshcat.geometry as mg
-
-    data = Path(path).read_bytes()
-    n = int.from_bytes(data[80:84], "little") if len(data) >= 84 else -1
-    if n < 0 or len(data) != 84 + 50 * n:  # ASCII STL: three.js reads its normals
-        return mg.StlMeshGeometry.from_file(path)
-    facets = np.frombuffer(data, dtype=_STL_FACET, count=n, offset=84).copy()
-    bad = np.linalg.norm(facets["normal"], axis=1) < 0.5
-    if bad.any():
-        v = facets["vertices"][bad].astype(float)
-        normal = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
-        length = np.linalg.norm(normal, axis=1, keepdims=True)
-        unit = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
-        facets["normal"][bad] = unit
-        data = data[:84] + facets.tobytes()
-    return mg.StlMeshGeometry.from_stream(io.BytesIO(data))
 
 
 # ------------------------------------------------------------------ scene
@@ -612,10 +239,10 @@ class _Scene:
             names.append((i, name))
             if len(parts) == 1:
                 g, M, c = parts[0]
-                root[name].set_object(_fixed(g, M), _material(c))
+                root[name].set_object(fixed(g, M), material(c))
             else:
                 for j, (g, M, c) in enumerate(parts):
-                    root[name][f"part{j}"].set_object(_fixed(g, M), _material(c))
+                    root[name][f"part{j}"].set_object(fixed(g, M), material(c))
 
         anim = Animation(default_framerate=self.fps)
         corners = self._corners()
@@ -657,12 +284,12 @@ class _Scene:
         vis["paths"]["goal"].set_object(
             mg.Sphere(3.5 * radius), mg.MeshPhongMaterial(color=REFERENCE_RGB)
         )
-        vis["paths"]["goal"].set_transform(_translate(goal))
+        vis["paths"]["goal"].set_transform(translate(goal))
         vis["paths"]["goal_halo"].set_object(
             mg.Sphere(7.0 * radius),
             mg.MeshBasicMaterial(color=REFERENCE_RGB, opacity=0.25, transparent=True),
         )
-        vis["paths"]["goal_halo"].set_transform(_translate(goal))
+        vis["paths"]["goal_halo"].set_transform(translate(goal))
 
         self._frame_camera(vis, points)
         vis["floor"].set_object(_floor_grid(lo, hi))
@@ -698,7 +325,7 @@ class _Scene:
         """
         view, target, distance = frame_points(points)
         eye = distance * view
-        vis.set_transform(_translate(-target))
+        vis.set_transform(translate(-target))
         # The camera sits in /Cameras/default/rotated, turned +90 deg about x (y up).
         vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(eye[0]), float(eye[2]), float(-eye[1])]
@@ -808,44 +435,6 @@ def tube_mesh(points: np.ndarray, radius: float, sides: int = 8):
     return vertices, np.asarray(faces, dtype=np.uint32)
 
 
-def collada_parts(obj: pin.GeometryObject):
-    """The triangles of a Collada mesh grouped by their material colour, as
-    [(meshcat geometry, 4 x 4 placement, RGBA)], or None when the file cannot be read
-    that way (trimesh needs pycollada for Collada; then the mesh is drawn in one colour).
-
-    three.js's ColladaLoader in meshcat's viewer drops triangles when it keeps several
-    materials of one file, so the colours are split out here instead.
-    """
-    try:
-        import trimesh
-
-        scene = trimesh.load(obj.meshPath, force="scene")
-    except Exception:  # noqa: BLE001 - pycollada missing or an unreadable file
-        return None
-    import meshcat.geometry as mg
-
-    by_colour: dict[tuple, list] = {}
-    for node in scene.graph.nodes_geometry:
-        T, name = scene.graph[node]
-        mesh = scene.geometry[name]
-        try:
-            rgba = tuple(float(c) / 255 for c in mesh.visual.material.main_color)
-        except AttributeError:
-            rgba = DEFAULT_RGBA
-        v = np.asarray(mesh.vertices, dtype=float) @ T[:3, :3].T + T[:3, 3]
-        by_colour.setdefault(rgba, []).append((v, np.asarray(mesh.faces)))
-    if not by_colour:
-        return None
-    scale = np.diag([*np.asarray(obj.meshScale, dtype=float), 1.0])
-    parts = []
-    for rgba, pieces in by_colour.items():
-        offsets = np.cumsum([0] + [len(v) for v, _ in pieces[:-1]])
-        vertices = np.vstack([v for v, _ in pieces])
-        faces = np.vstack([f + o for (_, f), o in zip(pieces, offsets, strict=True)])
-        parts.append((mg.TriangularMeshGeometry(vertices, faces), scale, rgba))
-    return parts
-
-
 def _floor_grid(lo: np.ndarray, hi: np.ndarray):
     """Grid lines on the plane z = lo[2] covering the swept area with a margin.
 
@@ -904,7 +493,7 @@ class _MemoryWindow:
         if "</script" in bundle.lower():  # pragma: no cover - would break the page
             raise RuntimeError("meshcat's viewer bundle cannot be inlined in a <script>")
         scene = ",\n".join(f'"{base64.b64encode(m).decode("ascii")}"' for m in self.messages)
-        return _PAGE.format(
+        return PAGE.format(
             title=escape(self.caption or "cl-planner motion"),
             caption=escape(self.caption),
             player=json.dumps(self.player).replace("</", "<\\/"),
@@ -916,137 +505,3 @@ class _MemoryWindow:
         )
 
 
-_PAGE = """<!DOCTYPE html>
-<html>
-<head>
-<meta charset="utf-8">
-<title>{title}</title>
-<style>
-body {{ margin: 0; font: 13px sans-serif; color: #222; background: #f7f7f5; }}
-#meshcat-pane {{ width: 100vw; height: calc(100vh - {bar}px); overflow: hidden; }}
-#bar {{ position: absolute; left: 0; right: 0; bottom: 0; height: {bar}px;
-  box-sizing: border-box; padding: 5px 10px; background: #ffffff;
-  border-top: 1px solid #d0d3d8; }}
-#row1, #row2 {{ display: flex; align-items: center; gap: 10px; white-space: nowrap; }}
-#row2 {{ margin-top: 4px; overflow: hidden; }}
-#play {{ width: 34px; height: 24px; font-size: 14px; }}
-#track {{ position: relative; flex: 1; height: 24px; }}
-#slider {{ position: absolute; left: 0; right: 0; top: 0; width: 100%; margin: 0;
-  height: 24px; background: transparent; }}
-#settle {{ position: absolute; top: 9px; height: 6px; right: 0; background: #d8dbe0; }}
-#tfmark, #activemark {{ position: absolute; top: 3px; width: 2px; height: 18px; }}
-#tfmark {{ background: #777; }}
-#activemark {{ background: #c62828; }}
-#readout {{ font-variant-numeric: tabular-nums; min-width: 16em; }}
-#phase.settle {{ color: #777; }}
-#active.now {{ color: #c62828; font-weight: bold; }}
-#caption {{ color: #444; overflow: hidden; text-overflow: ellipsis; }}
-</style>
-</head>
-<body>
-<div id="meshcat-pane"></div>
-<div id="bar">
-<div id="row1">
-<button id="play" title="play / pause (space)">&#10074;&#10074;</button>
-<div id="track"><div id="settle" title="settle: the goal is held after T_f"></div>
-<div id="tfmark" title="T_f: end of the reference"></div>
-<div id="activemark" title="active constraint"></div>
-<input id="slider" type="range" min="0" step="0.001" value="0"></div>
-<span id="readout">t = <span id="time">0.000</span> s <span id="phase"></span></span>
-<select id="speed" title="playback speed"><option value="0.25">0.25&times;</option>
-<option value="0.5">0.5&times;</option><option value="1" selected>1&times;</option></select>
-</div>
-<div id="row2"><span id="active"></span>
-<span id="caption">{caption} &middot;
-<span style="color:{reference}">&#9473; reference path</span>
-<span style="color:{actual}">&#9473; simulated path</span>
-&middot; drag to orbit; #t=SECONDS in the address freezes a moment</span></div>
-</div>
-<script>
-{bundle}
-</script>
-<script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-var player = {player};
-(function () {{
-  // meshcat sizes its canvas to the whole window height; fit it to the pane above the bar
-  var pane = document.getElementById("meshcat-pane");
-  function fitPane() {{ viewer.set_3d_pane_size(pane.offsetWidth, pane.offsetHeight); }}
-  fitPane();
-  window.addEventListener("resize", fitPane);
-  var scene = [
-{scene}
-  ];
-  scene.forEach(function (text) {{
-    var raw = atob(text);
-    var bytes = new Uint8Array(raw.length);
-    for (var i = 0; i < raw.length; i++) bytes[i] = raw.charCodeAt(i);
-    viewer.handle_command_bytearray(bytes);
-  }});
-  viewer.animator.pause();  // the clock below drives the clip
-  var $ = function (id) {{ return document.getElementById(id); }};
-  var slider = $("slider"), button = $("play");
-  var end = player.end, loopEnd = player.loop_end > 0 ? player.loop_end : end;
-  slider.max = end;
-  var pct = function (t) {{ return (end > 0 ? 100 * t / end : 0) + "%"; }};
-  $("settle").style.left = pct(player.t_f);
-  $("tfmark").style.left = pct(player.t_f);
-  if (player.active_time === null) $("activemark").style.display = "none";
-  else $("activemark").style.left = pct(player.active_time);
-  $("active").textContent = player.active ? "active constraint: " + player.active : "";
-  var t = 0, playing = true, speed = 1, last = null;
-  function show(time) {{
-    t = Math.max(0, Math.min(end, time));
-    viewer.animator.seek(t);
-    slider.value = t;
-    $("time").textContent = t.toFixed(3);
-    var settling = t > player.t_f + 1e-9;
-    $("phase").textContent = settling ? "settle (goal held since T_f = " +
-      player.t_f.toFixed(3) + " s)" : "motion, T_f = " + player.t_f.toFixed(3) + " s";
-    $("phase").className = settling ? "settle" : "";
-    var near = player.active_time !== null && Math.abs(t - player.active_time) < 0.05;
-    $("active").className = near ? "now" : "";
-  }}
-  function setPlaying(on) {{
-    playing = on;
-    button.innerHTML = on ? "&#10074;&#10074;" : "&#9654;";
-    last = null;
-  }}
-  function tick(now) {{
-    if (playing) {{
-      if (last !== null) {{
-        var next = t + speed * (now - last) / 1000;
-        show(next > loopEnd ? 0 : next);
-      }}
-      last = now;
-    }}
-    requestAnimationFrame(tick);
-  }}
-  button.addEventListener("click", function () {{ setPlaying(!playing); }});
-  slider.addEventListener("input", function () {{
-    setPlaying(false);
-    show(parseFloat(slider.value));
-  }});
-  $("speed").addEventListener("change", function () {{ speed = parseFloat(this.value); }});
-  document.addEventListener("keydown", function (e) {{
-    if (e.code === "Space" && e.target.tagName !== "SELECT") {{
-      setPlaying(!playing);
-      e.preventDefault();
-    }}
-  }});
-  function freezeAtFragment() {{
-    var m = /(?:^#|[#&])t=([0-9.eE+-]+)/.exec(window.location.hash);
-    if (m && isFinite(parseFloat(m[1]))) {{
-      setPlaying(false);
-      show(parseFloat(m[1]));
-    }}
-  }}
-  show(0);
-  freezeAtFragment();
-  window.addEventListener("hashchange", freezeAtFragment);
-  requestAnimationFrame(tick);
-}})();
-</script>
-</body>
-</html>
-"""

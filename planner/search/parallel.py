@@ -24,7 +24,7 @@ Workers are forked on Linux (they inherit the imported modules, so they start in
 few milliseconds); elsewhere they are spawned.
 
 :func:`dask_mapper` turns a ``dask.distributed`` scheduler address into the ``mapper``
-that :func:`planner.cli.compare.run_suite` takes, so a suite runs on a cluster with rows
+that :func:`planner.suite.run_suite` takes, so a suite runs on a cluster with rows
 identical to a local run (every job is seeded and independent).
 """
 
