@@ -56,7 +56,6 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # pragma: no cover
     from planner.api import build_plan, compare, plan, task_options  # noqa: F401
-    from planner.search.plan import Plan  # noqa: F401
     from planner.core.exceptions import (  # noqa: F401
         ConfigError,
         InputError,
@@ -69,3 +68,4 @@ if TYPE_CHECKING:  # pragma: no cover
     from planner.model.robot import RobotModel  # noqa: F401
     from planner.output.result import PlanResult  # noqa: F401
     from planner.run import solve  # noqa: F401
+    from planner.search.plan import Plan  # noqa: F401
