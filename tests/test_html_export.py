@@ -23,6 +23,7 @@ from planner import build as config
 from planner.core.exceptions import ConfigError
 from planner.model.registry import resolve_robot
 from planner.model.robot import RobotModel
+from planner.output import geometry
 from planner.output import html as page
 from planner.run import solve
 from tests.conftest import PLANAR3, QUICK_SEARCH, planar3_spec
@@ -178,10 +179,10 @@ def test_missing_mesh_only_warns(tmp_path, caplog):
 def test_a_kind_the_urdf_lacks_falls_back_with_a_warning(caplog):
     robot = RobotModel.from_urdf(PLANAR3)  # visual primitives only, no <collision>
     with caplog.at_level(logging.WARNING, logger="planner.output.html"):
-        kind, geom = page.choose_geometry(robot, "collision")
+        kind, geom = geometry.choose_geometry(robot, "collision")
     assert kind == "visual" and geom.ngeoms == 5
     assert "no collision elements" in caplog.text
-    assert page.choose_geometry(robot, None)[0] == "visual"
+    assert geometry.choose_geometry(robot, None)[0] == "visual"
 
 
 @pytest.mark.parametrize(
@@ -191,10 +192,10 @@ def test_a_kind_the_urdf_lacks_falls_back_with_a_warning(caplog):
 def test_mesh_robots_default_to_the_lean_collision_meshes(name, locked):
     source = resolve_robot(name)
     robot = RobotModel.from_urdf(source.urdf, package_dirs=source.package_dirs, locked=locked)
-    kind, geom = page.choose_geometry(robot, None)
+    kind, geom = geometry.choose_geometry(robot, None)
     assert kind == "collision"
-    visual = page.load_geometry(robot, "visual")
-    assert page.mesh_bytes(visual) > page.LEAN_MESH_BYTES > page.mesh_bytes(geom)
+    visual = geometry.load_geometry(robot, "visual")
+    assert geometry.mesh_bytes(visual) > geometry.LEAN_MESH_BYTES > geometry.mesh_bytes(geom)
     # The geometry is reduced like the model: every object hangs on an existing joint.
     assert all(o.parentJoint < robot.model.njoints for o in geom.geometryObjects)
     html = page.render_page(robot, _synthetic_motion(robot), None)
@@ -442,16 +443,16 @@ def test_page_carries_the_player_settings(result, planar3_page):
 def test_link_colours_come_from_urdf_then_collada():
     source = resolve_robot("ur5")
     robot = RobotModel.from_urdf(source.urdf, package_dirs=source.package_dirs)
-    collision = page.load_geometry(robot, "collision")
-    colours = page.geometry_colours(robot, collision, "collision")
+    collision = geometry.load_geometry(robot, "collision")
+    colours = geometry.geometry_colours(robot, collision, "collision")
     by_link = {o.name: c for o, c in zip(collision.geometryObjects, colours, strict=True)}
     rgba, source_kind = by_link["shoulder_link_0"]
     assert source_kind == "visual"  # from the link's visual Collada mesh
     np.testing.assert_allclose(rgba, (0.3136, 0.4344, 0.512, 1.0))  # its "blau" material
     planar = RobotModel.from_urdf(PLANAR3)
-    visual = page.load_geometry(planar, "visual")
+    visual = geometry.load_geometry(planar, "visual")
     colours = dict(zip([o.name for o in visual.geometryObjects],
-                       page.geometry_colours(planar, visual, "visual"), strict=True))
+                       geometry.geometry_colours(planar, visual, "visual"), strict=True))
     assert colours["link1_0"] == ((0.95, 0.45, 0.10, 1.0), "urdf")  # a named material
 
 
@@ -459,9 +460,9 @@ def test_collada_meshes_keep_their_material_colours():
     pytest.importorskip("collada")
     source = resolve_robot("ur5")
     robot = RobotModel.from_urdf(source.urdf, package_dirs=source.package_dirs)
-    visual = page.load_geometry(robot, "visual")
+    visual = geometry.load_geometry(robot, "visual")
     (upper,) = [o for o in visual.geometryObjects if o.name == "upper_arm_link_0"]
-    parts = page.collada_parts(upper)
+    parts = geometry.collada_parts(upper)
     assert len(parts) >= 3  # blue caps, dark rings, grey tube
     greys = [c for _, _, c in parts if abs(c[0] - c[2]) < 0.01]
     assert any(c[0] > 0.35 for c in greys)  # the light tube ("Rohr")
