@@ -10,6 +10,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from planner import __version__
 from planner.core.exceptions import option, render
@@ -129,7 +130,9 @@ class PlanResult:
             if not rollout.diverged and rollout.n_samples
             else Tracking(None, {}, float("nan")),
             raw_warnings=edge_warnings(plan.search, float(search.best_duration))
-            + arrival_warnings(plan, feasibility),
+            + arrival_warnings(plan, feasibility)
+            + slack_warnings(plan, feasibility)
+            + goal_warnings(plan, rollout),
             margin_error=margin_error(problem, rollout, feasibility, search.best_shape),
         )
 
@@ -430,6 +433,61 @@ def arrival_warnings(plan: Plan, feasibility: Feasibility) -> list[str]:
     return [
         f"{head}: stiffer gains ({option('kp')}/{option('kd')}) or a longer "
         f"{option('settle')} let the robot's limits bind"
+    ]
+
+
+SLACK = 0.01  # [-] an active joint limit with more of it free does not bind
+
+
+def slack_warnings(plan: Plan, feasibility: Feasibility) -> list[str]:
+    """A warning when the tightest joint limit of a feasible motion still has more than
+    :data:`SLACK` of it free: no limit binds, so what ends the search is named instead."""
+    if not (feasibility.feasible and feasibility.margins):
+        return []
+    active = feasibility.active
+    if active.quantity.startswith("arrival") or active.margin <= SLACK:
+        return []
+    head = (
+        f"no joint limit binds: the tightest, {active.joint} {active.quantity}, has "
+        f"{100 * active.margin:.1f} % of it free"
+    )
+    if plan.problem.objective == "arrival":
+        return [
+            f"{head}; the arrival time is least at this T_f (a faster reference settles "
+            f"later), so the controller's tracking sets the time: stiffer gains "
+            f"({option('kp')}/{option('kd')}, or {option('controller')} osc) or "
+            f"{option('objective')} reference give a limit-bound T_f"
+        ]
+    return [f"{head}; lower {option('t_min')} or check the search settled "
+            f"({option('generations')})"]
+
+
+def goal_warnings(plan: Plan, rollout: Rollout) -> list[str]:
+    """A warning when the goal was given as a configuration and the motion ends away from
+    that configuration's pose in components the controller does not control."""
+    problem = plan.problem
+    if plan.spec.get("task.goal_q") is None or rollout.diverged or not rollout.n_samples:
+        return []
+    robot, task, tol = problem.robot, problem.task, problem.arrival
+    goal = robot.frame_pose(robot.q_from_dofs(plan.goal_q_dofs))
+    final = robot.frame_pose(robot.q_from_dofs(rollout.q[-1]))
+    controlled = set(task.components)
+    missed = []
+    for axis, name in enumerate(("x", "y", "z")):
+        off = abs(float(final.translation[axis] - goal.translation[axis]))
+        if name not in controlled and off > tol.position:
+            missed.append(f"{name} by {1e3 * off:.1f} mm")
+    free_rotation = [c for c in ("rx", "ry", "rz") if c not in controlled]
+    if free_rotation:
+        angle = float(np.linalg.norm(pin.log3(goal.rotation.T @ final.rotation)))
+        if angle > tol.orientation:
+            missed.append(f"the orientation by {angle:.3f} rad ({', '.join(free_rotation)} "
+                          "not controlled)")
+    if not missed:
+        return []
+    return [
+        f"the motion misses the pose of {option('goal_q')} in what it does not control: "
+        f"{'; '.join(missed)}; add the components to {option('components')} to reach it"
     ]
 
 
