@@ -33,6 +33,7 @@ from planner.search.plan import Plan
 from planner.sim.types import SimulationSettings
 from planner.spec.config import as_floats, as_number, locked_values, merge, task_file
 from planner.spec.defaults import DEFAULTS
+from planner.spec.options import NULL_DAMPING, ZETA
 
 
 def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
@@ -244,12 +245,11 @@ def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):
     component; omega given (``controller.omega``) or by :func:`planner.control.gains.osc_gains`.
     J^T-PD gains (``controller.kp``/``kd``, of the task files) are in other units and
     not used."""
-    from planner.control.gains import DEFAULT_RULE
     from planner.control.osc_gains import osc_gains
 
     if not (np.isfinite(rate) and rate > 0):
         raise ConfigError(f"controller rate {rate!r} Hz must be positive")
-    zeta = DEFAULT_RULE.zeta if spec.get("controller.zeta") is None else as_number(
+    zeta = ZETA if spec.get("controller.zeta") is None else as_number(
         spec, "controller.zeta")
     omega = spec.get("controller.omega")
     if omega is None and spec["controller.gains"] == "manual":
@@ -276,7 +276,6 @@ def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):
         f"{', '.join(f'{k:.3g}' for k in tuning.kd)} 1/s"
     )
     return tuning.kp, tuning.kd, tuning
-NULL_DAMPING = 1.0  # [N m s/rad] when not given, capped by the budget under automatic gains
 
 
 def _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate: float, notes: list) -> float:

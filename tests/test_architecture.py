@@ -30,7 +30,8 @@ LAYERS = (
     ("cli", "__main__"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
-LEAVES = ("planner.sim.types", "planner.spec.defaults")  # shared below every layer
+# Shared below every layer; they import only the exceptions and each other.
+LEAVES = ("planner.sim.types", "planner.spec.defaults", "planner.spec.options")
 MAX_LINES = 600
 
 
@@ -133,7 +134,7 @@ def test_no_import_cycle():
 
 @pytest.mark.parametrize("module", LEAVES)
 def test_shared_types_import_only_the_exceptions(module):
-    assert GRAPH[module] <= {"planner.core.exceptions"}  # which imports nothing
+    assert GRAPH[module] <= {"planner.core.exceptions", *LEAVES}  # which import nothing else
 
 
 def test_modules_are_short():

@@ -13,7 +13,7 @@ import planner
 from planner.cli.plan import get_argument_parser, main
 from planner.core.exceptions import EXIT_BAD_INPUT, ConfigError
 from planner.spec.defaults import DEFAULTS
-from planner.spec.options import BY_NAME, EXPECTED, KIND_OF_KEY, OPTIONS, RANGES
+from planner.spec.options import BY_NAME, EXPECTED, KIND_OF_KEY, OPTIONS
 from tests.conftest import PLANAR3, subprocess_env
 
 TINY = ["--population", "2", "--generations", "1", "--elites", "0", "--quiet"]
@@ -108,10 +108,10 @@ NUMERIC = [o for o in OPTIONS if o.kind in ("float", "int", "floats", "assign", 
 
 @pytest.mark.parametrize("option", NUMERIC, ids=lambda o: o.name)
 def test_every_numeric_option_shows_its_range_in_help(option):
-    assert option.name in RANGES
+    assert option.valid
     text = get_argument_parser().format_help()
-    assert f"(valid: {RANGES[option.name]})".split()[0] in text
-    assert RANGES[option.name].split(",")[0] in " ".join(text.split())
+    assert f"(valid: {option.valid})".split()[0] in text
+    assert option.valid.split(",")[0] in " ".join(text.split())
 
 
 # One value just outside the range of each numeric option.

@@ -38,6 +38,7 @@ from planner.control.controller import null_projector
 from planner.core.exceptions import ConfigError, option
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
+from planner.spec.options import ZETA
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ class GainRule:
     """
 
     omega: float = 40.0
-    zeta: float = 0.7
+    zeta: float = ZETA
     budget: float = 0.8
     step: float = 0.95
     samples: int = 21

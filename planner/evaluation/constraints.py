@@ -21,6 +21,7 @@ import numpy as np
 from planner.core.exceptions import ConfigError, option
 from planner.model.robot import JointLimits
 from planner.sim.types import Rollout
+from planner.spec.defaults import DEFAULTS
 
 DIVERGED = 1.0e3
 QUANTITIES = ("position", "velocity", "effort")
@@ -37,9 +38,9 @@ class ArrivalTolerance:
         velocity: largest joint speed in [rad/s] or [m/s].
     """
 
-    position: float = 5e-3
-    orientation: float = 1e-2
-    velocity: float = 5e-2
+    position: float = DEFAULTS["arrival.position"]
+    orientation: float = DEFAULTS["arrival.orientation"]
+    velocity: float = DEFAULTS["arrival.velocity"]
 
     def __post_init__(self) -> None:
         for name in ("position", "orientation", "velocity"):

@@ -47,6 +47,7 @@ from planner.sim.backends import Backend, resolve_backend
 from planner.sim.rollout import task_coordinates
 from planner.sim.simulator import simulate, simulate_batch
 from planner.sim.types import EarlyStop, Rollout, SimulationSettings
+from planner.spec.defaults import DEFAULTS
 
 OBJECTIVES = ("arrival", "reference")  # what the search minimises: arrival time or T_f
 
@@ -117,17 +118,17 @@ class PlanningProblem:
     gains: Gains
     q0: np.ndarray
     goal: pin.SE3
-    order: int = 5
+    order: int = DEFAULTS["task.order"]
     settings: SimulationSettings = field(default_factory=SimulationSettings)
     arrival: ArrivalTolerance = field(default_factory=ArrivalTolerance)
     v0: Sequence[float] | None = None
     vf: Sequence[float] | None = None
     a0: Sequence[float] | None = None
     af: Sequence[float] | None = None
-    backend: str | Backend = "auto"
-    objective: str = "arrival"
-    timing: str = "poly"
-    controller_law: str = "jtpd"
+    backend: str | Backend = DEFAULTS["simulation.backend"]
+    objective: str = DEFAULTS["search.objective"]
+    timing: str = DEFAULTS["task.timing"]
+    controller_law: str = DEFAULTS["controller.law"]
 
     def __post_init__(self) -> None:
         check_timing(self.timing)

@@ -21,8 +21,9 @@ The polish after the GA depends on the objective:
   of the feasibility boundary would answer the wrong question. The refinement is
   local: the GA chooses the basin; it can only lower the arrival time.
 
-The defaults are the paper's MATLAB settings: population 20, 20 generations, 5 elites
-carried over unchanged, function tolerance 1e-8. The stall window differs: a search of
+The defaults (:mod:`planner.spec.options`) are the paper's MATLAB settings: population
+20, 20 generations, 5 elites carried over unchanged, function tolerance 1e-8. The stall
+window differs: a search of
 T_f alone ends after :data:`STALL_T_F` generations without an improvement of the best
 fitness (on planar3 the GA's best stops moving after 3 generations, and the polish
 narrows its bracket afterwards; a 3-generation window ended 2 of 33 tested tasks in a
@@ -47,6 +48,7 @@ import numpy as np
 from planner.core.deferred import deferred_functions
 from planner.core.exceptions import ConfigError, option
 from planner.evaluation.problem import OBJECTIVES
+from planner.spec.defaults import DEFAULTS
 
 with deferred_functions("moocore"):  # pymoo's indicators import it; the GA never calls it
     from pymoo.algorithms.soo.nonconvex.ga import GA
@@ -95,16 +97,16 @@ class GASettings:
             (the fitness is T_f); it chooses the polish.
     """
 
-    t_min: float = 0.2
-    t_max: float = 5.0
-    population: int = 20
-    generations: int = 20
-    elites: int = 5
-    tolerance: float = 1e-8
-    stall_generations: int = 0
-    seed: int = 1
-    polish_resolution: float = 1e-4
-    objective: str = "arrival"
+    t_min: float = DEFAULTS["search.t_min"]
+    t_max: float = DEFAULTS["search.t_max"]
+    population: int = DEFAULTS["search.population"]
+    generations: int = DEFAULTS["search.generations"]
+    elites: int = DEFAULTS["search.elites"]
+    tolerance: float = DEFAULTS["search.tolerance"]
+    stall_generations: int = DEFAULTS["search.stall_generations"]
+    seed: int = DEFAULTS["search.seed"]
+    polish_resolution: float = DEFAULTS["search.polish_resolution"]
+    objective: str = DEFAULTS["search.objective"]
 
     def __post_init__(self) -> None:
         if self.objective not in OBJECTIVES:

@@ -2,8 +2,9 @@
 evaluation: the simulation settings, one simulated run, the early-stop limits, and the
 constants every backend obeys.
 
-Imports nothing of the project but :mod:`planner.core.exceptions` (which imports
-nothing), so every layer above can use it without a cycle.
+Imports nothing of the project but :mod:`planner.core.exceptions` and the defaults
+(:mod:`planner.spec.defaults`), which import nothing else, so every layer above can use it
+without a cycle.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planner.core.exceptions import ConfigError
+from planner.spec.defaults import DEFAULTS
 
 if TYPE_CHECKING:
     from planner.model.robot import RobotModel
@@ -22,7 +24,6 @@ DIVERGENCE_FACTOR = 100.0
 # Plant integration schemes and their order of accuracy in h.
 INTEGRATOR_ORDER = {"rk4": 4, "euler": 1, "heun": 2}
 INTEGRATORS = tuple(INTEGRATOR_ORDER)  # this order is the kernel's integrator index
-DEFAULT_INTEGRATOR = "heun"
 
 
 @dataclass(frozen=True)
@@ -36,10 +37,10 @@ class SimulationSettings:
         integrator: plant integration scheme, one of :data:`INTEGRATORS`.
     """
 
-    rate: float = 1000.0
-    substeps: int = 1
-    settle: float = 1.0
-    integrator: str = DEFAULT_INTEGRATOR
+    rate: float = DEFAULTS["controller.rate"]
+    substeps: int = DEFAULTS["simulation.substeps"]
+    settle: float = DEFAULTS["simulation.settle"]
+    integrator: str = DEFAULTS["simulation.integrator"]
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.rate) and self.rate > 0):

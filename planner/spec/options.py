@@ -1,22 +1,25 @@
-"""The options of a plan: one table for :func:`planner.plan` keywords and ``plan`` flags.
+"""The options of a plan: one table for :func:`planner.plan` keywords, ``plan`` flags and
+the TOML keys.
 
-Each :class:`Option` is a keyword of :func:`planner.plan` (snake_case) and a flag of the
-``plan`` command (the same name with dashes). Its default is the one of
-:data:`planner.build.DEFAULTS`, and the command's ``--help`` shows it from there, so a
-default is written once.
+Each :class:`Option` is a keyword of :func:`planner.plan` (snake_case), a flag of the
+``plan`` command (the same name with dashes) and, through its ``key``, a TOML key. It owns
+the option's default, kind of value, valid range, unit and target key; the defaults of the
+specification (:data:`planner.spec.defaults.DEFAULTS`), ``plan --help``, the keyword check,
+the TOML type check and the dataclasses of the lower layers read them from here, and
+``tests/test_options.py`` holds ``docs/api.md`` and ``docs/configuration.md`` to it, so a
+default is written once. Imports nothing of the project.
 """
 
 from __future__ import annotations
 
 import difflib
 import numbers
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from planner.spec.defaults import DEFAULTS
 
 
 @dataclass(frozen=True)
@@ -25,14 +28,18 @@ class Option:
 
     Attributes:
         name: keyword of :func:`planner.plan`; the flag is ``--`` + name with dashes.
-        key: dotted specification key (:data:`planner.build.DEFAULTS`), or None for an
-            option that is not part of the specification.
+        key: dotted specification key (:data:`planner.spec.defaults.DEFAULTS`), its target,
+            or None for an option that is not part of the specification.
         group: the ``--help`` section.
-        help: what it sets, with its unit in brackets.
+        help: what it sets, with its unit in brackets (:attr:`unit`).
         kind: ``float``, ``int``, ``floats`` (one or more numbers), ``str``, ``choice``,
-            ``assign`` (JOINT=VALUE items), ``limits`` (JOINT.QUANTITY=VALUE items).
+            ``assign`` (JOINT=VALUE items), ``limits`` (JOINT.QUANTITY=VALUE items),
+            ``dirs`` (folders).
         metavar: placeholder shown by ``--help``.
         choices: valid values of a ``choice`` option.
+        default: the default value; None: none, or decided at run time (the help says how).
+        valid: the valid range, shown by ``--help`` and checked where the value is used
+            (the messages are in docs/errors.md); None for a choice or a name.
     """
 
     name: str
@@ -42,6 +49,8 @@ class Option:
     kind: str = "float"
     metavar: str | None = None
     choices: tuple[str, ...] = ()
+    default: Any = None
+    valid: str | None = None
 
     @property
     def flag(self) -> str:
@@ -49,10 +58,15 @@ class Option:
         return "--" + self.name.replace("_", "-")
 
     @property
-    def default(self) -> Any:
-        """The default value (None: none, or decided at run time)."""
-        return DEFAULTS.get(self.key) if self.key else None
+    def unit(self) -> str:
+        """The unit, the first bracketed part of the help (``""``: none)."""
+        found = re.search(r"\[([^\]]+)\]", self.help)
+        return found.group(1) if found else ""
 
+
+BUDGET = "within the resource budget, docs/errors.md"
+NULL_DAMPING = 1.0  # [N m s/rad] when not given, capped by the budget under automatic gains
+ZETA = 0.7  # [-] damping ratio of the automatic gains (jtpd) and of osc when not given
 
 ROBOT, TASK, CONTROL, SEARCH = "robot", "task", "controller and simulation", "search"
 
@@ -74,147 +88,123 @@ OPTIONS: tuple[Option, ...] = (
            "SRDF group to plan (its joints; the tip of its chain is the default frame)",
            "str", "NAME"),
     Option("lock", "robot.lock", ROBOT, "lock a joint at VALUE [rad or m] (repeatable)",
-           "assign", "JOINT=VALUE"),
+           "assign", "JOINT=VALUE", default={}, valid="finite"),
     Option("limit", "limits", ROBOT,
            "override a URDF limit; QUANTITY is lower, upper [rad or m], velocity "
            "[rad/s or m/s] or effort [N·m or N]; JOINT '*' sets every joint (a joint's "
            "own value wins) (repeatable)", "limits",
-           "JOINT.QUANTITY=VALUE"),
+           "JOINT.QUANTITY=VALUE", default={}, valid="velocity and effort > 0"),
     Option("package_dir", "robot.package_dirs", ROBOT,
            "folder searched for package:// meshes of the URDF (repeatable; only the HTML "
            "export reads meshes)", "dirs", "DIR"),
     Option("order", "task.order", TASK, "polynomial order: 3 (cubic) or 5 (quintic)", "int",
-           "N"),
+           "N", default=5, valid="3 or 5"),
     Option("timing", "task.timing", TASK,
            "timing law along the straight path: poly (the --order polynomial) or topp (the "
            "TOPP-RA timing of the path, smoothed; its smoothing is optimised with T_f, "
-           "docs/modelling.md)", "choice", None, ("poly", "topp")),
+           "docs/modelling.md)", "choice", None, ("poly", "topp"), default="poly"),
     Option("q0", "task.q0", TASK, "start configuration, one value per joint [rad or m]",
-           "floats", "Q"),
+           "floats", "Q", valid="finite, within the joint limits"),
     Option("start_pose", "task.start_pose", TASK,
-           "start pose, one value per component [m, rad]; solved by IK", "floats", "Z"),
+           "start pose, one value per component [m, rad]; solved by IK", "floats", "Z",
+           valid="finite"),
     Option("goal", "task.goal", TASK,
            "goal pose, one value per component [m, rad] (all three angles: rotation vector)",
-           "floats", "Z"),
+           "floats", "Z", valid="finite"),
     Option("goal_q", "task.goal_q", TASK,
            "goal as a joint configuration [rad or m]; its forward kinematics gives the "
-           "goal pose", "floats", "Q"),
+           "goal pose", "floats", "Q", valid="finite, within the joint limits"),
     Option("v0", "task.v0", TASK, "reference start velocity per component [unit/s]",
-           "floats", "X"),
+           "floats", "X", valid="finite"),
     Option("vf", "task.vf", TASK, "reference end velocity per component [unit/s]",
-           "floats", "X"),
+           "floats", "X", valid="finite"),
     Option("a0", "task.a0", TASK, "reference start acceleration per component [unit/s^2]",
-           "floats", "X"),
+           "floats", "X", valid="finite"),
     Option("af", "task.af", TASK, "reference end acceleration per component [unit/s^2]",
-           "floats", "X"),
+           "floats", "X", valid="finite"),
     Option("controller", "controller.law", CONTROL,
            "torque law: jtpd (the paper's J^T-PD with gravity compensation) or osc "
            "(operational-space control with feed-forward; docs/modelling.md)", "choice", None,
-           ("jtpd", "osc")),
+           ("jtpd", "osc"), default="jtpd"),
     Option("omega", "controller.omega", CONTROL,
            "osc natural frequency per component [rad/s]; one value for all (default: "
-           "automatic, from the stability budget of the rate)", "floats", "W"),
-    Option("zeta", "controller.zeta", CONTROL, "osc damping ratio [-] (default: 0.7)",
-           "float", "Z"),
+           "automatic, from the stability budget of the rate)", "floats", "W", valid="> 0, finite"),
+    Option("zeta", "controller.zeta", CONTROL, f"osc damping ratio [-] (default: {ZETA:g})",
+           "float", "Z", valid="> 0, finite"),
     Option("gains", "controller.gains", CONTROL,
            "auto: Kp and Kd from the task-space inertia along the task, within the stability "
            "budget of the controller rate (docs/modelling.md); manual: only --kp/--kd. Given "
-           "--kp/--kd (or a task file's) always win", "choice", None, ("auto", "manual")),
+           "--kp/--kd (or a task file's) always win", "choice", None, ("auto", "manual"),
+           default="auto"),
     Option("kp", "controller.kp", CONTROL,
            "stiffness per component [N/m, N·m/rad]; one value for all (default: automatic)",
-           "floats", "K"),
+           "floats", "K", valid="> 0, finite"),
     Option("kd", "controller.kd", CONTROL,
            "damping per component [N·s/m, N·m·s/rad]; one value for all (default: automatic)",
-           "floats", "K"),
+           "floats", "K", valid="> 0, finite"),
     Option("null_damping", "controller.null_damping", CONTROL,
-           "null-space joint damping for redundant arms [N·m·s/rad] (default: 1, lowered "
-           "to the stability budget of a light arm under automatic gains)", "float", "D"),
-    Option("rate", "controller.rate", CONTROL, "controller rate [Hz]", "float", "HZ"),
+           f"null-space joint damping for redundant arms [N·m·s/rad] (default: {NULL_DAMPING:g}, "
+           "lowered "
+           "to the stability budget of a light arm under automatic gains)", "float", "D",
+           valid=">= 0, finite"),
+    Option("rate", "controller.rate", CONTROL, "controller rate [Hz]", "float", "HZ",
+           default=1000.0, valid=f"> 0, {BUDGET}"),
     Option("substeps", "simulation.substeps", CONTROL,
-           "integrator steps per controller period", "int", "N"),
+           "integrator steps per controller period", "int", "N",
+           default=1, valid=f">= 1, {BUDGET}"),
     Option("integrator", "simulation.integrator", CONTROL,
            "plant integration with the torque held per tick: Heun's second-order method "
            "(heun: peaks within about 1e-5 at 1 kHz), classical Runge-Kutta (rk4: about "
            "1e-11, twice the cost) or first-order semi-implicit Euler (euler: about 1e-2, "
            "the earlier default, to reproduce old results); docs/modelling.md", "choice",
-           None, ("heun", "rk4", "euler")),
+           None, ("heun", "rk4", "euler"), default="heun"),
     Option("settle", "simulation.settle", CONTROL,
            "horizon simulated after T_f with the goal held [s]; the motion must arrive "
-           "within it", "float", "S"),
+           "within it", "float", "S", default=1.0, valid=f">= 0, {BUDGET}"),
     Option("pos_tol", "arrival.position", CONTROL, "arrival position tolerance [m]", "float",
-           "M"),
+           "M", default=5e-3, valid="> 0, finite"),
     Option("rot_tol", "arrival.orientation", CONTROL, "arrival orientation tolerance [rad]",
-           "float", "RAD"),
+           "float", "RAD", default=1e-2, valid="> 0, finite"),
     Option("vel_tol", "arrival.velocity", CONTROL,
-           "at-rest joint speed tolerance [rad/s or m/s]", "float", "V"),
+           "at-rest joint speed tolerance [rad/s or m/s]", "float", "V",
+           default=5e-2, valid="> 0, finite"),
     Option("backend", "simulation.backend", CONTROL,
            "rollout simulation: the compiled kernel if built (auto), the Python path, or "
            "the compiled kernel or an error (see docs/performance.md)", "choice", None,
-           ("auto", "python", "compiled")),
+           ("auto", "python", "compiled"), default="auto"),
     Option("objective", "search.objective", SEARCH,
            "what is minimised: arrival, the time until the end effector is within the "
            "arrival tolerances with every joint at rest for good; reference, the reference "
            "duration T_f (the paper's). T_f is the searched variable in both", "choice",
-           None, ("arrival", "reference")),
-    Option("t_min", "search.t_min", SEARCH, "lower bound of T_f [s]", "float", "S"),
-    Option("t_max", "search.t_max", SEARCH, "upper bound of T_f [s]", "float", "S"),
-    Option("population", "search.population", SEARCH, "population size", "int", "N"),
-    Option("generations", "search.generations", SEARCH, "generations", "int", "N"),
-    Option("elites", "search.elites", SEARCH, "elite individuals", "int", "N"),
+           None, ("arrival", "reference"), default="arrival"),
+    Option("t_min", "search.t_min", SEARCH, "lower bound of T_f [s]", "float", "S",
+           default=0.2, valid="> 0, below --t-max"),
+    Option("t_max", "search.t_max", SEARCH, "upper bound of T_f [s]", "float", "S",
+           default=5.0, valid=f"> 0, {BUDGET}"),
+    Option("population", "search.population", SEARCH, "population size", "int", "N",
+           default=20, valid=f">= 2, {BUDGET}"),
+    Option("generations", "search.generations", SEARCH, "generations", "int", "N",
+           default=20, valid=">= 1"),
+    Option("elites", "search.elites", SEARCH, "elite individuals", "int", "N",
+           default=5, valid="0 to population - 1"),
     Option("tolerance", "search.tolerance", SEARCH, "function tolerance on T_f [s]", "float",
-           "S"),
+           "S", default=1e-8, valid="> 0, finite"),
     Option("stall_generations", "search.stall_generations", SEARCH,
            "end the GA after this many generations without improvement (0: automatic, 5 "
-           "for T_f alone, off with shape parameters)", "int", "N"),
-    Option("seed", "search.seed", SEARCH, "random seed", "int", "N"),
+           "for T_f alone, off with shape parameters)", "int", "N", default=0, valid=">= 0"),
+    Option("seed", "search.seed", SEARCH, "random seed", "int", "N",
+           default=1, valid=f"0 to {2**32 - 1}"),
     Option("polish_resolution", "search.polish_resolution", SEARCH,
            "narrow the GA's best bracket down to this width [s] (bisection for reference, "
-           "grid refinement for arrival); 0 = pure GA", "float", "S"),
+           "grid refinement for arrival); 0 = pure GA", "float", "S",
+           default=1e-4, valid=">= 0, finite"),
     Option("workers", None, SEARCH,
            "processes evaluating the population in parallel (default: one per core; with "
            "the compiled kernel one process, whose rollouts already run on one thread per "
-           "core)", "int", "N"),
+           "core)", "int", "N", valid=">= 1; capped at the cores and the population"),
 )
 
 BY_NAME: dict[str, Option] = {o.name: o for o in OPTIONS}
-
-BUDGET = "within the resource budget, docs/errors.md"
-# The valid range of every numeric option, shown by --help and checked where the value
-# is used (the messages are in docs/errors.md).
-RANGES: dict[str, str] = {
-    "order": "3 or 5",
-    "q0": "finite, within the joint limits",
-    "start_pose": "finite",
-    "goal": "finite",
-    "goal_q": "finite, within the joint limits",
-    "v0": "finite",
-    "vf": "finite",
-    "a0": "finite",
-    "af": "finite",
-    "lock": "finite",
-    "limit": "velocity and effort > 0",
-    "kp": "> 0, finite",
-    "omega": "> 0, finite",
-    "zeta": "> 0, finite",
-    "kd": "> 0, finite",
-    "null_damping": ">= 0, finite",
-    "rate": f"> 0, {BUDGET}",
-    "substeps": f">= 1, {BUDGET}",
-    "settle": f">= 0, {BUDGET}",
-    "pos_tol": "> 0, finite",
-    "rot_tol": "> 0, finite",
-    "vel_tol": "> 0, finite",
-    "t_min": "> 0, below --t-max",
-    "t_max": f"> 0, {BUDGET}",
-    "population": f">= 2, {BUDGET}",
-    "generations": ">= 1",
-    "elites": "0 to population - 1",
-    "tolerance": "> 0, finite",
-    "stall_generations": ">= 0",
-    "seed": f"0 to {2**32 - 1}",
-    "polish_resolution": ">= 0, finite",
-    "workers": ">= 1; capped at the cores and the population",
-}
 
 # What each kind of value must be, in a TOML file or as a planner.plan() keyword.
 KIND_OF_KEY: dict[str, str] = {
@@ -284,7 +274,7 @@ def expected_type(key: str, value: Any) -> str | None:
     """What a specification key's value must be, if ``value`` is not that; else None.
 
     Args:
-        key: dotted key (:data:`planner.build.DEFAULTS`).
+        key: dotted key (:data:`planner.spec.defaults.DEFAULTS`).
         value: the value given (None: not given, always fine).
     """
     if value is None or key not in KIND_OF_KEY:
@@ -321,11 +311,10 @@ def check_keywords(given: Mapping[str, Any], where: str = "planner.plan()") -> N
 
 
 def help_text(option: Option) -> str:
-    """``--help`` text: the option's help, its valid range (:data:`RANGES`) and its
-    default from :data:`DEFAULTS`."""
+    """``--help`` text: the option's help, its valid range and its default."""
     text = option.help
-    if option.name in RANGES:
-        text = f"{text} (valid: {RANGES[option.name]})"
+    if option.valid:
+        text = f"{text} (valid: {option.valid})"
     default = option.default
     if default is None or default == {}:
         return text

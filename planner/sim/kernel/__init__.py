@@ -19,7 +19,8 @@ import os
 
 import numpy as np
 
-from planner.sim.types import DEFAULT_INTEGRATOR, DIVERGENCE_FACTOR, INTEGRATORS, EarlyStop
+from planner.sim.types import DIVERGENCE_FACTOR, INTEGRATORS, EarlyStop
+from planner.spec.defaults import DEFAULTS
 
 # Joint kinds the kernel rebuilds, in the order of joint_model() in rollout.cpp.
 JOINT_KINDS = (
@@ -129,7 +130,8 @@ def forward_dynamics(nv: int) -> str:
 
 
 def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
-               integrator: str = DEFAULT_INTEGRATOR, dynamics: str | None = None) -> dict:
+               integrator: str = DEFAULTS["simulation.integrator"],
+               dynamics: str | None = None) -> dict:
     """The named parameters ``rollout.cpp`` builds a kernel from (see its ``make``).
 
     Arrays are C-contiguous float64 or int64; nj joints, nv DOF, m task rows.
@@ -216,7 +218,8 @@ class Kernel:
     """
 
     def __init__(self, controller, rate: float, substeps: int, stop: EarlyStop | None,
-                 integrator: str = DEFAULT_INTEGRATOR, dynamics: str | None = None):
+                 integrator: str = DEFAULTS["simulation.integrator"],
+                 dynamics: str | None = None):
         self.handle = _load().make(parameters(controller, rate, substeps, stop, integrator,
                                               dynamics))
         self.nq, self.nv = controller.robot.model.nq, controller.robot.nv

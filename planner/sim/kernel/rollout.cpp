@@ -91,7 +91,7 @@ struct Kernel {
   std::vector<Index> q_index;  // configuration index of each position-limited DOF
   double null_damping = 0.0, h = 0.0;
   int substeps = 1;
-  Integrator integrator = RK4;
+  Integrator integrator;  // always set by make() from the parameters (no default here)
   Dynamics dynamics = ABA;
   int law = 0;  // 0 jtpd, 1 osc (planner._kernel.LAWS)
 };
