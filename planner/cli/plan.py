@@ -206,7 +206,21 @@ def _run(argv: list[str]) -> int:
     plots_dir = getattr(args, "plots", None)
     traj_path = getattr(args, "trajectory", None)
     check_output_args(args)
+    check_extras(args)
     return _plan(args, json_path, html_path, plots_dir, traj_path)
+
+
+def check_extras(args: argparse.Namespace) -> None:
+    """The optional dependencies of the features asked for, before any work.
+
+    Raises:
+        MissingExtra: ``--html`` without meshcat, ``--scheduler`` without dask.
+    """
+    from planner.core.extras import require
+
+    for feature in ("html", "scheduler"):
+        if getattr(args, feature, None):
+            require(feature)
 
 
 def check_output_args(args: argparse.Namespace) -> None:

@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
+from planner.core.extras import require
 from planner.core.io import atomic_write_text
 from planner.output.geometry import (
     choose_geometry,
@@ -141,7 +142,12 @@ def export_html(
 
 
 def render_page(robot: RobotModel, motion: Motion, geometry: str | None = None) -> str:
-    """The standalone HTML page animating ``motion`` of ``robot``."""
+    """The standalone HTML page animating ``motion`` of ``robot``.
+
+    Raises:
+        MissingExtra: meshcat is not installed (``pip install 'cl-planner[html]'``).
+    """
+    require("html")
     with warnings.catch_warnings():
         # meshcat 0.3.2 imports its server module, which uses a deprecated pyzmq API.
         warnings.simplefilter("ignore", DeprecationWarning)

@@ -308,7 +308,11 @@ def dask_mapper(address: str | Any) -> Mapper:
 
     Raises:
         ConfigError: the scheduler cannot be reached.
+        MissingExtra: dask is not installed.
     """
+    from planner.core.extras import require
+
+    require("scheduler")
     from distributed import Client
 
     if isinstance(address, Client):
