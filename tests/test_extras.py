@@ -11,6 +11,7 @@ import json
 import re
 import subprocess
 import sys
+
 import tomllib
 
 from planner.core.extras import NEEDS
@@ -52,7 +53,7 @@ def test_plan_without_the_optional_packages(tmp_path):
     done = _run(code)
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines()[-1] == "exit 0 []"
-    assert json.loads(out.read_text())["t_f"] > 0
+    assert json.loads(out.read_text())["result"]["t_f"] > 0
 
 
 def test_the_api_plans_without_the_optional_packages():
