@@ -124,9 +124,9 @@ def test_other_suffixes_are_refused_before_planning(name, tmp_path, capsys):
     code = plan_main(["--urdf", str(PLANAR3), "--trajectory", str(tmp_path / name)])
     assert code == 2
     err = capsys.readouterr().err
-    assert "--trajectory" in err and ".csv or .json" in err
+    assert "--trajectory" in err and ".csv, .json, .mcap, .db3 or .yaml" in err
     assert len(err.strip().splitlines()) == 1
-    with pytest.raises(ConfigError, match=r"\.csv or \.json"):
+    with pytest.raises(ConfigError, match=r"\.csv, \.json, \.mcap, \.db3 or \.yaml"):
         tx.trajectory_format(name)
 
 

@@ -103,7 +103,9 @@ def get_argument_parser() -> argparse.ArgumentParser:
     g.add_argument("--trajectory", metavar="FILE",
                    help="write the simulated joint trajectory (t, q, q̇, q̈, τ per "
                    "controller tick): FILE.csv, or FILE.json as a ROS JointTrajectory "
-                   "(docs/result-json.md)")
+                   "(docs/result-json.md); FILE.mcap or FILE.db3 a rosbag2 with the "
+                   "JointTrajectory and the JointStates, FILE.yaml a FollowJointTrajectory "
+                   "action goal (docs/ros2.md; .mcap/.db3 need cl-planner[ros])")
     g.add_argument("--html", metavar="PATH",
                    help="write a standalone animated meshcat page of the simulated motion")
     g.add_argument("--html-geometry", choices=("visual", "collision"),

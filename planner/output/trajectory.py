@@ -46,7 +46,8 @@ from planner.core.exceptions import ConfigError
 if TYPE_CHECKING:
     from planner.output.result import PlanResult
 
-FORMATS = (".csv", ".json")
+FORMATS = (".csv", ".json")  # written here; .mcap, .db3 and .yaml by ros2.py
+ROS_FORMATS = (".mcap", ".db3", ".yaml")
 
 
 @dataclass(frozen=True)
@@ -169,31 +170,41 @@ def to_ros_json(traj: JointTrajectory) -> str:
 
 
 def trajectory_format(path: str | os.PathLike, what: str = "trajectory") -> str:
-    """The format (".csv" or ".json") named by the suffix of ``path``.
+    """The format (".csv", ".json", ".mcap", ".db3" or ".yaml") named by the suffix of
+    ``path``; for a rosbag2 (.mcap, .db3) the rosbags package is checked for too.
 
     Raises:
-        ConfigError: another suffix.
+        ConfigError: another suffix, or rosbags missing for a rosbag2.
     """
     suffix = Path(path).suffix.lower()
-    if suffix not in FORMATS:
+    if suffix not in FORMATS + ROS_FORMATS:
         raise ConfigError(
-            f"{what} file '{path}' must end in .csv or .json (the format is taken from "
-            f"the suffix)"
+            f"{what} file '{path}' must end in .csv, .json, .mcap, .db3 or .yaml (the "
+            "format is taken from the suffix)"
         )
+    if suffix in (".mcap", ".db3"):
+        from planner.output.ros2 import require_rosbags
+
+        require_rosbags()
     return suffix
 
 
 def export_trajectory(result: PlanResult, path: str | os.PathLike) -> Path:
     """Write the joint trajectory of ``result`` to ``path`` atomically: CSV for a
-    ``.csv`` name, ROS JointTrajectory JSON for ``.json``.
+    ``.csv`` name, ROS JointTrajectory JSON for ``.json``; a rosbag2 for ``.mcap`` or
+    ``.db3`` and a FollowJointTrajectory goal for ``.yaml`` (:mod:`.ros2`).
 
     Raises:
-        ConfigError: the suffix is neither, or the file cannot be written (any earlier
+        ConfigError: another suffix, or the file cannot be written (any earlier
             file is left unchanged).
     """
     from planner.core.io import atomic_write_text
 
     fmt = trajectory_format(path)
+    if fmt in ROS_FORMATS:
+        from planner.output.ros2 import export
+
+        return export(result, path)
     traj = joint_trajectory(result)
     atomic_write_text(path, to_csv(traj) if fmt == ".csv" else to_ros_json(traj))
     return Path(path)
