@@ -115,6 +115,10 @@ def get_argument_parser() -> argparse.ArgumentParser:
     g.add_argument("--plots", metavar="DIR",
                    help="write PNG (and SVG) figures of joints, torques, end effector and GA "
                    "convergence into DIR")
+    g.add_argument("--cross-check", choices=("mujoco",),
+                   help="re-run the best motion under the same controller in MuJoCo and "
+                   "report every limit's peak and the arrival in both engines (needs "
+                   "cl-planner[mujoco]; docs/cross-check.md)")
     g.add_argument("--quiet", action="store_true", help="print only the result summary")
     g.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     from planner.cli.pareto_flags import add_arguments as add_objective_arguments
@@ -208,6 +212,10 @@ def _run(argv: list[str]) -> int:
     plots_dir = getattr(args, "plots", None)
     traj_path = getattr(args, "trajectory", None)
     check_output_args(args)
+    if getattr(args, "cross_check", None):
+        from planner.output.crosscheck import require_mujoco
+
+        require_mujoco()
     return _plan(args, json_path, html_path, plots_dir, traj_path)
 
 
@@ -253,9 +261,16 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
     from planner.cli import pareto_flags as pareto_cli
 
     if pareto_cli.wanted(args):
+        if getattr(args, "cross_check", None):
+            raise ConfigError("--cross-check checks the one plan of a minimum-time search; "
+                              "drop it with the Pareto and gain-search options")
         return pareto_cli.run(args, plan, n, json_path, html_path, plots_dir, quiet)
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
         result = solve(plan, progress=progress, workers=n)
+    if getattr(args, "cross_check", None):
+        from planner.output.crosscheck import cross_check
+
+        result.cross_check = cross_check(result, args.cross_check)
     print_stdout(result.summary(cli=True))
     if json_path:
         result.write_json(json_path)

@@ -81,6 +81,7 @@ class PlanResult:
     tracking: Tracking = field(repr=False)
     raw_warnings: list[str] = field(default_factory=list, repr=False)
     margin_error: float = field(default=float("nan"), repr=False)
+    cross_check: Any = field(default=None, repr=False)  # a planner.output.crosscheck.CrossCheck
 
     @property
     def warnings(self) -> list[str]:
@@ -260,6 +261,8 @@ class PlanResult:
             f"{p.n_simulations} simulations, {self.wall_time_s:.2f} s wall, "
             f"{self.backend} rollouts"
         )
+        if self.cross_check is not None:
+            lines.append(self.cross_check.summary())
         return "\n".join(lines)
 
     # ------------------------------------------------------------------ JSON
@@ -350,6 +353,7 @@ class PlanResult:
                 "simulations": p.n_simulations,
                 "wall_time_s": self.wall_time_s,
                 "backend": self.backend,
+                "cross_check": None if self.cross_check is None else self.cross_check.to_dict(),
             },
             "history": [
                 {
