@@ -53,6 +53,43 @@ def local_urdf(name: str) -> Path:
     return path
 
 
+def packaged_urdfs(path: str) -> list[Path]:
+    """The URDFs this project ships whose file name is ``path``, when ``path`` is a bare
+    file name (no folder) that does not exist: the checkout's ``urdf/`` and
+    ``urdf/examples/``, or the copy in the package (``planner/data/``)."""
+    p = Path(path)
+    if len(p.parts) != 1 or p.suffix.lower() != ".urdf" or p.exists():
+        return []
+    found = [d / p.name for d in (REPO_URDF_DIR, REPO_URDF_DIR / "examples")
+             if (d / p.name).is_file()]
+    shipped = resources.files("planner") / "data" / p.name
+    if not found and shipped.is_file():
+        found.append(Path(str(shipped)))
+    return found
+
+
+def missing_urdf_advice(path: str) -> str | None:
+    """What to give instead of a missing bare URDF name that matches a packaged URDF
+    (``--urdf urdf/planar3.urdf or --robot planar3``), or None."""
+    import os
+
+    found = packaged_urdfs(path)
+    if not found:
+        return None
+    shown = []
+    for f in found:
+        try:
+            rel = os.path.relpath(f)
+        except ValueError:  # another drive (Windows)
+            rel = str(f)
+        shown.append(rel if not rel.startswith("..") else str(f))
+    offers = [f"--urdf {s}" for s in shown]
+    stem = Path(path).stem
+    if stem in LOCAL_ROBOTS:
+        offers.append(f"--robot {stem}")
+    return "no such file here; the package has it: give " + " or ".join(offers)
+
+
 @dataclass(frozen=True)
 class RobotSource:
     """Where a named robot's description lives.

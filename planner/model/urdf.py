@@ -40,6 +40,10 @@ def read_urdf_text(path: str) -> str:
         data = read_input_file(path, MAX_URDF_BYTES)
     except InputFileError as exc:
         reason = "this is a folder, not a URDF file" if exc.kind == "folder" else exc.reason
+        if exc.kind == "missing":
+            from planner.model.registry import missing_urdf_advice
+
+            reason = missing_urdf_advice(path) or reason
         raise URDFError(path, reason) from None
     try:
         return data.decode("utf-8")
