@@ -148,8 +148,8 @@ def _build(job: Job):
             )
             raise _Skip(
                 "",
-                f"no default task file planner/tasks/{job.robot}.toml; write one "
-                "(docs/robots.md)",
+                f"no default task; write a task file ([robot] name = \"{job.robot}\", [task] "
+                "q0 and goal_q) and give it with --task FILE (docs/robots.md)",
                 robot.nv,
             )
         spec = spec_config.merge(

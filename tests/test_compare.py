@@ -112,7 +112,8 @@ def test_unplannable_robots_are_rows_with_the_reason():
 def test_a_robot_without_a_default_task_is_skipped_with_its_dof():
     row = run_job(Job("ur3", 5))
     assert row.status == "skipped" and row.dof == 6
-    assert "planner/tasks/ur3.toml" in row.reason
+    assert "--task FILE" in row.reason and 'name = "ur3"' in row.reason
+    assert "planner/tasks" not in row.reason  # not a file inside the installed package
 
 
 def test_gains_that_diverge_fail_the_row_not_the_run():
