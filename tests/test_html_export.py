@@ -476,3 +476,52 @@ def test_tube_follows_its_polyline():
         ring = vertices[8 * k:8 * k + 8]
         np.testing.assert_allclose(np.linalg.norm(ring - p, axis=1), 0.05, rtol=1e-9)
     assert page.tube_mesh(np.zeros((3, 3)), 0.05) is None
+
+
+def test_missing_meshes_one_warning_and_capsules_keep_the_motion_visible(tmp_path, caplog):
+    # Every visual of planar3 a mesh of a package that is not there (an xArm6 without
+    # its description package): one warning with the count and the --package-dir to give,
+    # and capsules along the joints that move with the motion.
+    text = re.sub(r"<geometry>.*?</geometry>",
+                  lambda m: f'<geometry><mesh filename="package://arm_description/meshes/'
+                            f'{m.start()}.stl"/></geometry>', PLANAR3.read_text())
+    urdf = tmp_path / "planar3_meshes.urdf"
+    urdf.write_text(text)
+    robot = RobotModel.from_urdf(urdf)
+    with caplog.at_level(logging.WARNING, logger="planner.output.geometry"):
+        html = page.render_page(robot, _synthetic_motion(robot))
+    warnings_ = [r.getMessage() for r in caplog.records]
+    assert len(warnings_) == 1, warnings_
+    (line,) = warnings_
+    assert line.startswith("warning: 5 of 5 visual meshes of planar3 were not found")
+    assert "--package-dir DIR" in line and "'arm_description/'" in line
+    assert "capsules along the joints" in line
+    commands = scene_commands(html)
+    drawn = [c["path"] for c in commands if c["type"] == "set_object"
+             and "/robot/" in c["path"]]
+    capsules = [p for p in drawn if "capsule" in p]
+    # base -> joint1 has no length (joint1 at the origin); joint1 -> joint2, joint2 ->
+    # joint3, joint3 -> tip: one capsule each (a cylinder and two spheres)
+    assert len({p.rsplit("/", 1)[0] for p in capsules}) == 3
+    clips = _animation(commands)["animations"]
+    moving = [c for c in clips if "capsule" in c["path"]]
+    assert len(moving) == 3
+    for clip in moving:
+        _, values = _track(clip["clip"], ".position")
+        assert np.ptp(values, axis=0).max() > 0.05  # [m]: it moves with the arm
+
+
+def test_missing_collision_meshes_fall_back_to_complete_visuals(tmp_path, caplog):
+    text = PLANAR3.read_text().replace(
+        "</visual>", '</visual><collision><geometry><mesh filename="package://gone/c.stl"/>'
+        "</geometry></collision>")
+    urdf = tmp_path / "planar3_collision.urdf"
+    urdf.write_text(text)
+    robot = RobotModel.from_urdf(urdf)
+    with caplog.at_level(logging.WARNING, logger="planner.output.geometry"):
+        kind, geom = geometry.choose_geometry(robot, "collision")
+    assert kind == "visual" and geom.ngeoms == 5
+    assert not any(o.name.startswith("capsule") for o in geom.geometryObjects)
+    (record,) = caplog.records
+    assert "5 of 5 collision meshes" in record.getMessage()
+    assert "its visual geometry instead" in record.getMessage()

@@ -43,6 +43,12 @@ def choose_geometry(robot: RobotModel, geometry: str | None) -> tuple[str, pin.G
     :data:`LEAN_MESH_BYTES` and the collision meshes are lighter. A requested kind the
     URDF does not have falls back to the other one with a warning.
 
+    Meshes that cannot be found (or read) are counted, and one warning says how many and
+    which ``--package-dir`` to give (:func:`missing_mesh_warning`). The page then shows the
+    other kind if none of its meshes is missing, else the kind chosen with a capsule along
+    each joint segment of every link left without geometry (:func:`add_capsules`), so
+    the motion is always visible.
+
     Raises:
         ConfigError: ``geometry`` is not one of :data:`GEOMETRY_KINDS` or ``None``.
     """
@@ -51,10 +57,36 @@ def choose_geometry(robot: RobotModel, geometry: str | None) -> tuple[str, pin.G
             f"{option('html_geometry')} '{geometry}' is not known; choose "
             f"{' or '.join(GEOMETRY_KINDS)}"
         )
+    loaded: dict[str, tuple[pin.GeometryModel, list[str], tuple[int, int]]] = {}
+
+    def get(kind: str) -> tuple[pin.GeometryModel, list[str], tuple[int, int]]:
+        if kind not in loaded:
+            loaded[kind] = _load_geometry(robot, kind)
+        return loaded[kind]
+
+    kind = _pick_kind(robot, geometry, get)
+    geom, missing, total = get(kind)
+    if not missing:
+        return kind, geom
+    missing_kind = kind
+    other = "collision" if kind == "visual" else "visual"
+    other_geom, other_missing, _ = get(other)
+    if other_geom.ngeoms and not other_missing:
+        shown = f"its {other} geometry instead"
+        kind, geom = other, other_geom
+    else:
+        added = add_capsules(robot, geom)
+        shown = (f"its {kind} geometry with {added} capsules along the joints of the links "
+                 "left without one" if added else f"its {kind} geometry without them")
+    logger.warning("%s", missing_mesh_warning(robot, missing_kind, missing, total, shown))
+    return kind, geom
+
+
+def _pick_kind(robot: RobotModel, geometry: str | None, get) -> str:
+    """The kind asked for (or the other one if the URDF has none), or the default rule."""
     if geometry is not None:
-        chosen = load_geometry(robot, geometry)
-        if chosen.ngeoms:
-            return geometry, chosen
+        if get(geometry)[0].ngeoms or get(geometry)[1]:
+            return geometry
         other = "collision" if geometry == "visual" else "visual"
         logger.warning(
             "warning: %s has no %s elements in its URDF; the page shows its %s geometry",
@@ -62,15 +94,35 @@ def choose_geometry(robot: RobotModel, geometry: str | None) -> tuple[str, pin.G
             geometry,
             other,
         )
-        return other, load_geometry(robot, other)
-    visual = load_geometry(robot, "visual")
+        return other
+    visual = get("visual")[0]
     heavy = mesh_bytes(visual)
     if heavy <= LEAN_MESH_BYTES and visual.ngeoms:
-        return "visual", visual
-    collision = load_geometry(robot, "collision")
+        return "visual"
+    collision = get("collision")[0]
     if collision.ngeoms and (visual.ngeoms == 0 or mesh_bytes(collision) < heavy):
-        return "collision", collision
-    return "visual", visual
+        return "collision"
+    return "visual"
+
+
+def missing_mesh_warning(robot: RobotModel, kind: str, missing: list[str],
+                         counts: tuple[int, int], shown: str) -> str:
+    """The one warning line for the meshes of ``kind`` that could not be used
+    (``counts``: mesh elements dropped, mesh elements of that kind)."""
+    packages = sorted({m[len("package://"):].split("/", 1)[0] for m in missing
+                       if m.startswith("package://")})
+    unreadable = sum(os.path.isfile(strip_file_scheme(m)) for m in missing)
+    what = "were not found" if not unreadable else (
+        "cannot be read as meshes" if unreadable == len(missing)
+        else f"were not found or cannot be read ({unreadable} unreadable)")
+    if packages:
+        names = ", ".join(f"'{p}/'" for p in packages)
+        fix = (f"give the folder that holds {names} with --package-dir DIR (package_dirs in "
+               "Python, or add it to ROS_PACKAGE_PATH)")
+    else:
+        fix = "check the mesh paths in the URDF (relative to the URDF's folder)"
+    return (f"warning: {counts[0]} of {counts[1]} {kind} meshes of {robot.name} {what} "
+            f"(first: '{missing[0]}'); {fix}; the page shows {shown}")
 
 
 def mesh_bytes(geom_model: pin.GeometryModel) -> int:
@@ -82,10 +134,19 @@ def mesh_bytes(geom_model: pin.GeometryModel) -> int:
 def load_geometry(robot: RobotModel, kind: str) -> pin.GeometryModel:
     """Pinocchio's geometry model of the URDF's ``kind`` elements, matching ``robot.model``.
 
-    Elements whose mesh file cannot be found are dropped with a warning.
+    Elements whose mesh file cannot be found are dropped (:func:`choose_geometry` warns).
     """
+    return _load_geometry(robot, kind)[0]
+
+
+def _load_geometry(
+    robot: RobotModel, kind: str
+) -> tuple[pin.GeometryModel, list[str], tuple[int, int]]:
+    """:func:`load_geometry`, the mesh filenames dropped, and (elements dropped, mesh
+    elements) of the URDF's ``kind`` elements."""
     gtype = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
     xml = robot.urdf_xml
+    meshes = ET.fromstring(xml).findall(f"link/{kind}/geometry/mesh") if xml else []
     missing: list[str] = []
     while True:
         try:
@@ -107,23 +168,54 @@ def load_geometry(robot: RobotModel, kind: str) -> pin.GeometryModel:
                 raise
             for name in names:
                 missing.append(name)
-                readable = os.path.isfile(strip_file_scheme(name))
-                logger.warning(
-                    "warning: mesh '%s' of %s (%s geometry) %s; the page shows the robot "
-                    "without it (for package:// paths, add the folder that holds the "
-                    "package with --package-dir, package_dirs in Python, or to "
-                    "ROS_PACKAGE_PATH)",
-                    name,
-                    robot.name,
-                    kind,
-                    "cannot be read as a mesh" if readable else "was not found",
-                )
                 xml = drop_mesh(xml, kind, name)
     if robot.locked_joint_ids:
         _, geom = pin.buildReducedModel(
             robot.full_model, geom, robot.locked_joint_ids, robot.q_lock_reference
         )
-    return geom
+    dropped = sum(m.get("filename") in missing for m in meshes)
+    return geom, missing, (dropped, len(meshes))
+
+
+CAPSULE_PREFIX = "capsule"
+
+
+def add_capsules(robot: RobotModel, geom: pin.GeometryModel) -> int:
+    """Add to ``geom`` a capsule along every segment of each joint of ``robot.model`` that
+    carries no geometry object: from the joint's origin to each child joint's origin and
+    to the end-effector frame (the base: from the world origin to the first joints).
+    The radius is 8 % of the longest segment, within 5 to 40 mm. Returns how many."""
+    import coal
+
+    model = robot.model
+    carried = {o.parentJoint for o in geom.geometryObjects}
+    segments: list[tuple[int, np.ndarray]] = []
+    for j in range(model.njoints):
+        if j in carried:
+            continue
+        ends = [np.asarray(model.jointPlacements[c].translation) for c in range(1, model.njoints)
+                if model.parents[c] == j]
+        if model.frames[robot.frame_id].parentJoint == j:
+            ends.append(np.asarray(model.frames[robot.frame_id].placement.translation))
+        segments += [(j, e) for e in ends if np.linalg.norm(e) > 1e-6]
+    if not segments:
+        return 0
+    longest = max(float(np.linalg.norm(e)) for _, e in segments)
+    radius = min(max(0.08 * longest, 0.005), 0.04)
+    for k, (j, end) in enumerate(segments):
+        length = float(np.linalg.norm(end))
+        z = end / length
+        x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+        x /= np.linalg.norm(x)
+        R = np.column_stack((x, np.cross(z, x), z))
+        placement = pin.SE3(R, end / 2.0)
+        frame = next((f for f in range(len(model.frames))
+                      if model.frames[f].parentJoint == j), 0)
+        obj = pin.GeometryObject(f"{CAPSULE_PREFIX}_{j}_{k}", j, frame, placement,
+                                 coal.Capsule(radius, length / 2.0))
+        obj.meshColor = np.array(DEFAULT_RGBA)
+        geom.addGeometryObject(obj)
+    return len(segments)
 
 
 def strip_file_scheme(filename: str) -> str:
