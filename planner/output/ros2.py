@@ -34,7 +34,7 @@ The control_msgs definitions are not in rosbags' type stores; :data:`CONTROL_MSG
 the fields of ``JointTolerance`` and of the goal part that every ROS 2 release from
 Humble on shares, so that tests can check the goal against a registered type.
 
-Writes are atomic (:mod:`planner.io`): a failed run leaves no file, and an earlier file
+Writes are atomic (:mod:`planner.core.io`): a failed run leaves no file, and an earlier file
 unchanged.
 """
 
@@ -52,6 +52,8 @@ import numpy as np
 from planner.core.exceptions import ConfigError
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from planner.output.result import PlanResult
     from planner.output.trajectory import JointTrajectory
 
@@ -219,11 +221,9 @@ def _finite_list(a: np.ndarray) -> list[float]:
     return out
 
 
-def goal_dict(result: PlanResult, traj: JointTrajectory | None = None) -> dict[str, Any]:
-    """The ``FollowJointTrajectory`` goal as plain data (module docstring)."""
-    from planner.output.trajectory import joint_trajectory
-
-    traj = traj if traj is not None else joint_trajectory(result)
+def goal_dict(result: PlanResult, traj: JointTrajectory) -> dict[str, Any]:
+    """The ``FollowJointTrajectory`` goal as plain data (module docstring); ``traj`` is
+    ``result``'s joint trajectory (:func:`planner.output.trajectory.joint_trajectory`)."""
     ticks = goal_ticks(result, traj.rate)
     points = []
     for k in ticks:
@@ -267,8 +267,7 @@ def goal_yaml(goal: dict[str, Any]) -> str:
     return head + yaml.safe_dump(goal, sort_keys=False, default_flow_style=None, width=4096)
 
 
-def write_goal(result: PlanResult, path: str | os.PathLike,
-               traj: JointTrajectory | None = None) -> Path:
+def write_goal(result: PlanResult, path: str | os.PathLike, traj: JointTrajectory) -> Path:
     """Write the action goal YAML to ``path`` atomically."""
     from planner.core.io import atomic_write_text
 
@@ -276,12 +275,14 @@ def write_goal(result: PlanResult, path: str | os.PathLike,
     return Path(path)
 
 
-def export(result: PlanResult, path: str | os.PathLike) -> Path:
-    """Write ``path`` by its suffix: .mcap/.db3 a rosbag2, .yaml an action goal."""
-    from planner.output.trajectory import joint_trajectory
+def export(result: PlanResult, path: str | os.PathLike,
+           joint_trajectory: Callable[[PlanResult], JointTrajectory]) -> Path:
+    """Write ``path`` by its suffix: .mcap/.db3 a rosbag2, .yaml an action goal.
 
+    ``joint_trajectory`` is :func:`planner.output.trajectory.joint_trajectory`, passed in
+    by that module (which dispatches here) so that this one does not import it back."""
     suffix = Path(path).suffix.lower()
     if suffix in (".mcap", ".db3"):
         require_rosbags()  # before the accelerations are computed
         return write_bag(joint_trajectory(result), path)
-    return write_goal(result, path)
+    return write_goal(result, path, joint_trajectory(result))

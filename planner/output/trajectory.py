@@ -204,7 +204,7 @@ def export_trajectory(result: PlanResult, path: str | os.PathLike) -> Path:
     if fmt in ROS_FORMATS:
         from planner.output.ros2 import export
 
-        return export(result, path)
+        return export(result, path, joint_trajectory)
     traj = joint_trajectory(result)
     atomic_write_text(path, to_csv(traj) if fmt == ".csv" else to_ros_json(traj))
     return Path(path)
