@@ -638,7 +638,8 @@ def test_negative_limit_can_be_overridden(urdf_factory):
 
 def test_missing_mesh_warns_once_in_the_html_export_only(tmp_path):
     """The same URDF with --html: the plan succeeds, the page is written, and stderr
-    carries one warning naming the mesh (checked in a real process: that is where the
+    carries one warning counting the missing meshes, naming the first and the package to
+    give with --package-dir (checked in a real process: that is where the
     user sees it)."""
     mesh = "package://no_such_package/meshes/base.stl"
     path = planar3_variant(tmp_path, '<geometry><box size="0.2 0.2 0.1"/></geometry>',
@@ -650,7 +651,9 @@ def test_missing_mesh_warns_once_in_the_html_export_only(tmp_path):
     assert "T_f = " in res.stdout
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in res.stderr
-    assert lines[0].startswith(f"warning: mesh '{mesh}'") and "not found" in lines[0]
+    assert lines[0].startswith("warning: 1 of 1 visual meshes of planar3 were not found "
+                               f"(first: '{mesh}')")
+    assert "'no_such_package/' with --package-dir DIR" in lines[0]
     assert page.stat().st_size > 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.html", "variant.urdf"]
 
@@ -676,5 +679,5 @@ def test_package_dir_finds_the_mesh(tmp_path, with_option):
                 "--elites", "1", "--t-min", "2.5", "--t-max", "3", "--quiet", "--workers",
                 "1", "--html", str(page))
     assert res.returncode == 0, res.stderr
-    assert ("warning: mesh" in res.stderr) != with_option
+    assert ("visual meshes of planar3 were not found" in res.stderr) != with_option
     assert page.stat().st_size > 0
