@@ -38,7 +38,9 @@ def test_the_core_dependencies_leave_the_optional_parts_out():
     extras = project["optional-dependencies"]
     assert _requirement_names(extras["html"]) == {"meshcat", "pycollada"}
     assert extras["dask"] == [r for r in extras["dask"] if r.startswith("dask[distributed]")]
-    assert extras["all"] == ["cl-planner[html,dask]"]
+    assert extras["all"] == ["cl-planner[html,dask,ros,mujoco]"]
+    assert _requirement_names(extras["ros"]) == {"rosbags"}
+    assert _requirement_names(extras["mujoco"]) == {"mujoco"}
     # The README's `pip install -e ".[test]"` installs every optional part the tests use.
     assert "cl-planner[all]" in extras["test"]
     assert '".[test]"' in (ROOT / "README.md").read_text()
