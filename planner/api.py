@@ -143,17 +143,16 @@ def build_plan(robot: RobotLike | None, **options: Any) -> Plan:
             locked=spec_config.locked_values(spec),
             limit_overrides=spec.get("limits", {}),
         )
-    plan = config.build(spec, robot=model)
-    plan.task_file_gains = task_gains and not retune
+    task_file_gains = task_gains and not retune
     moved = [k for k in ("task.q0", "task.start_pose", "task.goal", "task.goal_q") if k in given]
-    if plan.task_file_gains and moved:
-        plan.notes.append(
-            f"the gains are the robot's task-file gains, chosen for its own start and goal; "
-            f"{option('gains', 'auto')} tunes them for this task"
-        )
-    if retune:
-        plan.notes.insert(0, f"{option('gains', 'auto')}: gains tuned for this task instead "
-                             "of the robot's task-file gains")
+    last = [
+        f"the gains are the robot's task-file gains, chosen for its own start and goal; "
+        f"{option('gains', 'auto')} tunes them for this task"
+    ] if task_file_gains and moved else []
+    first = [f"{option('gains', 'auto')}: gains tuned for this task instead "
+             "of the robot's task-file gains"] if retune else []
+    plan = config.build(spec, robot=model, task_file_gains=task_file_gains,
+                        first_notes=first, last_notes=last)
     for note in plan.notes:
         logger.info("%s", render(note))
     return plan
@@ -163,7 +162,7 @@ def default_workers(plan: Plan) -> int:
     """Processes for the population: one per core on the Python backend (at most one per
     individual), one when the compiled kernel already spreads each generation over the
     cores."""
-    if plan.problem.backend.name == "compiled":
+    if plan.problem.backend_name == "compiled":
         return 1
     from planner.core.budget import usable_cores
 

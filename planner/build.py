@@ -8,7 +8,7 @@ assembles and sits above them, beside the API.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -36,12 +36,18 @@ from planner.spec.defaults import DEFAULTS
 from planner.spec.options import NULL_DAMPING, ZETA
 
 
-def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
-    """Resolve a merged specification into a :class:`Plan`.
+def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
+          task_file_gains: bool = False, first_notes: Sequence[str] = (),
+          last_notes: Sequence[str] = ()) -> Plan:
+    """Resolve a merged specification into a :class:`Plan` (complete: nothing changes it
+    afterwards).
 
     Args:
         spec: dotted keys (see :data:`DEFAULTS`), already merged.
         robot: a loaded robot; if None it is loaded from ``robot.urdf``.
+        task_file_gains: the gains are the robot's default task file's
+            (:attr:`Plan.task_file_gains`).
+        first_notes, last_notes: the caller's remarks, before and after the builder's.
     """
     unknown = sorted(set(spec) - set(DEFAULTS))
     if unknown:
@@ -234,7 +240,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         timing=timing,
         controller_law=law,
     )
-    return Plan(problem, search, spec, q0_dofs, goal_dofs, notes, tuning, rebuild=build)
+    return Plan(problem, search, spec, q0_dofs, goal_dofs,
+                (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build)
 
 
 GAIN_MODES = ("auto", "manual")

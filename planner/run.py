@@ -16,25 +16,13 @@ import numpy as np
 
 from planner.core.exceptions import ConfigError, NoFeasiblePlan, option
 from planner.evaluation.constraints import Feasibility, n_constraints
+from planner.evaluation.evaluator import Evaluator
 from planner.output.pareto import Optimum, ParetoResult, point_result
 from planner.output.result import PlanResult
 from planner.search import parallel
-from planner.search.ga import Evaluator, GenerationRecord, search
+from planner.search.ga import GenerationRecord, search
 from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
 from planner.search.plan import Plan, check_stable
-
-
-def serial_evaluator(plan: Plan) -> Evaluator:
-    """Evaluate candidates in this process: a generation's new motion times in lockstep,
-    each simulated once (cached); each gives its objective value and constraints."""
-    problem = plan.problem
-
-    def evaluate(durations):
-        durations = list(durations)
-        evaluations = problem.evaluate_many(durations)
-        return [(ev.value, ev.feasibility.g) for ev in evaluations]
-
-    return evaluate
 
 
 def solve(
@@ -45,10 +33,14 @@ def solve(
 ) -> PlanResult:
     """Search the minimum feasible T_f of ``plan``.
 
+    Every call evaluates through an :class:`~planner.evaluation.evaluator.Evaluator` of
+    its own (its cache, counters and backend), so solving one plan twice simulates
+    twice, reports each call's own simulations and wall time, and gives the same T_f.
+
     Args:
         plan: the resolved plan.
-        evaluator: how candidates are simulated; default: in this process, or over
-            ``workers`` processes.
+        evaluator: the evaluator of ``plan.problem`` to search with (default: a new one,
+            simulating in this process or over ``workers`` processes).
         progress: called after every generation.
         workers: processes evaluating the population; None or 1 = this process only.
             Inside a daemonic process (a pool or cluster worker) it is always 1.
@@ -63,10 +55,10 @@ def solve(
     if evaluator is None and workers is not None:
         workers = parallel.check_workers(workers)
         if workers > 1 and parallel.can_fork_workers():
-            pool = parallel.ProcessEvaluator(plan, workers)
+            pool = parallel.WorkerPool(plan, workers)
     try:
-        check_stable(plan)
-        ev = evaluator or pool or serial_evaluator(plan)
+        ev = evaluator or Evaluator(problem, pool)
+        check_stable(plan, ev)
         outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress,
                          problem.shape_bounds)
     except BaseException:
@@ -75,10 +67,13 @@ def solve(
         raise
     if pool is not None:
         pool.close()
-    rollout = problem.rollout(outcome.best, record=True)
+        ev.pool = None
+    rollout = ev.rollout(outcome.best, record=True)
     feasibility = problem.check(rollout)
+    error = ev.margin_error(rollout, feasibility, outcome.best_shape)
     result = PlanResult.create(
-        plan, outcome, rollout, feasibility, time.perf_counter() - start
+        plan, outcome, rollout, feasibility, time.perf_counter() - start,
+        simulations=ev.simulations, margin_error=error, backend=ev.backend.name,
     )
     if not outcome.feasible:
         raise NoFeasiblePlan(
@@ -138,7 +133,7 @@ def front(
     crit = Criteria.create(objectives, bounds)
     if len(crit.objectives) < 2:
         raise ConfigError("--pareto: give two or three objectives, e.g. time,energy")
-    search, feasible, name, where, steps, history = run_search(
+    search, feasible, name, where, steps, history, _ = run_search(
         plan, crit, optimise_gains, workers, scheduler, progress
     )
     F = np.array([search.values(ev) for ev in feasible])
@@ -174,9 +169,9 @@ def minimise(
     """
     start = time.perf_counter()
     crit = Criteria.create([objective], bounds, "--minimise")
-    search, feasible, _, _, steps, _ = run_search(plan, crit, optimise_gains, workers, scheduler,
-                                           progress)
+    search, feasible, _, _, steps, _, evaluator = run_search(
+        plan, crit, optimise_gains, workers, scheduler, progress)
     best = min(feasible, key=lambda ev: (search.values(ev)[0], ev.x[0]))
-    result = point_result(plan, search.space, best.x, time.perf_counter() - start)
+    result = point_result(plan, search.space, best.x, time.perf_counter() - start, evaluator)
     return Optimum(search.point(best), result, crit, search.space,
                    len(search.evaluated()), steps)

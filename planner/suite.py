@@ -205,7 +205,7 @@ def _measure(result) -> dict[str, Any]:
         "velocity_ratio": float(np.max(np.abs(ro.v) / limits.velocity)),
         "position_error": float(ro.final_position_error),
         "orientation_error": float(ro.final_orientation_error),
-        "simulations": int(problem.n_simulations),
+        "simulations": int(result.simulations),
         "wall_time": float(result.wall_time_s),
         "arrival_time": result.arrival_time,
         "warning": "; ".join(result.warnings),

@@ -2,18 +2,11 @@
 
 A candidate is the motion time T_f in [s] (a float) for the ``poly`` timing, or the
 tuple (T_f, *shape) for a timing law with shape parameters (:mod:`planner.reference.timing`).
-Each candidate is simulated at most once per problem: :meth:`PlanningProblem.evaluate`
-and :meth:`PlanningProblem.evaluate_many` cache the verdict per candidate, and the
-rollout of the best feasible candidate seen so far is kept, so that recording the chosen
-plan (:meth:`PlanningProblem.rollout` with ``record=True``) does not simulate it again.
-
-Evaluations for the search stop a run early once a limit violation is certain (see
-:class:`planner.sim.simulator.EarlyStop`): such a run is infeasible whatever follows, its
-limit constraints are measured over the whole reference motion, and its arrival
-constraints, which can only be judged at the end, are reported as 0 (not judged, no
-violation counted). Feasible runs are always simulated in full, so early stopping never
-changes which T_f are feasible; it only lowers the total violation of some infeasible
-ones by what the skipped settle phase would have added.
+The problem is immutable and runs nothing by itself: the evaluations of a search (the
+cache, the best rollout, the counters and the backend) belong to the
+:class:`~planner.evaluation.evaluator.Evaluator` made for it. This module holds what an
+evaluation is (:class:`Evaluation`) and how a rollout is judged (:meth:`PlanningProblem.check`,
+:meth:`PlanningProblem.judge`).
 
 Every evaluation also carries the run's arrival time (:func:`.tracking.arrival_time`,
 from the error norms the rollout stores) and its objective value: the arrival time
@@ -24,7 +17,7 @@ evaluation with the smallest objective value (ties: the smaller T_f).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -44,9 +37,8 @@ from planner.model.task_space import TaskSpace
 from planner.reference.pose import PoseReference
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
 from planner.sim.backends import Backend, resolve_backend
-from planner.sim.rollout import task_coordinates
-from planner.sim.simulator import simulate, simulate_batch
-from planner.sim.types import EarlyStop, Rollout, SimulationSettings
+from planner.sim.simulator import simulate
+from planner.sim.types import Rollout, SimulationSettings
 from planner.spec.defaults import DEFAULTS
 
 OBJECTIVES = ("arrival", "reference")  # what the search minimises: arrival time or T_f
@@ -91,9 +83,11 @@ class Evaluation:
         return self.feasibility.feasible
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class PlanningProblem:
-    """A start configuration, a goal pose and a controller on one robot.
+    """A start configuration, a goal pose and a controller on one robot: immutable; it
+    holds no run state (the cache, the counters and the backend of a search belong to the
+    :class:`~planner.evaluation.evaluator.Evaluator` made per solve).
 
     Attributes:
         robot: the robot model.
@@ -106,9 +100,10 @@ class PlanningProblem:
         arrival: arrival tolerances.
         v0, vf, a0, af: boundary rates of the reference per component (zero if None).
         backend: who simulates: ``"auto"``, ``"python"``, ``"compiled"`` or a
-            :class:`~planner.sim.backends.Backend`; resolved at construction
-            (:func:`~planner.sim.backends.resolve_backend`) into the backend object every
-            rollout of this problem uses (``problem.backend.name``).
+            :class:`~planner.sim.backends.Backend`; a name is checked and resolved at
+            construction (:func:`~planner.sim.backends.resolve_backend`): ``"auto"``
+            becomes ``"python"`` or ``"compiled"`` (:attr:`backend_name`). Each evaluator
+            makes its own backend object (:meth:`new_backend`).
         objective: what a candidate T_f is worth: ``"arrival"``, its arrival time
             (the time the robot needs), or ``"reference"``, T_f itself (the paper's).
     """
@@ -136,16 +131,18 @@ class PlanningProblem:
             raise ConfigError(
                 f"objective {self.objective!r}: choose one of {', '.join(OBJECTIVES)}"
             )
-        self.start = self.robot.frame_pose(self.q0)
-        self.controller = make_controller(self.controller_law, self.robot, self.task,
-                                          self.gains)
-        self._profile = None
-        self.backend = resolve_backend(self.backend, self.controller)
-        self._has_orientation = bool(np.any(~self.task.position_mask))
-        self._cache: dict[float, Evaluation] = {}
-        self._stop = EarlyStop.from_robot(self.robot)
-        self._best: tuple[float, Rollout] | None = None
-        self._best_key: tuple[float, float] = (float("inf"), float("inf"))
+        object.__setattr__(self, "start", self.robot.frame_pose(self.q0))
+        object.__setattr__(self, "controller", make_controller(
+            self.controller_law, self.robot, self.task, self.gains))
+        resolved = resolve_backend(self.backend, self.controller)  # fails early if unusable
+        if not isinstance(self.backend, Backend):
+            object.__setattr__(self, "backend", resolved.name)
+        object.__setattr__(self, "_has_orientation", bool(np.any(~self.task.position_mask)))
+
+    @property
+    def backend_name(self) -> str:
+        """``"python"`` or ``"compiled"`` (or the given backend object's name)."""
+        return self.backend.name if isinstance(self.backend, Backend) else self.backend
 
     @property
     def shape_bounds(self) -> tuple[tuple[float, float], ...]:
@@ -157,9 +154,9 @@ class PlanningProblem:
         """The TOPP-RA profile behind the ``topp`` timing (computed once), else None."""
         if self.timing != "topp":
             return None
-        if self._profile is None:
-            self._profile = topp_profile(self)
-        return self._profile
+        if "_profile" not in self.__dict__:  # derived from the fields, computed once
+            object.__setattr__(self, "_profile", topp_profile(self))
+        return self.__dict__["_profile"]
 
     def key(self, candidate) -> float | tuple[float, ...]:
         """The cache key of a candidate: float T_f (``poly``) or (T_f, *shape)."""
@@ -194,32 +191,24 @@ class PlanningProblem:
             self.af,
         )
 
-    def rollout(self, duration: float, record: bool = False) -> Rollout:
-        """Simulate the closed loop for motion time ``duration`` in [s] (in full).
+    def new_backend(self) -> Backend:
+        """A backend of this problem's kind (a fresh one, so that its kernels belong to its
+        caller: an :class:`~planner.evaluation.evaluator.Evaluator` per solve), or the
+        backend object the problem was given."""
+        if isinstance(self.backend, Backend):
+            return self.backend
+        return resolve_backend(self.backend, self.controller)
 
-        The best feasible T_f evaluated so far is not simulated again: its stored
-        rollout is returned, with the task coordinates added when ``record`` is set.
-        """
+    def rollout(self, duration, record: bool = False, backend: Backend | None = None) -> Rollout:
+        """Simulate the closed loop for candidate ``duration`` (T_f in [s], or
+        (T_f, *shape)) once, in full, on ``backend`` (default: a new one,
+        :meth:`new_backend`). Nothing is cached: a search evaluates through an
+        :class:`~planner.evaluation.evaluator.Evaluator`."""
         key = self.key(duration)
-        if self._best is not None and self._best[0] == key:
-            return self._with_record(self._best[1], key) if record else self._best[1]
         return simulate(
             self.controller, self.reference(*self.split(key)), self.q0, self.settings,
-            record=record, backend=self.backend,
+            record=record, backend=backend or self.new_backend(),
         )
-
-    def _with_record(self, rollout: Rollout, key) -> Rollout:
-        """The rollout with z (from its joint positions) and z_d (from its reference)."""
-        if rollout.z is not None:
-            return rollout
-        if self.backend.name == "compiled":  # a rerun measures z in C++: faster than FK here
-            return simulate(self.controller, self.reference(*self.split(key)), self.q0,
-                            self.settings, record=True, backend=self.backend)
-        n = rollout.n_samples
-        _, _, z_d = self.reference(*self.split(key)).sample(self.settings.dt, n)
-        qs = np.array([self.robot.q_from_dofs(q) for q in rollout.q])
-        z = task_coordinates(self.robot, self.task, qs)
-        return replace(rollout, z=z, z_d=z_d)
 
     def check(self, rollout: Rollout) -> Feasibility:
         """Limits and arrival of a rollout (arrival not judged after an early stop)."""
@@ -230,36 +219,6 @@ class PlanningProblem:
         g[ConstraintLayout(self.robot.nv).arrival] = 0.0
         margins = tuple(m for m in f.margins if m.quantity not in ARRIVAL)
         return Feasibility(margins, g, False)
-
-    def evaluate(self, duration: float) -> Evaluation:
-        """Feasibility of motion time ``duration`` in [s]; each value is simulated once."""
-        return self.evaluate_many([duration])[0]
-
-    def evaluate_many(
-        self, durations: Sequence[float], lockstep: bool | None = None
-    ) -> list[Evaluation]:
-        """Feasibility of several motion times in [s], simulating the new ones together.
-
-        New values run as one batch (:func:`~planner.sim.simulator.simulate_batch`); a
-        value's result depends only on that value, never on the rest of the batch.
-
-        Args:
-            durations: motion times in [s]; cached ones are not simulated again.
-            lockstep: ignored (every batch runs in lockstep; kept for callers).
-        """
-        keys = [self.key(d) for d in durations]
-        new = list(dict.fromkeys(k for k in keys if k not in self._cache))
-        rollouts = simulate_batch(
-            self.controller,
-            [self.reference(*self.split(k)) for k in new],
-            self.q0,
-            self.settings,
-            stop=self._stop,
-            backend=self.backend,
-        )
-        for key, ro in zip(new, rollouts, strict=True):
-            self.adopt(self.judge(key, ro), ro)
-        return [self._cache[k] for k in keys]
 
     def judge(self, duration, rollout: Rollout) -> Evaluation:
         """The evaluation of a rollout for candidate ``duration`` (T_f in [s], or
@@ -275,41 +234,3 @@ class PlanningProblem:
             value = float(duration) + self.settings.settle
         return Evaluation(float(duration), feasibility, bool(rollout.extra.get("early_stop")),
                           arrived, value, shape)
-
-    def adopt(self, evaluation: Evaluation, rollout: Rollout | None = None) -> bool:
-        """Record an evaluation (for example one made in another process).
-
-        Args:
-            evaluation: the verdict for its duration.
-            rollout: its rollout, kept if it is the best feasible one so far.
-
-        Returns:
-            True when ``rollout`` was kept.
-        """
-        self._cache.setdefault(evaluation.key, evaluation)
-        if rollout is None or not evaluation.feasible:
-            return False
-        key = (evaluation.value, evaluation.duration, *evaluation.shape)
-        if self._best is None or key < self._best_key:
-            self._best = (evaluation.key, rollout)
-            self._best_key = key
-            return True
-        return False
-
-    def has_evaluated(self, duration) -> bool:
-        """True when candidate ``duration`` is in the cache."""
-        return self.key(duration) in self._cache
-
-    @property
-    def best_rollout(self) -> Rollout | None:
-        """Rollout of the best feasible evaluation so far (None before any)."""
-        return None if self._best is None else self._best[1]
-
-    def is_best(self, duration) -> bool:
-        """True when candidate ``duration`` is the best feasible one seen so far."""
-        return self._best is not None and self._best[0] == self.key(duration)
-
-    @property
-    def n_simulations(self) -> int:
-        """Distinct motion times simulated so far."""
-        return len(self._cache)

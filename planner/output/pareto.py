@@ -11,10 +11,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner.evaluation import objectives as obj
+from planner.evaluation.evaluator import Evaluator
 from planner.search.pareto import Criteria, FrontPoint
 from planner.search.plan import Plan
 from planner.search.points import DecisionSpace, PointEvaluation, point_plan
-from planner.sim.simulator import simulate_batch
 
 if TYPE_CHECKING:
     pass
@@ -159,22 +159,28 @@ class ParetoResult:
         atomic_write_text(path, json.dumps(self.to_dict(), indent=1, allow_nan=False))
 
 
-def point_result(plan: Plan, space: DecisionSpace, x: Sequence[float], wall: float = 0.0):
+def point_result(plan: Plan, space: DecisionSpace, x: Sequence[float], wall: float = 0.0,
+                 evaluator: Evaluator | None = None):
     """The recorded :class:`~planner.output.result.PlanResult` of decision vector ``x`` (the
-    same lockstep steps as the search, so the same numbers)."""
+    same lockstep steps as the search, so the same numbers), simulated on ``evaluator``'s
+    backend (default: a new evaluator); the result counts the evaluator's simulations."""
     from planner.output.result import PlanResult
     from planner.search.ga import SearchResult
 
     sub = point_plan(plan, space, x)
     problem = sub.problem
+    evaluator = evaluator or Evaluator(plan.problem)
     t_f = space.duration(x)
-    (rollout,) = simulate_batch(problem.controller, [space.reference(problem, x)],
-                                problem.q0, problem.settings, record=True,
-                                backend=problem.backend)
+    shape = space.shape(x)
+    rollout = problem.rollout((t_f, *shape) if shape else t_f, record=True,
+                              backend=evaluator.backend)
     feasibility = problem.check(rollout)
     search = SearchResult(t_f, feasibility.feasible, [], [], t_f, 0,
-                          objective=problem.objective, best_shape=space.shape(x))
-    return PlanResult.create(sub, search, rollout, feasibility, wall)
+                          objective=problem.objective, best_shape=shape)
+    error = evaluator.margin_error(rollout, feasibility, shape, problem)
+    return PlanResult.create(sub, search, rollout, feasibility, wall,
+                             simulations=evaluator.simulations, margin_error=error,
+                             backend=evaluator.backend.name)
 
 
 @dataclass
@@ -216,7 +222,7 @@ class Optimum:
         o = self.point.objectives
         name = self.criteria.objectives[0]
         crit = ", ".join(f"{n} {o.value(n):.6g} {obj.UNITS[n]}" for n in obj.NAMES)
-        n = self.result.plan.problem.n_simulations
+        n = self.result.simulations
         search = f"minimised {name}; {self.polish_steps} polish simulations"
         text = self.result.summary(cli, search=search).replace(
             f"; {n} simulations,", f"; {self.simulations} simulations,")

@@ -6,7 +6,7 @@ import datetime as _dt
 import json
 import math
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -19,8 +19,7 @@ from planner.evaluation.tracking import Tracking, track
 from planner.reference.polynomial import ORDER_NAMES
 from planner.search.ga import GASettings, SearchResult
 from planner.search.plan import Plan
-from planner.sim.simulator import simulate
-from planner.sim.types import INTEGRATOR_ORDER, Rollout
+from planner.sim.types import Rollout
 
 SCHEMA = "cl-planner/plan-result"
 SCHEMA_VERSION = 2  # 2: t_f is the T_f of the best objective (arrival by default)
@@ -57,7 +56,10 @@ class PlanResult:
         feasibility: its constraint checks.
         tracking: arrival time and overshoot of the recorded motion.
         margin_error: how far the integration may be off in every margin, as a fraction
-            of its limit (:func:`margin_error`); margins are printed to that precision.
+            of its limit (:meth:`~planner.evaluation.evaluator.Evaluator.margin_error`);
+            margins are printed to that precision.
+        simulations: the candidates the search simulated (each once; the recording and
+            the integration-error check are not counted).
     """
 
     t_f: float
@@ -82,6 +84,7 @@ class PlanResult:
     tracking: Tracking = field(repr=False)
     raw_warnings: list[str] = field(default_factory=list, repr=False)
     margin_error: float = field(default=float("nan"), repr=False)
+    simulations: int = 0
 
     @property
     def warnings(self) -> list[str]:
@@ -103,15 +106,31 @@ class PlanResult:
         rollout: Rollout,
         feasibility: Feasibility,
         wall_time: float,
+        *,
+        simulations: int = 0,
+        margin_error: float = float("nan"),
+        backend: str | None = None,
     ) -> PlanResult:
-        """The result of a search: its best T_f and the recorded rollout of it."""
+        """The result of a search: its best T_f and the recorded rollout of it (runs no
+        simulation: the caller's evaluator measured ``margin_error``).
+
+        Args:
+            plan: the plan searched.
+            search: the search's outcome.
+            rollout: the recorded rollout of its best candidate.
+            feasibility: the checks of ``rollout``.
+            wall_time: the search's wall time [s].
+            simulations: the candidates the search simulated.
+            margin_error: the integration error of the margins (NaN: not estimated).
+            backend: the backend's name (default: the problem's).
+        """
         problem = plan.problem
         return cls(
             t_f=float(search.best_duration),
             feasible=feasibility.feasible,
             active=feasibility.active if feasibility.margins else _diverged(rollout),
             margins=feasibility.margins,
-            backend=problem.backend.name,
+            backend=backend or problem.backend_name,
             wall_time_s=float(wall_time),
             t=rollout.t,
             q=rollout.q,
@@ -133,7 +152,8 @@ class PlanResult:
             + arrival_warnings(plan, feasibility)
             + slack_warnings(plan, feasibility)
             + goal_warnings(plan, rollout),
-            margin_error=margin_error(problem, rollout, feasibility, search.best_shape),
+            margin_error=float(margin_error),
+            simulations=int(simulations),
         )
 
     def is_feasible(self) -> bool:
@@ -260,7 +280,7 @@ class PlanResult:
         lines.append(
             f"final error: {1e3 * self.rollout.final_position_error:.3f} mm, "
             f"{self.rollout.final_orientation_error:.2e} rad; "
-            f"{p.n_simulations} simulations, {self.wall_time_s:.2f} s wall, "
+            f"{self.simulations} simulations, {self.wall_time_s:.2f} s wall, "
             f"{self.backend} rollouts"
         )
         return "\n".join(lines)
@@ -350,7 +370,7 @@ class PlanResult:
                     **{c: coeffs[:, i].tolist() for i, c in enumerate(task.components)},
                 },
                 "polynomials": self.polynomials(),
-                "simulations": p.n_simulations,
+                "simulations": self.simulations,
                 "wall_time_s": self.wall_time_s,
                 "backend": self.backend,
             },
@@ -492,32 +512,6 @@ def goal_warnings(plan: Plan, rollout: Rollout) -> list[str]:
 
 
 MAX_DECIMALS = 3  # of a margin in [%]
-
-
-def margin_error(problem, rollout: Rollout, feasibility: Feasibility,
-                 shape: tuple[float, ...] = ()) -> float:
-    """How far the integration may be off in the margins of ``rollout``: the largest
-    change of a constraint (as a fraction of its limit) when the plant step is halved,
-    scaled by Richardson's factor 2^p / (2^p - 1) for an integrator of order p (RK4: 4,
-    Euler: 1). NaN for a diverged run.
-
-    Args:
-        problem: the planning problem the rollout was simulated for.
-        rollout: the recorded rollout of the chosen T_f.
-        feasibility: its constraint checks.
-        shape: the timing law's shape parameters of the rollout (empty for ``poly``).
-    """
-    if feasibility.diverged or not feasibility.margins:
-        return float("nan")
-    s = problem.settings
-    fine = replace(s, substeps=2 * s.substeps)
-    ro = simulate(problem.controller, problem.reference(rollout.duration, shape), problem.q0,
-                  fine, backend=problem.backend)
-    g = problem.check(ro).g
-    if ro.diverged or len(g) != len(feasibility.g):
-        return float("nan")
-    p = INTEGRATOR_ORDER[s.integrator]
-    return float(np.max(np.abs(g - feasibility.g))) * 2**p / (2**p - 1)
 
 
 def margin_decimals(error: float) -> int:

@@ -66,10 +66,10 @@ with deferred_functions("moocore"):  # pymoo's indicators import it; the GA neve
 
 SEED_MAX = 2**32 - 1  # NumPy's legacy seeding, which pymoo uses, takes 32 bits
 
-# Maps motion times T_f [s] to (objective value [s], constraint vector g) per T_f.
-# Maps candidates to (objective value, g): a candidate is T_f [s] (a float) when there is
-# no shape parameter, else the tuple (T_f, *shape) (planner.reference.timing).
-Evaluator = Callable[[Iterable[Any]], list[tuple[float, np.ndarray]]]
+# What the GA and the polish call: candidates to (objective value [s], constraint vector g);
+# a candidate is T_f [s] (a float) when there is no shape parameter, else the tuple
+# (T_f, *shape) (planner.reference.timing). A planner.evaluation.evaluator.Evaluator is one.
+Fitness = Callable[[Iterable[Any]], list[tuple[float, np.ndarray]]]
 
 REFINE_POINTS = 6  # T_f simulated per round of the arrival polish
 REFINE_ROUNDS = 30  # at most (a bracket shrinks by 2 / 7 per round)
@@ -316,7 +316,7 @@ def _mark_cluster(vals: list[float], idx: list[int], eps: float, out: np.ndarray
 
 
 class _MotionTimeProblem(Problem):
-    def __init__(self, settings: GASettings, n_constr: int, evaluator: Evaluator, log: list,
+    def __init__(self, settings: GASettings, n_constr: int, evaluator: Fitness, log: list,
                  shape_bounds: tuple[tuple[float, float], ...] = ()):
         if shape_bounds:
             xl = np.array([settings.t_min] + [lo for lo, _ in shape_bounds])
@@ -338,7 +338,7 @@ class _MotionTimeProblem(Problem):
         out["F"], out["G"] = _run(self._evaluator, candidates, self._log)
 
 
-def _run(evaluator: Evaluator, durations: list[float], log: list) -> tuple[np.ndarray, np.ndarray]:
+def _run(evaluator: Fitness, durations: list[float], log: list) -> tuple[np.ndarray, np.ndarray]:
     """Evaluate ``durations``; log (T_f, total violation, value) of each; return the
     fitness column and the constraint rows."""
     results = evaluator(durations)
@@ -382,7 +382,7 @@ def stall_window(settings: GASettings, shaped: bool) -> int:
 def search(
     settings: GASettings,
     n_constr: int,
-    evaluator: Evaluator,
+    evaluator: Fitness,
     progress: Callable[[GenerationRecord], None] | None = None,
     shape_bounds: tuple[tuple[float, float], ...] = (),
 ) -> SearchResult:
@@ -453,7 +453,7 @@ def _termination(settings: GASettings, shaped: bool) -> TerminationCollection:
     )
 
 
-def _shaped_outcome(res, log, evaluator: Evaluator, settings: GASettings,
+def _shaped_outcome(res, log, evaluator: Fitness, settings: GASettings,
                     records) -> SearchResult:
     """The outcome with shape parameters: the GA's best candidate, then the polish of the
     objective (:func:`_bisect` or :func:`_refine`) over T_f alone at that shape, with the
@@ -489,7 +489,7 @@ def _shaped_outcome(res, log, evaluator: Evaluator, settings: GASettings,
 
 
 def _bisect(
-    best: float, log: list[tuple[float, float, float]], evaluator: Evaluator,
+    best: float, log: list[tuple[float, float, float]], evaluator: Fitness,
     settings: GASettings,
 ) -> tuple[float, int]:
     """Bisect the bracket between ``best`` (feasible) and the largest infeasible T_f below
@@ -513,7 +513,7 @@ def _bisect(
 
 
 def _refine(
-    best: float, log: list[tuple[float, float, float]], evaluator: Evaluator,
+    best: float, log: list[tuple[float, float, float]], evaluator: Fitness,
     settings: GASettings,
 ) -> tuple[float, int]:
     """Grid refinement of the bracket around the best feasible T_f (module docstring).

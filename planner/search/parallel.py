@@ -1,13 +1,15 @@
 """Evaluating the GA population in parallel, and running suites on a dask cluster.
 
-:class:`ProcessEvaluator` is an :data:`~planner.search.ga.Evaluator` backed by worker
-processes, each with a pipe to the parent (no ``multiprocessing.Pool``: nothing restarts
+:class:`WorkerPool` is the ``pool`` of an :class:`~planner.evaluation.evaluator.Evaluator`:
+worker processes, each with a pipe to the parent (no ``multiprocessing.Pool``: nothing restarts
 a worker, and the workers ignore SIGINT and SIGTERM, which the parent handles for the
-whole process group; see ``docs/errors.md``). Forked workers (Linux) inherit the
-parent's plan, so a plan built by hand from a ``pinocchio.Model`` runs in parallel too;
-spawned workers (elsewhere) rebuild it from its specification
-(:func:`planner.build.build` on ``plan.spec``). Each then simulates its share of every
-generation in lockstep (:meth:`~planner.evaluation.problem.PlanningProblem.evaluate_many`). A
+whole process group; see ``docs/errors.md``). Forked workers (Linux) receive the
+parent's plan in their Process arguments (inherited, not pickled), so a plan built by
+hand from a ``pinocchio.Model`` runs in parallel too; spawned workers (elsewhere) rebuild
+it from (``plan.rebuild``, ``plan.spec``). The plan and the worker's own evaluator live
+in the worker loop (:class:`WorkerState`), not in module globals. Each worker simulates
+its share of every generation in lockstep
+(:meth:`~planner.evaluation.evaluator.Evaluator.evaluate_many`). A
 generation is split by expected cost (T_f + settle time) so that the workers finish
 together.
 
@@ -15,8 +17,8 @@ The result is bit for bit the one of a serial run with the same seed:
 
 - a motion time's verdict depends only on that motion time, never on which process
   simulated it or which other motion times shared its batch (a test checks this);
-- the parent keeps the cache, so no motion time is sent out twice, and it decides,
-  as the serial evaluator does, whether a call is a batch (several new motion times:
+- the parent's evaluator keeps the cache, so no motion time is sent out twice, and it
+  decides, as in a serial run, whether a call is a batch (several new motion times:
   lockstep in the workers) or a single one (the polish: simulated in the parent);
 - the GA itself, with its random numbers, runs only in the parent.
 
@@ -40,8 +42,6 @@ import numpy as np
 
 from planner.core import signals
 from planner.core.exceptions import ConfigError, option
-
-_PLAN = None  # the worker's own plan, built by _init_worker
 
 
 def check_workers(workers: int) -> int:
@@ -75,32 +75,56 @@ def partition(costs: Sequence[float], n: int) -> list[list[int]]:
     return [sorted(g) for g in groups if g]
 
 
-def _init_worker(spec: dict[str, Any] | None, q0: np.ndarray, goal: np.ndarray,
-                 rebuild: Callable | None = None) -> None:
-    """Worker start: forked workers already hold the parent's plan (``_PLAN``, set before
-    the fork); spawned ones rebuild it from its specification with the plan's builder."""
-    global _PLAN
-    if spec is not None:
-        _PLAN = rebuild(spec)
-    problem = _PLAN.problem
+class WorkerState:
+    """What one worker process holds for the searches of its pool: the plan (inherited
+    from the parent through the fork's Process arguments, or rebuilt from its
+    specification), its own :class:`~planner.evaluation.evaluator.Evaluator` (made at
+    the first GA chunk) and the caches of other jobs (for example the Pareto point
+    simulators, :attr:`caches`). It lives in the worker loop only."""
+
+    def __init__(self, plan):
+        self.plan = plan
+        self.caches: dict[Any, Any] = {}
+        self._evaluator = None
+
+    @property
+    def evaluator(self):
+        """This worker's evaluator of the plan's problem."""
+        if self._evaluator is None:
+            from planner.evaluation.evaluator import Evaluator
+
+            self._evaluator = Evaluator(self.plan.problem)
+        return self._evaluator
+
+
+def _worker_plan(source, q0: np.ndarray, goal: np.ndarray):
+    """Worker start: the parent's plan (forked workers receive the plan itself) or the
+    plan rebuilt from (builder, specification) (spawned workers)."""
+    if isinstance(source, tuple):
+        rebuild, spec = source
+        plan = rebuild(spec)
+    else:
+        plan = source
+    problem = plan.problem
     if not (np.array_equal(problem.q0, q0) and np.array_equal(problem.goal.homogeneous, goal)):
         raise RuntimeError("a worker rebuilt a different problem from the plan specification")
+    return plan
 
 
-def _evaluate_chunk(durations: list[float]):
+def _evaluate_chunk(state: WorkerState, durations: list):
     """Worker side: evaluate in lockstep; return each evaluation, plus the rollout of
-    the chunk's motion time that became this worker's best feasible one."""
-    problem = _PLAN.problem
-    evaluations = problem.evaluate_many(durations, lockstep=True)
+    the chunk's candidate that became this worker's best feasible one."""
+    evaluator = state.evaluator
     out = []
-    for ev in evaluations:
-        rollout = problem.best_rollout if problem.is_best(ev.key) else None
+    for ev in evaluator.evaluate_many(durations):
+        rollout = evaluator.best_rollout if evaluator.is_best(ev.key) else None
         out.append((ev, rollout))
     return out
 
 
-def _worker_main(conn, spec, q0, goal, parent: int, rebuild: Callable | None = None) -> None:
-    """A worker process: run the (function, chunk) tasks the parent sends until it sends
+def _worker_main(conn, source, q0, goal, parent: int) -> None:
+    """A worker process: run the (function, chunk) tasks the parent sends, as
+    ``function(state, chunk)`` on this worker's :class:`WorkerState`, until it sends
     None or its end of the pipe closes.
 
     SIGINT and SIGTERM are ignored (they were blocked from the fork on, so none slipped
@@ -114,10 +138,11 @@ def _worker_main(conn, spec, q0, goal, parent: int, rebuild: Callable | None = N
     if os.getppid() != parent:  # the parent died before the line above
         return
     try:
-        _init_worker(spec, q0, goal, rebuild)
+        state = WorkerState(_worker_plan(source, q0, goal))
     except Exception as exc:  # noqa: BLE001 - reported by the parent
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
+    del source
     while True:
         try:
             task = conn.recv()
@@ -127,13 +152,15 @@ def _worker_main(conn, spec, q0, goal, parent: int, rebuild: Callable | None = N
             return
         fn, chunk = task
         try:
-            conn.send(("ok", fn(chunk)))
+            conn.send(("ok", fn(state, chunk)))
         except Exception as exc:  # noqa: BLE001 - reported by the parent
             conn.send(("error", f"{type(exc).__name__}: {exc}"))
 
 
-class ProcessEvaluator:
-    """GA evaluator over ``workers`` processes (use as a context manager, or close()).
+class WorkerPool:
+    """Worker processes simulating batches for an
+    :class:`~planner.evaluation.evaluator.Evaluator` (its ``pool``) or running other
+    jobs (:meth:`map`); use as a context manager, or close().
 
     Each worker is a process of its own with a pipe to the parent; a generation's
     chunks go out one per worker and come back in order. Nothing restarts a worker: a
@@ -154,9 +181,11 @@ class ProcessEvaluator:
         method = "fork" if sys.platform.startswith("linux") else "spawn"
         ctx = mp.get_context(method)
         problem = plan.problem
-        global _PLAN
-        _PLAN = plan  # inherited by forked workers, so a plan built by hand runs too
-        spec = None if method == "fork" else dict(plan.spec)
+        self.settle = problem.settings.settle
+        self._split = problem.split
+        # forked workers inherit the Process arguments unpickled, so a plan built by hand
+        # runs too; spawned ones rebuild it from its specification
+        source = plan if method == "fork" else (plan.rebuild, dict(plan.spec))
         self._procs: list = []
         self._conns: list = []
         try:
@@ -165,8 +194,8 @@ class ProcessEvaluator:
                     mine, theirs = ctx.Pipe(duplex=True)
                     proc = ctx.Process(
                         target=_worker_main,
-                        args=(theirs, spec, problem.q0, problem.goal.homogeneous, os.getpid(),
-                              plan.rebuild),
+                        args=(theirs, source, problem.q0, problem.goal.homogeneous,
+                              os.getpid()),
                         daemon=True,
                     )
                     proc.start()
@@ -177,25 +206,20 @@ class ProcessEvaluator:
             self.terminate()
             raise
 
-    def __call__(self, durations: Iterable[float]) -> list[tuple[float, np.ndarray]]:
-        problem = self.plan.problem
-        keys = [problem.key(d) for d in durations]
-        new = list(dict.fromkeys(k for k in keys if not problem.has_evaluated(k)))
-        if len(new) == 1:
-            problem.evaluate_many(new)
-        elif new:
-            settle = problem.settings.settle
-            groups = partition([problem.split(k)[0] + settle for k in new], self.workers)
-            chunks = [[new[i] for i in g] for g in groups]
-            for result in self._map(chunks):
-                for ev, rollout in result:
-                    problem.adopt(ev, rollout)
-        evaluations = problem.evaluate_many(keys)
-        return [(ev.value, ev.feasibility.g) for ev in evaluations]
+    def evaluate(self, keys: list) -> list:
+        """(evaluation, rollout or None) of each candidate key, simulated in the workers
+        in lockstep chunks of nearly equal expected cost (T_f + settle time)."""
+        groups = partition([self._split(k)[0] + self.settle for k in keys], self.workers)
+        out: list = [None] * len(keys)
+        for g, result in zip(groups, self._map([[keys[i] for i in g] for g in groups]),
+                             strict=True):
+            for i, item in zip(g, result, strict=True):
+                out[i] = item
+        return out
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
-        """``fn`` on each item in the workers, results in order (``fn`` is a top-level
-        function; it reads the worker's plan with :func:`worker_plan`)."""
+        """``fn(state, item)`` on each item in the workers, results in order (``fn`` is a
+        top-level function; ``state`` is the worker's :class:`WorkerState`)."""
         items = list(items)
         out: list[Any] = []
         for start in range(0, len(items), self.workers):
@@ -258,7 +282,6 @@ class ProcessEvaluator:
             self._stop()
 
     def _stop(self) -> None:
-        global _PLAN
         for proc in self._procs:
             if proc.exitcode is None:
                 with contextlib.suppress(OSError, ValueError, AttributeError):
@@ -270,9 +293,8 @@ class ProcessEvaluator:
             with contextlib.suppress(OSError):
                 conn.close()
         self._procs, self._conns = [], []
-        _PLAN = None
 
-    def __enter__(self) -> ProcessEvaluator:
+    def __enter__(self) -> WorkerPool:
         return self
 
     def __exit__(self, exc_type, *exc) -> None:
@@ -280,11 +302,6 @@ class ProcessEvaluator:
             self.close()
         else:
             self.terminate()
-
-
-def worker_plan():
-    """The plan of this worker process (inherited or rebuilt at its start)."""
-    return _PLAN
 
 
 def can_fork_workers() -> bool:

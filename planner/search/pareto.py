@@ -39,13 +39,14 @@ import numpy as np
 from planner.core.exceptions import EXIT_INFEASIBLE, ConfigError, PlannerError, option
 from planner.evaluation import objectives as obj
 from planner.evaluation.constraints import Margin, n_constraints
+from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.objectives import Objectives
 from planner.search.ga import EliteSurvival, GenerationRecord, NumpyDuplicateElimination
 from planner.search.plan import Plan, check_stable
 from planner.search.points import (
     DecisionSpace,
-    Evaluator,
     PointEvaluation,
+    PointEvaluator,
     PopulationEvaluator,
     damping_figure,
 )
@@ -345,15 +346,18 @@ def _algorithm(plan: Plan, n_obj: int):
 
 def run_search(plan: Plan, crit: Criteria, optimise_gains: bool, workers: int | None,
          scheduler: Any, progress: Callable[[GenerationRecord], None] | None):
-    """The GA / NSGA run: (search, pymoo result, algorithm name, evaluator place)."""
+    """The GA / NSGA run through one :class:`~planner.evaluation.evaluator.Evaluator` made
+    for it: (search, feasible evaluations, algorithm name, evaluator place, polish steps,
+    history, evaluator)."""
     from pymoo.core.callback import Callback
     from pymoo.optimize import minimize
 
     space = DecisionSpace.create(plan, optimise_gains)
-    check_stable(plan)
+    evaluator = Evaluator(plan.problem)
+    check_stable(plan, evaluator)
     name, algorithm = _algorithm(plan, len(crit.objectives))
     history: list[dict[str, Any]] = []
-    with Evaluator(plan, space, workers, scheduler) as evaluate:
+    with PointEvaluator(plan, space, workers, scheduler, evaluator) as evaluate:
         search = _Search(plan, space, crit, evaluate)
 
         class _Progress(Callback):
@@ -395,7 +399,7 @@ def run_search(plan: Plan, crit: Criteria, optimise_gains: bool, workers: int | 
                 starts = _fastest_shapes(search, POLISH_SHAPES)
             polished, polish_steps = search.polish(starts, plan.search.polish_resolution)
             feasible.append(polished)
-    return search, feasible, name, evaluate.where, polish_steps, history
+    return search, feasible, name, evaluate.where, polish_steps, history, evaluator
 
 
 def _speed(ev: PointEvaluation) -> tuple[float, float]:

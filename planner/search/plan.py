@@ -10,13 +10,15 @@ from typing import Any
 import numpy as np
 
 from planner.core.exceptions import ConfigError, UnstableGains, option
+from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.problem import PlanningProblem
 from planner.search.ga import GASettings
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class Plan:
-    """Everything :func:`build` resolved from a specification.
+    """Everything :func:`build` resolved from a specification; immutable (a variant is
+    a new plan, ``dataclasses.replace``).
 
     Attributes:
         problem: the planning problem.
@@ -38,10 +40,13 @@ class Plan:
     spec: dict[str, Any]
     q0_dofs: np.ndarray
     goal_q_dofs: np.ndarray
-    notes: list[str] = field(default_factory=list)
+    notes: tuple[str, ...] = ()
     tuning: Any = None
     task_file_gains: bool = False
     rebuild: Callable[[Mapping[str, Any]], Plan] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "notes", tuple(self.notes))
 
 
 def _check_reference(problem: PlanningProblem, duration: float) -> None:
@@ -66,10 +71,13 @@ def _check_reference(problem: PlanningProblem, duration: float) -> None:
         )
 
 
-def check_stable(plan: Plan) -> None:
+def check_stable(plan: Plan, evaluator: Evaluator | None = None) -> None:
     """Simulate the slowest motion of the search interval (T_f = t_max) once, before the
     GA, and fail fast if even that diverges: then no T_f can be feasible, and the cause
     is the gains being too high for the controller rate, not the search interval.
+
+    An explicit step of :func:`planner.run.solve` and the Pareto search (no constructor
+    runs it), on the search's ``evaluator`` (default: a new one; the run is not counted).
 
     Raises:
         UnstableGains: the closed loop diverged (exit code 2).
@@ -79,7 +87,8 @@ def check_stable(plan: Plan) -> None:
     slowest = tuple(hi for _, hi in problem.shape_bounds)  # the smoothest shape
     if not slowest:
         _check_reference(problem, t_max)
-    rollout = problem.rollout((t_max, *slowest) if slowest else t_max)
+    evaluator = evaluator or Evaluator(problem)
+    rollout = evaluator.rollout((t_max, *slowest) if slowest else t_max)
     if rollout.diverged:
         gains = problem.gains
         raise UnstableGains(

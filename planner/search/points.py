@@ -12,10 +12,9 @@ import numpy as np
 
 from planner.evaluation import objectives as obj
 from planner.evaluation.constraints import Margin
+from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.objectives import Objectives
 from planner.search.plan import Plan
-from planner.sim.simulator import simulate_batch
-from planner.sim.types import EarlyStop
 
 if TYPE_CHECKING:
     from planner.evaluation.problem import PlanningProblem
@@ -155,31 +154,39 @@ class PointEvaluation:
         return bool(np.all(self.g <= 0.0))
 
 
+def scaled_problem(problem: PlanningProblem, scales: tuple[float, float]) -> PlanningProblem:
+    """``problem`` with its gains scaled by (Kp, Kd) ``scales`` (itself for (1, 1))."""
+    if scales == (1.0, 1.0):
+        return problem
+    g = problem.gains
+    return replace(problem, gains=replace(g, kp=g.kp * scales[0], kd=g.kd * scales[1]))
+
+
 class PointSimulator:
-    """Simulates decision vectors of one plan (one lockstep batch per gain setting).
+    """Simulates decision vectors of one plan through an evaluator (one lockstep batch per
+    gain setting, counted in the evaluator's simulations).
 
     Args:
         plan: the resolved plan.
         space: its decision space.
+        evaluator: the :class:`~planner.evaluation.evaluator.Evaluator` of the plan's
+            problem that simulates (default: a new one).
     """
 
-    def __init__(self, plan: Plan, space: DecisionSpace):
+    def __init__(self, plan: Plan, space: DecisionSpace, evaluator: Evaluator | None = None):
         self.plan = plan
         self.space = space
-        self._stop = EarlyStop.from_robot(plan.problem.robot)
+        self.evaluator = evaluator or Evaluator(plan.problem)
         self._problems: dict[tuple[float, float], Any] = {}
 
     def problem_for(self, scales: tuple[float, float]):
         """The planning problem with the plan's gains scaled by (Kp, Kd) ``scales``."""
-        base = self.plan.problem
         if scales == (1.0, 1.0):
-            return base
+            return self.plan.problem
         if scales not in self._problems:
             if len(self._problems) > 64:
                 self._problems.clear()
-            g = base.gains
-            gains = replace(g, kp=g.kp * scales[0], kd=g.kd * scales[1])
-            self._problems[scales] = replace(base, gains=gains)
+            self._problems[scales] = scaled_problem(self.plan.problem, scales)
         return self._problems[scales]
 
     def run(self, X: Sequence[Sequence[float]]) -> list[PointEvaluation]:
@@ -192,10 +199,7 @@ class PointSimulator:
         for scales, idx in groups.items():
             problem = self.problem_for(scales)
             refs = [self.space.reference(problem, xs[i]) for i in idx]
-            rollouts = simulate_batch(
-                problem.controller, refs, problem.q0, problem.settings, stop=self._stop,
-                backend=problem.backend,
-            )
+            rollouts = self.evaluator.simulate(refs, problem)
             for i, ro in zip(idx, rollouts, strict=True):
                 f = problem.check(ro)
                 criteria = obj.measure(problem, ro) if f.feasible else None
@@ -210,55 +214,69 @@ PopulationEvaluator = Callable[[list[tuple[float, ...]]], list[PointEvaluation]]
 
 
 # ---------------------------------------------------------------- where points run
-_SIMULATORS: dict[Any, PointSimulator] = {}
+MAX_SIMULATORS = 8  # point simulators kept per worker (one per plan and decision space)
 
 
-def _cached_simulator(key: Any, make: Callable[[], Plan], space: DecisionSpace) -> PointSimulator:
-    sim = _SIMULATORS.get((key, space))
+def _cached_simulator(cache: dict, key: Any, make: Callable[[], PointSimulator]) -> PointSimulator:
+    """The simulator under ``key`` in a worker's own ``cache`` (made at first use)."""
+    sim = cache.get(key)
     if sim is None:
-        if len(_SIMULATORS) > 8:
-            _SIMULATORS.clear()
-        sim = _SIMULATORS[(key, space)] = PointSimulator(make(), space)
+        if len(cache) >= MAX_SIMULATORS:
+            cache.clear()
+        sim = cache[key] = make()
     return sim
 
 
-def _pool_job(payload: tuple[DecisionSpace, list[tuple[float, ...]]]) -> list[PointEvaluation]:
-    """Worker-process side: the plan inherited or rebuilt by :mod:`planner.search.parallel`."""
-    from planner.search import parallel
-
+def _pool_job(state, payload: tuple[DecisionSpace, list[tuple[float, ...]]]):
+    """Worker-process side: the worker's plan and evaluator (its
+    :class:`~planner.search.parallel.WorkerState`), the simulator cached on that state."""
     space, xs = payload
-    plan = parallel.worker_plan()
-    return _cached_simulator(id(plan), lambda: plan, space).run(xs)
+    sim = _cached_simulator(state.caches, ("points", space),
+                            lambda: PointSimulator(state.plan, space, state.evaluator))
+    return sim.run(xs)
 
 
-def _dask_job(payload: tuple[str, dict, DecisionSpace, list[tuple[float, ...]]]):
-    """dask-worker side: the plan rebuilt once per worker from its specification."""
+def _dask_job(payload: tuple[str, dict, DecisionSpace, list[tuple[float, ...]], Callable]):
+    """dask-worker side: the plan rebuilt once per dask worker from its specification;
+    the simulators are cached on the dask worker object (``distributed.get_worker()``)."""
     key, spec, space, xs, rebuild = payload
-    return _cached_simulator(key, lambda: rebuild(spec), space).run(xs)
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+        cache = worker.__dict__.setdefault("planner_point_simulators", {})
+    except (ImportError, ValueError):  # not on a dask worker: nothing to keep
+        cache = {}
+    return _cached_simulator(cache, (key, space),
+                             lambda: PointSimulator(rebuild(spec), space)).run(xs)
 
 
 def _spec_key(spec: Mapping[str, Any]) -> str:
     return repr(sorted((k, repr(v)) for k, v in spec.items()))
 
 
-class Evaluator:
-    """Evaluates a population once per distinct vector, in this process, in worker
-    processes or on a dask cluster (use as a context manager, or close()).
+class PointEvaluator:
+    """Evaluates a population of decision vectors once per distinct vector, in this
+    process, in worker processes or on a dask cluster (use as a context manager, or
+    close()). Its :attr:`evaluator` (made per search) simulates here and counts every
+    simulated point.
 
     Args:
         plan: the resolved plan (on a cluster, ``plan.spec`` must rebuild it).
         space: the decision space.
         workers: worker processes (None or 1: this process).
         scheduler: dask scheduler address or ``distributed.Client``; wins over workers.
+        evaluator: the search's evaluator (default: a new one for ``plan.problem``).
     """
 
     def __init__(self, plan: Plan, space: DecisionSpace, workers: int | None = None,
-                 scheduler: Any = None):
+                 scheduler: Any = None, evaluator: Evaluator | None = None):
         from planner.search import parallel
 
         self.space = space
         self.cache: dict[tuple[float, ...], PointEvaluation] = {}
-        self._local = PointSimulator(plan, space)
+        self.evaluator = evaluator or Evaluator(plan.problem)
+        self._local = PointSimulator(plan, space, self.evaluator)
         self._pool = None
         self._mapper = None
         self.where = "this process"
@@ -271,7 +289,7 @@ class Evaluator:
         elif workers is not None and parallel.check_workers(workers) > 1 and (
             parallel.can_fork_workers()
         ):
-            self._pool = parallel.ProcessEvaluator(plan, workers)
+            self._pool = parallel.WorkerPool(plan, workers)
             self.where = f"{workers} processes"
 
     def __call__(self, X: Sequence[Sequence[float]]) -> list[PointEvaluation]:
@@ -286,10 +304,12 @@ class Evaluator:
         from planner.search.parallel import partition
 
         if self._mapper is not None:
+            self.evaluator.count(len(xs))
             rebuild = self._local.plan.rebuild
             jobs = [(self._key, self._spec, self.space, [x], rebuild) for x in xs]
             return [ev for chunk in self._mapper(_dask_job, jobs) for ev in chunk]
         if self._pool is not None and len(xs) > 1:
+            self.evaluator.count(len(xs))
             settle = self._local.plan.problem.settings.settle
             groups = partition([x[0] + settle for x in xs], self._pool.workers)
             chunks = [(self.space, [xs[i] for i in g]) for g in groups]
@@ -309,7 +329,7 @@ class Evaluator:
             self._mapper.client.close()
         self._mapper = None
 
-    def __enter__(self) -> Evaluator:
+    def __enter__(self) -> PointEvaluator:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -321,6 +341,6 @@ def point_plan(plan: Plan, space: DecisionSpace, x: Sequence[float]) -> Plan:
     kp_s, kd_s = space.gain_scales(x)
     if (kp_s, kd_s) == (1.0, 1.0):
         return plan
-    problem = PointSimulator(plan, space).problem_for((kp_s, kd_s))
+    problem = scaled_problem(plan.problem, (kp_s, kd_s))
     note = f"gains scaled by Kp x {kp_s:.4g}, Kd x {kd_s:.4g} (decision variables)"
     return replace(plan, problem=problem, notes=[*plan.notes, note])
