@@ -50,7 +50,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from planner import config  # noqa: E402
-from planner.evaluation.problem import PlanningProblem  # noqa: E402
+from planner.evaluation.evaluator import Evaluator  # noqa: E402
 from planner.model.registry import resolve_robot  # noqa: E402
 from planner.run import solve  # noqa: E402
 from planner.sim.backends import available_backends  # noqa: E402
@@ -61,21 +61,13 @@ from planner.spec import config as spec_config  # noqa: E402
 COMPILED = "compiled" in available_backends()
 
 
-def plain_evaluator(problem: PlanningProblem):
-    """GA evaluator with the plain loop: serial, cached, every run in full."""
-    cache: dict[float, np.ndarray] = {}
+class PlainEvaluator(Evaluator):
+    """The search's evaluator with the plain loop: serial, cached, every run in full."""
 
-    def evaluate(durations):
-        out = []
-        for d in durations:
-            d = float(d)
-            if d not in cache:
-                cache[d] = problem.check(plain_rollout(problem, d)).g
-            out.append((d, cache[d]))
-        return out
-
-    evaluate.cache = cache
-    return evaluate
+    def simulate(self, references, problem=None, record=False):
+        problem = problem or self.problem
+        self.count(len(references))
+        return [plain_rollout(problem, r.duration) for r in references]
 
 
 def best_of(fn, repeat: int) -> float:
@@ -128,13 +120,14 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
     def generation_on(backend):
         problems = [fresh_problem(backend) for _ in range(repeat)]
         it = iter(problems)
-        t = best_of(lambda: next(it).evaluate_many(durations), repeat)
+        t = best_of(lambda: Evaluator(next(it)).evaluate_many(durations), repeat)
         return t, problems[0]
 
     def single_on(backend):
         p = fresh_problem(backend)
+        b = p.new_backend()
         return best_of(lambda: [simulate(p.controller, p.reference(d), p.q0, p.settings,
-                                         backend=p.backend) for d in durations], repeat)
+                                         backend=b) for d in durations], repeat)
 
     steps = sum(plain_problem.settings.n_ticks(d) + 1 for d in durations)
     t_plain = best_of(plain, repeat)
@@ -145,8 +138,8 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
     if COMPILED:
         t_cc, cc_problem = generation_on("compiled")
         t_cc_single = single_on("compiled")
-        pairs = list(zip(lock_problem.evaluate_many(durations),
-                         cc_problem.evaluate_many(durations), strict=True))
+        pairs = list(zip(Evaluator(lock_problem).evaluate_many(durations),
+                         Evaluator(cc_problem).evaluate_many(durations), strict=True))
         same = all(a.feasibility.g.tobytes() == b.feasibility.g.tobytes() for a, b in pairs)
         same_feasible = all(a.feasible == b.feasible for a, b in pairs)
         dg = max(float(np.max(np.abs(a.feasibility.g - b.feasibility.g))) for a, b in pairs)
@@ -172,7 +165,8 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
         "single_us_per_tick": 1e6 * t_single / steps,
         "lockstep_ratio": t_plain / t_lock,
         "single_ratio": t_plain / t_single,
-        "early_stopped": sum(e.early_stop for e in lock_problem.evaluate_many(durations)),
+        "early_stopped": sum(e.early_stop
+                             for e in Evaluator(lock_problem).evaluate_many(durations)),
         **compiled,
     }
 
@@ -209,7 +203,7 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
         plan = config.build({**spec, "simulation.backend": backend})
         results[backend] = solve(plan)
         res[f"t_f_{backend}"] = results[backend].t_f
-        res[f"simulations_{backend}"] = plan.problem.n_simulations
+        res[f"simulations_{backend}"] = results[backend].simulations
         res[f"solve_in_process_{backend}"] = results[backend].wall_time_s
     fast = results["python"]
     if "compiled" in results:
@@ -223,12 +217,12 @@ def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> 
     res["polish_resolution"] = fast.plan.search.polish_resolution
     if plain_plan:
         plan_ref = config.build(spec)
-        ev = plain_evaluator(plan_ref.problem)
+        ev = PlainEvaluator(plan_ref.problem)
         t0 = time.perf_counter()
         ref = solve(plan_ref, evaluator=ev)
         res["plain_solve_wall"] = time.perf_counter() - t0
         res["t_f_plain"] = ref.t_f
-        res["simulations_plain"] = len(ev.cache)
+        res["simulations_plain"] = ev.simulations
         res["delta_t_f"] = abs(ref.t_f - fast.t_f)
     # Same margins: the plan's chosen T_f simulated by the plain loop.
     problem = fast.plan.problem

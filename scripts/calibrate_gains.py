@@ -70,6 +70,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from planner import build as config
+from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.problem import PlanningProblem
 from planner.evaluation.tracking import measure as measure_tracking
 from planner.run import solve
@@ -138,10 +139,11 @@ def min_feasible_duration(
     """Scan T_f upwards from ``t_lo`` [s] in ``step`` [s]; bisect the first feasible one
     against the infeasible point below it down to ``resolution`` [s]."""
     scan: list[tuple[float, bool]] = []
-    before = problem.n_simulations
+    evaluator = Evaluator(problem)
+    before = 0
 
     def feasible(t: float) -> bool:
-        return problem.evaluate(round(t, 9)).feasible
+        return evaluator.evaluate(round(t, 9)).feasible
 
     prev = None
     for t in np.arange(t_lo, t_hi + 0.5 * step, step):
@@ -149,7 +151,7 @@ def min_feasible_duration(
         scan.append((float(t), ok))
         if ok:
             if prev is None:
-                return Search(float(t), problem.n_simulations - before, scan)
+                return Search(float(t), evaluator.simulations - before, scan)
             lo, hi = prev, float(t)
             while hi - lo > resolution:
                 mid = 0.5 * (lo + hi)
@@ -157,9 +159,9 @@ def min_feasible_duration(
                     hi = mid
                 else:
                     lo = mid
-            return Search(hi, problem.n_simulations - before, scan)
+            return Search(hi, evaluator.simulations - before, scan)
         prev = float(t)
-    return Search(float("inf"), problem.n_simulations - before, scan)
+    return Search(float("inf"), evaluator.simulations - before, scan)
 
 
 class Objective:
@@ -293,7 +295,7 @@ def verify(gains: Sequence[float], extra: Mapping[str, Any]) -> dict[int, dict[s
             "t_f": result.t_f,
             "residual": result.t_f / PAPER_T[order] - 1.0,
             "active": f"{a.joint} {a.quantity}",
-            "simulations": plan.problem.n_simulations,
+            "simulations": result.simulations,
             "wall_s": time.perf_counter() - t0,
         }
         print(

@@ -89,7 +89,7 @@ def motion_numbers(result: PlanResult) -> dict[str, Any]:
     return {
         "t_f": result.t_f,
         "ga_t_f": result.search.ga_best_duration,
-        "simulations": result.plan.problem.n_simulations,
+        "simulations": result.simulations,
         "active": f"{result.active.joint} {result.active.quantity}",
         "active_time": result.active.time,
         "q_min": ro.q.min(axis=0).tolist(),

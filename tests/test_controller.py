@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from planner.control.controller import Gains
+from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.problem import PlanningProblem
 from planner.model.registry import resolve_robot
 from planner.model.robot import RobotModel
@@ -77,7 +78,7 @@ def test_diverging_redundant_arm_is_flagged_not_raised(backend):
     plan = config.build(spec)
     assert plan.problem.controller.redundant
     assert plan.problem.rollout(1.0).diverged
-    evaluations = plan.problem.evaluate_many([1.1, 1.7])
+    evaluations = Evaluator(plan.problem).evaluate_many([1.1, 1.7])
     assert all(e.feasibility.diverged and not e.feasible for e in evaluations)
 
 

@@ -26,6 +26,7 @@ from planner.core.exceptions import (
     NoFeasiblePlan,
     UnstableGains,
 )
+from planner.evaluation.evaluator import Evaluator
 from planner.model.robot import RobotModel
 from planner.run import solve
 from planner.search.plan import check_stable
@@ -550,12 +551,14 @@ def test_raising_the_rate_cures_the_divergence():
 def test_divergence_is_caught_before_the_ga():
     calls = []
 
-    def evaluator(durations):
-        calls.append(list(durations))
-        raise AssertionError("the GA must not start")
+    class Refusing(Evaluator):
+        def __call__(self, durations):
+            calls.append(list(durations))
+            raise AssertionError("the GA must not start")
 
+    plan = config.build(_stability_spec(1e7, 1000.0))
     with pytest.raises(UnstableGains):
-        solve(config.build(_stability_spec(1e7, 1000.0)), evaluator=evaluator)
+        solve(plan, evaluator=Refusing(plan.problem))
     assert calls == []
 
 

@@ -14,6 +14,7 @@ import pytest
 from planner import build as config
 from planner.control.controller import gravity_vanishes, rotation_error_batch
 from planner.evaluation.constraints import ConstraintLayout
+from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.problem import PlanningProblem
 from planner.model.robot import RobotModel
 from planner.sim.oracle import plain_rollout
@@ -108,11 +109,11 @@ def test_base_frame_continuous_joint_and_null_damping(urdf_factory, backend):
     robot, q0 = problem.robot, problem.q0
     assert robot.nq == robot.nv + 1
     assert not problem.controller.gravity_free
-    assert problem.backend.name == backend
+    assert problem.backend_name == backend
     assert_same_run(problem, problem.rollout(0.6), 0.6)
     batch = simulate_batch(
         problem.controller, [problem.reference(0.6), problem.reference(0.3)], q0,
-        problem.settings, backend=problem.backend,
+        problem.settings, backend=problem.new_backend(),
     )
     assert_same_run(problem, batch[0], 0.6)
     assert_same_run(problem, batch[1], 0.3)
@@ -186,8 +187,9 @@ def test_evaluate_many_caches_and_record_reuses_the_best_rollout(
         planar3_problem.robot, planar3_problem.task, planar3_problem.gains,
         planar3_problem.q0, planar3_problem.goal, order=5, backend=backend,
     )
-    evs = p.evaluate_many([2.0, 1.8, 2.0, 0.5])
-    assert p.n_simulations == 3
+    ev = Evaluator(p)
+    evs = ev.evaluate_many([2.0, 1.8, 2.0, 0.5])
+    assert ev.simulations == ev.evaluated == 3
     assert [e.duration for e in evs] == [2.0, 1.8, 2.0, 0.5]
     assert evs[0].feasible and evs[1].feasible and not evs[3].feasible
     assert evs[3].early_stop
@@ -198,10 +200,10 @@ def test_evaluate_many_caches_and_record_reuses_the_best_rollout(
     def fail(*args, **kwargs):
         raise AssertionError("the best feasible T_f was simulated again")
 
-    stored = p.rollout(1.8)
+    stored = ev.rollout(1.8)
     if backend == "python":  # the compiled backend reruns it: it measures z in C++
         monkeypatch.setattr(problem_module, "simulate", fail)
-    rec = p.rollout(1.8, record=True)
+    rec = ev.rollout(1.8, record=True)
     np.testing.assert_array_equal(rec.q, stored.q)
     np.testing.assert_allclose(rec.z, fresh.z, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(rec.z_d, fresh.z_d)

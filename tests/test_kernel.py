@@ -15,6 +15,7 @@ import pytest
 from planner import build as config
 from planner.control.controller import Gains
 from planner.core.exceptions import ConfigError
+from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.problem import PlanningProblem
 from planner.run import solve
 from planner.sim import kernel as _kernel
@@ -188,12 +189,13 @@ def test_backend_is_chosen_per_call_and_per_problem(planar3_problem):
         resolve_backend("fast", p.controller)
     python = PlanningProblem(p.robot, p.task, p.gains, p.q0, p.goal, backend="python")
     auto = PlanningProblem(p.robot, p.task, p.gains, p.q0, p.goal)
-    assert isinstance(python.backend, PythonBackend) and python.backend.name == "python"
-    assert auto.backend.name == ("compiled" if _kernel.available() else "python")
-    a, b = python.evaluate(1.6), auto.evaluate(1.6)  # both in one process
+    assert python.backend == python.backend_name == "python"
+    assert isinstance(Evaluator(python).backend, PythonBackend)
+    assert auto.backend_name == ("compiled" if _kernel.available() else "python")
+    a, b = Evaluator(python).evaluate(1.6), Evaluator(auto).evaluate(1.6)  # one process
     assert a.feasible == b.feasible
     np.testing.assert_allclose(a.feasibility.g, b.feasibility.g, rtol=0, atol=1e-9)
-    assert python.backend.name == "python"  # the other problem changed nothing
+    assert python.backend_name == "python"  # the other problem changed nothing
     same = PythonBackend()
     assert resolve_backend(same, p.controller) is same
 

@@ -9,6 +9,7 @@ import pytest
 from planner import build as config
 from planner.cli.plan import main
 from planner.core.exceptions import ConfigError
+from planner.evaluation.evaluator import Evaluator
 from planner.run import solve
 from planner.search import parallel
 from tests.conftest import PLANAR3, QUICK_SEARCH, planar3_spec
@@ -39,14 +40,15 @@ def test_parallel_search_is_bit_identical_to_serial():
     assert par.search.ga_best_duration == serial.search.ga_best_duration
     assert np.array_equal(par.feasibility.g, serial.feasibility.g)
     assert np.array_equal(par.rollout.tau, serial.rollout.tau)
-    assert par.plan.problem.n_simulations == serial.plan.problem.n_simulations
+    assert par.simulations == serial.simulations > 0
 
 
-def test_process_evaluator_matches_in_process_evaluation():
+def test_worker_pool_matches_in_process_evaluation():
     plan = config.build(planar3_spec(**QUICK_SEARCH))
-    reference = config.build(planar3_spec(**QUICK_SEARCH)).problem
+    reference = Evaluator(config.build(planar3_spec(**QUICK_SEARCH)).problem)
     durations = [1.1, 2.7, 1.6, 1.1, 0.6]
-    with parallel.ProcessEvaluator(plan, 2) as ev:
+    with parallel.WorkerPool(plan, 2) as pool:
+        ev = Evaluator(plan.problem, pool)
         got = ev(durations)
     expected = reference.evaluate_many(durations)
     # each T_f's objective value (its arrival time; T_f + settle where it did not arrive)
@@ -54,7 +56,13 @@ def test_process_evaluator_matches_in_process_evaluation():
     assert [e.value for e in expected][1] == expected[1].arrival_time
     for (_, g), e in zip(got, expected, strict=True):
         assert np.array_equal(g, e.feasibility.g)
-    assert plan.problem.n_simulations == 4
+    assert ev.simulations == ev.evaluated == 4
+
+
+def test_no_module_holds_run_state():
+    from planner.search import points
+
+    assert not hasattr(parallel, "_PLAN") and not hasattr(points, "_SIMULATORS")
 
 
 def test_dask_local_cluster_gives_the_local_rows():

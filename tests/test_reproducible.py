@@ -64,3 +64,34 @@ def test_same_seed_same_t_f_in_a_fresh_interpreter(reference_run, tmp_path):
     data = json.loads(out.read_text())
     assert data["result"]["t_f"] == reference_run.search.best_duration
     assert data["result"]["ga_t_f"] == reference_run.search.ga_best_duration
+
+
+def test_solving_one_plan_twice_simulates_twice_and_gives_the_same_t_f(monkeypatch):
+    """The evaluator is made per solve: the second call runs its own simulations (the
+    same number), reports its own wall time, and finds the same T_f bit for bit; the
+    plan and its problem are not changed by a solve."""
+    import dataclasses
+
+    from planner.evaluation import evaluator as evaluator_module
+
+    plan = config.build(planar3_spec(**{"search.population": 6, "search.generations": 3,
+                                        "search.elites": 1, "search.seed": 5}))
+    ran = []
+    real = evaluator_module.simulate_batch
+
+    def counting(controller, references, *args, **kwargs):
+        ran.append(len(references))
+        return real(controller, references, *args, **kwargs)
+
+    monkeypatch.setattr(evaluator_module, "simulate_batch", counting)
+    first = solve(plan)
+    n_first, ran[:] = sum(ran), []
+    second = solve(plan)
+    assert second.t_f.hex() == first.t_f.hex()
+    assert second.simulations == first.simulations == n_first == sum(ran) > 0
+    assert 0 < second.wall_time_s and 0 < first.wall_time_s
+    assert second.search.evaluated == first.search.evaluated
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        plan.problem.order = 3  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        plan.notes = ()  # type: ignore[misc]
