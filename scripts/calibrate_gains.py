@@ -196,7 +196,7 @@ class Objective:
             out["residual"][order] = res.duration / PAPER_T[order] - 1.0
             out["evaluations"] += res.evaluations
             if np.isfinite(res.duration):
-                active = problem.evaluate(round(res.duration, 9)).feasibility.active
+                active = Evaluator(problem).evaluate(round(res.duration, 9)).feasibility.active
                 out.setdefault("active", {})[order] = f"{active.joint} {active.quantity}"
                 out.setdefault("overshoot", {})[order] = overshoots(problem, res.duration)
         return out

@@ -24,6 +24,7 @@ import pinocchio as pin
 from planner import build as config
 from planner.baselines import bounds
 from planner.core.io import atomic_path, atomic_write_text
+from planner.evaluation.evaluator import Evaluator
 from planner.output.plots import export_plots
 from planner.output.result import PlanResult
 from planner.reference.polynomial import ORDER_NAMES
@@ -63,7 +64,7 @@ def paper_spec(order: int, **overrides: Any) -> dict[str, Any]:
 
 def min_feasible(plan: Plan, step: float = 0.02, resolution: float = 1e-4) -> float:
     """Scan + bisection of the minimum feasible T_f in [s] (as scripts/calibrate_gains.py)."""
-    problem = plan.problem
+    problem = Evaluator(plan.problem)  # the scan's evaluations, each simulated once
     prev = None
     for t in np.arange(plan.search.t_min, plan.search.t_max + 0.5 * step, step):
         if problem.evaluate(float(t)).feasible:
@@ -193,7 +194,7 @@ def sensitivity(orders: Sequence[int]) -> list[dict[str, Any]]:
             t = min_feasible(plan)
             row[NAME[order]] = t
             if np.isfinite(t):
-                a = plan.problem.evaluate(t).feasibility.active
+                a = Evaluator(plan.problem).evaluate(t).feasibility.active
                 row[NAME[order] + "_active"] = f"{a.joint} {a.quantity}"
         rows.append(row)
         print(f"  sensitivity: {row}", file=sys.stderr, flush=True)

@@ -14,6 +14,7 @@ import pytest
 from planner.api import build_plan
 from planner.cli.plan import main
 from planner.core.exceptions import ConfigError, MissingLimit
+from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.tracking import component_overshoot
 from planner.model.registry import fixed_base_robots, resolve_robot
 from planner.model.robot import RobotModel
@@ -165,7 +166,7 @@ def test_gains_lowered_on_a_singular_joint_line_say_so():
     weak = tuning.weakness(plan.problem.robot.frame_name)
     assert "passes near a singular configuration" in weak
     assert any("passes near a singular configuration" in n for n in plan.notes)
-    slowest = plan.problem.evaluate(plan.search.t_max)
+    slowest = Evaluator(plan.problem).evaluate(plan.search.t_max)
     assert not slowest.feasible
     advice = infeasible_advice(plan, slowest.feasibility)
     assert advice.startswith("the end effector does not settle within")
@@ -187,7 +188,7 @@ def test_arrival_bound_by_coupled_task_inertia_is_a_warning():
                       goal_q=[0.5, 0.8, 0, 0.75, 0, 0, 0.5])
     a, b, corr = plan.tuning.coupling
     assert corr > 0.9
-    ev = plan.problem.evaluate(0.925)  # the fastest feasible T_f is 0.918 s
+    ev = Evaluator(plan.problem).evaluate(0.925)  # the fastest feasible T_f is 0.918 s
     assert ev.feasible and ev.feasibility.active.quantity.startswith("arrival")
     (warning,) = arrival_warnings(plan, ev.feasibility)
     assert warning.startswith(f"T_f is bound by {ev.feasibility.active.quantity}")

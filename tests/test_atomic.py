@@ -18,6 +18,7 @@ import planner.run
 from planner.cli.plan import main
 from planner.core.exceptions import EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_TERMINATED, ConfigError
 from planner.core.io import atomic_path, atomic_write_bytes, atomic_write_text
+from planner.evaluation.evaluator import Evaluator
 from tests.conftest import PLANAR3, group_gone, subprocess_env
 
 GOOD = '{"earlier": "good result"}\n'
@@ -139,7 +140,7 @@ def test_ctrl_c_during_the_search_in_process(tmp_path, capsys, monkeypatch):
     out.write_text(GOOD)
 
     def interrupted_solve(plan, *args, **kwargs):
-        plan.problem.evaluate(plan.search.t_max)  # some real work first
+        Evaluator(plan.problem).evaluate(plan.search.t_max)  # some real work first
         raise KeyboardInterrupt
 
     monkeypatch.setattr(planner.run, "solve", interrupted_solve)

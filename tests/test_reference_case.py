@@ -24,6 +24,7 @@ import pytest
 from planner import build as config
 from planner.baselines import bounds
 from planner.cli.plan import main
+from planner.evaluation.evaluator import Evaluator
 from planner.search.plan import Plan
 from planner.spec import config as spec_config
 from tests.conftest import PLANAR3, ROOT, planar3_spec
@@ -87,7 +88,7 @@ def test_the_plant_of_the_fit_is_converged(paper):
 
 def test_nothing_below_the_fitted_time_is_feasible(paper):
     order, plan = paper
-    problem = plan.problem
+    problem = Evaluator(plan.problem)
     below = 0.997 * FIT_T[order]
     grid = np.arange(plan.search.t_min, below, 0.01)
     feasible = [t for t in np.append(grid, below) if problem.evaluate(t).feasible]

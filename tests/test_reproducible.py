@@ -89,7 +89,7 @@ def test_solving_one_plan_twice_simulates_twice_and_gives_the_same_t_f(monkeypat
     second = solve(plan)
     assert second.t_f.hex() == first.t_f.hex()
     assert second.simulations == first.simulations == n_first == sum(ran) > 0
-    assert 0 < second.wall_time_s and 0 < first.wall_time_s
+    assert second.wall_time_s > 0 and first.wall_time_s > 0
     assert second.search.evaluated == first.search.evaluated
     with pytest.raises(dataclasses.FrozenInstanceError):
         plan.problem.order = 3  # type: ignore[misc]

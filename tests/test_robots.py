@@ -14,6 +14,7 @@ from planner import build as config
 from planner import build_plan
 from planner.control.gains import damping_mode
 from planner.core.exceptions import FloatingBaseError, UnknownName
+from planner.evaluation.evaluator import Evaluator
 from planner.model.registry import (
     available_robots,
     fixed_base_robots,
@@ -108,9 +109,9 @@ def test_a_feasible_motion_time_exists_in_the_search_interval(plans, name):
     """The slowest motion of the interval keeps every limit and arrives (so the GA has a
     feasible region) and the fastest one does not (t_min lies below the minimum T_f)."""
     plan = plans[name]
-    slow = plan.problem.evaluate(plan.search.t_max)
+    slow = Evaluator(plan.problem).evaluate(plan.search.t_max)
     assert slow.feasible, slow.feasibility.describe_violation()
-    fast = plan.problem.evaluate(plan.search.t_min)
+    fast = Evaluator(plan.problem).evaluate(plan.search.t_min)
     assert not fast.feasible
 
 
