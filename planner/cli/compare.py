@@ -26,7 +26,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from planner import __version__
-from planner.cli.errors import OneLineParser, run_guarded
+from planner.cli.errors import OneLineParser, print_stdout, run_guarded
 from planner.core.exceptions import (
     EXIT_OK,
     ConfigError,
@@ -206,7 +206,7 @@ def _run(argv: list[str]) -> int:
         f"{len(rows)} jobs in {time.perf_counter() - start:.0f} s wall time."
     )
     written = write_outputs(rows, args.out, header)
-    print(markdown_table(rows), end="")
+    print_stdout(markdown_table(rows), end="")
     if not args.quiet:
         for path in written:
             print(f"wrote {path}", file=sys.stderr)

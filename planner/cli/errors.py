@@ -125,12 +125,30 @@ def _run_guarded(prog: str, run: Callable[[list[str]], int], argv: Sequence[str]
         return EXIT_INTERNAL
 
 
-def print_stdout(text: str) -> None:
+def print_stdout(text: str, end: str = "\n") -> None:
     """Print to stdout; if the reader has gone (``plan ... | head``), carry on (the
-    output files are still written) instead of dying on a broken pipe."""
+    output files are still written) instead of dying on a broken pipe.
+
+    Raises:
+        ConfigError: stdout cannot be written otherwise (a full device, ``exec
+            1>/dev/full``; an I/O error): exit 2 naming standard output.
+    """
     try:
-        print(text, flush=True)
+        print(text, end=end, flush=True)
     except BrokenPipeError:
+        _stdout_to_devnull()
+    except OSError as exc:
+        _stdout_to_devnull()  # the interpreter's own flush at exit must not fail again
+        raise ConfigError(
+            f"cannot write the result to standard output ({exc.strerror or exc}); free "
+            "space on its device or redirect it to another file"
+        ) from None
+
+
+def _stdout_to_devnull() -> None:
+    try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         os.close(devnull)
+    except (OSError, ValueError):  # stdout closed or not a file
+        pass

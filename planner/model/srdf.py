@@ -42,9 +42,14 @@ def read_group(path: str | Path, name: str, model: pin.Model) -> Group:
     """
     from planner.core.budget import MAX_URDF_BYTES
     from planner.core.io import InputFileError, read_input_file
+    from planner.core.shape import ShapeError, check_xml
 
     try:  # checked to be a regular file before any read; parsed in one pass
-        root = ET.fromstring(read_input_file(path, MAX_URDF_BYTES))
+        data = read_input_file(path, MAX_URDF_BYTES)
+        check_xml(data)
+        root = ET.fromstring(data)
+    except ShapeError as exc:
+        raise ConfigError(f"cannot read SRDF '{path}': {exc}") from None
     except InputFileError as exc:
         raise ConfigError(f"cannot read SRDF '{path}': {exc.reason}") from None
     except ET.ParseError as exc:
@@ -58,12 +63,26 @@ def read_group(path: str | Path, name: str, model: pin.Model) -> Group:
 
 
 def _collect(groups, name: str, model: pin.Model, joints: set[str], seen: set[str]):
-    if name in seen:
-        return None
-    seen.add(name)
+    """The joints of group ``name`` and of the groups it names, walked without
+    recursion (a chain of thousands of groups naming each other is fine); the tip of
+    the last chain found in document order."""
     tip = None
     known = [model.names[j] for j in range(1, model.njoints)]
-    for item in groups[name]:
+    stack = [name]
+    while stack:
+        current = stack.pop()
+        if current in seen or current not in groups:
+            continue
+        seen.add(current)
+        nested = []
+        tip = _collect_one(groups[current], model, joints, known, nested) or tip
+        stack.extend(reversed(nested))
+    return tip
+
+
+def _collect_one(group, model: pin.Model, joints: set[str], known: list[str], nested: list):
+    tip = None
+    for item in group:
         if item.tag == "joint":
             joints.add(_joint_name(item.get("name", ""), known))
         elif item.tag == "link":
@@ -73,8 +92,8 @@ def _collect(groups, name: str, model: pin.Model, joints: set[str], seen: set[st
         elif item.tag == "chain":
             base, tip = item.get("base_link", ""), item.get("tip_link", "")
             joints.update(chain_joints(model, base, tip))
-        elif item.tag == "group" and item.get("name") in groups:
-            tip = _collect(groups, item.get("name"), model, joints, seen) or tip
+        elif item.tag == "group":
+            nested.append(item.get("name"))
     return tip
 
 

@@ -77,6 +77,12 @@ def prepare_xml(
     Returns the XML text, the robot name, the type of every joint and the joint each
     ``<mimic>`` joint follows.
     """
+    from planner.core.shape import ShapeError, check_xml
+
+    try:  # depth and element count first: ET and urdfdom walk the tree recursively
+        check_xml(text)
+    except ShapeError as exc:
+        raise URDFError(path, str(exc)) from None
     try:
         root = ET.fromstring(text)
     except ET.ParseError as exc:

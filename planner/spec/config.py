@@ -48,10 +48,26 @@ def read_toml_document(path: str | Path) -> dict[str, Any]:
             "special": exc.reason.replace("this ", "", 1),
         }.get(exc.kind, exc.reason)
         raise ConfigError(f"configuration file '{p}' {state}") from None
+    from planner.core.shape import MAX_TOML_DEPTH, toml_depth_problem
+
     try:
-        return tomllib.loads(data.decode("utf-8"))
+        doc = tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"configuration file '{p}' is not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        doc = None
+    where = "an array or inline table" if doc is None else toml_depth_problem(doc)
+    if where is not None:
+        raise ConfigError(
+            f"configuration file '{p}' nests arrays or tables more than {MAX_TOML_DEPTH} "
+            f"deep (at {_cut(where)}); a planner configuration is at most 3 deep, so "
+            "remove the nesting"
+        )
+    return doc
+
+
+def _cut(text: str, keep: int = 60) -> str:
+    return text if len(text) <= keep else text[:keep] + "..."
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:

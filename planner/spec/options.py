@@ -308,6 +308,14 @@ def check_keywords(given: Mapping[str, Any], where: str = "planner.plan()") -> N
                 f"{where} got an unexpected keyword argument '{name}'{hint} "
                 f"(valid: {', '.join(sorted(valid))})"
             )
+    progress = given.get("progress")
+    if progress is not None and not callable(progress):
+        from planner.core.exceptions import ConfigError
+
+        raise ConfigError(
+            f"progress = {shown_value(progress)}: expected a function called after every "
+            "generation (or None)"
+        )
 
 
 def help_text(option: Option) -> str:
