@@ -15,6 +15,7 @@ from planner.core.exceptions import (
     InputError,
     NoFeasiblePlan,
     PlannerError,
+    SearchSettingError,
     UnknownName,
     option,
 )
@@ -86,6 +87,8 @@ def run_job(job: Job) -> Row:
             "controller": str(laws.get("controller.law", "jtpd"))}
     try:
         plan = _build(job)
+    except SearchSettingError:
+        raise  # shared by every job: exit 2, as plan does
     except _Skip as skip:
         return Row(job.robot, job.order, "skipped", skip.dof, error=skip.error,
                    reason=skip.reason, **kind)
@@ -156,6 +159,8 @@ def _build(job: Job):
             spec_config.load_toml(task), layer, {"task.order": job.order}, dict(job.overrides)
         )
         return config.build(spec)
+    except SearchSettingError:
+        raise
     except InputError as exc:
         raise _Skip(type(exc).__name__, str(exc)) from None
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import os
 
-from planner.core.exceptions import ConfigError, option
+from planner.core.exceptions import ConfigError, SearchSettingError, option
 
 MAX_TICKS = 10**7
 """Controller ticks of one simulation (T_f = t_max plus the settle time): 10^7 is
@@ -40,6 +40,10 @@ one of 512 MiB is parsed in a few seconds."""
 
 MAX_TOML_BYTES = 16 * 1024**2
 """Size of a TOML configuration or limits file, in [B]."""
+
+MIN_MOTION_TICKS = 20
+"""Controller ticks over the slowest motion (T_f = t_max) at least: fewer samples
+cannot follow a reference (``--rate 1e-10`` planned "feasible" with one sample)."""
 
 _BYTES_PER_VALUE = 8
 
@@ -93,6 +97,15 @@ def check(settings, search, nq: int, nv: int, m: int) -> None:
     Raises:
         ConfigError: too many ticks or steps per simulation, or too much series memory.
     """
+    rate, t_max = float(settings.rate), float(search.t_max)
+    if math.isfinite(rate) and rate > 0 and math.isfinite(t_max) and t_max > 0 and (
+        t_max * rate < MIN_MOTION_TICKS
+    ):
+        raise ConfigError(
+            f"{option('rate')} = {rate:g} Hz gives {t_max * rate:.3g} controller ticks over "
+            f"the slowest motion ({option('t_max')} = {t_max:g} s); a motion needs at least "
+            f"{MIN_MOTION_TICKS}: give {option('rate')} >= {MIN_MOTION_TICKS / t_max:.3g} Hz"
+        )
     cost = estimate(search.t_max, settings.settle, settings.rate, settings.substeps,
                     search.population, nq, nv, m)
     span = (
@@ -111,7 +124,7 @@ def check(settings, search, nq: int, nv: int, m: int) -> None:
             f"{MAX_STEPS:.0e}; lower {option('substeps')}"
         )
     if not cost["series"] <= MAX_SERIES_BYTES:
-        raise ConfigError(
+        raise SearchSettingError(
             f"one generation of {option('population')} = {search.population} simulations "
             f"of {cost['ticks']:.3g} ticks ({span}) needs {_gib(cost['series'])} of time "
             f"series, beyond the budget of {_gib(MAX_SERIES_BYTES)}; lower "

@@ -254,6 +254,12 @@ class ConfigError(InputError):
     """A command-line option or configuration value is invalid."""
 
 
+class SearchSettingError(ConfigError):
+    """A GA setting is unusable (population, generations, elites, or the series budget
+    they imply): ``plan-compare`` shares it between all jobs, so it stops with exit 2
+    instead of skipping every row."""
+
+
 class UnstableGains(InputError):
     """The closed loop diverges even for the slowest motion: the gains are too high for
     the controller rate.

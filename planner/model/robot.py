@@ -255,6 +255,8 @@ class RobotModel:
     ) -> RobotModel:
         for unknown in set(overrides) - set(joint_types):
             raise UnknownName("joint in a limit override", unknown, list(joint_types))
+        _check_fixed_overrides(overrides, joint_types)
+        _check_locks(full_model, locked, overrides)
         if keep is not None:
             locked = {**locks_outside(full_model, keep(full_model), overrides), **locked}
         model, lock_ids, q_ref = lock_joints(full_model, locked)
@@ -403,6 +405,43 @@ class RobotModel:
 
 
 # ---------------------------------------------------------------------- helpers
+
+
+def _check_fixed_overrides(
+    overrides: Mapping[str, Mapping[str, float]], joint_types: Mapping[str, str]
+) -> None:
+    """A limit on a fixed joint would be silently ignored: refuse it."""
+    movable = sorted(n for n, k in joint_types.items() if k in MOVABLE_JOINTS)
+    for joint, values in overrides.items():
+        if joint_types.get(joint) == "fixed":
+            quantity = next(iter(values), "QUANTITY")
+            raise ConfigError(
+                f"{option('limit', f'{joint}.{quantity}=VALUE')}: joint '{joint}' is fixed "
+                f"and has no limits; drop it, or name a movable joint: {', '.join(movable)}"
+            )
+
+
+def _check_locks(
+    model: pin.Model, locked: Mapping[str, float], overrides: Mapping[str, Mapping[str, float]]
+) -> None:
+    """A joint locked outside its position limits (``--lock joint1=99``) is a robot that
+    cannot be: refuse it, with the limits (an override given wins)."""
+    for name, value in locked.items():
+        if not model.existJointName(name):
+            continue  # lock_joints names the valid joints
+        j = model.getJointId(name)
+        if model.joints[j].nq != 1:
+            continue  # continuous: any angle
+        iq = model.idx_qs[j]
+        given = overrides.get(name, {})
+        lo = float(given.get("lower", model.lowerPositionLimit[iq]))
+        hi = float(given.get("upper", model.upperPositionLimit[iq]))
+        v = float(value)
+        if math.isfinite(v) and not lo <= v <= hi:
+            raise ConfigError(
+                f"{option('lock', f'{name}={v:g}')}: {v:g} is outside the limits "
+                f"[{lo:g}, {hi:g}] of joint '{name}'; lock it within them"
+            )
 
 
 def _check_overrides(overrides: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, float]]:

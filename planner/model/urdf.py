@@ -210,6 +210,34 @@ def _check_inertials(path: str, root: ET.Element) -> None:
                 raise URDFError(
                     path, f"link '{name}': inertia {key}={raw!r} is not a finite number [kg m^2]"
                 )
+        if tensor is not None:
+            _check_inertia_tensor(path, str(name), tensor.attrib)
+
+
+def _check_inertia_tensor(path: str, name: str, attrib: Mapping[str, str]) -> None:
+    """A negative moment (``izz="-0.125"``) or a tensor that is not positive
+    semi-definite is no rigid body: Pinocchio would simulate it, and the dynamics (and
+    the messages that follow) would be nonsense."""
+    import numpy as np
+
+    v = {k: float(attrib.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+    for key in ("ixx", "iyy", "izz"):
+        if v[key] < 0:
+            raise URDFError(
+                path,
+                f"link '{name}': inertia {key}={attrib.get(key)!r} is negative; a moment of "
+                "inertia is >= 0 [kg m^2], fix its <inertial><inertia>",
+            )
+    tensor = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
+                       [v["ixz"], v["iyz"], v["izz"]]])
+    eig = np.linalg.eigvalsh(tensor)
+    if eig[0] < -1e-6 * max(abs(eig[-1]), 1e-12):
+        raise URDFError(
+            path,
+            f"link '{name}': its inertia tensor is not positive semi-definite (eigenvalues "
+            f"{', '.join(f'{e:.3g}' for e in eig)} [kg m^2]); the products ixy, ixz, iyz "
+            "are too large for the moments: fix its <inertial><inertia>",
+        )
 
 
 def _validate_with_yourdfpy(path: str, text: str) -> None:

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from planner.core.deferred import deferred_functions
-from planner.core.exceptions import ConfigError, option
+from planner.core.exceptions import ConfigError, SearchSettingError, option
 from planner.evaluation.problem import OBJECTIVES
 from planner.spec.defaults import DEFAULTS
 
@@ -126,11 +126,11 @@ class GASettings:
                 f"give {option('t_min')} below {option('t_max')}"
             )
         if self.population < 2:
-            raise ConfigError(f"population {self.population} must be at least 2")
+            raise SearchSettingError(f"population {self.population} must be at least 2")
         if self.generations < 1:
-            raise ConfigError(f"generations {self.generations} must be at least 1")
+            raise SearchSettingError(f"generations {self.generations} must be at least 1")
         if not 0 <= self.elites < self.population:
-            raise ConfigError(f"elites {self.elites} must be in [0, population)")
+            raise SearchSettingError(f"elites {self.elites} must be in [0, population)")
         if isinstance(self.stall_generations, bool) or self.stall_generations < 0:
             raise ConfigError(
                 f"{option('stall_generations')} = {self.stall_generations!r} must be 0 "
