@@ -42,7 +42,9 @@ def test_json_and_html_on_one_path(capsys, tmp_path, monkeypatch):
     assert "--json and --html both write 'x.json'" in line
     (tmp_path / "out.json").write_text(GOOD)
     (tmp_path / "link.json").symlink_to("out.json")
-    assert "both write" in refused(capsys, "--json", "out.json", "--html", "link.json")
+    assert "--html link.json is a symbolic link" in refused(
+        capsys, "--json", "out.json", "--html", "link.json"
+    )
     os.link(tmp_path / "out.json", tmp_path / "hard.json")
     assert "both write" in refused(capsys, "--json", "hard.json", "--html", "out.json")
     assert (tmp_path / "out.json").read_text() == GOOD
@@ -114,14 +116,16 @@ def test_compare_refuses_a_special_file_in_its_folder(capsys, tmp_path):
     assert "is a named pipe, not a regular file" in capsys.readouterr().err
 
 
-def test_symlinked_target_is_written_through(tmp_path):
-    """The link survives; the file it points to gets the new content."""
+def test_symlinked_target_is_refused(tmp_path):
+    """An output never writes through a link to its target (issue 27): a link to a
+    system file would have it replaced."""
     (tmp_path / "real.json").write_text(GOOD)
     link = tmp_path / "out.json"
     link.symlink_to("real.json")
-    io.check_writable(link)
-    io.atomic_write_text(link, "new")
-    assert link.is_symlink() and (tmp_path / "real.json").read_text() == "new"
+    for call in (io.check_writable, lambda p, *a: io.atomic_write_text(p, "new")):
+        with pytest.raises(ConfigError, match="is a symbolic link; give the target path"):
+            call(link, "--json")
+    assert link.is_symlink() and (tmp_path / "real.json").read_text() == GOOD
 
 
 def test_empty_output_name(capsys):

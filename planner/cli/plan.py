@@ -268,6 +268,10 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
     kw = keywords_from_args(args)
     workers = kw.pop("workers", None)
     plan = build_plan(getattr(args, "robot", None) or getattr(args, "urdf", None), **kw)
+    from planner.core.budget import check_output_sizes
+
+    check_output_sizes(plan.problem.settings, plan.search, plan.problem.robot.nv,
+                       plan.problem.task.dim, json_path, traj_path)
     n, workers_note = resolve_workers(plan, workers)
     if not quiet:
         for note in [*plan.notes, *filter(None, [workers_note])]:

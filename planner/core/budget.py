@@ -38,6 +38,13 @@ MAX_URDF_BYTES = 512 * 1024**2
 """Size of a URDF file, in [B]. Real URDFs are kilobytes (meshes are separate files);
 one of 512 MiB is parsed in a few seconds."""
 
+MAX_MESH_BYTES = 256 * 1024**2
+"""Size of one mesh file read for ``--html``, in [B]; UR5's largest is 1.5 MB."""
+
+MAX_OUTPUT_BYTES = 256 * 1024**2
+"""Estimated size of one ``--json`` or ``--trajectory`` file, in [B] (256 MiB): a JSON of
+327 MB took a 3 GB peak to write."""
+
 MAX_TOML_BYTES = 16 * 1024**2
 """Size of a TOML configuration or limits file, in [B]."""
 
@@ -165,3 +172,34 @@ def usable_workers(workers: int, population: int) -> tuple[int, str | None]:
         else f"a generation has at most {option('population')} = {population} simulations"
     )
     return n, f"{option('workers')} {workers} capped at {n}: {why}"
+
+
+_TEXT_BYTES_PER_NUMBER = 24  # a float in JSON or CSV text, with its separator
+
+
+def check_output_sizes(settings, search, nv: int, m: int, json: str | None = None,
+                       trajectory: str | None = None) -> None:
+    """Refuse, before the search, a ``--json`` or ``--trajectory`` file whose largest
+    possible size (the slowest motion, T_f = t_max, plus the settle time, at every
+    controller tick) is beyond :data:`MAX_OUTPUT_BYTES`.
+
+    Raises:
+        ConfigError: naming the output, its estimate, the limit and the options.
+    """
+    ticks = (float(search.t_max) + float(settings.settle)) * float(settings.rate) + 1.0
+    per_tick = {"json": 1 + 3 * nv + 2 * m, "trajectory": 1 + 4 * nv}
+    for name, path in (("json", json), ("trajectory", trajectory)):
+        if path is None:
+            continue
+        size = ticks * per_tick[name] * _TEXT_BYTES_PER_NUMBER
+        if not size <= MAX_OUTPUT_BYTES:
+            raise ConfigError(
+                f"{option(name)} {path} would hold up to {ticks:.3g} ticks of "
+                f"{per_tick[name]} values, about {_mib(size)}, beyond the budget of "
+                f"{_mib(MAX_OUTPUT_BYTES)} for an output file; lower {option('t_max')} or "
+                f"{option('rate')}, or drop {option(name)}"
+            )
+
+
+def _mib(n: float) -> str:
+    return f"{n / 1024**2:.3g} MiB" if math.isfinite(n) else "inf MiB"

@@ -106,8 +106,9 @@ _SUFFIX_KEEP = 16  # characters of the target's suffix kept in its temporary nam
 def check_writable(path: str | os.PathLike, what: str = "output") -> Path:
     """Fail early, before any work, if ``path`` cannot be written.
 
-    The target must be absent or a regular file (a symbolic link is followed: the file it
-    points to is written). A device, pipe or socket is refused: the atomic rename would
+    The target must be absent or a regular file; a symbolic link is refused (an output
+    never replaces what the user did not name: a link to a system file would have it
+    overwritten). A device, pipe or socket is refused: the atomic rename would
     replace the node itself. The name and the whole path must fit the file system, and so
     must the temporary name used while writing. The folder is probed by creating (and
     removing) a temporary file in it, because permission bits do not tell the whole
@@ -116,11 +117,12 @@ def check_writable(path: str | os.PathLike, what: str = "output") -> Path:
 
     Raises:
         ConfigError: the folder is missing, is a file, or is not writable; ``path`` is a
-            folder or not a regular file; the name or path is too long.
+            folder, a symbolic link or not a regular file; the name or path is too long.
     """
     if not os.fspath(path):
         raise ConfigError(f"{what} needs a file name")
     p = Path(path)
+    refuse_link(p, what)
     target = resolve_target(p, what)
     kind = _node(target, what)
     if kind == "folder":
@@ -146,6 +148,7 @@ def check_writable_dir(path: str | os.PathLike, what: str = "output") -> Path:
     if not os.fspath(path):
         raise ConfigError(f"{what} needs a folder name")
     p = Path(path)
+    refuse_link(p, what)
     kind = _node(p, what)
     if kind is not None and kind != "folder":
         raise ConfigError(f"{what} path '{p}' is a {kind}, not a folder; give a folder")
@@ -214,6 +217,24 @@ def check_outputs(
         for b, source in inputs.items():
             if source is not None and same_file(folder, source):
                 raise ConfigError(f"{a} '{folder}' is the {b} file; give a folder")
+
+
+def refuse_link(path: str | os.PathLike, what: str = "output") -> None:
+    """Refuse an output path that is a symbolic link (its last part; a folder above it
+    may be one): writing through it would replace a file the user did not name.
+
+    Raises:
+        ConfigError: ``path`` is a symbolic link.
+    """
+    try:
+        is_link = stat.S_ISLNK(os.lstat(path).st_mode)
+    except OSError:
+        return  # absent, or a name too long: the checks that follow say so
+    if is_link:
+        raise ConfigError(
+            f"{what} {_cut(os.fspath(path))} is a symbolic link; give the target path or "
+            "remove the link"
+        )
 
 
 def resolve_target(path: str | os.PathLike, what: str = "output") -> Path:
@@ -410,8 +431,9 @@ def _check_folder(folder: Path, what: str) -> None:
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; on success rename it onto ``path``.
 
-    A symbolic link at ``path`` is followed (the file it points to is replaced, the link
-    stays). Stale temporary files of earlier killed runs are removed first
+    A symbolic link at ``path`` is refused (:func:`refuse_link`); one that appears
+    during the write is replaced itself by the rename, never written through. Stale
+    temporary files of earlier killed runs are removed first
     (:func:`remove_stale_temporaries`). On any exception (including KeyboardInterrupt)
     the temporary file is removed and ``path`` is left as it was.
 
@@ -420,7 +442,8 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
             gone, read-only, disk full), or ``path`` has become something other than a
             regular file; ``path`` is left as it was.
     """
-    target = resolve_target(path)
+    refuse_link(path)
+    target = Path(path)
     folder = target.parent if str(target.parent) else Path(".")
     remove_stale_temporaries(target)
     prefix, tmp_suffix = _temp_parts(target, folder, suffix)

@@ -147,6 +147,7 @@ def _load_geometry(
     gtype = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
     xml = robot.urdf_xml
     meshes = ET.fromstring(xml).findall(f"link/{kind}/geometry/mesh") if xml else []
+    xml = drop_huge_meshes(robot, kind, xml) if xml else xml
     missing: list[str] = []
     while True:
         try:
@@ -216,6 +217,31 @@ def add_capsules(robot: RobotModel, geom: pin.GeometryModel) -> int:
         obj.meshColor = np.array(DEFAULT_RGBA)
         geom.addGeometryObject(obj)
     return len(segments)
+
+
+def drop_huge_meshes(robot: RobotModel, kind: str, xml: str) -> str:
+    """The URDF without the ``kind`` meshes whose file is beyond
+    :data:`planner.core.budget.MAX_MESH_BYTES`, each with a warning: the size is read
+    before the file (Pinocchio's loader would read a 3 GB file whole)."""
+    from planner.core.budget import MAX_MESH_BYTES
+
+    names = {m.get("filename") or "" for m in ET.fromstring(xml).iterfind(
+        f"link/{kind}/geometry/mesh")}
+    for name in sorted(names):
+        path = resolve_mesh(name, robot) if name else None
+        try:
+            size = os.stat(path).st_size if path is not None else 0
+        except OSError:
+            continue
+        if size > MAX_MESH_BYTES:
+            logger.warning(
+                "warning: mesh '%s' of %s (%s geometry) is %d MiB, beyond the limit of %d "
+                "MiB for --html; the page shows the robot without it (give a smaller "
+                "mesh, or --html-geometry %s)", name, robot.name, kind, size // 1024**2,
+                MAX_MESH_BYTES // 1024**2, "visual" if kind == "collision" else "collision",
+            )
+            xml = drop_mesh(xml, kind, name)
+    return xml
 
 
 def strip_file_scheme(filename: str) -> str:
