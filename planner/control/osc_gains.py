@@ -73,6 +73,11 @@ class OscTuning:
                 f"h*Kd {self.hl_max:.3f}"]
 
 
+ZETA_MAX = 100.0
+"""Damping ratio at most: beyond it the automatic omega, budget / (4 zeta h), gives a
+stiffness Kp = omega^2 of nothing (``--zeta 1e300``: Kp = 0)."""
+
+
 def osc_gains(
     task: TaskSpace,
     rate: float,
@@ -90,6 +95,12 @@ def osc_gains(
         raise ConfigError(f"controller rate {rate!r} Hz must be positive")
     if not (math.isfinite(zeta) and zeta > 0):
         raise ConfigError(f"zeta = {zeta!r} must be a positive number")
+    if zeta > ZETA_MAX:
+        raise ConfigError(
+            f"{option('zeta')} = {zeta:g} is beyond {ZETA_MAX:g}: so much damping leaves no "
+            "stiffness (Kp = omega^2 vanishes); give a damping ratio near 1 (critical "
+            "damping)"
+        )
     dt = 1.0 / rate
     if omega is None:
         w = np.full(task.dim, rule.budget / (4.0 * zeta * dt))

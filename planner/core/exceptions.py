@@ -193,7 +193,12 @@ class UnknownName(InputError):
         self.kind = kind
         self.name = name
         self.valid = list(valid)
-        close = difflib.get_close_matches(name, self.valid, n=3, cutoff=0.6)
+        folded = [v for v in self.valid if v.casefold() == str(name).casefold()]
+        close = folded or difflib.get_close_matches(name, self.valid, n=3, cutoff=0.6)
+        if not close:  # a near miss in another case: 'Tool0' for 'tool0'
+            lower = {v.casefold(): v for v in self.valid}
+            close = [lower[c] for c in difflib.get_close_matches(
+                str(name).casefold(), list(lower), n=3, cutoff=0.6)]
         hint = f"did you mean {' or '.join(repr(c) for c in close)}? " if close else ""
         super().__init__(f"unknown {kind} '{name}'; {hint}valid choices: {_shown(self.valid)}")
 

@@ -93,6 +93,7 @@ def prepare_xml(
     if not links:
         raise URDFError(path, "it has no <link> elements")
     _check_inertials(path, root)
+    _check_joint_frames(path, root)
     joint_types: dict[str, str] = {}
     parent_joint: dict[str, str] = {}
     mimics: dict[str, str] = {}
@@ -118,6 +119,15 @@ def prepare_xml(
                 raise URDFError(
                     path, f"joint '{name}' names an unknown {end} link {tag.get('link')!r}"
                 )
+        parent_tag = joint.find("parent")
+        if parent_tag is not None and child is not None and (
+            parent_tag.get("link") == child.get("link")
+        ):
+            raise URDFError(
+                path,
+                f"joint '{name}' makes link '{child.get('link')}' its own parent: a "
+                "kinematic cycle; give the joint another parent or child link",
+            )
         if kind in ("floating", "planar") and not allow_floating:
             raise FloatingBaseError(name, kind)
         if kind not in SUPPORTED_JOINTS | {"floating", "planar"}:
@@ -131,8 +141,34 @@ def prepare_xml(
     roots = links - set(parent_joint)
     if len(roots) != 1:
         raise URDFError(path, f"expected one root link, found {sorted(map(str, roots))}")
+    _check_connected(path, root, next(iter(roots)), links)
     xml = ET.tostring(root, encoding="unicode")
     return xml, root.get("name") or Path(path).stem, joint_types, mimics
+
+
+def _check_connected(path: str, root: ET.Element, base: str, links: set) -> None:
+    """Every link hangs from the root link: links in a loop of joints (a -> b -> a)
+    are not, and Pinocchio would drop them without a word (then: "unknown frame")."""
+    children: dict = {}
+    for joint in root.findall("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        if parent is not None and child is not None:
+            children.setdefault(parent.get("link"), []).append(child.get("link"))
+    reached, stack = {base}, [base]
+    while stack:
+        for child in children.get(stack.pop(), []):
+            if child not in reached:
+                reached.add(child)
+                stack.append(child)
+    loose = sorted(str(n) for n in links - reached)
+    if loose:
+        shown = ", ".join(f"'{n}'" for n in loose[:5]) + (", ..." if len(loose) > 5 else "")
+        raise URDFError(
+            path,
+            f"link{'s' if len(loose) > 1 else ''} {shown} cannot be reached from the root "
+            f"link '{base}': {'their' if len(loose) > 1 else 'its'} joints form a "
+            "kinematic cycle; make each link the child of one joint on a path from the root",
+        )
 
 
 def _complete_limit_tag(
@@ -194,11 +230,11 @@ def _check_inertials(path: str, root: ET.Element) -> None:
                 m = float(raw)
             except ValueError:
                 m = math.nan
-            if not math.isfinite(m) or m < 0:
+            if not math.isfinite(m) or m < 0 or m > MAX_INERTIA:
                 raise URDFError(
                     path,
-                    f"link '{name}' has mass {raw!r}; give a finite mass >= 0 [kg] in its "
-                    "<inertial><mass value=...>",
+                    f"link '{name}' has mass {raw!r}; give a finite mass from 0 to "
+                    f"{MAX_INERTIA:g} [kg] in its <inertial><mass value=...>",
                 )
         tensor = inertial.find("inertia")
         for key, raw in ({} if tensor is None else tensor.attrib).items():
@@ -214,6 +250,51 @@ def _check_inertials(path: str, root: ET.Element) -> None:
             _check_inertia_tensor(path, str(name), tensor.attrib)
 
 
+MAX_OFFSET = 1e6
+"""[m] an ``<origin xyz>`` beyond it is no arm (and squared, it overflows)."""
+
+PSD_SLACK = 1e-6
+"""[kg m^2] how far below zero the smallest eigenvalue of an inertia tensor may be."""
+
+MAX_INERTIA = 1e9
+"""[kg m^2] a moment of inertia (or a mass in [kg]) beyond it is no arm."""
+
+
+def _numbers(text: str | None) -> list[float] | None:
+    try:
+        return [float(x) for x in (text or "").split()]
+    except ValueError:
+        return None
+
+
+def _check_joint_frames(path: str, root: ET.Element) -> None:
+    """A zero, huge or non-finite joint axis and a huge joint origin are refused, naming
+    the joint (Pinocchio would build a joint that moves nothing, and the planner then
+    said "moves no mass")."""
+    for joint in root.findall("joint"):
+        name = joint.get("name") or "?"
+        axis = joint.find("axis")
+        if axis is not None and joint.get("type") in MOVABLE_JOINTS:
+            v = _numbers(axis.get("xyz"))
+            norm = math.sqrt(sum(x * x for x in v)) if v and len(v) == 3 else math.nan
+            if not 1e-6 <= norm <= 1e6:
+                raise URDFError(
+                    path,
+                    f"joint '{name}': <axis xyz={axis.get('xyz')!r}> is not a usable "
+                    "direction (zero, huge or not 3 finite numbers); give a unit vector "
+                    "such as \"0 0 1\"",
+                )
+        origin = joint.find("origin")
+        if origin is not None:
+            v = _numbers(origin.get("xyz"))
+            if v is not None and not all(math.isfinite(x) and abs(x) <= MAX_OFFSET for x in v):
+                raise URDFError(
+                    path,
+                    f"joint '{name}': <origin xyz={origin.get('xyz')!r}> is beyond "
+                    f"{MAX_OFFSET:g} m or not finite; give the offset in metres",
+                )
+
+
 def _check_inertia_tensor(path: str, name: str, attrib: Mapping[str, str]) -> None:
     """A negative moment (``izz="-0.125"``) or a tensor that is not positive
     semi-definite is no rigid body: Pinocchio would simulate it, and the dynamics (and
@@ -221,6 +302,13 @@ def _check_inertia_tensor(path: str, name: str, attrib: Mapping[str, str]) -> No
     import numpy as np
 
     v = {k: float(attrib.get(k, 0.0)) for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+    for key, value in v.items():
+        if abs(value) > MAX_INERTIA:
+            raise URDFError(
+                path,
+                f"link '{name}': inertia {key}={attrib.get(key)!r} is beyond {MAX_INERTIA:g} "
+                "kg m^2, no arm's; give it in kg m^2 in its <inertial><inertia>",
+            )
     for key in ("ixx", "iyy", "izz"):
         if v[key] < 0:
             raise URDFError(
@@ -231,7 +319,9 @@ def _check_inertia_tensor(path: str, name: str, attrib: Mapping[str, str]) -> No
     tensor = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
                        [v["ixz"], v["iyz"], v["izz"]]])
     eig = np.linalg.eigvalsh(tensor)
-    if eig[0] < -1e-6 * max(abs(eig[-1]), 1e-12):
+    # vendors' tiny links are often slightly off (TIAGo's antenna: -3.5e-08 kg m^2),
+    # which does not matter to the dynamics; a tensor off by more is refused
+    if eig[0] < -max(1e-6 * abs(eig[-1]), PSD_SLACK):
         raise URDFError(
             path,
             f"link '{name}': its inertia tensor is not positive semi-definite (eigenvalues "

@@ -166,16 +166,36 @@ def as_floats(
     return arr
 
 
+_INT64 = 2**63 - 1
+
+
 def as_number(spec: Mapping[str, Any], key: str, kind: type = float) -> Any:
     value = spec[key]
+    name = _option_of(key)
     try:
         x = kind(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{key} = {value!r} is not a number") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name} = {_short(value)} is not a number") from None
     # NaN passes here: each setting's own check rejects it and names the valid range.
-    if kind is int and float(value) != x:
-        raise ConfigError(f"{key} = {value!r} must be an integer")
+    if kind is int and not isinstance(value, int) and float(value) != x:
+        raise ConfigError(f"{name} = {_short(value)} must be an integer")
+    if kind is int and abs(x) > _INT64:
+        raise ConfigError(
+            f"{name} = {_short(value)} is beyond the 64-bit integer range (at most "
+            f"{_INT64}); give a smaller value"
+        )
     return x
+
+
+def _option_of(key: str) -> str:
+    """The option (shown as its flag or keyword) of a specification key, else the key."""
+    from planner.spec.options import OPTIONS
+
+    return next((option(o.name) for o in OPTIONS if o.key == key), key)
+
+
+def _short(value: Any) -> str:
+    return _cut(repr(value), 40)
 
 
 def locked_values(spec: Mapping[str, Any]) -> dict[str, float]:
