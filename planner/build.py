@@ -151,6 +151,11 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         raise ConfigError(f"controller {law!r}: choose one of {', '.join(CONTROLLERS)}")
     timing = spec["task.timing"]
     check_timing(timing)
+    if timing == "topp" and spec.get("task.order") not in (None, DEFAULTS["task.order"]):
+        notes.append(
+            f"{option('order')} {spec['task.order']} is not used by {option('timing')} topp: "
+            "its timing is the smoothed TOPP-RA one, not a polynomial"
+        )
     null_damping = _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)
     if law == "osc":
         kp, kd, tuning = _osc_gains(spec, task, rate, notes)

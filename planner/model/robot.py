@@ -494,14 +494,32 @@ def _selection(
     return (lambda m: chosen.joints), frame or chosen.tip
 
 
+MIN_VELOCITY_LIMIT = 1e-6
+"""[rad/s or m/s] a smaller velocity limit allows no motion at all (``1e-300`` was
+blamed on the gains)."""
+
+
 def _check_inertia(model: pin.Model, source: str) -> None:
     """Refuse a model whose joint-space inertia M(q) is singular at the neutral
     configuration (a joint that moves no mass, such as a zero-mass last link): ABA would
     divide by zero and every run would diverge."""
+    g = np.asarray(model.gravity.linear, dtype=float)
+    if not (np.all(np.isfinite(g)) and np.linalg.norm(g) <= 1e3):
+        raise ConfigError(
+            f"the model's gravity {g.tolist()} [m/s^2] is not a finite, plausible vector; "
+            "set model.gravity (Earth's: [0, 0, -9.81])"
+        )
     data = model.createData()
     with np.errstate(all="ignore"):
         M = pin.crba(model, data, pin.neutral(model))
     M = np.triu(M) + np.triu(M, 1).T
+    if not np.all(np.isfinite(M)):
+        raise URDFError(
+            source,
+            "the joint-space inertia matrix is not finite at the neutral configuration: a "
+            "mass, inertia or offset is NaN, infinite or too large; fix the links' "
+            "<inertial> and the joints' <origin>",
+        )
     diag = np.diag(M)
     scale = max(1.0, float(np.max(np.abs(diag)))) if diag.size else 1.0
     dof = [j for j in range(1, model.njoints) if model.joints[j].nv == 1]
@@ -548,6 +566,9 @@ def _collect_limits(
         for quantity, value in (("velocity", v), ("effort", e)):
             if not (math.isfinite(value) and value > 0):
                 problems.append((name, [quantity], value))
+            elif quantity == "velocity" and value < MIN_VELOCITY_LIMIT:
+                problems.append((name, [quantity], f"{value:g}, below the smallest usable "
+                                 f"{MIN_VELOCITY_LIMIT:g}"))
         if joint.nq == 2:
             lo, hi = -math.inf, math.inf
         else:

@@ -359,7 +359,7 @@ def _validate_with_yourdfpy(path: str, text: str) -> None:
 def build_pinocchio_model(path: str, xml: str) -> pin.Model:
     err = io.StringIO()
     try:
-        with _capture_fd2(err):
+        with capture_fd2(err):
             return pin.buildModelFromXML(xml)
     except ValueError:
         detail = " ".join(err.getvalue().split())
@@ -368,8 +368,9 @@ def build_pinocchio_model(path: str, xml: str) -> pin.Model:
 
 
 @contextlib.contextmanager
-def _capture_fd2(sink: io.StringIO):
-    """Capture what C++ code (urdfdom) writes to file descriptor 2."""
+def capture_fd2(sink: io.StringIO):
+    """Capture what C++ code (urdfdom) writes to file descriptor 2 (its "Error: ...
+    .cpp" lines must not reach the terminal: the planner says what matters itself)."""
     import tempfile
 
     try:

@@ -4,6 +4,7 @@ geometry object as meshcat parts."""
 
 from __future__ import annotations
 
+import io
 import logging
 import math
 import os
@@ -17,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.exceptions import ConfigError, option
+from planner.model.urdf import capture_fd2
 
 if TYPE_CHECKING:
     from planner.model.robot import RobotModel
@@ -151,9 +153,10 @@ def _load_geometry(
     missing: list[str] = []
     while True:
         try:
-            geom = pin.buildGeomFromUrdfString(
-                robot.full_model, xml, gtype, package_dirs=list(robot.package_dirs)
-            )
+            with capture_fd2(io.StringIO()):
+                geom = pin.buildGeomFromUrdfString(
+                    robot.full_model, xml, gtype, package_dirs=list(robot.package_dirs)
+                )
             break
         except ValueError as exc:
             # Pinocchio reports a package:// or relative path it cannot resolve as "Mesh
