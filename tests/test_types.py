@@ -181,7 +181,9 @@ def test_no_warning_text_before_the_error_line(argv):
 
 def test_tiny_search_interval_is_not_blamed_on_the_gains(capsys):
     line = one_error(capsys, ["--robot", "planar3", "--t-min", "1e-300", "--t-max", "1e-299"])
-    assert "reference trajectory" in line and "gains" not in line
+    # issue 27: refused by the tick count before the reference is even built
+    assert "controller ticks for the slowest motion" in line and "--t-max" in line
+    assert "gains" not in line
 
 
 def test_continuous_joints_without_a_start_are_quiet(tmp_path):

@@ -109,9 +109,11 @@ def check(settings, search, nq: int, nv: int, m: int) -> None:
         t_max * rate < MIN_MOTION_TICKS
     ):
         raise ConfigError(
-            f"{option('rate')} = {rate:g} Hz gives {t_max * rate:.3g} controller ticks over "
-            f"the slowest motion ({option('t_max')} = {t_max:g} s); a motion needs at least "
-            f"{MIN_MOTION_TICKS}: give {option('rate')} >= {MIN_MOTION_TICKS / t_max:.3g} Hz"
+            f"{option('t_max')} = {t_max:g} s at {option('rate')} = {rate:g} Hz gives "
+            f"{t_max * rate:.3g} controller ticks for the slowest motion; a motion needs at "
+            f"least {MIN_MOTION_TICKS}: raise {option('rate')} to at least "
+            f"{MIN_MOTION_TICKS / t_max:.3g} Hz or {option('t_max')} to at least "
+            f"{MIN_MOTION_TICKS / rate:.3g} s"
         )
     cost = estimate(search.t_max, settings.settle, settings.rate, settings.substeps,
                     search.population, nq, nv, m)

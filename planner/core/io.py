@@ -232,7 +232,7 @@ def refuse_link(path: str | os.PathLike, what: str = "output") -> None:
         return  # absent, or a name too long: the checks that follow say so
     if is_link:
         raise ConfigError(
-            f"{what} {_cut(os.fspath(path))} is a symbolic link; give the target path or "
+            f"{what} {os.fspath(path)} is a symbolic link; give the target path or "
             "remove the link"
         )
 
