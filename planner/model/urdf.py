@@ -310,7 +310,7 @@ def _check_inertia_tensor(path: str, name: str, attrib: Mapping[str, str]) -> No
                 "kg m^2, no arm's; give it in kg m^2 in its <inertial><inertia>",
             )
     for key in ("ixx", "iyy", "izz"):
-        if v[key] < 0:
+        if v[key] < -PSD_SLACK:  # iCub's -5.4e-20 is rounding, not a negative moment
             raise URDFError(
                 path,
                 f"link '{name}': inertia {key}={attrib.get(key)!r} is negative; a moment of "
