@@ -183,8 +183,10 @@ def test_missing_mesh_is_a_warning_whatever_its_form(capsys, caplog, tmp_path, f
     assert "error" not in err
     lines = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
     assert len(lines) == 1, lines
-    assert lines[0].startswith(f"warning: mesh '{filename}' of planar3 (visual geometry) ")
-    assert "the page shows the robot without it" in lines[0]
+    # one counted warning since the ros26 merge (559907e), the first name cut to fit
+    assert lines[0].startswith("warning: 1 of 1 visual meshes of planar3 were not found "
+                               f"(first: '{filename[:40]}")
+    assert "the page shows its visual geometry without them" in lines[0]
     assert (tmp_path / "page.html").stat().st_size > 0
 
 
