@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import os
 
-from planner.core.exceptions import ConfigError, option
+from planner.core.exceptions import ConfigError, SearchSettingError, option
 
 MAX_TICKS = 10**7
 """Controller ticks of one simulation (T_f = t_max plus the settle time): 10^7 is
@@ -38,8 +38,19 @@ MAX_URDF_BYTES = 512 * 1024**2
 """Size of a URDF file, in [B]. Real URDFs are kilobytes (meshes are separate files);
 one of 512 MiB is parsed in a few seconds."""
 
+MAX_MESH_BYTES = 256 * 1024**2
+"""Size of one mesh file read for ``--html``, in [B]; UR5's largest is 1.5 MB."""
+
+MAX_OUTPUT_BYTES = 256 * 1024**2
+"""Estimated size of one ``--json`` or ``--trajectory`` file, in [B] (256 MiB): a JSON of
+327 MB took a 3 GB peak to write."""
+
 MAX_TOML_BYTES = 16 * 1024**2
 """Size of a TOML configuration or limits file, in [B]."""
+
+MIN_MOTION_TICKS = 20
+"""Controller ticks over the slowest motion (T_f = t_max) at least: fewer samples
+cannot follow a reference (``--rate 1e-10`` planned "feasible" with one sample)."""
 
 _BYTES_PER_VALUE = 8
 
@@ -93,6 +104,17 @@ def check(settings, search, nq: int, nv: int, m: int) -> None:
     Raises:
         ConfigError: too many ticks or steps per simulation, or too much series memory.
     """
+    rate, t_max = float(settings.rate), float(search.t_max)
+    if math.isfinite(rate) and rate > 0 and math.isfinite(t_max) and t_max > 0 and (
+        t_max * rate < MIN_MOTION_TICKS
+    ):
+        raise ConfigError(
+            f"{option('t_max')} = {t_max:g} s at {option('rate')} = {rate:g} Hz gives "
+            f"{t_max * rate:.3g} controller ticks for the slowest motion; a motion needs at "
+            f"least {MIN_MOTION_TICKS}: raise {option('rate')} to at least "
+            f"{MIN_MOTION_TICKS / t_max:.3g} Hz or {option('t_max')} to at least "
+            f"{MIN_MOTION_TICKS / rate:.3g} s"
+        )
     cost = estimate(search.t_max, settings.settle, settings.rate, settings.substeps,
                     search.population, nq, nv, m)
     span = (
@@ -111,7 +133,7 @@ def check(settings, search, nq: int, nv: int, m: int) -> None:
             f"{MAX_STEPS:.0e}; lower {option('substeps')}"
         )
     if not cost["series"] <= MAX_SERIES_BYTES:
-        raise ConfigError(
+        raise SearchSettingError(
             f"one generation of {option('population')} = {search.population} simulations "
             f"of {cost['ticks']:.3g} ticks ({span}) needs {_gib(cost['series'])} of time "
             f"series, beyond the budget of {_gib(MAX_SERIES_BYTES)}; lower "
@@ -152,3 +174,34 @@ def usable_workers(workers: int, population: int) -> tuple[int, str | None]:
         else f"a generation has at most {option('population')} = {population} simulations"
     )
     return n, f"{option('workers')} {workers} capped at {n}: {why}"
+
+
+_TEXT_BYTES_PER_NUMBER = 24  # a float in JSON or CSV text, with its separator
+
+
+def check_output_sizes(settings, search, nv: int, m: int, json: str | None = None,
+                       trajectory: str | None = None) -> None:
+    """Refuse, before the search, a ``--json`` or ``--trajectory`` file whose largest
+    possible size (the slowest motion, T_f = t_max, plus the settle time, at every
+    controller tick) is beyond :data:`MAX_OUTPUT_BYTES`.
+
+    Raises:
+        ConfigError: naming the output, its estimate, the limit and the options.
+    """
+    ticks = (float(search.t_max) + float(settings.settle)) * float(settings.rate) + 1.0
+    per_tick = {"json": 1 + 3 * nv + 2 * m, "trajectory": 1 + 4 * nv}
+    for name, path in (("json", json), ("trajectory", trajectory)):
+        if path is None:
+            continue
+        size = ticks * per_tick[name] * _TEXT_BYTES_PER_NUMBER
+        if not size <= MAX_OUTPUT_BYTES:
+            raise ConfigError(
+                f"{option(name)} {path} would hold up to {ticks:.3g} ticks of "
+                f"{per_tick[name]} values, about {_mib(size)}, beyond the budget of "
+                f"{_mib(MAX_OUTPUT_BYTES)} for an output file; lower {option('t_max')} or "
+                f"{option('rate')}, or drop {option(name)}"
+            )
+
+
+def _mib(n: float) -> str:
+    return f"{n / 1024**2:.3g} MiB" if math.isfinite(n) else "inf MiB"

@@ -255,6 +255,8 @@ class RobotModel:
     ) -> RobotModel:
         for unknown in set(overrides) - set(joint_types):
             raise UnknownName("joint in a limit override", unknown, list(joint_types))
+        _check_fixed_overrides(overrides, joint_types)
+        _check_locks(full_model, locked, overrides)
         if keep is not None:
             locked = {**locks_outside(full_model, keep(full_model), overrides), **locked}
         model, lock_ids, q_ref = lock_joints(full_model, locked)
@@ -405,6 +407,43 @@ class RobotModel:
 # ---------------------------------------------------------------------- helpers
 
 
+def _check_fixed_overrides(
+    overrides: Mapping[str, Mapping[str, float]], joint_types: Mapping[str, str]
+) -> None:
+    """A limit on a fixed joint would be silently ignored: refuse it."""
+    movable = sorted(n for n, k in joint_types.items() if k in MOVABLE_JOINTS)
+    for joint, values in overrides.items():
+        if joint_types.get(joint) == "fixed":
+            quantity = next(iter(values), "QUANTITY")
+            raise ConfigError(
+                f"{option('limit', f'{joint}.{quantity}=VALUE')}: joint '{joint}' is fixed "
+                f"and has no limits; drop it, or name a movable joint: {', '.join(movable)}"
+            )
+
+
+def _check_locks(
+    model: pin.Model, locked: Mapping[str, float], overrides: Mapping[str, Mapping[str, float]]
+) -> None:
+    """A joint locked outside its position limits (``--lock joint1=99``) is a robot that
+    cannot be: refuse it, with the limits (an override given wins)."""
+    for name, value in locked.items():
+        if not model.existJointName(name):
+            continue  # lock_joints names the valid joints
+        j = model.getJointId(name)
+        if model.joints[j].nq != 1:
+            continue  # continuous: any angle
+        iq = model.idx_qs[j]
+        given = overrides.get(name, {})
+        lo = float(given.get("lower", model.lowerPositionLimit[iq]))
+        hi = float(given.get("upper", model.upperPositionLimit[iq]))
+        v = float(value)
+        if math.isfinite(v) and not lo <= v <= hi:
+            raise ConfigError(
+                f"{option('lock', f'{name}={v:g}')}: {v:g} is outside the limits "
+                f"[{lo:g}, {hi:g}] of joint '{name}'; lock it within them"
+            )
+
+
 def _check_overrides(overrides: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, float]]:
     out: dict[str, dict[str, float]] = {}
     for joint, values in overrides.items():
@@ -455,14 +494,32 @@ def _selection(
     return (lambda m: chosen.joints), frame or chosen.tip
 
 
+MIN_VELOCITY_LIMIT = 1e-6
+"""[rad/s or m/s] a smaller velocity limit allows no motion at all (``1e-300`` was
+blamed on the gains)."""
+
+
 def _check_inertia(model: pin.Model, source: str) -> None:
     """Refuse a model whose joint-space inertia M(q) is singular at the neutral
     configuration (a joint that moves no mass, such as a zero-mass last link): ABA would
     divide by zero and every run would diverge."""
+    g = np.asarray(model.gravity.linear, dtype=float)
+    if not (np.all(np.isfinite(g)) and np.linalg.norm(g) <= 1e3):
+        raise ConfigError(
+            f"the model's gravity {g.tolist()} [m/s^2] is not a finite, plausible vector; "
+            "set model.gravity (Earth's: [0, 0, -9.81])"
+        )
     data = model.createData()
     with np.errstate(all="ignore"):
         M = pin.crba(model, data, pin.neutral(model))
     M = np.triu(M) + np.triu(M, 1).T
+    if not np.all(np.isfinite(M)):
+        raise URDFError(
+            source,
+            "the joint-space inertia matrix is not finite at the neutral configuration: a "
+            "mass, inertia or offset is NaN, infinite or too large; fix the links' "
+            "<inertial> and the joints' <origin>",
+        )
     diag = np.diag(M)
     scale = max(1.0, float(np.max(np.abs(diag)))) if diag.size else 1.0
     dof = [j for j in range(1, model.njoints) if model.joints[j].nv == 1]
@@ -509,6 +566,9 @@ def _collect_limits(
         for quantity, value in (("velocity", v), ("effort", e)):
             if not (math.isfinite(value) and value > 0):
                 problems.append((name, [quantity], value))
+            elif quantity == "velocity" and value < MIN_VELOCITY_LIMIT:
+                problems.append((name, [quantity], f"{value:g}, below the smallest usable "
+                                 f"{MIN_VELOCITY_LIMIT:g}"))
         if joint.nq == 2:
             lo, hi = -math.inf, math.inf
         else:

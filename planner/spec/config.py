@@ -48,10 +48,26 @@ def read_toml_document(path: str | Path) -> dict[str, Any]:
             "special": exc.reason.replace("this ", "", 1),
         }.get(exc.kind, exc.reason)
         raise ConfigError(f"configuration file '{p}' {state}") from None
+    from planner.core.shape import MAX_TOML_DEPTH, toml_depth_problem
+
     try:
-        return tomllib.loads(data.decode("utf-8"))
+        doc = tomllib.loads(data.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"configuration file '{p}' is not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib parses nested arrays and inline tables recursively
+        doc = None
+    where = "an array or inline table" if doc is None else toml_depth_problem(doc)
+    if where is not None:
+        raise ConfigError(
+            f"configuration file '{p}' nests arrays or tables more than {MAX_TOML_DEPTH} "
+            f"deep (at {_cut(where)}); a planner configuration is at most 3 deep, so "
+            "remove the nesting"
+        )
+    return doc
+
+
+def _cut(text: str, keep: int = 60) -> str:
+    return text if len(text) <= keep else text[:keep] + "..."
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:
@@ -150,16 +166,36 @@ def as_floats(
     return arr
 
 
+_INT64 = 2**63 - 1
+
+
 def as_number(spec: Mapping[str, Any], key: str, kind: type = float) -> Any:
     value = spec[key]
+    name = _option_of(key)
     try:
         x = kind(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{key} = {value!r} is not a number") from None
+    except (TypeError, ValueError, OverflowError):
+        raise ConfigError(f"{name} = {_short(value)} is not a number") from None
     # NaN passes here: each setting's own check rejects it and names the valid range.
-    if kind is int and float(value) != x:
-        raise ConfigError(f"{key} = {value!r} must be an integer")
+    if kind is int and not isinstance(value, int) and float(value) != x:
+        raise ConfigError(f"{name} = {_short(value)} must be an integer")
+    if kind is int and abs(x) > _INT64:
+        raise ConfigError(
+            f"{name} = {_short(value)} is beyond the 64-bit integer range (at most "
+            f"{_INT64}); give a smaller value"
+        )
     return x
+
+
+def _option_of(key: str) -> str:
+    """The option (shown as its flag or keyword) of a specification key, else the key."""
+    from planner.spec.options import OPTIONS
+
+    return next((option(o.name) for o in OPTIONS if o.key == key), key)
+
+
+def _short(value: Any) -> str:
+    return _cut(repr(value), 40)
 
 
 def locked_values(spec: Mapping[str, Any]) -> dict[str, float]:
