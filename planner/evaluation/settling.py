@@ -1,0 +1,226 @@
+"""Arrival and overshoot as ISO 9283 measures them, beside the planner's own rule.
+
+The planner's arrival rule (:mod:`planner.evaluation.tracking`) judges the motion against
+the *commanded* goal with fixed tolerances (5 mm, 0.01 rad, every joint at 0.05 rad/s).
+ISO 9283:1998 measures against the *attained* pose, with a limit band:
+
+- §7.4 **position stabilisation time**: from the instant the end effector *first enters*
+  the band around the attained position to the instant after which it *never leaves* it
+  (:func:`stabilisation`);
+- §7.5 **position overshoot**: the largest distance from the attained position after the
+  first entry into the band; zero if it never leaves the band again.
+
+Both are measured here in task space, over the controlled components: the position
+distance ``|p(t) - p_att|`` [m] and the orientation distance ``|log3(R(t) R_att^T)|``
+[rad] (the same reading for the orientation). The attained pose is the pose at the last
+simulated tick (the arm is at rest there when it arrived).
+
+Band defaults, scaled to the task (:func:`task_band`), d_p and d_r the position and
+rotation travel of the straight path, L the arm's reach (:func:`arm_reach`):
+
+- position  b_p = 0.1 % of max(d_p, L)  [m] (1 mm per metre of the move or of the arm,
+  whichever is larger);
+- orientation b_r = max(0.1 % of d_r, b_p / L)  [rad] (b_p / L is the angle that moves
+  a point at full reach by b_p);
+- rest: the end effector's speed, linear ``|v| <= b_p / 0.1 s`` [m/s] and angular
+  ``|w| <= b_r / 0.1 s`` [rad/s] (a drift that would cross the band in 0.1 s).
+
+:func:`settling` reports the ISO figures and, with the same band around the *goal* and
+the end-effector rest speeds, the planner's arrival rule on that band ("scaled arrival");
+``tests/test_settling.py`` shows the rule and the standard agree on a hand-built series.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+REST_TIME = 0.1  # [s] the rest speed is the band crossed in this time
+BAND_SHARE = 1e-3  # band per unit of travel or reach
+
+
+@dataclass(frozen=True)
+class Band:
+    """A limit band of the end effector (ISO 9283) and its rest speeds.
+
+    Attributes:
+        position: [m]. orientation: [rad].
+        speed: largest linear end-effector speed at rest [m/s].
+        angular_speed: largest angular end-effector speed at rest [rad/s].
+        rule: how the band was chosen (text for the summary).
+    """
+
+    position: float
+    orientation: float
+    speed: float
+    angular_speed: float
+    rule: str = ""
+
+    def to_dict(self) -> dict:
+        return {"position_m": self.position, "orientation_rad": self.orientation,
+                "speed_m_s": self.speed, "angular_speed_rad_s": self.angular_speed,
+                "rule": self.rule}
+
+
+def stabilisation(t: np.ndarray, dist: np.ndarray, band: float
+                  ) -> tuple[float | None, float | None, float]:
+    """ISO 9283 §7.4 and §7.5 on one distance series.
+
+    Args:
+        t: sample times [s], (N,).
+        dist: distance to the attained position (or orientation) per sample, (N,).
+        band: the limit band, same unit as ``dist``.
+
+    Returns:
+        (first entry [s], settled [s], overshoot): the first sample inside the band, the
+        first sample from which every later one is inside (its difference is the
+        stabilisation time), and the largest distance after the first entry, 0 if the
+        series never leaves the band again. None, None, NaN if the last sample is outside.
+    """
+    inside = np.asarray(dist) <= band
+    if inside.size == 0 or not inside[-1]:
+        return None, None, float("nan")
+    first = int(np.argmax(inside))
+    out = np.flatnonzero(~inside)
+    settled = 0 if out.size == 0 else int(out[-1]) + 1
+    over = float(np.max(dist[first:])) if settled > first else 0.0
+    return float(t[first]), float(t[settled]), over
+
+
+def arm_reach(robot, q: np.ndarray) -> float:
+    """The arm's reach [m]: the length of the chain of joint origins from the first joint
+    to the end-effector frame at ``q`` (Pinocchio configuration), an upper bound on how
+    far the frame can get from the first joint."""
+    model = robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    frame = model.frames[robot.frame_id]
+    chain = []
+    j = frame.parentJoint
+    while j > 0:
+        chain.append(data.oMi[j].translation.copy())
+        j = model.parents[j]
+    points = [*reversed(chain), data.oMf[robot.frame_id].translation]
+    return float(sum(np.linalg.norm(b - a) for a, b in zip(points, points[1:], strict=False)))
+
+
+def task_band(problem) -> Band:
+    """The default band of ``problem`` (module docstring)."""
+    robot, task = problem.robot, problem.task
+    e = task.error(problem.start, problem.goal)
+    mask = task.position_mask
+    d_p = float(np.linalg.norm(e[mask]))
+    d_r = float(np.linalg.norm(e[~mask]))
+    reach = max(arm_reach(robot, problem.q0), 1e-6)
+    b_p = BAND_SHARE * max(d_p, reach)
+    b_r = max(BAND_SHARE * d_r, b_p / reach)
+    rule = (f"0.1 % of max(travel {d_p:.3g} m, reach {reach:.3g} m) = {1e3 * b_p:.3g} mm, "
+            f"{1e3 * b_r:.3g} mrad; at rest below {1e3 * b_p / REST_TIME:.3g} mm/s, "
+            f"{1e3 * b_r / REST_TIME:.3g} mrad/s")
+    return Band(b_p, b_r, b_p / REST_TIME, b_r / REST_TIME, rule)
+
+
+@dataclass(frozen=True)
+class Stabilisation:
+    """ISO 9283 §7.4 and §7.5 on one distance series (position [m] or orientation [rad]).
+
+    Attributes:
+        first_entry: [s] first tick within the band of the attained value, None if the
+            last tick is outside.
+        settled: [s] the tick from which it never leaves the band again.
+        overshoot: largest distance from the attained value after the first entry, 0 if
+            the series never leaves the band again (NaN: not settled).
+    """
+
+    first_entry: float | None
+    settled: float | None
+    overshoot: float
+
+    @property
+    def time(self) -> float | None:
+        """The position stabilisation time [s]: settled - first entry."""
+        return None if self.first_entry is None else self.settled - self.first_entry
+
+    def to_dict(self, unit: str) -> dict:
+        return {"first_entry_s": _num(self.first_entry), "settled_s": _num(self.settled),
+                "stabilisation_time_s": _num(self.time), f"overshoot_{unit}": _num(self.overshoot)}
+
+
+@dataclass(frozen=True)
+class Settling:
+    """ISO 9283 figures and the scaled arrival of one motion.
+
+    Attributes:
+        band: the band and rest speeds used.
+        position: ISO 9283 on the position distance to the attained position [m].
+        orientation: the same on the orientation distance [rad] (None: no orientation
+            is controlled).
+        attained_error_m, attained_error_rad: attained pose against the goal.
+        scaled_arrival: [s] the planner's arrival rule with this band around the goal
+            and the end effector's rest speeds (no joint-speed test); None if not
+            arrived by the end of the horizon.
+        peak_speed: largest linear end-effector speed [m/s] (for the scale).
+    """
+
+    band: Band
+    position: Stabilisation
+    orientation: Stabilisation | None
+    attained_error_m: float
+    attained_error_rad: float
+    scaled_arrival: float | None
+    peak_speed: float
+
+    def to_dict(self) -> dict:
+        return {
+            "standard": "ISO 9283:1998 7.4 and 7.5, in task space, against the attained pose",
+            "band": self.band.to_dict(),
+            "position": self.position.to_dict("m"),
+            "orientation": None if self.orientation is None else self.orientation.to_dict("rad"),
+            "attained_error": {"position_m": _num(self.attained_error_m),
+                               "orientation_rad": _num(self.attained_error_rad)},
+            "scaled_arrival_s": _num(self.scaled_arrival),
+            "peak_speed_m_s": _num(self.peak_speed),
+        }
+
+
+def _num(x):
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+def end_effector_series(problem, q_dofs: np.ndarray, v: np.ndarray):
+    """Per tick: the pose and the linear and angular end-effector speed over the
+    controlled components ([m/s], [rad/s])."""
+    robot, task = problem.robot, problem.task
+    rows = task.indices
+    poses, lin, ang = [], np.zeros(len(q_dofs)), np.zeros(len(q_dofs))
+    for k, (qk, vk) in enumerate(zip(q_dofs, v, strict=True)):
+        q = robot.q_from_dofs(qk)
+        J = np.reshape(robot.frame_jacobian(q), (6, robot.nv))
+        poses.append(robot.frame_pose(q))
+        zd = J @ vk
+        lin[k] = np.linalg.norm(zd[rows[rows < 3]])
+        ang[k] = np.linalg.norm(zd[rows[rows >= 3]])
+    return poses, lin, ang
+
+
+def settling(problem, rollout, band: Band | None = None) -> Settling:
+    """ISO 9283 figures and the scaled arrival of a recorded rollout of ``problem``."""
+    band = band or task_band(problem)
+    task = problem.task
+    t = rollout.t
+    poses, lin, ang = end_effector_series(problem, rollout.q, rollout.v)
+    attained = poses[-1]
+    to_att = np.array([task.split_error(p, attained) for p in poses])
+    to_goal = np.array([task.split_error(p, problem.goal) for p in poses])
+    has_rot = bool(np.any(~task.position_mask))
+    pos = Stabilisation(*stabilisation(t, to_att[:, 0], band.position))
+    rot = Stabilisation(*stabilisation(t, to_att[:, 1], band.orientation)) if has_rot else None
+    ok = (to_goal[:, 0] <= band.position) & (lin <= band.speed)
+    if has_rot:
+        ok &= (to_goal[:, 1] <= band.orientation) & (ang <= band.angular_speed)
+    bad = np.flatnonzero(~ok)
+    scaled = None if not ok[-1] else float(t[0 if bad.size == 0 else int(bad[-1]) + 1])
+    return Settling(band, pos, rot, float(to_goal[-1, 0]), float(to_goal[-1, 1]), scaled,
+                    float(lin.max()))
