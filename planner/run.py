@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -17,6 +18,7 @@ import numpy as np
 from planner.core.exceptions import ConfigError, NoFeasiblePlan, option
 from planner.evaluation.constraints import Feasibility, n_constraints
 from planner.evaluation.evaluator import Evaluator
+from planner.evaluation.horizon import MAX_GROWTH, Horizon, censored
 from planner.output.pareto import Optimum, ParetoResult, point_result
 from planner.output.result import PlanResult
 from planner.search import parallel
@@ -50,6 +52,49 @@ def solve(
             least-violating individual's result.
     """
     start = time.perf_counter()
+    given = plan.problem.settings.settle
+    result, ev = _solve_once(plan, evaluator, progress, workers, start)
+    horizon = _horizon(result, ev, given)
+    grown, sims = 0, 0
+    while horizon.binds and evaluator is None and grown < MAX_GROWTH:
+        grown += 1
+        wider = _with_settle(plan, 2.0**grown * given)
+        sims += result.simulations
+        result, ev = _solve_once(wider, None, progress, workers, start)
+        before = horizon.censored
+        horizon = _horizon(result, ev, given)
+        if not horizon.binds:
+            horizon = replace(horizon, censored=before)
+    result.horizon = horizon
+    result.simulations += sims
+    if horizon.binds:
+        result.raw_warnings.append(
+            f"the horizon binds: T_f = {horizon.censored:.4f} s keeps every limit but does "
+            f"not arrive within {option('settle')} = {horizon.settle:g} s after it, and "
+            f"might arrive earlier than this answer; raise {option('settle')}")
+    return result
+
+
+def _with_settle(plan: Plan, settle: float) -> Plan:
+    """``plan`` with another settle time (the problem's derived TOPP-RA profile kept)."""
+    problem = plan.problem
+    wider = replace(problem, settings=replace(problem.settings, settle=settle))
+    if "_profile" in problem.__dict__:
+        object.__setattr__(wider, "_profile", problem.__dict__["_profile"])
+    return replace(plan, problem=wider, spec={**plan.spec, "simulation.settle": settle})
+
+
+def _horizon(result: PlanResult, ev: Evaluator, given: float) -> Horizon:
+    p = result.plan.problem
+    settle = p.settings.settle
+    found = censored(ev.evaluations(), p.robot.nv, p.objective, result.t_f,
+                     result.arrival_time, settle) if result.feasible else None
+    return Horizon(given, settle, found is not None, found)
+
+
+def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, start: float
+                ) -> tuple[PlanResult, Evaluator]:
+    """One search of ``plan`` (:func:`solve` without the horizon check)."""
     problem = plan.problem
     pool = None
     if evaluator is None and workers is not None:
@@ -84,7 +129,7 @@ def solve(
             result,
             infeasible_advice(plan, feasibility),
         )
-    return result
+    return result, ev
 
 
 def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:

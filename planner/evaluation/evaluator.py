@@ -145,6 +145,10 @@ class Evaluator:
         """True when ``candidate`` is in the cache."""
         return self.problem.key(candidate) in self._cache
 
+    def evaluations(self) -> list[Evaluation]:
+        """Every evaluation in the cache, in the order simulated."""
+        return list(self._cache.values())
+
     @property
     def evaluated(self) -> int:
         """Distinct candidates in the cache."""

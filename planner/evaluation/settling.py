@@ -189,20 +189,35 @@ def _num(x):
     return None if x is None or not np.isfinite(x) else float(x)
 
 
-def end_effector_series(problem, q_dofs: np.ndarray, v: np.ndarray):
-    """Per tick: the pose and the linear and angular end-effector speed over the
-    controlled components ([m/s], [rad/s])."""
+def _rotation_distance(R: np.ndarray, ref: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """|log3(R_k ref^T)| over the controlled rotation rows (0..2), per k; R (N, 3, 3)."""
+    rel = R @ np.asarray(ref).T
+    if rows.size == 3:  # the whole angle, from the trace and the skew part (stable)
+        skew = np.stack([rel[:, 2, 1] - rel[:, 1, 2], rel[:, 0, 2] - rel[:, 2, 0],
+                         rel[:, 1, 0] - rel[:, 0, 1]], axis=1)
+        return np.arctan2(0.5 * np.linalg.norm(skew, axis=1),
+                          0.5 * (np.trace(rel, axis1=1, axis2=2) - 1.0))
+    return np.array([np.linalg.norm(pin.log3(r)[rows]) for r in rel])
+
+
+def end_effector_series(problem, q_dofs: np.ndarray, dt: float):
+    """Per tick: positions (N, 3), rotations (N, 3, 3), and the linear and angular
+    end-effector speed over the controlled components ([m/s], [rad/s]) as the mean over
+    the tick that ends there (``|p_k - p_k-1| / dt``, ``|log3(R_k R_k-1^T)| / dt``; 0 at
+    the first tick)."""
     robot, task = problem.robot, problem.task
+    poses = [robot.frame_pose(robot.q_from_dofs(q)) for q in q_dofs]
     rows = task.indices
-    poses, lin, ang = [], np.zeros(len(q_dofs)), np.zeros(len(q_dofs))
-    for k, (qk, vk) in enumerate(zip(q_dofs, v, strict=True)):
-        q = robot.q_from_dofs(qk)
-        J = np.reshape(robot.frame_jacobian(q), (6, robot.nv))
-        poses.append(robot.frame_pose(q))
-        zd = J @ vk
-        lin[k] = np.linalg.norm(zd[rows[rows < 3]])
-        ang[k] = np.linalg.norm(zd[rows[rows >= 3]])
-    return poses, lin, ang
+    pm, rm = rows[rows < 3], rows[rows >= 3] - 3
+    p = np.array([x.translation for x in poses])
+    R = np.array([x.rotation for x in poses])
+    lin = np.zeros(len(poses))
+    ang = np.zeros(len(poses))
+    lin[1:] = np.linalg.norm(np.diff(p[:, pm], axis=0), axis=1) / dt
+    if rm.size and len(poses) > 1:
+        rel = R[1:] @ np.transpose(R[:-1], (0, 2, 1))
+        ang[1:] = _rotation_distance(rel, np.eye(3), rm) / dt
+    return p, R, lin, ang
 
 
 def settling(problem, rollout, band: Band | None = None) -> Settling:
@@ -210,17 +225,23 @@ def settling(problem, rollout, band: Band | None = None) -> Settling:
     band = band or task_band(problem)
     task = problem.task
     t = rollout.t
-    poses, lin, ang = end_effector_series(problem, rollout.q, rollout.v)
-    attained = poses[-1]
-    to_att = np.array([task.split_error(p, attained) for p in poses])
-    to_goal = np.array([task.split_error(p, problem.goal) for p in poses])
-    has_rot = bool(np.any(~task.position_mask))
-    pos = Stabilisation(*stabilisation(t, to_att[:, 0], band.position))
-    rot = Stabilisation(*stabilisation(t, to_att[:, 1], band.orientation)) if has_rot else None
-    ok = (to_goal[:, 0] <= band.position) & (lin <= band.speed)
+    p, R, lin, ang = end_effector_series(problem, rollout.q, problem.settings.dt)
+    rows = task.indices
+    pm, rm = rows[rows < 3], rows[rows >= 3] - 3
+    has_rot = bool(rm.size)
+    goal = problem.goal
+    pos_att = np.linalg.norm(p[:, pm] - p[-1, pm], axis=1)
+    pos_goal = np.linalg.norm(p[:, pm] - goal.translation[pm], axis=1)
+    pos = Stabilisation(*stabilisation(t, pos_att, band.position))
+    rot, rot_goal = None, np.zeros(len(t))
     if has_rot:
-        ok &= (to_goal[:, 1] <= band.orientation) & (ang <= band.angular_speed)
+        rot = Stabilisation(*stabilisation(t, _rotation_distance(R, R[-1], rm),
+                                           band.orientation))
+        rot_goal = _rotation_distance(R, goal.rotation, rm)
+    ok = (pos_goal <= band.position) & (lin <= band.speed)
+    if has_rot:
+        ok &= (rot_goal <= band.orientation) & (ang <= band.angular_speed)
     bad = np.flatnonzero(~ok)
     scaled = None if not ok[-1] else float(t[0 if bad.size == 0 else int(bad[-1]) + 1])
-    return Settling(band, pos, rot, float(to_goal[-1, 0]), float(to_goal[-1, 1]), scaled,
+    return Settling(band, pos, rot, float(pos_goal[-1]), float(rot_goal[-1]), scaled,
                     float(lin.max()))

@@ -86,6 +86,19 @@ class PlanResult:
     margin_error: float = field(default=float("nan"), repr=False)
     cross_check: Any = field(default=None, repr=False)  # a planner.output.crosscheck.CrossCheck
     simulations: int = 0
+    horizon: Any = field(default=None, repr=False)  # a planner.evaluation.horizon.Horizon
+    _settling: Any = field(default=None, repr=False)
+
+    @property
+    def settling(self):
+        """ISO 9283 stabilisation time and overshoot of the recorded motion, with the
+        task-scaled band (:mod:`planner.evaluation.settling`); None after a divergence.
+        Computed on first use (forward kinematics at every tick, about 50 ms)."""
+        if self._settling is None and not self.rollout.diverged and self.rollout.n_samples:
+            from planner.evaluation.settling import settling
+
+            self._settling = settling(self.plan.problem, self.rollout)
+        return self._settling
 
     @property
     def warnings(self) -> list[str]:
@@ -259,7 +272,19 @@ class PlanResult:
         over = ", ".join(
             f"{c} {100 * v:.2f} %" for c, v in tr.overshoot.items() if math.isfinite(v)
         )
-        lines.append(f"arrival: {arrival}; overshoot: {over or 'n/a'}")
+        if math.isfinite(tr.path_overshoot):
+            over += f"; along the path {100 * tr.path_overshoot:.2f} %"
+        lines.append(f"arrival: {arrival}; overshoot*: {over or 'n/a'}")
+        st = self.settling
+        if st is not None:
+            lines.append(iso_line(st))
+        hz = self.horizon
+        if hz is not None and hz.grown:
+            lines.append(render(
+                f"horizon: grown from {option('settle')} = {hz.given:g} s to "
+                f"{hz.settle:g} s after T_f (at {hz.settle / 2:g} s, T_f = "
+                f"{hz.censored:.4f} s kept every limit but could not arrive within it: the "
+                "horizon bound the answer)", cli))
         g = p.gains
         source = "automatic" if self.plan.tuning is not None else "given"
         lines.append(
@@ -286,6 +311,7 @@ class PlanResult:
         )
         if self.cross_check is not None:
             lines.append(self.cross_check.summary())
+        lines.append(f"* {OVERSHOOT_DEFINITION}")
         return "\n".join(lines)
 
     # ------------------------------------------------------------------ JSON
@@ -361,6 +387,9 @@ class PlanResult:
                 "polish_steps": self.search.polish_steps,
                 "margin_error": _num(self.margin_error),
                 **self.tracking.to_dict(),
+                "overshoot_definition": OVERSHOOT_DEFINITION,
+                "iso9283": None if self.settling is None else self.settling.to_dict(),
+                "horizon": None if self.horizon is None else self.horizon.to_dict(),
                 "warnings": list(self.warnings),
                 "active": self.active.to_dict(),
                 "margins": [m.to_dict() for m in self.feasibility.margins],
@@ -416,6 +445,36 @@ class PlanResult:
         from planner.output.trajectory import export_trajectory
 
         export_trajectory(self, path)
+
+
+OVERSHOOT_DEFINITION = (
+    "overshoot per component: its largest excursion past the goal, max_t (z_i - zf_i) "
+    "sign(zf_i - z0_i), over its travel |zf_i - z0_i| (commanded goal, the reading of "
+    "the paper's single figure is the largest of these); along the path: the largest "
+    "progress past the end of the straight position path over its length; ISO 9283 "
+    "7.5: the largest distance from the attained pose after first entering the band "
+    "(0 if it never leaves it again)"
+)
+
+
+def iso_line(st) -> str:
+    """The summary line of the ISO 9283 figures (:class:`~planner.evaluation.settling.Settling`)."""
+
+    def part(name, s, scale, unit):
+        if s is None:
+            return ""
+        if s.first_entry is None:
+            return f"; {name}: not settled in the band"
+        return (f"; {name} stabilisation {s.time:.3f} s ({s.first_entry:.3f} to "
+                f"{s.settled:.3f} s), overshoot {scale * s.overshoot:.3g} {unit}")
+
+    b = st.band
+    scaled = ("did not arrive within the horizon" if st.scaled_arrival is None
+              else f"{st.scaled_arrival:.3f} s")
+    return (f"ISO 9283 band {b.rule}, around the attained pose\n"
+            f"ISO 9283 figures:{part('position', st.position, 1e3, 'mm')[1:]}"
+            f"{part('orientation', st.orientation, 1e3, 'mrad')}"
+            f"; arrival with this band and end-effector rest: {scaled}")
 
 
 def edge_warnings(search: GASettings, t_f: float) -> list[str]:
