@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -103,6 +104,10 @@ def run_job(job: Job) -> Row:
                    reason=str(exc), **kind)
     values = _measure(result)
     toppra, open_loop, note = path_bounds(plan.problem) if job.bounds else (None, None, "")
+    extra = {}
+    if toppra is not None and not isinstance(toppra, float):
+        extra = {"toppra_bound_error": toppra.error, "toppra_arrival": toppra.arrival}
+        toppra = float(toppra.value)
     if note:
         reason = f"{reason}; {note}" if reason else note
     return Row(
@@ -116,6 +121,7 @@ def run_job(job: Job) -> Row:
         reason=reason,
         **kind,
         **values,
+        **extra,
     )
 
 
@@ -209,22 +215,26 @@ def _measure(result) -> dict[str, Any]:
         "wall_time": float(result.wall_time_s),
         "arrival_time": result.arrival_time,
         "warning": "; ".join(result.warnings),
+        "settle": None if result.horizon is None else float(result.horizon.settle),
     }
 
 
 def path_bounds(problem) -> tuple[float | None, float | None, str]:
-    """Perfect-tracking bounds of the problem's path: (TOPP-RA duration [s], open-loop
+    """Perfect-tracking bounds of the problem's path: (TOPP-RA bound extrapolated to its
+    grid limit, :class:`~planner.baselines.bounds.ExtrapolatedBound`, or inf; open-loop
     polynomial T_f [s], note). A bound that cannot be computed is None and the note says
     why (for example a path through a singularity)."""
     try:
-        from planner.baselines.bounds import converged_toppra_bound, joint_path, open_loop_bound
+        from planner.baselines.bounds import extrapolated_toppra_bound, joint_path, open_loop_bound
     except ImportError as exc:  # pragma: no cover - bounds.py ships with the planner
         return None, None, f"bounds not available ({exc})"
     try:
         path = joint_path(problem)
         ol = float(open_loop_bound(problem, path)) if problem.timing == "poly" else None
-        bound, _ = converged_toppra_bound(problem, path)
-        return float(bound), ol, ""
+        bound = extrapolated_toppra_bound(problem, path)
+        if not math.isfinite(bound.value):
+            return math.inf, ol, ""
+        return bound, ol, ""
     except PlannerError as exc:
         return None, None, f"no bound: {exc}"
 

@@ -297,3 +297,84 @@ def converged_toppra_bound(
             return value, n_grid
         prev = value
     return prev, n_grid
+
+
+EXTRAPOLATION_TOLERANCE = 2e-4  # relative error estimate of the extrapolated bound
+
+
+@dataclass(frozen=True)
+class ExtrapolatedBound:
+    """The TOPP-RA bound at the grid limit, by Richardson extrapolation on its 1/N
+    convergence.
+
+    Attributes:
+        value: the extrapolated bound [s], B = 2 B(2n) - B(n) on the two finest grids.
+        error: its error estimate [s]: the change from the extrapolation one grid coarser.
+        finest: the bound on the finest grid [s] (what the old report gave).
+        grids: the grid points used, coarse to fine.
+        arrival: [s] the bound's motion judged by the planner's arrival rule (the first
+            instant from which the perfectly tracked motion is within the arrival
+            tolerances with every joint at rest), shifted by value - finest; None if not
+            computed.
+    """
+
+    value: float
+    error: float
+    finest: float
+    grids: tuple[int, ...]
+    arrival: float | None = None
+
+
+def extrapolated_toppra_bound(
+    problem: PlanningProblem,
+    path: JointPath | None = None,
+    tolerance: float = EXTRAPOLATION_TOLERANCE,
+    n_grid: int = 2001,
+    max_grid: int = MAX_GRID,
+) -> ExtrapolatedBound:
+    """The TOPP-RA bound extrapolated to the grid limit (:class:`ExtrapolatedBound`).
+
+    The bound converges like c / N on N grid points (planar3: 0.960230, 0.957710,
+    0.956346, 0.955622, 0.955245 s at 1001 ... 16001 points), so on grids of n and 2n
+    intervals R = 2 B(2n) - B(n). The grid doubles (from ``n_grid`` points) until two
+    successive extrapolations agree within ``tolerance`` (relative), at most to
+    ``max_grid`` points. ``inf`` values when no timing meets the limits.
+    """
+    path = path or joint_path(problem)
+    grids = [n_grid, 2 * n_grid - 1]
+    values = [toppra_bound(problem, path, g) for g in grids]
+    if not all(math.isfinite(v) for v in values):
+        return ExtrapolatedBound(math.inf, math.inf, math.inf, tuple(grids))
+    extrap = [2 * values[1] - values[0]]
+    while True:
+        grids.append(2 * grids[-1] - 1)
+        values.append(toppra_bound(problem, path, grids[-1]))
+        extrap.append(2 * values[-1] - values[-2])
+        error = abs(extrap[-1] - extrap[-2])
+        if error <= tolerance * extrap[-1] or grids[-1] >= max_grid:
+            break
+    profile = toppra_profile(problem, path, grids[-1])
+    shift = extrap[-1] - values[-1]
+    arrived = profile_arrival(problem, profile)
+    return ExtrapolatedBound(extrap[-1], error, values[-1], tuple(grids),
+                             None if arrived is None else arrived + shift)
+
+
+def profile_arrival(problem: PlanningProblem, profile: TimedProfile) -> float | None:
+    """The first instant [s] from which the perfectly tracked ``profile`` stays within
+    the problem's arrival tolerances (position, orientation, every joint speed): the
+    planner's arrival rule on the bound's motion (it ends at exact rest at its
+    duration, where the closed loop counts arrival on entering the band)."""
+    robot, task, tol = problem.robot, problem.task, problem.arrival
+    has_rot = bool(np.any(~task.position_mask))
+    k = len(profile.t)
+    while k > 0:
+        q = robot.q_from_dofs(profile.q[k - 1])
+        e_p, e_r = task.split_error(robot.frame_pose(q), problem.goal)
+        if (e_p > tol.position or (has_rot and e_r > tol.orientation)
+                or np.max(np.abs(profile.v[k - 1])) > tol.velocity):
+            break
+        k -= 1
+    if k == len(profile.t):
+        return None
+    return float(profile.t[k])

@@ -37,9 +37,9 @@ class Row:
         position_error: final end-effector position error in [m].
         orientation_error: final end-effector orientation error in [rad].
         toppra_bound: time-optimal duration of the same path with perfect tracking
-            (TOPP-RA, on a grid where doubling changes it by < 0.1 %,
-            :func:`planner.baselines.bounds.converged_toppra_bound`) in [s]; ``inf`` if no timing
-            meets the limits.
+            (TOPP-RA, extrapolated to its grid limit with an error estimate below 0.02 %,
+            :func:`planner.baselines.bounds.extrapolated_toppra_bound`) in [s]; ``inf`` if
+            no timing meets the limits.
         open_loop_bound: smallest T_f of the same polynomial with perfect tracking in [s].
         simulations: closed-loop simulations run by the search.
         wall_time: planning time (search and final rollout) in [s].
@@ -50,6 +50,10 @@ class Row:
         reason: why the row is skipped, failed or infeasible, or why a bound is missing.
         timing: the timing law (``poly``, ``topp``).
         controller: the torque law (``jtpd``, ``osc``).
+        toppra_bound_error: the extrapolation's error estimate [s].
+        toppra_arrival: the bound's motion judged by the planner's arrival rule [s]
+            (when its perfectly tracked motion enters the arrival band at rest).
+        settle: the settle time of the answer [s] (grown when the given one bound it).
     """
 
     robot: str
@@ -73,6 +77,9 @@ class Row:
     reason: str = ""
     timing: str = "poly"
     controller: str = "jtpd"
+    toppra_bound_error: float | None = None
+    toppra_arrival: float | None = None
+    settle: float | None = None
 
     @property
     def bound_ratio(self) -> float | None:
@@ -81,8 +88,12 @@ class Row:
 
     @property
     def arrival_ratio(self) -> float | None:
-        """Arrival time divided by the TOPP-RA bound."""
-        return self._over_bound(self.arrival_time)
+        """Arrival time divided by the TOPP-RA bound's arrival under the same rule (the
+        bound itself when that was not computed)."""
+        ref = self.toppra_arrival if self.toppra_arrival is not None else self.toppra_bound
+        if self.arrival_time is None or ref is None or not math.isfinite(ref):
+            return None
+        return self.arrival_time / ref
 
     def _over_bound(self, x: float | None) -> float | None:
         if x is None or self.toppra_bound is None or not math.isfinite(self.toppra_bound):
