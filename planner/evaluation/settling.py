@@ -245,3 +245,23 @@ def settling(problem, rollout, band: Band | None = None) -> Settling:
     scaled = None if not ok[-1] else float(t[0 if bad.size == 0 else int(bad[-1]) + 1])
     return Settling(band, pos, rot, float(pos_goal[-1]), float(rot_goal[-1]), scaled,
                     float(lin.max()))
+
+
+def iso_line(st) -> str:
+    """The summary line of the ISO 9283 figures (:class:`~planner.evaluation.settling.Settling`)."""
+
+    def part(name, s, scale, unit):
+        if s is None:
+            return ""
+        if s.first_entry is None:
+            return f"; {name}: not settled in the band"
+        return (f"; {name} stabilisation {s.time:.3f} s ({s.first_entry:.3f} to "
+                f"{s.settled:.3f} s), overshoot {scale * s.overshoot:.3g} {unit}")
+
+    b = st.band
+    scaled = ("did not arrive within the horizon" if st.scaled_arrival is None
+              else f"{st.scaled_arrival:.3f} s")
+    return (f"ISO 9283 band {b.rule}, around the attained pose\n"
+            f"ISO 9283 figures:{part('position', st.position, 1e3, 'mm')[1:]}"
+            f"{part('orientation', st.orientation, 1e3, 'mrad')}"
+            f"; arrival with this band and end-effector rest: {scaled}")

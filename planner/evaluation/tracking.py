@@ -27,6 +27,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+OVERSHOOT_DEFINITION = (
+    "overshoot per component: its largest excursion past the goal, max_t (z_i - zf_i) "
+    "sign(zf_i - z0_i), over its travel |zf_i - z0_i| (commanded goal, the reading of "
+    "the paper's single figure is the largest of these); along the path: the largest "
+    "progress past the end of the straight position path over its length; ISO 9283 "
+    "7.5: the largest distance from the attained pose after first entering the band "
+    "(0 if it never leaves it again)"
+)
+
 TRAVEL_EPS = 1e-9  # [m] or [rad]: a component that does not travel has no overshoot
 
 

@@ -15,7 +15,8 @@ import pinocchio as pin
 from planner import __version__
 from planner.core.exceptions import option, render
 from planner.evaluation.constraints import DIVERGED, Feasibility, Margin
-from planner.evaluation.tracking import Tracking, track
+from planner.evaluation.settling import iso_line
+from planner.evaluation.tracking import OVERSHOOT_DEFINITION, Tracking, track
 from planner.reference.polynomial import ORDER_NAMES
 from planner.search.ga import GASettings, SearchResult
 from planner.search.plan import Plan
@@ -445,36 +446,6 @@ class PlanResult:
         from planner.output.trajectory import export_trajectory
 
         export_trajectory(self, path)
-
-
-OVERSHOOT_DEFINITION = (
-    "overshoot per component: its largest excursion past the goal, max_t (z_i - zf_i) "
-    "sign(zf_i - z0_i), over its travel |zf_i - z0_i| (commanded goal, the reading of "
-    "the paper's single figure is the largest of these); along the path: the largest "
-    "progress past the end of the straight position path over its length; ISO 9283 "
-    "7.5: the largest distance from the attained pose after first entering the band "
-    "(0 if it never leaves it again)"
-)
-
-
-def iso_line(st) -> str:
-    """The summary line of the ISO 9283 figures (:class:`~planner.evaluation.settling.Settling`)."""
-
-    def part(name, s, scale, unit):
-        if s is None:
-            return ""
-        if s.first_entry is None:
-            return f"; {name}: not settled in the band"
-        return (f"; {name} stabilisation {s.time:.3f} s ({s.first_entry:.3f} to "
-                f"{s.settled:.3f} s), overshoot {scale * s.overshoot:.3g} {unit}")
-
-    b = st.band
-    scaled = ("did not arrive within the horizon" if st.scaled_arrival is None
-              else f"{st.scaled_arrival:.3f} s")
-    return (f"ISO 9283 band {b.rule}, around the attained pose\n"
-            f"ISO 9283 figures:{part('position', st.position, 1e3, 'mm')[1:]}"
-            f"{part('orientation', st.orientation, 1e3, 'mrad')}"
-            f"; arrival with this band and end-effector rest: {scaled}")
 
 
 def edge_warnings(search: GASettings, t_f: float) -> list[str]:
