@@ -32,7 +32,7 @@ def test_plan_end_to_end(order, tmp_path, capsys):
     assert "T_f = " in text and "active constraint" in text
     assert ("t^5" in text) == (order == 5)
     data = json.loads(out.read_text())
-    assert data["schema"] == "cl-planner/plan-result" and data["version"] == 2
+    assert data["schema"] == "cl-planner/plan-result" and data["version"] == 3
     res = data["result"]
     assert res["feasible"] is True
     assert 1.0 <= res["t_f"] <= 3.0

@@ -76,7 +76,7 @@ def test_the_arrival_does_not_depend_on_the_horizon(horizons):
     assert ref.t_f <= a1.t_f + 1e-3
     assert a1.arrival_time <= ref.arrival_time + 1e-9
     d = a1.to_dict()
-    assert d["version"] == 2 and d["result"]["objective"] == "arrival"
+    assert d["version"] == 3 and d["result"]["objective"] == "arrival"
     assert d["inputs"]["search"]["objective"] == "arrival"
     assert d["result"]["arrival_time"] == a1.arrival_time
 

@@ -23,7 +23,7 @@ from planner.search.plan import Plan
 from planner.sim.types import Rollout
 
 SCHEMA = "cl-planner/plan-result"
-SCHEMA_VERSION = 2  # 2: t_f is the T_f of the best objective (arrival by default)
+SCHEMA_VERSION = 3  # 3: order null for topp, settle_s the grown horizon; 2: t_f of the best objective
 
 
 @dataclass
@@ -337,7 +337,7 @@ class PlanResult:
                 "locked_joints": dict(robot.locked),
                 "components": list(task.components),
                 "units": list(task.units),
-                "order": p.order,
+                "order": p.order if p.timing == "poly" else None,
                 "timing": self.timing(),
                 "q0": self.plan.q0_dofs.tolist(),
                 "goal": {
