@@ -32,7 +32,8 @@ def test_a_series_that_never_leaves_the_band_again_has_no_overshoot():
 
 def test_a_series_outside_the_band_at_the_end_has_not_settled():
     dist = np.array([1.0, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.2])
-    assert stabilisation(T, dist, 0.1) == (None, None, stabilisation(T, dist, 0.1)[2])
+    first, settled, over = stabilisation(T, dist, 0.1)
+    assert first is None and settled is None and np.isnan(over)
     assert arrival_index(dist, None, np.zeros_like(dist), (0.1, 1.0, 1.0)) is None
 
 
