@@ -23,7 +23,7 @@ from planner.search.plan import Plan
 from planner.sim.types import Rollout
 
 SCHEMA = "cl-planner/plan-result"
-SCHEMA_VERSION = 3  # 3: order null for topp, settle_s the grown horizon; 2: t_f of the best objective
+SCHEMA_VERSION = 3  # 3: order null for topp, settle_s the grown horizon (docs/result-json.md)
 
 
 @dataclass
