@@ -15,14 +15,15 @@ import pinocchio as pin
 from planner import __version__
 from planner.core.exceptions import option, render
 from planner.evaluation.constraints import DIVERGED, Feasibility, Margin
-from planner.evaluation.tracking import Tracking, track
+from planner.evaluation.settling import iso_line
+from planner.evaluation.tracking import OVERSHOOT_DEFINITION, Tracking, track
 from planner.reference.polynomial import ORDER_NAMES
 from planner.search.ga import GASettings, SearchResult
 from planner.search.plan import Plan
 from planner.sim.types import Rollout
 
 SCHEMA = "cl-planner/plan-result"
-SCHEMA_VERSION = 2  # 2: t_f is the T_f of the best objective (arrival by default)
+SCHEMA_VERSION = 3  # 3: order null for topp, settle_s the grown horizon (docs/result-json.md)
 
 
 @dataclass
@@ -86,6 +87,19 @@ class PlanResult:
     margin_error: float = field(default=float("nan"), repr=False)
     cross_check: Any = field(default=None, repr=False)  # a planner.output.crosscheck.CrossCheck
     simulations: int = 0
+    horizon: Any = field(default=None, repr=False)  # a planner.evaluation.horizon.Horizon
+    _settling: Any = field(default=None, repr=False)
+
+    @property
+    def settling(self):
+        """ISO 9283 stabilisation time and overshoot of the recorded motion, with the
+        task-scaled band (:mod:`planner.evaluation.settling`); None after a divergence.
+        Computed on first use (forward kinematics at every tick, about 50 ms)."""
+        if self._settling is None and not self.rollout.diverged and self.rollout.n_samples:
+            from planner.evaluation.settling import settling
+
+            self._settling = settling(self.plan.problem, self.rollout)
+        return self._settling
 
     @property
     def warnings(self) -> list[str]:
@@ -259,7 +273,19 @@ class PlanResult:
         over = ", ".join(
             f"{c} {100 * v:.2f} %" for c, v in tr.overshoot.items() if math.isfinite(v)
         )
-        lines.append(f"arrival: {arrival}; overshoot: {over or 'n/a'}")
+        if math.isfinite(tr.path_overshoot):
+            over += f"; along the path {100 * tr.path_overshoot:.2f} %"
+        lines.append(f"arrival: {arrival}; overshoot*: {over or 'n/a'}")
+        st = self.settling
+        if st is not None:
+            lines.append(iso_line(st))
+        hz = self.horizon
+        if hz is not None and hz.grown:
+            lines.append(render(
+                f"horizon: grown from {option('settle')} = {hz.given:g} s to "
+                f"{hz.settle:g} s after T_f (at {hz.settle / 2:g} s, T_f = "
+                f"{hz.censored:.4f} s kept every limit but could not arrive within it: the "
+                "horizon bound the answer)", cli))
         g = p.gains
         source = "automatic" if self.plan.tuning is not None else "given"
         lines.append(
@@ -286,6 +312,7 @@ class PlanResult:
         )
         if self.cross_check is not None:
             lines.append(self.cross_check.summary())
+        lines.append(f"* {OVERSHOOT_DEFINITION}")
         return "\n".join(lines)
 
     # ------------------------------------------------------------------ JSON
@@ -310,7 +337,7 @@ class PlanResult:
                 "locked_joints": dict(robot.locked),
                 "components": list(task.components),
                 "units": list(task.units),
-                "order": p.order,
+                "order": p.order if p.timing == "poly" else None,
                 "timing": self.timing(),
                 "q0": self.plan.q0_dofs.tolist(),
                 "goal": {
@@ -361,6 +388,9 @@ class PlanResult:
                 "polish_steps": self.search.polish_steps,
                 "margin_error": _num(self.margin_error),
                 **self.tracking.to_dict(),
+                "overshoot_definition": OVERSHOOT_DEFINITION,
+                "iso9283": None if self.settling is None else self.settling.to_dict(),
+                "horizon": None if self.horizon is None else self.horizon.to_dict(),
                 "warnings": list(self.warnings),
                 "active": self.active.to_dict(),
                 "margins": [m.to_dict() for m in self.feasibility.margins],
