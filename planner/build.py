@@ -69,6 +69,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
             chain=spec.get("robot.chain"),
             srdf=spec.get("robot.srdf"),
             group=spec.get("robot.group"),
+            inertia_from_geometry=spec.get("robot.inertia_from_geometry"),
         )
     if spec.get("task.q0") is not None and spec.get("task.start_pose") is not None:
         raise ConfigError(

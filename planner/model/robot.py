@@ -24,10 +24,11 @@ from planner.core.exceptions import (
     FloatingBaseError,
     MissingLimit,
     NotWithinLimits,
+    PlannerError,
     UnknownName,
-    URDFError,
     option,
 )
+from planner.model.dynamics import SingularDynamics, check_inertia, estimate_inertia
 from planner.model.frames import (
     ancestors,
     chain_joints,
@@ -113,6 +114,8 @@ class RobotModel:
     base_frame: str = "world"
     base_placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
     auto_locked: dict[str, float] = field(default_factory=dict)
+    estimated_inertia: tuple[str, ...] = ()  # links whose mass came from their geometry
+    inertia_density: float | None = None  # [kg/m^3] of that estimate
     data: pin.Data = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -136,6 +139,7 @@ class RobotModel:
         chain: str | None = None,
         srdf: str | os.PathLike | None = None,
         group: str | None = None,
+        inertia_from_geometry: float | None = None,
     ) -> RobotModel:
         """Load a URDF file.
 
@@ -155,6 +159,8 @@ class RobotModel:
                 others are locked at 0 or mid-range); the tip is the default frame.
             srdf, group: plan the joints of this SRDF group only (its chain's tip link is
                 the default frame).
+            inertia_from_geometry: density [kg/m^3]: links without mass get the solid
+                inertia of their geometry (:func:`planner.model.dynamics.estimate_inertia`).
 
         Raises:
             URDFError, FloatingBaseError, MissingLimit, UnknownName, ConfigError.
@@ -162,15 +168,33 @@ class RobotModel:
         path = str(path)
         text = read_urdf_text(path)
         overrides = _check_overrides(limit_overrides or {})
-        xml, robot_name, joint_types, mimics = prepare_xml(
+        xml, robot_name, joint_types, mimics, pending = prepare_xml(
             path, text, overrides, allow_floating
         )
+        try:
+            return cls._load(path, xml, robot_name, joint_types, mimics, pending, overrides,
+                             package_dirs, chain, srdf, group, frame, base_frame, locked,
+                             inertia_from_geometry)
+        except PlannerError as exc:
+            # missing limits come first, unless the dynamics are singular too (one message)
+            if pending is None or isinstance(exc, SingularDynamics | MissingLimit):
+                raise
+            raise pending from None
+
+    @classmethod
+    def _load(cls, path, xml, robot_name, joint_types, mimics, pending, overrides,
+              package_dirs, chain, srdf, group, frame, base_frame, locked,
+              inertia_from_geometry) -> RobotModel:
+        """:meth:`from_urdf` after the XML checks."""
         overrides = expand_all_joints(
             overrides, [n for n, k in joint_types.items() if k in MOVABLE_JOINTS]
         )
         full_model = build_pinocchio_model(path, xml)
         pkg = list(package_dirs or [])
         pkg.append(str(Path(path).resolve().parent))
+        estimated = ()
+        if inertia_from_geometry is not None:
+            estimated = tuple(estimate_inertia(full_model, xml, pkg, inertia_from_geometry))
         keep, frame = _selection(chain, srdf, group, frame, full_model)
         return cls._from_model(
             robot_name,
@@ -185,6 +209,9 @@ class RobotModel:
             overrides=overrides,
             mimics=mimics,
             keep=keep,
+            estimated=estimated,
+            density=inertia_from_geometry,
+            pending=pending,
         )
 
     @classmethod
@@ -252,6 +279,9 @@ class RobotModel:
         overrides: Mapping[str, Mapping[str, float]],
         mimics: Mapping[str, str] | None = None,
         keep: Callable[[pin.Model], Iterable[str]] | None = None,
+        estimated: tuple[str, ...] = (),
+        density: float | None = None,
+        pending: MissingLimit | None = None,
     ) -> RobotModel:
         for unknown in set(overrides) - set(joint_types):
             raise UnknownName("joint in a limit override", unknown, list(joint_types))
@@ -274,8 +304,11 @@ class RobotModel:
                     f"ignores, and it moves frame '{frame_name}'; lock it with "
                     f"{option('lock', f'{joint}=VALUE')} or remove the <mimic> tag"
                 )
-        limits = _collect_limits(model, joint_types, overrides)
-        _check_inertia(model, path or name)
+        try:
+            limits, missing = _collect_limits(model, joint_types, overrides), pending
+        except MissingLimit as exc:
+            limits, missing = None, pending or exc
+        check_inertia(model, path or name, missing)
         base_name, base_placement = resolve_base(model, base_frame)
         robot = cls(
             name=name,
@@ -293,6 +326,8 @@ class RobotModel:
             base_frame=base_name,
             base_placement=base_placement,
             auto_locked=idle,
+            estimated_inertia=estimated,
+            inertia_density=density if estimated else None,
         )
         return robot
 
@@ -497,48 +532,6 @@ def _selection(
 MIN_VELOCITY_LIMIT = 1e-6
 """[rad/s or m/s] a smaller velocity limit allows no motion at all (``1e-300`` was
 blamed on the gains)."""
-
-
-def _check_inertia(model: pin.Model, source: str) -> None:
-    """Refuse a model whose joint-space inertia M(q) is singular at the neutral
-    configuration (a joint that moves no mass, such as a zero-mass last link): ABA would
-    divide by zero and every run would diverge."""
-    g = np.asarray(model.gravity.linear, dtype=float)
-    if not (np.all(np.isfinite(g)) and np.linalg.norm(g) <= 1e3):
-        raise ConfigError(
-            f"the model's gravity {g.tolist()} [m/s^2] is not a finite, plausible vector; "
-            "set model.gravity (Earth's: [0, 0, -9.81])"
-        )
-    data = model.createData()
-    with np.errstate(all="ignore"):
-        M = pin.crba(model, data, pin.neutral(model))
-    M = np.triu(M) + np.triu(M, 1).T
-    if not np.all(np.isfinite(M)):
-        raise URDFError(
-            source,
-            "the joint-space inertia matrix is not finite at the neutral configuration: a "
-            "mass, inertia or offset is NaN, infinite or too large; fix the links' "
-            "<inertial> and the joints' <origin>",
-        )
-    diag = np.diag(M)
-    scale = max(1.0, float(np.max(np.abs(diag)))) if diag.size else 1.0
-    dof = [j for j in range(1, model.njoints) if model.joints[j].nv == 1]
-    for k, j in enumerate(dof):
-        if not diag[k] > 1e-12 * scale:
-            child = [f.name for f in model.frames if f.parentJoint == j and f.type == pin.BODY]
-            link = f" (link '{child[0]}' and the links after it)" if child else ""
-            raise URDFError(
-                source,
-                f"joint '{model.names[j]}' moves no mass{link}: zero mass or inertia about "
-                "its axis makes the dynamics singular; give those links an <inertial> with "
-                "positive mass and inertia, or lock the joint",
-            )
-    if diag.size and not np.linalg.eigvalsh(M)[0] > 1e-12 * scale:
-        raise URDFError(
-            source,
-            "the joint-space inertia matrix is singular at the neutral configuration; give "
-            "every moving link positive mass and inertia",
-        )
 
 
 def _collect_limits(

@@ -71,7 +71,7 @@ def expand_all_joints(
 
 def prepare_xml(
     path: str, text: str, overrides: Mapping[str, Mapping[str, float]], allow_floating: bool
-) -> tuple[str, str, dict[str, str], dict[str, str]]:
+) -> tuple[str, str, dict[str, str], dict[str, str], MissingLimit | None]:
     """Check the URDF's structure and patch missing ``<limit>`` tags from overrides.
 
     Returns the XML text, the robot name, the type of every joint and the joint each
@@ -137,13 +137,13 @@ def prepare_xml(
             mimics[name] = str(mimic.get("joint"))
         given = {**overrides.get(ALL_JOINTS, {}), **overrides.get(name, {})}
         problems += _complete_limit_tag(joint, name, kind, given)
-    MissingLimit.raise_all(problems)
+    pending = _pending_limits(root, problems)
     roots = links - set(parent_joint)
     if len(roots) != 1:
         raise URDFError(path, f"expected one root link, found {sorted(map(str, roots))}")
     _check_connected(path, root, next(iter(roots)), links)
     xml = ET.tostring(root, encoding="unicode")
-    return xml, root.get("name") or Path(path).stem, joint_types, mimics
+    return xml, root.get("name") or Path(path).stem, joint_types, mimics, pending
 
 
 def _check_connected(path: str, root: ET.Element, base: str, links: set) -> None:
@@ -169,6 +169,32 @@ def _check_connected(path: str, root: ET.Element, base: str, links: set) -> None
             f"link '{base}': {'their' if len(loose) > 1 else 'its'} joints form a "
             "kinematic cycle; make each link the child of one joint on a path from the root",
         )
+
+
+PLACEHOLDER_LIMIT = "1.0"  # lets Pinocchio build a model whose limits are still reported
+
+
+def _pending_limits(
+    root: ET.Element, problems: list[tuple[str, list[str], float | None]]
+) -> MissingLimit | None:
+    """The :class:`MissingLimit` of every limit still missing or unusable, with placeholder
+    values written into the XML so the model can be built and its dynamics checked too:
+    the caller reports both in one message before anything uses a limit."""
+    if not problems:
+        return None
+    by_name = {j.get("name"): j for j in root.iter("joint")}
+    for name, quantities, _ in problems:
+        limit = by_name[name].find("limit")
+        if limit is None:
+            limit = ET.SubElement(by_name[name], "limit")
+        for q in quantities:
+            limit.set(q, {"lower": "-1.0", "upper": PLACEHOLDER_LIMIT}.get(q, PLACEHOLDER_LIMIT))
+        for q in ("lower", "upper", "velocity", "effort"):  # what urdfdom requires
+            if q not in limit.attrib and (q in ("velocity", "effort")
+                                          or by_name[name].get("type") != "continuous"):
+                limit.set(q, "-1.0" if q == "lower" else PLACEHOLDER_LIMIT)
+    (joint, quantities, value), *more = problems
+    return MissingLimit(joint, list(quantities), value, more)
 
 
 def _complete_limit_tag(

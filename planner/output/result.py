@@ -151,6 +151,7 @@ class PlanResult:
             else Tracking(None, {}, float("nan")),
             raw_warnings=edge_warnings(plan.search, float(search.best_duration))
             + arrival_warnings(plan, feasibility)
+            + estimate_warnings(plan)
             + slack_warnings(plan, feasibility)
             + goal_warnings(plan, rollout),
             margin_error=float(margin_error),
@@ -308,6 +309,10 @@ class PlanResult:
                 "frame": robot.frame_name,
                 "base_frame": robot.base_frame,
                 "locked_joints": dict(robot.locked),
+                "estimated_inertia": {
+                    "links": list(robot.estimated_inertia),
+                    "density": robot.inertia_density,
+                },
                 "components": list(task.components),
                 "units": list(task.units),
                 "order": p.order,
@@ -461,6 +466,20 @@ def arrival_warnings(plan: Plan, feasibility: Feasibility) -> list[str]:
 
 
 SLACK = 0.01  # [-] an active joint limit with more of it free does not bind
+
+
+def estimate_warnings(plan: Plan) -> list[str]:
+    """A warning when link masses and inertias were estimated from the geometry."""
+    robot = plan.problem.robot
+    if not robot.estimated_inertia:
+        return []
+    links = ", ".join(robot.estimated_inertia)
+    return [
+        f"the mass and inertia of {len(robot.estimated_inertia)} links ({links}) are "
+        f"estimated from their geometry as solids of {robot.inertia_density:g} kg/m^3 "
+        f"({option('inertia_from_geometry')}): every torque and T_f rests on that guess; "
+        "give the links real <inertial> values before running the plan on a robot"
+    ]
 
 
 def slack_warnings(plan: Plan, feasibility: Feasibility) -> list[str]:

@@ -97,6 +97,10 @@ OPTIONS: tuple[Option, ...] = (
     Option("package_dir", "robot.package_dirs", ROBOT,
            "folder searched for package:// meshes of the URDF (repeatable; only the HTML "
            "export reads meshes)", "dirs", "DIR"),
+    Option("inertia_from_geometry", "robot.inertia_from_geometry", ROBOT,
+           "links without mass get the solid inertia of their collision (else visual) "
+           "geometry at this density [kg/m^3] (aluminium 2700): an estimate, warned",
+           "float", "DENSITY", valid="> 0"),
     Option("order", "task.order", TASK, "polynomial order: 3 (cubic) or 5 (quintic)", "int",
            "N", default=5, valid="3 or 5"),
     Option("timing", "task.timing", TASK,
