@@ -37,7 +37,7 @@ import pinocchio as pin
 from planner.control.controller import null_projector
 from planner.core.exceptions import ConfigError, option
 from planner.model.robot import RobotModel
-from planner.model.task_space import TaskSpace
+from planner.model.task_space import TaskSpace, singular_components
 from planner.spec.options import ZETA
 
 
@@ -463,6 +463,7 @@ def auto_gains(
         raise ConfigError(
             f"{robot.name}: the task Jacobian ({', '.join(task.components)}) is singular on "
             "the joint line from the start to the goal; the task-space inertia is undefined"
+            f"{singular_components(line.s, line.J, task.components)}"
         )
     lo, hi = diagonals.min(axis=0), diagonals.max(axis=0)
     inertia = np.sqrt(lo * hi)

@@ -218,3 +218,34 @@ def line_ends(task: TaskSpace, start: pin.SE3, goal: pin.SE3) -> tuple[np.ndarra
             "direction is ambiguous, pick a goal within 180 degrees"
         )
     return z0, zf
+
+
+RANK_TOLERANCE = 1e-6  # [-] a singular value below this fraction of the largest is zero
+
+
+def _full_rank(J: np.ndarray) -> bool:
+    sigma = np.linalg.svd(J, compute_uv=False)
+    return bool(sigma.size and sigma[-1] > RANK_TOLERANCE * max(1.0, sigma[0]))
+
+
+def singular_components(s: np.ndarray, J_line: np.ndarray, components: Sequence[str]) -> str:
+    """The phrase naming the components that depend on the others where the task
+    Jacobian J (rows: ``components``) loses rank along the line, and the largest set
+    that keeps full rank everywhere (dropping, one at a time, the component weighing most
+    in the lost direction at the worst point)."""
+    keep = list(range(len(components)))
+    worst = int(np.argmin([np.linalg.svd(J, compute_uv=False)[-1] for J in J_line]))
+    U = np.linalg.svd(J_line[worst])[0]
+    lost = np.abs(U[:, -1])
+    dependent = [components[i] for i in np.argsort(-lost) if lost[i] > 0.1]
+    while len(keep) > 1 and not all(_full_rank(J[keep]) for J in J_line):
+        rows = [J[keep] for J in J_line]
+        k = int(np.argmin([np.linalg.svd(J, compute_uv=False)[-1] for J in rows]))
+        weight = np.abs(np.linalg.svd(rows[k])[0][:, -1])
+        keep.pop(int(np.argmax(weight)))
+    phrase = (f" (at s = {s[worst]:.2f} of the line, the lost direction combines "
+              f"{', '.join(dependent)})")
+    if len(keep) < len(components):
+        chosen = ",".join(components[i] for i in keep)
+        phrase += f"; control {chosen} instead ({option('components', chosen)})"
+    return phrase
