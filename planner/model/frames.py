@@ -106,24 +106,31 @@ _CLASH = "@link"
 
 
 def _reduce(model: pin.Model, ids: list[int], q_ref: np.ndarray) -> pin.Model:
-    """``pinocchio.buildReducedModel``, also when a link and a joint share a name (its
-    frame lookup by name then fails): such links are renamed for the call only."""
+    return reduce_model(model, ids, q_ref)
+
+
+def reduce_model(model: pin.Model, ids: list[int], q_ref: np.ndarray,
+                 geometry: pin.GeometryModel | None = None):
+    """``pinocchio.buildReducedModel`` (of the model, or of the model and a geometry model
+    when ``geometry`` is given: then the pair), also when a link and a joint share a name
+    (its frame lookup by name then fails): such links are renamed for the call only."""
     joints = set(model.names)
     clash = [i for i, f in enumerate(model.frames) if f.type != pin.FrameType.JOINT
              and f.name in joints]
-    if not clash:
-        return pin.buildReducedModel(model, ids, q_ref)
-    work = model.copy()
+    work = model.copy() if clash else model
     for i in clash:
         frame = work.frames[i]
         frame.name += _CLASH
         work.frames[i] = frame
-    reduced = pin.buildReducedModel(work, ids, q_ref)
+    if geometry is None:
+        reduced = pin.buildReducedModel(work, ids, q_ref)
+    else:
+        reduced, geometry = pin.buildReducedModel(work, geometry, ids, q_ref)
     for i, frame in enumerate(reduced.frames):
-        if frame.name.endswith(_CLASH):
+        if clash and frame.name.endswith(_CLASH):
             frame.name = frame.name[: -len(_CLASH)]
             reduced.frames[i] = frame
-    return reduced
+    return reduced if geometry is None else (reduced, geometry)
 
 
 def tip_frame(model: pin.Model) -> int:

@@ -18,6 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.exceptions import ConfigError, option
+from planner.model.frames import reduce_model
 from planner.model.urdf import capture_fd2
 
 if TYPE_CHECKING:
@@ -174,8 +175,8 @@ def _load_geometry(
                 missing.append(name)
                 xml = drop_mesh(xml, kind, name)
     if robot.locked_joint_ids:
-        _, geom = pin.buildReducedModel(
-            robot.full_model, geom, robot.locked_joint_ids, robot.q_lock_reference
+        _, geom = reduce_model(
+            robot.full_model, robot.locked_joint_ids, robot.q_lock_reference, geom
         )
     dropped = sum(m.get("filename") in missing for m in meshes)
     return geom, missing, (dropped, len(meshes))
