@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from planner.control.controller import CONTROLLERS, Gains
+from planner.control.base import Gains
 from planner.core import budget
 from planner.core.exceptions import (
     ConfigError,
@@ -34,6 +34,7 @@ from planner.sim.types import SimulationSettings
 from planner.spec.config import as_floats, as_number, locked_values, merge, task_file
 from planner.spec.defaults import DEFAULTS
 from planner.spec.options import NULL_DAMPING, ZETA
+from planner.spec.laws import CONTROLLERS
 
 
 def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:

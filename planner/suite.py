@@ -292,8 +292,8 @@ def suite_jobs(
             raise ConfigError(f"{option('orders')}: unsupported order '{order}'; choose 3 or 5")
     elites = max(1, round(population / 4)) if elites is None else elites
     GASettings(population=population, generations=generations, elites=elites, seed=seed)
-    from planner.control.controller import CONTROLLERS
     from planner.reference.timing import check_timing
+    from planner.spec.laws import CONTROLLERS
 
     check_timing(timing)
     if controller not in CONTROLLERS:

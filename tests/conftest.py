@@ -75,7 +75,7 @@ def planar3() -> RobotModel:
 
 def ur5_problem(settle: float = 1.0, backend: str = "auto"):
     """A UR5 task with stiff 6-D gains, used to compare simulation paths."""
-    from planner.control.controller import Gains
+    from planner.control.base import Gains
     from planner.evaluation.problem import PlanningProblem
     from planner.model.registry import resolve_robot
     from planner.model.task_space import TaskSpace
@@ -96,7 +96,7 @@ def rotated_base_problem(urdf_factory, third_axis: str, substeps: int, backend: 
     (nq != nv), gravity torques and null-space damping (x, y, z only: redundant)."""
     import pinocchio as pin
 
-    from planner.control.controller import Gains
+    from planner.control.base import Gains
     from planner.evaluation.problem import PlanningProblem
     from planner.model.task_space import TaskSpace
     from planner.sim.types import SimulationSettings

@@ -11,7 +11,7 @@ import pytest
 
 from planner import build as config
 from planner.cli.plan import get_argument_parser, main
-from planner.control.controller import Gains
+from planner.control.base import Gains
 from planner.evaluation.problem import PlanningProblem
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace

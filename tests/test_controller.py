@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.control.controller import Gains
+from planner.control.base import Gains
 from planner.evaluation.problem import PlanningProblem
 from planner.model.registry import resolve_robot
 from planner.model.robot import RobotModel
@@ -82,7 +82,7 @@ def test_diverging_redundant_arm_is_flagged_not_raised(backend):
 
 
 def test_right_inverse_is_the_pseudo_inverse_also_near_singularities():
-    from planner.control.controller import null_component, right_inverse
+    from planner.control.common import null_component, right_inverse
 
     rng = np.random.default_rng(3)
     J = rng.normal(size=(40, 6, 7))

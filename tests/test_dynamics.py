@@ -4,7 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from planner.control.controller import Gains, JtPDController
+from planner.control.base import Gains
+from planner.control.jtpd import JtPDController
 from planner.evaluation.problem import PlanningProblem
 from planner.model.task_space import TaskSpace
 from planner.sim.backends import plant_step

@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from planner import build as config
-from planner.control.controller import gravity_vanishes, rotation_error_batch
+from planner.control.common import gravity_vanishes, rotation_error_batch
 from planner.evaluation.constraints import ConstraintLayout
 from planner.evaluation.problem import PlanningProblem
 from planner.model.robot import RobotModel

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from planner import build as config
-from planner.control.controller import Gains
+from planner.control.base import Gains
 from planner.core.exceptions import ConfigError
 from planner.evaluation.problem import PlanningProblem
 from planner.run import solve

@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from planner import build as config
-from planner.control.controller import Gains
+from planner.control.base import Gains
 from planner.control.osc_gains import osc_gains
 from planner.core.exceptions import ConfigError, render
 from planner.evaluation.problem import PlanningProblem

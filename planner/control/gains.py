@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from planner.control.controller import null_projector
+from planner.control.common import null_projector
 from planner.core.exceptions import ConfigError, option
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace

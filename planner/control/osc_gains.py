@@ -17,7 +17,7 @@ from planner.model.task_space import TaskSpace
 
 @dataclass(frozen=True)
 class OscTuning:
-    """Gains of the osc law (:class:`planner.control.controller.OscController`).
+    """Gains of the osc law (:class:`planner.control.osc.OscController`).
 
     With an exact model the task error obeys e_ddot + Kd e_dot + Kp e = 0 per component,
     so the gains are a natural frequency and a damping ratio, whatever the arm::

@@ -29,7 +29,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from planner.control.controller import Gains, make_controller
+from planner.control.base import Gains
+from planner.control.registry import make_controller
 from planner.core.exceptions import ConfigError
 from planner.evaluation.constraints import (
     ARRIVAL,
@@ -138,7 +139,7 @@ class PlanningProblem:
             )
         self.start = self.robot.frame_pose(self.q0)
         self.controller = make_controller(self.controller_law, self.robot, self.task,
-                                          self.gains)
+                                          self.gains, self)
         self._profile = None
         self.backend = resolve_backend(self.backend, self.controller)
         self._has_orientation = bool(np.any(~self.task.position_mask))

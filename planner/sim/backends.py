@@ -4,8 +4,8 @@ A backend runs a batch of closed-loop rollouts of one controller (a single run i
 batch of one) and returns one :class:`~planner.sim.simulator.Rollout` per reference:
 
 - :class:`PythonBackend`: the runs in lockstep, with Pinocchio's Python bindings
-  (``abaInParallel`` for the dynamics, the controller's ``batch_torque`` for the law;
-  a law with feed-forward also gets the reference rates per tick);
+  (``abaInParallel`` for the dynamics, the controller's ``batch_torque`` for the law,
+  with the rows of its per-tick inputs, :meth:`Controller.feed`, when it has any);
 - :class:`CompiledBackend`: the same steps in C++ (:mod:`planner.sim.kernel`), one run at
   a time per thread, agreeing with the Python backend to rounding (about 1e-14
   relative) and ending every run at the same tick.
@@ -26,7 +26,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pinocchio as pin
 
-from planner.control.controller import JtPDController
+from planner.control.base import Controller
 from planner.core.exceptions import ConfigError
 from planner.reference.pose import PoseReference, held
 from planner.sim import kernel as _kernel
@@ -52,14 +52,14 @@ class Backend(abc.ABC):
 
     name: str
 
-    def unusable(self, controller: JtPDController) -> str | None:
+    def unusable(self, controller: Controller) -> str | None:
         """Why this backend cannot simulate ``controller`` (None when it can)."""
         return None
 
     @abc.abstractmethod
     def run(
         self,
-        controller: JtPDController,
+        controller: Controller,
         references: Sequence[PoseReference],
         q0: np.ndarray,
         settings: SimulationSettings,
@@ -70,7 +70,7 @@ class Backend(abc.ABC):
         """Run the closed loop from rest at ``q0`` over [0, T_f + settle] per reference.
 
         Args:
-            controller: the J^T-PD controller (it holds the robot).
+            controller: the controller (it holds the robot; any law of :mod:`planner.control`).
             references: the target pose trajectories (at least one).
             q0: common start configuration (Pinocchio, size nq).
             settings: rate, substeps, integrator and settle time.
@@ -138,7 +138,7 @@ class _Watch:
 class PythonBackend(Backend):
     """The runs in lockstep with Pinocchio's Python bindings.
 
-    Every tick evaluates the controller (:meth:`JtPDController.batch_torque`) and the
+    Every tick evaluates the controller (:meth:`Controller.batch_torque`) and the
     forward dynamics (``pinocchio.abaInParallel``) for all runs still going at once,
     with operations that act row by row, so a run's numbers are the same, bit for bit,
     alone or in any batch. Divergence and early stop are checked every
@@ -162,16 +162,15 @@ class PythonBackend(Backend):
         P_d = np.empty((n_max, B, 3))
         R_d = np.empty((n_max, B, 3, 3))
         zds = []
-        rates = controller.needs_rates
-        m = controller.task.dim
-        VD = np.zeros((n_max, B, m)) if rates else None
-        AD = np.zeros((n_max, B, m)) if rates else None
+        feeds: dict[str, np.ndarray] = {}  # the law's per-tick inputs, (n_max, B, ...)
         for b, r in enumerate(references):
             p, R, z_d = r.sample(dt, int(ns[b]))
             P_d[: ns[b], b], P_d[ns[b] :, b] = p, p[-1]
             R_d[: ns[b], b], R_d[ns[b] :, b] = R, R[-1]
-            if rates:
-                VD[: ns[b], b], AD[: ns[b], b] = r.rates(dt, int(ns[b]))
+            for name, x in controller.feed(r, dt, int(ns[b])).items():
+                if name not in feeds:
+                    feeds[name] = np.zeros((n_max, B, *x.shape[1:]))
+                feeds[name][: ns[b], b], feeds[name][ns[b] :, b] = x, x[-1]
             zds.append(z_d if record else None)
         HQ = np.empty((n_max, B, nq))
         HV = np.empty((n_max, B, nv))
@@ -206,18 +205,13 @@ class PythonBackend(Backend):
         with np.errstate(all="ignore"):
             for k in range(n_max):
                 if full:
-                    if rates:
-                        TAU = torque(Q, V, P_d[k], R_d[k], HE[k], VD[k], AD[k])
-                    else:
-                        TAU = torque(Q, V, P_d[k], R_d[k], HE[k])
+                    TAU = torque(Q, V, P_d[k], R_d[k], HE[k],
+                                 {name: x[k] for name, x in feeds.items()})
                     HQ[k], HV[k], HT[k] = Q, V, TAU
                 else:
                     E = np.empty((rows.size, HE.shape[2]))
-                    if rates:
-                        TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E, VD[k, rows],
-                                     AD[k, rows])
-                    else:
-                        TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E)
+                    TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E,
+                                 {name: x[k, rows] for name, x in feeds.items()})
                     HQ[k, rows], HV[k, rows], HT[k, rows], HE[k, rows] = Q, V, TAU, E
                 if k == check_at:
                     sl = slice(k0, k + 1)
@@ -313,7 +307,7 @@ class CompiledBackend(Backend):
     def __init__(self) -> None:
         self._kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
-    def unusable(self, controller: JtPDController) -> str | None:
+    def unusable(self, controller: Controller) -> str | None:
         if controller in self._kernels:
             return None
         reason = _kernel.unsupported(controller)
@@ -339,10 +333,10 @@ class CompiledBackend(Backend):
         def one(kernel, reference: PoseReference) -> Rollout:
             n = settings.n_ticks(reference.duration) + 1
             chart = reference.chart(settings.dt, n)
-            rates = reference.rates(settings.dt, n) if controller.needs_rates else None
+            feed = controller.feed(reference, settings.dt, n)
             end = motion_ticks(reference.duration, settings.rate)
             qs, vs, taus, e_pos, e_rot, z, diverged, stopped = kernel.run(
-                chart, n, q0, end, rates, measure=record)
+                chart, n, q0, end, feed, measure=record)
             goal = pin.SE3(task.rotation_from_chart(chart[-1, 3:]), chart[-1, :3])
             z_d = held(chart[:, task.indices], n) if record else None
             return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
@@ -375,7 +369,7 @@ def available_backends() -> list[str]:
     return ["python", "compiled"] if _kernel.available() else ["python"]
 
 
-def resolve_backend(choice: str | Backend, controller: JtPDController) -> Backend:
+def resolve_backend(choice: str | Backend, controller: Controller) -> Backend:
     """The backend that is to simulate ``controller``.
 
     Args:
@@ -402,7 +396,7 @@ def resolve_backend(choice: str | Backend, controller: JtPDController) -> Backen
     return backend
 
 
-def _check(backend: Backend, controller: JtPDController) -> None:
+def _check(backend: Backend, controller: Controller) -> None:
     """Raise ConfigError when ``backend`` cannot simulate ``controller``."""
     reason = backend.unusable(controller)
     if reason is not None:

@@ -1,13 +1,15 @@
 """The closed loop written the plain way: the reference the backends are checked against.
 
 :func:`plain_rollout` is the straightforward per-tick loop, with nothing of the fast
-paths: at every tick it calls Pinocchio for the frame Jacobian, the frame placement and
-the gravity torque, rotates into the base frame, forms eq. 2 on the task rows with
-``pinocchio.log3`` (and ``numpy.linalg.pinv`` for the null-space damping), and
-integrates with ``pinocchio.aba`` and ``pinocchio.integrate``, the Runge-Kutta method
-written from its Butcher tableau (:data:`TABLEAUS`). It shares no code with
-:class:`~planner.control.controller.JtPDController` or :mod:`planner.sim.backends`, so it is an
-independent oracle for their torque law and integrator. The tests compare every
+paths, for every law: at every tick the law's oracle step
+(:meth:`~planner.control.base.Controller.oracle_torque`: the law written plainly from
+docs/modelling.md with Pinocchio's one-state functions, ``pinocchio.log3`` and
+``numpy.linalg.pinv``/``inv``, sharing no code with its ``batch_torque``) gives the
+torque, and the plant is integrated with ``pinocchio.aba`` and ``pinocchio.integrate``,
+the Runge-Kutta method written from its Butcher tableau (:data:`TABLEAUS`). It shares no
+code with the laws' batch forms or :mod:`planner.sim.backends`, so it is an
+independent oracle for their torque laws and integrator (the law's per-tick inputs,
+:meth:`~planner.control.base.Controller.feed`, are the one shared piece). The tests compare every
 backend with it (``tests/test_fast_path.py``), and ``scripts/bench.py`` uses it as the
 baseline the speed-ups are measured against.
 """
@@ -49,24 +51,17 @@ def plain_rollout(problem: PlanningProblem, duration: float) -> Rollout:
     model, data = robot.model, robot.model.createData()
     n = s.n_ticks(duration) + 1
     h = s.h
-    p_d, R_d, _ = problem.reference(duration).sample(s.dt, n)
-    rows = problem.task.indices
-    g = problem.gains
-    Rt = robot.base_placement.rotation.T
+    reference = problem.reference(duration)
+    p_d, R_d, _ = reference.sample(s.dt, n)
+    law = problem.controller
+    feed = law.feed(reference, s.dt, n)
     v_blowup = DIVERGENCE_FACTOR * robot.limits.velocity
     q, v = problem.q0.copy(), np.zeros(robot.nv)
     Q, V, TAU = np.empty((n, model.nq)), np.empty((n, robot.nv)), np.empty((n, robot.nv))
     last, diverged = n, False
     for k in range(n):
-        J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        J = np.reshape(J, (6, robot.nv))
-        pin.framesForwardKinematics(model, data, q)
-        M = robot.base_placement.actInv(data.oMf[robot.frame_id])
-        J = np.vstack((Rt @ J[:3], Rt @ J[3:]))[rows]
-        e = np.concatenate([p_d[k] - M.translation, pin.log3(R_d[k] @ M.rotation.T)])[rows]
-        tau = J.T @ (g.kp * e - g.kd * (J @ v)) + pin.computeGeneralizedGravity(model, data, q)
-        if robot.nv > len(rows) and g.null_damping > 0:
-            tau = tau - g.null_damping * ((np.eye(robot.nv) - np.linalg.pinv(J) @ J) @ v)
+        tau = law.oracle_torque(model, data, q, v, p_d[k], R_d[k],
+                                {name: x[k] for name, x in feed.items()})
         Q[k], V[k], TAU[k] = q, v, tau
         if not (np.all(np.isfinite(tau)) and np.all(np.abs(v) < v_blowup)):
             last, diverged = k + 1, True

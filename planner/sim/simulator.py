@@ -56,7 +56,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planner.control.controller import JtPDController
+from planner.control.base import Controller
 from planner.reference.pose import PoseReference
 from planner.sim.types import (
     Rollout,
@@ -68,7 +68,7 @@ if TYPE_CHECKING:
 
 
 def simulate_batch(
-    controller: JtPDController,
+    controller: Controller,
     references: Sequence[PoseReference],
     q0: np.ndarray,
     settings: SimulationSettings,
@@ -82,7 +82,7 @@ def simulate_batch(
     share the batch. A run that diverges stops there and is flagged.
 
     Args:
-        controller: the J^T-PD controller (it holds the robot).
+        controller: the controller of any law (it holds the robot).
         references: the target pose trajectories.
         q0: common start configuration (Pinocchio, size nq).
         settings: rate, substeps, integrator and settle time.
@@ -108,7 +108,7 @@ def simulate_batch(
 
 
 def simulate(
-    controller: JtPDController,
+    controller: Controller,
     reference: PoseReference,
     q0: np.ndarray,
     settings: SimulationSettings,

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from planner.spec.laws import CONTROLLERS, LAWS
+
 
 @dataclass(frozen=True)
 class Option:
@@ -123,9 +125,9 @@ OPTIONS: tuple[Option, ...] = (
     Option("af", "task.af", TASK, "reference end acceleration per component [unit/s^2]",
            "floats", "X", valid="finite"),
     Option("controller", "controller.law", CONTROL,
-           "torque law: jtpd (the paper's J^T-PD with gravity compensation) or osc "
-           "(operational-space control with feed-forward; docs/modelling.md)", "choice", None,
-           ("jtpd", "osc"), default="jtpd"),
+           "torque law (docs/modelling.md): " + "; ".join(
+               f"{name}, {law.summary}" for name, law in LAWS.items()), "choice", None,
+           CONTROLLERS, default="jtpd"),
     Option("omega", "controller.omega", CONTROL,
            "osc natural frequency per component [rad/s]; one value for all (default: "
            "automatic, from the stability budget of the rate)", "floats", "W", valid="> 0, finite"),

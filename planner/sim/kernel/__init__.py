@@ -32,7 +32,6 @@ JOINT_KINDS = (
 )
 _UNALIGNED = {9, 10, 11}
 CONTRACT = 6  # version of the make/run contract this module speaks (rollout.cpp says its own)
-LAWS = ("jtpd", "osc")  # torque laws, in the order of the law switch in rollout.cpp
 DYNAMICS = ("aba", "crba")  # forward dynamics, in the order of the Dynamics enum
 CRBA_MAX_NV = 7  # forward_dynamics: the crba route up to this many DOF (measured to 7)
 
@@ -107,14 +106,18 @@ def unsupported(controller) -> str | None:
             f"the compiled kernel supports revolute and prismatic joints only "
             f"(robot '{controller.robot.name}' has {', '.join(kinds)})"
         )
-    laws = _module.laws() if hasattr(_module, "laws") else ("jtpd",)
-    if controller.law not in laws:
+    if controller.law not in laws():
         return (f"the compiled kernel was built without the {controller.law} law "
                 "(rebuild it: python setup.py build_ext --inplace)")
     rows = controller.task.indices
     if not np.array_equal(rows, np.sort(rows)):
         return "the compiled kernel needs the task components in x, y, z, rx, ry, rz order"
     return None
+
+
+def laws() -> tuple[str, ...]:
+    """The torque laws of the built kernel, in the order of its law switch."""
+    return tuple(_module.laws()) if hasattr(_module, "laws") else ("jtpd",)
 
 
 def _se3(M) -> np.ndarray:
@@ -154,7 +157,6 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
             axes[j] = model.joints[j + 1].extract().axis
     frame = model.frames[robot.frame_id]
     lim = robot.limits
-    g = controller.gains
     if stop is None:  # no rule: empty position limits, the limits never checked
         stop = EarlyStop(np.zeros(0, dtype=int), np.zeros(0), np.zeros(0), lim.velocity,
                          lim.effort)
@@ -182,16 +184,15 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
         "gravity": f64(model.gravity.vector),  # (6,) linear, angular
         "frame_parent": int(frame.parentJoint),
         "frame_placement": f64(_se3(frame.placement)),  # (12,)
-        # the controller (eq. 2)
+        # the controller: the task (every law measures its error) and the law's own entries
         "world_base": bool(controller.world_base),
         "base_placement": f64(_se3(robot.base_placement)),  # (12,)
         "task_rows": i64(controller.task.indices),  # (m,) rows of [p; log3], increasing
         "chart_R0": f64(controller.task.R0),  # (3, 3) orientation chart (task_space)
         "chart_rho0": f64(controller.task.rho0),  # (3,)
-        "law": int(LAWS.index(controller.law)),  # 0 jtpd (eq. 2), 1 osc
-        "kp": f64(g.kp),  # (m,)
-        "kd": f64(g.kd),  # (m,)
-        "null_damping": float(g.null_damping if controller._null else 0.0),
+        "law": int(laws().index(controller.law)),  # the index in the kernel's laws()
+        **{k: f64(x) if isinstance(x, np.ndarray) else x
+           for k, x in controller.kernel_parameters().items()},  # kp, kd, ... (the law's)
         "gravity_compensation": not controller.gravity_free,
         # the integrator and the stop rules
         "h": 1.0 / (rate * substeps),  # [s]
@@ -226,7 +227,7 @@ class Kernel:
         self.m = controller.task.dim
 
     def run(self, z_d: np.ndarray, n: int, q0: np.ndarray, motion_end: int,
-            rates: tuple[np.ndarray, np.ndarray] | None = None, measure: bool = False):
+            feed: dict[str, np.ndarray] | None = None, measure: bool = False):
         """One run over ``n`` ticks from rest at ``q0``.
 
         Args:
@@ -236,8 +237,8 @@ class Kernel:
             n: ticks to simulate.
             q0: start configuration (Pinocchio, nq).
             motion_end: first tick at or after the end of the reference motion.
-            rates: reference velocities and accelerations of the task rows per tick,
-                (n, m) each (needed by the osc law, else ignored).
+            feed: the law's per-tick inputs by name (:meth:`Controller.feed`), each
+                with n rows; handed over as buffers of those names.
             measure: also return the measured chart coordinates of the task rows.
 
         Returns:
@@ -248,10 +249,8 @@ class Kernel:
         """
         Q, V, T = np.empty((n, self.nq)), np.empty((n, self.nv)), np.empty((n, self.nv))
         EP, ER = np.empty(n), np.empty(n)
-        buffers = {}
-        if rates is not None:
-            buffers["zd_d"] = np.ascontiguousarray(rates[0], dtype=np.float64)
-            buffers["zdd_d"] = np.ascontiguousarray(rates[1], dtype=np.float64)
+        buffers = {name: np.ascontiguousarray(x, dtype=np.float64)
+                   for name, x in (feed or {}).items()}
         Z = np.empty((n, self.m)) if measure else None
         if measure:
             buffers["z"] = Z
