@@ -33,8 +33,8 @@ from planner.search.plan import Plan
 from planner.sim.types import SimulationSettings
 from planner.spec.config import as_floats, as_number, locked_values, merge, task_file
 from planner.spec.defaults import DEFAULTS
+from planner.spec.laws import CONTROLLERS, LAWS
 from planner.spec.options import NULL_DAMPING, ZETA
-from planner.spec.laws import CONTROLLERS
 
 
 def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
@@ -153,7 +153,10 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
     timing = spec["task.timing"]
     check_timing(timing)
     null_damping = _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)
-    if law == "osc":
+    if LAWS[law].space == "joint":
+        kp, kd, tuning = _joint_gains(spec, law, robot, q0_dofs, goal_dofs, rate, notes)
+        null_damping = 0.0
+    elif law == "osc":
         kp, kd, tuning = _osc_gains(spec, task, rate, notes)
         # the null-space velocity gain k_n [1/s] of the resolved acceleration (redundant)
         null_damping = float(np.min(kd)) if robot.nv > task.dim else 0.0
@@ -177,7 +180,10 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None) -> Plan:
         weak = tuning.weakness(robot.frame_name)
         if weak:
             notes.append(weak)
-    gains = Gains.create(kp, kd, task.dim, null_damping, task.components)
+    if LAWS[law].space == "joint":
+        gains = Gains.create(kp, kd, robot.nv, null_damping, robot.dof_names)
+    else:
+        gains = Gains.create(kp, kd, task.dim, null_damping, task.components)
     order = spec["task.order"]
     if order not in (3, 5):
         raise ConfigError(f"unsupported order {order!r}; choose 3 (cubic) or 5 (quintic)")
@@ -277,6 +283,38 @@ def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):
         f"{', '.join(f'{k:.3g}' for k in tuning.kd)} 1/s"
     )
     return tuning.kp, tuning.kd, tuning
+
+
+def _joint_gains(spec, law: str, robot, q0_dofs, goal_dofs, rate: float, notes: list):
+    """(Kp, Kd, tuning) of a joint-space law per joint, from omega (``controller.omega``)
+    and zeta, or the budget rule (:func:`planner.control.joint_gains.joint_gains`). The
+    task-space gains Kp/Kd (of the task files) are in other units and not used."""
+    from planner.control.joint_gains import joint_gains
+
+    zeta = ZETA if spec.get("controller.zeta") is None else as_number(spec, "controller.zeta")
+    omega = spec.get("controller.omega")
+    if omega is None and spec["controller.gains"] == "manual":
+        raise ConfigError(
+            f"{option('controller')} {law} with {option('gains')} manual needs {option('omega')}"
+        )
+    if omega is not None:
+        omega = as_floats(omega, "omega")
+    tuning = joint_gains(law, robot, q0_dofs, goal_dofs, rate, omega, zeta)
+    if spec.get("controller.kp") is not None:
+        notes.append(
+            f"the task-space gains Kp/Kd given (task file or options) are not used by "
+            f"{option('controller')} {law}; its joint gains follow from {option('omega')} and "
+            f"{option('zeta')}"
+        )
+    unit = "N m/rad, N m s/rad" if law == "jpd" else "1/s^2, 1/s"
+    notes.append(
+        f"{law} joint gains (omega {', '.join(f'{w:.3g}' for w in tuning.omega)} rad/s, zeta "
+        f"{tuning.zeta:g}, h*l_max {tuning.hl_max:.2f} at {rate:g} Hz): Kp "
+        f"{', '.join(f'{k:.3g}' for k in tuning.kp)}, Kd "
+        f"{', '.join(f'{k:.3g}' for k in tuning.kd)} ({unit})"
+    )
+    return tuning.kp, tuning.kd, tuning
+
 
 
 def _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate: float, notes: list) -> float:

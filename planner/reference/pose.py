@@ -133,6 +133,22 @@ class PoseReference:
             acc[:k] = self.motion.evaluate(t[:k], 2)[:, idx]
         return vel, acc
 
+    def path_parameter(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """The timing s(t) of the straight line z0 + (zf - z0) s(t) [-], or its first or
+        second derivative [1/s, 1/s^2], at times ``t`` [s] (clamped to [0, T]): the
+        timing law of a line, or the rest-to-rest cubic or quintic from 0 to 1 of a
+        polynomial reference (the same line when its boundary rates are zero; the
+        joint-space laws refuse others).
+
+        Raises:
+            ConfigError: a polynomial reference with non-zero boundary rates.
+        """
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        if self.line is not None:
+            return self.line.timing.evaluate(t, derivative)
+        unit = PolynomialTrajectory.from_boundary(self.poly.order, self.duration, [0.0], [1.0])
+        return unit.evaluate(t, derivative)[:, 0]
+
     def chart(self, dt: float, n: int) -> np.ndarray:
         """All six chart coordinates (k, 6) at t = 0, dt, ..., (k - 1) dt, up to the first
         tick at or after T (k <= n): from there on the reference holds that last row (the

@@ -9,6 +9,9 @@
 //   a        <- zdd_d + Kd (zd_d - J v) + Kp e                                    (osc)
 //   tau      <- J^T Lambda (a - Jdot v + J M^-1 c) [+ G(q)],  Lambda = (J M^-1 J^T)^-1
 //               or, redundant, M (J^+ (a - Jdot v) - k_n (I - J^+ J) v) + c [+ G(q)]
+//   e_q      <- q_d (-) q (q_d - q, or pinocchio::difference when nq != nv)  (jpd, ctc)
+//   tau      <- Kp e_q + Kd (qd_d - v) [+ G(q)]                                 (jpd)
+//   tau      <- RNEA(q, v, qdd_d + Kd (qd_d - v) + Kp e_q)                      (ctc)
 //   store q, v, tau and |e| over the position and the orientation rows (the error to the
 //   goal once the reference has ended: the arrival test); end the run at the divergence /
 //   early-stop tick exactly as _Watch
@@ -21,7 +24,8 @@
 //   dynamics is ABA or, cheaper on short chains, CRBA + RNEA + Cholesky (accel below).
 // The reference arrives as its six chart coordinates per tick up to the end of the motion
 // (held afterwards): p_d = z[0:3], R_d = exp3(z[3:6] - rho0) R0 (planner.task_space), and
-// for osc its rates zd_d, zdd_d per tick; Python samples them. On request the measured
+// for osc its rates zd_d, zdd_d per tick, for jpd and ctc the joint reference q_d (nq),
+// qd_d and (ctc) qdd_d (nv) per tick; Python samples them. On request the measured
 // chart coordinates of the task rows are stored per tick. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
 // prismatic joints only), which hands every parameter over by name (see the glue below).
@@ -74,6 +78,7 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
         c(nv), zero(Vec::Zero(nv)), llt(nv), ddq(nv) {}
 };
 
+enum Law { JTPD = 0, OSC = 1, JPD = 2, CTC = 3 };  // the order of laws() below
 enum Integrator { RK4 = 0, EULER = 1, HEUN = 2 };  // the order of planner.simulator.INTEGRATORS
 enum Dynamics { ABA = 0, CRBA = 1 };  // the order of planner._kernel.DYNAMICS
 
@@ -93,7 +98,7 @@ struct Kernel {
   int substeps = 1;
   Integrator integrator;  // always set by make() from the parameters (no default here)
   Dynamics dynamics = ABA;
-  int law = 0;  // 0 jtpd, 1 osc (planner._kernel.LAWS)
+  int law = 0;  // the index in laws(): 0 jtpd, 1 osc, 2 jpd, 3 ctc
 };
 
 // log3(E) as planner.controller.rotation_error_batch computes it.
@@ -240,6 +245,43 @@ void torque(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &
   if (K.null_damping > 0.0) tau -= K.null_damping * (v - RightInverse(w.J).apply(w.Jv));
 }
 
+// The joint-space laws (planner.control.joint: JointPDController / ComputedTorqueController
+// .batch_torque for one row); q_d (nq), qd_d, qdd_d (nv; qdd_d read by ctc only). The task
+// error of the frame is left in w.e, its pose in w.p, w.R.
+void torque_joint(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
+                  const double *q_d, const double *qd_d, const double *qdd_d, Workspace &w,
+                  Vec &tau) {
+  const Index dim = Index(K.rows.size()), nq = q.size(), nv = v.size();
+  pinocchio::forwardKinematics(K.model, K.data, q);
+  const pinocchio::SE3 &oMf = pinocchio::updateFramePlacement(K.model, K.data, K.frame);
+  Vec3 p = oMf.translation();
+  Mat3 R = oMf.rotation();
+  if (!K.world) {
+    const Mat3 Rt = K.base_R.transpose();
+    p = Rt * (p - K.base_t);
+    R = Rt * R;
+  }
+  w.p = p;
+  w.R = R;
+  Eigen::Matrix<double, 6, 1> e6;
+  e6.head<3>() = p_d - p;
+  e6.tail<3>().setZero();
+  if (K.rows.back() >= 3) e6.tail<3>() = rotation_error(R_d * R.transpose());
+  for (Index i = 0; i < dim; ++i) w.e(i) = e6(K.rows[i]);
+  const Eigen::Map<const Vec> qd(q_d, nq), vd(qd_d, nv);
+  if (nq == nv)
+    w.dq = qd - q;
+  else
+    pinocchio::difference(K.model, q, qd, w.dq);
+  if (K.law == JPD) {
+    tau = K.kp.cwiseProduct(w.dq) + K.kd.cwiseProduct(vd - v);
+    if (K.gravity) tau += pinocchio::computeGeneralizedGravity(K.model, K.data, q);
+    return;
+  }
+  w.ddq = Eigen::Map<const Vec>(qdd_d, nv) + K.kd.cwiseProduct(vd - v) + K.kp.cwiseProduct(w.dq);
+  tau = pinocchio::rnea(K.model, K.data, q, v, w.ddq);
+}
+
 // planner.simulator.EarlyStop.violated for one sample.
 bool violated(const Kernel &K, const Vec &q, const Vec &v, const Vec &tau) {
   for (Index i = 0; i < v.size(); ++i) {
@@ -346,7 +388,7 @@ void chart_coordinates(const Kernel &K, const Workspace &w, double *z) {
 // (n x nv), of EP, ER (n): the task error norms over the position and orientation rows,
 // and, when Z is given, of Z (n x m): the measured chart coordinates of the task rows.
 Outcome rollout(Kernel &K, const double *Z_d, long n_ref, const double *ZD, const double *ZDD,
-                const double *q0, long n, long motion_end, double *Q, double *V, double *T,
+                const double *QD, const double *VD, const double *AD, const double *q0, long n, long motion_end, double *Q, double *V, double *T,
                 double *EP, double *ER, double *Z) {
   const Index nq = K.model.nq, nv = K.model.nv, m = Index(K.rows.size());
   Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv);
@@ -364,8 +406,11 @@ Outcome rollout(Kernel &K, const double *Z_d, long n_ref, const double *ZD, cons
       if (K.rows.back() >= 3)
         R_d = pinocchio::exp3(Vec3(Eigen::Map<const Vec3>(z + 3) - K.chart_rho0)) * K.chart_R0;
     }
-    if (K.law == 1)
+    if (K.law == OSC)
       torque_osc(K, q, v, p_d, R_d, ZD + m * k, ZDD + m * k, w, tau);
+    else if (K.law == JPD || K.law == CTC)
+      torque_joint(K, q, v, p_d, R_d, QD + nq * k, VD + nv * k, AD ? AD + nv * k : nullptr, w,
+                   tau);
     else
       torque(K, q, v, p_d, R_d, w, tau);
     Eigen::Map<Vec>(Q + k * nq, nq) = q;
@@ -549,10 +594,12 @@ void set_controller(Kernel &K, PyObject *p) {
       throw std::invalid_argument(bad("task_rows", "not increasing rows of 0..5"));
   if (m == 0) throw std::invalid_argument(bad("task_rows", "empty"));
   const long long law = integer(p, "law");
-  if (law < 0 || law > 1) throw std::invalid_argument(bad("law", "not 0 (jtpd) or 1 (osc)"));
+  if (law < JTPD || law > CTC)
+    throw std::invalid_argument(bad("law", "not 0 (jtpd), 1 (osc), 2 (jpd) or 3 (ctc)"));
   K.law = int(law);
-  K.kp = Buffer(p, "kp", 'd', m).vec();
-  K.kd = Buffer(p, "kd", 'd', m).vec();
+  const Index gains = K.law >= JPD ? nv : m;  // per joint for the joint-space laws
+  K.kp = Buffer(p, "kp", 'd', gains).vec();
+  K.kd = Buffer(p, "kd", 'd', gains).vec();
   K.null_damping = number(p, "null_damping");
   K.gravity = flag(p, "gravity_compensation");
   K.h = number(p, "h");
@@ -622,14 +669,22 @@ PyObject *run(PyObject *, PyObject *args) {
     std::unique_ptr<Buffer> z;  // the measured chart coordinates, when asked for
     if (PyDict_GetItemString(b, "z")) z.reset(new Buffer(b, "z", 'd', n * m, true));
     std::unique_ptr<Buffer> zd, zdd;  // the reference rates, read by the osc law only
-    if (K->law == 1) {
+    if (K->law == OSC) {
       zd.reset(new Buffer(b, "zd_d", 'd', n * m));
       zdd.reset(new Buffer(b, "zdd_d", 'd', n * m));
     }
     const double *ZD = zd ? zd->f64() : nullptr, *ZDD = zdd ? zdd->f64() : nullptr;
+    std::unique_ptr<Buffer> qd, vd, ad;  // the joint reference, read by jpd and ctc only
+    if (K->law == JPD || K->law == CTC) {
+      qd.reset(new Buffer(b, "q_d", 'd', n * nq));
+      vd.reset(new Buffer(b, "qd_d", 'd', n * nv));
+      if (K->law == CTC) ad.reset(new Buffer(b, "qdd_d", 'd', n * nv));
+    }
+    const double *QD = qd ? qd->f64() : nullptr, *VD = vd ? vd->f64() : nullptr;
+    const double *AD = ad ? ad->f64() : nullptr;
     Py_BEGIN_ALLOW_THREADS;
     try {
-      o = rollout(*K, z_d.f64(), long(n_ref), ZD, ZDD, q0.f64(), long(n), long(motion_end),
+      o = rollout(*K, z_d.f64(), long(n_ref), ZD, ZDD, QD, VD, AD, q0.f64(), long(n), long(motion_end),
                   Q.out(), V.out(), T.out(), EP.out(), ER.out(), z ? z->out() : nullptr);
     } catch (const std::exception &exc) {
       error = exc.what();
@@ -647,7 +702,9 @@ PyObject *run(PyObject *, PyObject *args) {
                        o.stopped ? Py_True : Py_False);
 }
 
-PyObject *laws(PyObject *, PyObject *) { return Py_BuildValue("(ss)", "jtpd", "osc"); }
+PyObject *laws(PyObject *, PyObject *) {
+  return Py_BuildValue("(ssss)", "jtpd", "osc", "jpd", "ctc");
+}
 
 PyMethodDef methods[] = {
     {"laws", laws, METH_NOARGS, "The torque laws this kernel runs."},
