@@ -129,10 +129,12 @@ OPTIONS: tuple[Option, ...] = (
                f"{name}, {law.summary}" for name, law in LAWS.items()), "choice", None,
            CONTROLLERS, default="jtpd"),
     Option("omega", "controller.omega", CONTROL,
-           "osc natural frequency per component [rad/s]; one value for all (default: "
-           "automatic, from the stability budget of the rate)", "floats", "W", valid="> 0, finite"),
-    Option("zeta", "controller.zeta", CONTROL, f"osc damping ratio [-] (default: {ZETA:g})",
-           "float", "Z", valid="> 0, finite"),
+           "natural frequency of osc (per component), jpd and ctc (per joint) [rad/s]; one "
+           "value for all (default: automatic, from the stability budget of the rate)",
+           "floats", "W", valid="> 0, finite"),
+    Option("zeta", "controller.zeta", CONTROL,
+           f"damping ratio of osc, jpd and ctc [-] (default: {ZETA:g})", "float", "Z",
+           valid="> 0, finite"),
     Option("gains", "controller.gains", CONTROL,
            "auto: Kp and Kd from the task-space inertia along the task, within the stability "
            "budget of the controller rate (docs/modelling.md); manual: only --kp/--kd. Given "
