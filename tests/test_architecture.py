@@ -31,7 +31,7 @@ LAYERS = (
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
 # Shared below every layer; they import only the exceptions and each other.
-LEAVES = ("planner.sim.types", "planner.spec.defaults", "planner.spec.options")
+LEAVES = ("planner.sim.types", "planner.spec.defaults", "planner.spec.options", "planner.spec.laws")
 MAX_LINES = 600
 
 

@@ -183,6 +183,15 @@ def test_a_planar3_plan_with_each_joint_law_is_limit_bound(law):
                      population=10, generations=8, elites=2)
     assert r.active.quantity in ("position", "velocity", "effort")
     assert r.active.margin < 0.01, (r.active.joint, r.active.quantity, r.active.margin)
+    try:  # the same law in an independent engine, when it is installed
+        import mujoco  # noqa: F401
+    except ImportError:
+        return
+    from planner.output.crosscheck import cross_check
+
+    check = cross_check(r)
+    assert check.agrees, check.summary()
+    assert abs(check.worst.difference) < 0.01, check.summary()  # [% of the limit]
 
 
 def _kernel_laws():

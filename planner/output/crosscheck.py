@@ -27,7 +27,9 @@ Jacobian (``mj_jacSite``, world-aligned as Pinocchio's LOCAL_WORLD_ALIGNED), the
 torque G(q) (``qfrc_bias`` at zero velocity), for ``osc`` also M(q) (``mj_fullM``),
 c = qfrc_bias - G and J_dot q_dot (``mj_jacDot``); the orientation error log3(R_d R^T)
 from MuJoCo's quaternion difference (``mju_subQuat``, turned into world axes). The
-formulas are those of docs/modelling.md (``planner.control.controller``).
+joint-space laws (``jpd``, ``ctc``) track the plan's joint reference q_d, qd_d, qdd_d
+(:meth:`planner.control.base.Controller.feed`) with MuJoCo's G(q), and for ``ctc`` its
+M(q) and c. The formulas are those of docs/modelling.md (``planner/control/``).
 
 Planner and MuJoCo integrate with different methods (Heun or RK4 against MuJoCo's RK4)
 of the same step, so their peaks differ by the integration error (docs/cross-check.md).
@@ -286,6 +288,10 @@ def run_mujoco(problem: PlanningProblem, duration: float, shape=()) -> EngineRun
     Rt = np.asarray(base.rotation).T
     law = problem.controller.law
     redundant = nv > rows.size
+    if problem.controller.space == "joint":
+        feed = problem.controller.feed(reference, s.dt, n)
+        QD = robot.dofs_from_q(feed["q_d"])
+        wrap = robot.continuous
     goal_p, goal_R = np.asarray(problem.goal.translation), np.asarray(problem.goal.rotation)
     Q, V, TAU = np.zeros((n, nv)), np.zeros((n, nv)), np.zeros((n, nv))
     e_pos, e_rot = np.full(n, np.inf), np.full(n, np.inf)
@@ -308,7 +314,17 @@ def run_mujoco(problem: PlanningProblem, duration: float, shape=()) -> EngineRun
         d0.qvel[:] = 0.0
         mujoco.mj_forward(m, d0)
         G = d0.qfrc_bias[arm.dof].copy()
-        if law == "jtpd":
+        if problem.controller.space == "joint":
+            e = QD[k] - q
+            e[wrap] = (e[wrap] + math.pi) % (2 * math.pi) - math.pi
+            ed = feed["qd_d"][k] - v
+            if law == "jpd":
+                tau = g.kp * e + g.kd * ed + G
+            else:
+                _full_inertia(mujoco, m, d, M)
+                a = feed["qdd_d"][k] + g.kd * ed + g.kp * e
+                tau = M[np.ix_(arm.dof, arm.dof)] @ a + d.qfrc_bias[arm.dof]
+        elif law == "jtpd":
             tau = J.T @ (g.kp * e6 - g.kd * (J @ v)) + G
             if redundant and g.null_damping > 0:
                 tau -= g.null_damping * ((np.eye(nv) - np.linalg.pinv(J) @ J) @ v)

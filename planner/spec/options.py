@@ -7,7 +7,8 @@ the option's default, kind of value, valid range, unit and target key; the defau
 specification (:data:`planner.spec.defaults.DEFAULTS`), ``plan --help``, the keyword check,
 the TOML type check and the dataclasses of the lower layers read them from here, and
 ``tests/test_options.py`` holds ``docs/api.md`` and ``docs/configuration.md`` to it, so a
-default is written once. Imports nothing of the project.
+default is written once. Imports nothing of the project but the law registry
+(:mod:`planner.spec.laws`, the ``--controller`` choices), itself a leaf.
 """
 
 from __future__ import annotations
