@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from planner.control.controller import Gains, make_controller
+from planner.control.base import Gains
+from planner.control.registry import make_controller
 from planner.core.exceptions import ConfigError
 from planner.evaluation.constraints import (
     ARRIVAL,
@@ -133,7 +134,7 @@ class PlanningProblem:
             )
         object.__setattr__(self, "start", self.robot.frame_pose(self.q0))
         object.__setattr__(self, "controller", make_controller(
-            self.controller_law, self.robot, self.task, self.gains))
+            self.controller_law, self.robot, self.task, self.gains, self))
         resolved = resolve_backend(self.backend, self.controller)  # fails early if unusable
         if not isinstance(self.backend, Backend):
             object.__setattr__(self, "backend", resolved.name)

@@ -7,7 +7,8 @@ the option's default, kind of value, valid range, unit and target key; the defau
 specification (:data:`planner.spec.defaults.DEFAULTS`), ``plan --help``, the keyword check,
 the TOML type check and the dataclasses of the lower layers read them from here, and
 ``tests/test_options.py`` holds ``docs/api.md`` and ``docs/configuration.md`` to it, so a
-default is written once. Imports nothing of the project.
+default is written once. Imports nothing of the project but the law registry
+(:mod:`planner.spec.laws`, the ``--controller`` choices), itself a leaf.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from planner.spec.laws import CONTROLLERS, LAWS
 
 
 @dataclass(frozen=True)
@@ -127,14 +130,16 @@ OPTIONS: tuple[Option, ...] = (
     Option("af", "task.af", TASK, "reference end acceleration per component [unit/s^2]",
            "floats", "X", valid="finite"),
     Option("controller", "controller.law", CONTROL,
-           "torque law: jtpd (the paper's J^T-PD with gravity compensation) or osc "
-           "(operational-space control with feed-forward; docs/modelling.md)", "choice", None,
-           ("jtpd", "osc"), default="jtpd"),
+           "torque law (docs/modelling.md): " + "; ".join(
+               f"{name}, {law.summary}" for name, law in LAWS.items()), "choice", None,
+           CONTROLLERS, default="jtpd"),
     Option("omega", "controller.omega", CONTROL,
-           "osc natural frequency per component [rad/s]; one value for all (default: "
-           "automatic, from the stability budget of the rate)", "floats", "W", valid="> 0, finite"),
-    Option("zeta", "controller.zeta", CONTROL, f"osc damping ratio [-] (default: {ZETA:g})",
-           "float", "Z", valid="> 0, finite"),
+           "natural frequency of osc (per component), jpd and ctc (per joint) [rad/s]; one "
+           "value for all (default: automatic, from the stability budget of the rate)",
+           "floats", "W", valid="> 0, finite"),
+    Option("zeta", "controller.zeta", CONTROL,
+           f"damping ratio of osc, jpd and ctc [-] (default: {ZETA:g})", "float", "Z",
+           valid="> 0, finite"),
     Option("gains", "controller.gains", CONTROL,
            "auto: Kp and Kd from the task-space inertia along the task, within the stability "
            "budget of the controller rate (docs/modelling.md); manual: only --kp/--kd. Given "
