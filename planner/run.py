@@ -175,3 +175,94 @@ def minimise(
     result = point_result(plan, search.space, best.x, time.perf_counter() - start, evaluator)
     return Optimum(search.point(best), result, crit, search.space,
                    len(search.evaluated()), steps)
+
+
+def robust_requested(spec: Mapping[str, Any]) -> bool:
+    """True when the specification states an uncertainty (any ``robust.*`` value beyond
+    the defaults), so the plan is a robust one (docs/robustness.md)."""
+    from planner.spec.defaults import DEFAULTS
+
+    return any(k.startswith("robust.") and v is not None and v != DEFAULTS.get(k)
+               for k, v in spec.items())
+
+
+def uncertainty_of(plan: Plan):
+    """The plan's stated uncertainty and its samples (validated)."""
+    from planner.evaluation.uncertainty import Uncertainty
+
+    unc = Uncertainty.from_spec(plan.spec, plan.search.seed)
+    if plan.spec.get("robust.samples") is None and not robust_requested(plan.spec):
+        unc = Uncertainty(samples=0, seed=plan.search.seed)
+    return unc, unc.draw(plan.problem.robot)
+
+
+def solve_robust(plan: Plan, progress: Callable[[GenerationRecord], None] | None = None,
+                 workers: int | None = None):
+    """The nominal plan (:func:`solve`), then the least T_f at or above it for which every
+    sample of the plan's uncertainty holds every limit and arrives
+    (:func:`planner.search.robust.robust_search`).
+
+    Returns:
+        a :class:`planner.output.robust.RobustResult`.
+
+    Raises:
+        NoFeasiblePlan: no nominal plan, or some sample infeasible up to ``t_max``.
+    """
+    from planner.output.robust import RobustResult
+    from planner.search.ga import SearchResult
+    from planner.search.robust import robust_search, worst_cases
+
+    start = time.perf_counter()
+    unc, samples = uncertainty_of(plan)
+    nominal = solve(plan, progress=progress, workers=workers)
+    problem = plan.problem
+    shape = tuple(nominal.search.best_shape)
+    resolution = plan.search.polish_resolution or 1e-4
+    outcome = robust_search(problem, samples, nominal.t_f, resolution, plan.search.t_max,
+                            runner=None, shape=shape)
+    ev = Evaluator(problem)
+    key = (outcome.t_f, *shape) if shape else outcome.t_f
+    rollout = ev.rollout(key, record=True)
+    feasibility = problem.check(rollout)
+    nominal_at_robust = problem.judge(key, rollout)
+    search = SearchResult(
+        best_duration=outcome.t_f, feasible=feasibility.feasible, history=nominal.search.history,
+        ga_best_duration=nominal.search.ga_best_duration, polish_steps=outcome.steps,
+        best_value=outcome.worst_arrival if outcome.worst_arrival is not None else float("nan"),
+        objective=nominal.search.objective, best_shape=shape,
+    )
+    error = ev.margin_error(rollout, feasibility, shape)
+    robust = PlanResult.create(plan, search, rollout, feasibility, time.perf_counter() - start,
+                               simulations=nominal.simulations + outcome.simulations,
+                               margin_error=error, backend=ev.backend.name)
+    worst = worst_cases(outcome.evaluations, samples, nominal_at_robust)
+    return RobustResult(nominal, robust, unc, samples, outcome, worst,
+                        time.perf_counter() - start)
+
+
+def check_robust(plan: Plan, t_f: float, shape: Sequence[float] = (), source: str = "plan",
+                 envelopes: bool = False):
+    """Re-simulate T_f (and the timing shape) of a given plan on every sample of the
+    plan's uncertainty, in full, and tabulate the peaks per constraint.
+
+    Returns:
+        a :class:`planner.output.robust.RobustCheck`.
+    """
+    from planner.output.robust import RobustCheck
+    from planner.search.robust import peak_distribution, simulate_sample_rollouts
+
+    unc, samples = uncertainty_of(plan)
+    problem = plan.problem
+    shape = tuple(shape)
+    ros = simulate_sample_rollouts(problem, samples, t_f, range(len(samples)), shape)
+    key = (t_f, *shape) if shape else t_f
+    feasible = [problem.judge(key, ro).feasible for ro in ros]
+    env = None
+    if envelopes:
+        n = min(ro.n_samples for ro in ros)
+        taus = np.array([ro.tau[:n] for ro in ros])
+        nominal = problem.rollout(key)
+        env = {"t": ros[0].t[:n], "lo": taus.min(axis=0), "hi": taus.max(axis=0),
+               "nominal": nominal.tau[:n], "names": list(problem.robot.dof_names)}
+    return RobustCheck(float(t_f), source, unc, samples, peak_distribution(ros, problem),
+                       feasible, env)

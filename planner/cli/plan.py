@@ -39,6 +39,7 @@ _GROUPS = {
     "task": "task",
     "controller and simulation": "controller and simulation",
     "search": "search (genetic algorithm)",
+    "robustness": "robustness (docs/robustness.md)",
 }
 
 

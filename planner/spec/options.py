@@ -69,6 +69,7 @@ NULL_DAMPING = 1.0  # [N m s/rad] when not given, capped by the budget under aut
 ZETA = 0.7  # [-] damping ratio of the automatic gains (jtpd) and of osc when not given
 
 ROBOT, TASK, CONTROL, SEARCH = "robot", "task", "controller and simulation", "search"
+ROBUST = "robustness"
 
 OPTIONS: tuple[Option, ...] = (
     Option("frame", "robot.frame", ROBOT,
@@ -198,6 +199,51 @@ OPTIONS: tuple[Option, ...] = (
            "narrow the GA's best bracket down to this width [s] (bisection for reference, "
            "grid refinement for arrival); 0 = pure GA", "float", "S",
            default=1e-4, valid=">= 0, finite"),
+    Option("payload", "robust.payload", ROBUST,
+           "payload mass at the tool frame, a value or a range LO..HI [kg]; any robustness "
+           "option makes the plan robust (docs/robustness.md)", "range", "KG[..KG]",
+           valid=">= 0, finite"),
+    Option("payload_com", "robust.payload_com", ROBUST,
+           "the payload's centre of mass in the tool frame [m] (default: the frame origin)",
+           "floats", "X", valid="three finite numbers"),
+    Option("payload_inertia", "robust.payload_inertia", ROBUST,
+           "the payload's principal moments of inertia about its centre of mass, along the "
+           "tool frame's axes [kg·m²] (default: a point mass)", "floats", "I",
+           valid="three numbers >= 0"),
+    Option("mass_error", "robust.mass_error", ROBUST,
+           "relative error on every link mass: each in [1 - E, 1 + E] times the URDF's [-]",
+           "float", "E", valid="0 to below 1"),
+    Option("com_error", "robust.com_error", ROBUST,
+           "relative error on every link's centre of mass (its offset from the joint) [-]",
+           "float", "E", valid="0 to below 1"),
+    Option("inertia_error", "robust.inertia_error", ROBUST,
+           "relative error on every link's rotational inertia [-]", "float", "E",
+           valid="0 to below 1"),
+    Option("friction", "robust.friction", ROBUST,
+           "joint friction of the robust plant: urdf (the URDF's <dynamics damping "
+           "friction>, where --viscous/--coulomb give none) or none", "choice", None,
+           ("urdf", "none"), default="urdf"),
+    Option("viscous", "robust.viscous", ROBUST,
+           "viscous friction of every joint, a value or a range LO..HI [N·m·s/rad]; "
+           "overrides the URDF's damping", "range", "B[..B]", valid=">= 0, finite"),
+    Option("coulomb", "robust.coulomb", ROBUST,
+           "Coulomb friction of every joint, a value or a range LO..HI [N·m]; overrides the "
+           "URDF's friction", "range", "C[..C]", valid=">= 0, finite"),
+    Option("delay", "robust.delay", ROBUST,
+           "torque-command delay of the robust plant [controller ticks]", "int", "N",
+           valid="0 to 1000"),
+    Option("noise_q", "robust.noise_q", ROBUST,
+           "measurement noise on q, standard deviation [rad or m] (seeded by --seed)",
+           "float", "SIGMA", valid=">= 0, finite"),
+    Option("noise_v", "robust.noise_v", ROBUST,
+           "measurement noise on q̇, standard deviation [rad/s or m/s] (seeded by --seed)",
+           "float", "SIGMA", valid=">= 0, finite"),
+    Option("samples", "robust.samples", ROBUST,
+           "sampled plants besides the corners of the payload and mass ranges (default: 16 "
+           "when a robustness option is given)", "int", "N", valid="0 to 4096"),
+    Option("sampler", "robust.sampler", ROBUST,
+           "how the samples are drawn (seeded by --seed): lhs, a Latin hypercube, or sobol",
+           "choice", None, ("lhs", "sobol"), default="lhs"),
     Option("workers", None, SEARCH,
            "processes evaluating the population in parallel (default: one per core; with "
            "the compiled kernel one process, whose rollouts already run on one thread per "
@@ -223,6 +269,7 @@ EXPECTED: dict[str, str] = {
     "assign": "a table of JOINT = number",
     "limits": "a table of JOINT tables of QUANTITY = number",
     "dirs": "a list of strings (folders)",
+    "range": "a number, a string LO..HI or a list [LO, HI]",
 }
 
 
@@ -267,6 +314,8 @@ _CHECKS = {
         for v in x.values()
     ),
     "dirs": lambda x: isinstance(x, (list, tuple)) and all(isinstance(v, str) for v in x),
+    "range": lambda x: _is_number(x) or isinstance(x, str) or (
+        isinstance(x, (list, tuple)) and len(x) in (1, 2) and all(_is_number(v) for v in x)),
 }
 
 
