@@ -210,6 +210,9 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         objective=str(spec["search.objective"]),
     )
     budget.check(settings, search, robot.nq, robot.nv, task.dim)  # before any allocation
+    from planner.evaluation.uncertainty import Uncertainty
+
+    Uncertainty.from_spec(spec, search.seed)  # the robustness options, checked up front
     boundary = {}
     for key in ("v0", "vf", "a0", "af"):
         value = spec.get(f"task.{key}")

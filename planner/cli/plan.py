@@ -120,6 +120,10 @@ def get_argument_parser() -> argparse.ArgumentParser:
                    help="re-run the best motion under the same controller in MuJoCo and "
                    "report every limit's peak and the arrival in both engines (needs "
                    "cl-planner[mujoco]; docs/cross-check.md)")
+    g.add_argument("--check-robust", metavar="PLAN.json",
+                   help="re-simulate the T_f of a plan's JSON (plan --json) on every sample of "
+                   "the stated uncertainty and print per constraint the distribution of the "
+                   "peaks (docs/robustness.md); with --plots, the torque envelope figure")
     g.add_argument("--quiet", action="store_true", help="print only the result summary")
     g.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     from planner.cli.pareto_flags import add_arguments as add_objective_arguments
@@ -280,15 +284,30 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
             raise ConfigError("--cross-check checks the one plan of a minimum-time search; "
                               "drop it with the Pareto and gain-search options")
         return pareto_cli.run(args, plan, n, json_path, html_path, plots_dir, quiet)
+    from planner.run import robust_requested
+
+    if getattr(args, "check_robust", None):
+        return _check_robust(args, plan, json_path, plots_dir, quiet)
+    robust = robust_requested(plan.spec)
+    if robust and getattr(args, "cross_check", None):
+        raise ConfigError("--cross-check re-runs the nominal robot; drop it for a robust plan")
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
-        result = solve(plan, progress=progress, workers=n)
+        if robust:
+            from planner.run import solve_robust
+
+            full = solve_robust(plan, progress=progress, workers=n)
+            print_stdout(full.summary(cli=True))
+            print_stdout("robust plan (the nominal robot at the robust T_f):")
+            result = full.robust
+        else:
+            result = solve(plan, progress=progress, workers=n)
     if getattr(args, "cross_check", None):
         from planner.output.crosscheck import cross_check
 
         result.cross_check = cross_check(result, args.cross_check)
     print_stdout(result.summary(cli=True))
     if json_path:
-        result.write_json(json_path)
+        (full if robust else result).write_json(json_path)
         if not quiet:
             print(f"wrote {json_path}", file=sys.stderr)
     if traj_path:
@@ -307,6 +326,44 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
         written = export_plots(result, plots_dir)
         if not quiet:
             print(f"wrote {len(written)} files to {plots_dir}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _check_robust(args, plan, json_path, plots_dir, quiet) -> int:
+    """``--check-robust PLAN.json``: the plan's T_f re-simulated on every sample."""
+    import json
+    from pathlib import Path
+
+    from planner.core.io import InputFileError, read_input_file
+    from planner.run import check_robust, robust_requested
+
+    path = args.check_robust
+    try:
+        data = json.loads(read_input_file(Path(path), 64 * 2**20).decode("utf-8"))
+        t_f = float(data["result"]["t_f"])
+        shape = list((data["inputs"].get("timing", {}).get("parameters") or {}).values())
+    except InputFileError as exc:
+        raise ConfigError(f"--check-robust '{path}': {exc.reason}") from None
+    except (ValueError, KeyError, TypeError, AttributeError):
+        raise ConfigError(f"--check-robust '{path}': not a plan JSON of plan --json "
+                          "(needs result.t_f)") from None
+    if not robust_requested(plan.spec):
+        raise ConfigError("--check-robust needs an uncertainty: give --payload, --mass-error, "
+                          "--viscous, --delay, --noise-q, ... or --samples")
+    robot = data.get("inputs", {}).get("robot")
+    if robot and robot != plan.problem.robot.name and not quiet:
+        print(f"note: {path} was planned for robot '{robot}', checked on "
+              f"'{plan.problem.robot.name}'", file=sys.stderr)
+    check = check_robust(plan, t_f, shape, source=path, envelopes=bool(plots_dir))
+    print_stdout(check.summary(cli=True))
+    if json_path:
+        check.write_json(json_path)
+    if plots_dir:
+        Path(plots_dir).mkdir(parents=True, exist_ok=True)
+        figure = Path(plots_dir) / "robust-torque-envelope.png"
+        check.plot(figure, plan.problem.robot.limits.effort)
+        if not quiet:
+            print(f"wrote {figure}", file=sys.stderr)
     return EXIT_OK
 
 

@@ -92,8 +92,9 @@ def sample_runner(problem: PlanningProblem, samples: Sequence[Sample], shape=(),
 
     def run(pairs: Sequence[tuple[float, int]]) -> list[Evaluation]:
         refs = [problem.reference(float(t), shape) for t, _ in pairs]
+        plants = [samples[i].plant for _, i in pairs]
         ros = simulate_batch(problem.controller, refs, problem.q0, problem.settings,
-                             backend=backend, stop=rule, plants=[samples[i].plant for _, i in pairs])
+                             backend=backend, stop=rule, plants=plants)
         return [problem.judge((t, *shape) if shape else t, ro)
                 for (t, _), ro in zip(pairs, ros, strict=True)]
 

@@ -4,7 +4,8 @@ The same steps as :class:`planner.sim.backends.PythonBackend`, with each run's
 :class:`~planner.sim.plant.Plant` in the loop: the controller (the nominal model) sees
 the measured state and its command is applied after the plant's delay; the plant's own
 model, less its friction torque, gives the accelerations. Runs sharing a plant model are
-integrated by one ``abaInParallel`` call. A run's numbers depend only on its reference and
+integrated by one ``abaInParallel`` call, a
+perturbed model by one ABA per run. A run's numbers depend only on its reference and
 its plant, never on the other runs of the batch; a plant without any perturbation gives
 the :class:`~planner.sim.backends.PythonBackend` run bit for bit.
 
@@ -82,23 +83,13 @@ def _run(controller, references, q0, settings, plants: list[Plant], record, stop
             if p.has_noise:
                 nq_, nv_ = p.noise(n_max, nv)
                 NQ[:, b], NV[:, b] = p.noise_q * nq_, p.noise_v * nv_
-    # Rows sharing a plant model share one abaInParallel call.
+    # Runs on the nominal model share one abaInParallel call (as in PythonBackend); a
+    # perturbed model takes one ABA per run: either way, whatever the batch.
     nominal_pool = controller._model_pool()
-    group_of: dict[int, tuple] = {}
-    for b, p in enumerate(plants):
-        key = 0 if p.nominal_model else id(p.model)
-        if key not in group_of:
-            group_of[key] = (nominal_pool if p.nominal_model else p.pool(), [])
-        group_of[key][1].append(b)
-    group_id = np.empty(B, dtype=int)
-    pools = []
-    for g, (pool, members) in enumerate(group_of.values()):
-        group_id[members] = g
-        pools.append(pool)
-    per_row = len(pools) == B > 1
+    on_nominal = np.array([p.nominal_model for p in plants])
     models = [p.model for p in plants]
-    datas = [mdl.createData() for mdl in models] if per_row else []
-    selections: dict[int, list] = {}
+    datas = [None if p.nominal_model else p.model.createData() for p in plants]
+    selections: dict[int, tuple] = {}
     aba, integrate = pin.abaInParallel, pin.integrate
     euclidean = nq == nv
     state = {"rows": np.arange(B)}
@@ -106,18 +97,18 @@ def _run(controller, references, q0, settings, plants: list[Plant], record, stop
     def accel(Q, V, TAU):
         rows = state["rows"]
         T = TAU - (VIS[rows] * V + COU[rows] * np.tanh(V / COULOMB_VELOCITY)) if rubbing else TAU
-        if len(pools) == 1:
-            return aba(1, pools[0], Q.T, V.T, T.T).reshape(nv, -1).T
-        out = np.empty_like(V)
-        if per_row:  # every run its own model: one ABA per row
-            for i, b in enumerate(rows):
-                out[i] = pin.aba(models[b], datas[b], Q[i], V[i], T[i])
-            return out
         if rows.size not in selections:  # rows only shrink: their count names them
-            gid = group_id[rows]
-            selections[rows.size] = [(g, np.flatnonzero(gid == g)) for g in np.unique(gid)]
-        for g, sel in selections[rows.size]:
-            out[sel] = aba(1, pools[g], Q[sel].T, V[sel].T, T[sel].T).reshape(nv, -1).T
+            nom = on_nominal[rows]
+            selections[rows.size] = (nom.all(), np.flatnonzero(nom), np.flatnonzero(~nom))
+        everyone, nom, own = selections[rows.size]
+        if everyone:
+            return aba(1, nominal_pool, Q.T, V.T, T.T).reshape(nv, -1).T
+        out = np.empty_like(V)
+        if nom.size:
+            out[nom] = aba(1, nominal_pool, Q[nom].T, V[nom].T, T[nom].T).reshape(nv, -1).T
+        for i in own:
+            b = rows[i]
+            out[i] = pin.aba(models[b], datas[b], Q[i], V[i], T[i])
         return out
 
     def advance(Q, dQ):
