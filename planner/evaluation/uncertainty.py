@@ -278,7 +278,8 @@ class Uncertainty:
         """The :class:`Plant` of one sample's coordinates."""
         nj = robot.model.njoints - 1
         names = [robot.model.names[j] for j in range(1, nj + 1)]
-        scale = {w: np.array([values[f"{w}:{n}"] for n in names]) for w in ("mass", "com", "inertia")}
+        scale = {w: np.array([values[f"{w}:{n}"] for n in names])
+                 for w in ("mass", "com", "inertia")}
         model = perturbed_model(robot.model, robot.frame_id, values["payload"], self.payload_com,
                                 self.payload_inertia, scale["mass"], scale["com"],
                                 scale["inertia"])
