@@ -208,7 +208,10 @@ def plan(
             ``package_dirs`` and ``name``.
 
     Returns:
-        The best feasible T_f and its simulated motion.
+        The best feasible T_f and its simulated motion; with an uncertainty stated
+        (``payload``, ``mass_error``, ... ``samples``) the robust plan, whose
+        ``robustness`` is the :class:`~planner.output.robust.RobustResult` (nominal and
+        robust side by side, the worst sample per constraint).
 
     Raises:
         TypeError: an unknown keyword.
@@ -223,6 +226,10 @@ def plan(
     n, note = resolve_workers(resolved, workers)
     if note:
         logger.info("%s", render(note))
+    from planner.run import robust_requested, solve_robust
+
+    if robust_requested(resolved.spec):  # docs/robustness.md
+        return solve_robust(resolved, progress=progress, workers=n).robust
     return solve(resolved, progress=progress, workers=n)
 
 

@@ -236,8 +236,10 @@ def solve_robust(plan: Plan, progress: Callable[[GenerationRecord], None] | None
                                simulations=nominal.simulations + outcome.simulations,
                                margin_error=error, backend=ev.backend.name)
     worst = worst_cases(outcome.evaluations, samples, nominal_at_robust)
-    return RobustResult(nominal, robust, unc, samples, outcome, worst,
+    full = RobustResult(nominal, robust, unc, samples, outcome, worst,
                         time.perf_counter() - start)
+    robust.robustness = full
+    return full
 
 
 def check_robust(plan: Plan, t_f: float, shape: Sequence[float] = (), source: str = "plan",

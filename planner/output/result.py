@@ -85,6 +85,7 @@ class PlanResult:
     raw_warnings: list[str] = field(default_factory=list, repr=False)
     margin_error: float = field(default=float("nan"), repr=False)
     cross_check: Any = field(default=None, repr=False)  # a planner.output.crosscheck.CrossCheck
+    robustness: Any = field(default=None, repr=False)  # RobustResult of a robust plan
     simulations: int = 0
 
     @property
@@ -378,6 +379,7 @@ class PlanResult:
                 "backend": self.backend,
                 "cross_check": None if self.cross_check is None else self.cross_check.to_dict(),
             },
+            **({} if self.robustness is None else {"robust": self.robustness.robust_dict()}),
             "history": [
                 {
                     "generation": h.generation,

@@ -116,7 +116,7 @@ class RobustResult:
     def to_dict(self) -> dict[str, Any]:
         """The robust plan's result (``docs/result-json.md``) with a ``robust`` section."""
         out = self.robust.to_dict()
-        out["robust"] = self.robust_dict()
+        out["robust"] = self.robust_dict()  # (already there when robust.robustness is set)
         return out
 
     def write_json(self, path: str | os.PathLike) -> None:
