@@ -249,7 +249,7 @@ class Uncertainty:
         if mass:
             e = self.mass_error
             corner_axes.append([(tuple(mass), 1 - e), (tuple(mass), 1 + e)])
-        for i, combo in enumerate(itertools.product(*corner_axes)):
+        for i, combo in enumerate(itertools.product(*corner_axes) if corner_axes else ()):
             values = dict(base)
             for key, x in combo:
                 for k in key if isinstance(key, tuple) else (key,):
