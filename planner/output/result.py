@@ -86,6 +86,7 @@ class PlanResult:
     raw_warnings: list[str] = field(default_factory=list, repr=False)
     margin_error: float = field(default=float("nan"), repr=False)
     cross_check: Any = field(default=None, repr=False)  # a planner.output.crosscheck.CrossCheck
+    robustness: Any = field(default=None, repr=False)  # RobustResult of a robust plan
     simulations: int = 0
     horizon: Any = field(default=None, repr=False)  # a planner.evaluation.horizon.Horizon
     _settling: Any = field(default=None, repr=False)
@@ -413,6 +414,7 @@ class PlanResult:
                 "backend": self.backend,
                 "cross_check": None if self.cross_check is None else self.cross_check.to_dict(),
             },
+            **({} if self.robustness is None else {"robust": self.robustness.robust_dict()}),
             "history": [
                 {
                     "generation": h.generation,
