@@ -52,16 +52,16 @@ def _run(controller, references, q0, settings, plants: list[Plant], record, stop
     P_d = np.empty((n_max, B, 3))
     R_d = np.empty((n_max, B, 3, 3))
     zds = []
-    rates = controller.needs_rates
     m = controller.task.dim
-    VD = np.zeros((n_max, B, m)) if rates else None
-    AD = np.zeros((n_max, B, m)) if rates else None
+    feeds: dict[str, np.ndarray] = {}  # the law's per-tick inputs (Controller.feed)
     for b, r in enumerate(references):
         p, R, z_d = r.sample(dt, int(ns[b]))
         P_d[: ns[b], b], P_d[ns[b]:, b] = p, p[-1]
         R_d[: ns[b], b], R_d[ns[b]:, b] = R, R[-1]
-        if rates:
-            VD[: ns[b], b], AD[: ns[b], b] = r.rates(dt, int(ns[b]))
+        for name, x in controller.feed(r, dt, int(ns[b])).items():
+            if name not in feeds:
+                feeds[name] = np.zeros((n_max, B, *x.shape[1:]))
+            feeds[name][: ns[b], b], feeds[name][ns[b]:, b] = x, x[-1]
         zds.append(z_d if record else None)
     HQ = np.empty((n_max, B, nq))
     HV = np.empty((n_max, B, nv))
@@ -119,9 +119,8 @@ def _run(controller, references, q0, settings, plants: list[Plant], record, stop
     torque = controller.batch_torque
 
     def law(Q, V, k, rows, E):
-        if rates:
-            return torque(Q, V, P_d[k, rows], R_d[k, rows], E, VD[k, rows], AD[k, rows])
-        return torque(Q, V, P_d[k, rows], R_d[k, rows], E)
+        return torque(Q, V, P_d[k, rows], R_d[k, rows], E,
+                      {name: x[k, rows] for name, x in feeds.items()})
 
     rows = np.arange(B)
     Q = np.tile(np.asarray(q0, dtype=float), (B, 1))
