@@ -29,6 +29,7 @@ WRONG = {
     "assign": "5",
     "limits": None,  # a section of its own, below
     "dirs": "5",
+    "range": "true",
 }
 
 
@@ -103,7 +104,7 @@ def test_right_types_still_pass():
 
 # ------------------------------------------------------------------ ranges
 
-NUMERIC = [o for o in OPTIONS if o.kind in ("float", "int", "floats", "assign", "limits")]
+NUMERIC = [o for o in OPTIONS if o.kind in ("float", "int", "floats", "assign", "limits", "range")]
 
 
 @pytest.mark.parametrize("option", NUMERIC, ids=lambda o: o.name)
@@ -126,6 +127,11 @@ OUT_OF_RANGE = {
     "t_max": ["inf"], "population": ["1"], "generations": ["0"], "elites": ["20"],
     "tolerance": ["0"], "seed": ["-1"], "polish_resolution": ["-1"], "workers": ["0"],
     "stall_generations": ["-1"],
+    "inertia_from_geometry": ["0"], "payload": ["-1"], "viscous": ["-1"], "coulomb": ["-1"],
+    "payload_com": ["nan", "0", "0"], "payload_inertia": ["-1", "0", "0"],
+    "mass_error": ["1"], "com_error": ["1"], "inertia_error": ["-0.1"],
+    "delay": ["-1"], "noise_q": ["-1"], "noise_v": ["nan"],
+    "samples": ["-1"],
 }
 
 
