@@ -27,7 +27,7 @@ rotation travel of the straight path, L the arm's reach (:func:`arm_reach`):
 
 :func:`settling` reports the ISO figures and, with the same band around the *goal* and
 the end-effector rest speeds, the planner's arrival rule on that band ("scaled arrival");
-``tests/test_settling.py`` shows the rule and the standard agree on a hand-built series.
+``tests/evaluation/test_settling.py`` shows the rule and the standard agree on a hand-built series.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ the Runge-Kutta method written from its Butcher tableau (:data:`TABLEAUS`). It s
 code with the laws' batch forms or :mod:`planner.sim.backends`, so it is an
 independent oracle for their torque laws and integrator (the law's per-tick inputs,
 :meth:`~planner.control.base.Controller.feed`, are the one shared piece). The tests compare every
-backend with it (``tests/test_fast_path.py``), and ``scripts/bench.py`` uses it as the
+backend with it (``tests/sim/test_fast_path.py``), and ``scripts/bench.py`` uses it as the
 baseline the speed-ups are measured against.
 """
 

@@ -22,7 +22,7 @@ from planner.model.task_space import infer_components
 from planner.output.result import arrival_warnings
 from planner.run import infeasible_advice
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "urdf" / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "urdf" / "examples"
 FINGERS = (
     '<joint name="finger_a" type="prismatic"><parent link="l{n}"/><child link="fa"/>'
     '<origin xyz="0.25 0 0"/><axis xyz="0 1 0"/>'

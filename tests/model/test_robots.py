@@ -78,7 +78,7 @@ def test_gains_stay_inside_the_damping_budget_of_the_controller_rate(plans, name
     M^-1 (J^T Kd J + d N) with eigenvalue l by the factor 1 - h l per tick: it diverges
     for h l > 2 and chatters for h l > 1. The task files keep h l <= 0.8 along the joint
     line from q0 to goal_q (docs/robots.md; the figure is checked against forward
-    dynamics in tests/test_tune_gains.py)."""
+    dynamics in tests/control/test_tune_gains.py)."""
     plan = plans[name]
     p = plan.problem
     mode = damping_mode(p.robot, p.task, plan.q0_dofs, plan.goal_q_dofs, p.settings.rate,

@@ -17,8 +17,7 @@ from planner.search.robust import robust_search, sample_runner
 from planner.sim.perturbed import PlantBackend
 from planner.sim.plant import COULOMB_VELOCITY, Plant, perturbed_model
 from planner.sim.simulator import simulate_batch
-
-from .conftest import PLANAR3
+from tests.conftest import PLANAR3
 
 QUICK = {"order": 5, "population": 8, "generations": 4, "seed": 3}
 
