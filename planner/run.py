@@ -25,6 +25,7 @@ from planner.search import parallel
 from planner.search.ga import GenerationRecord, search
 from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
 from planner.search.plan import Plan, check_stable
+from planner.search.shaped import nested_search
 
 
 def solve(
@@ -104,8 +105,12 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
     try:
         ev = evaluator or Evaluator(problem, pool)
         check_stable(plan, ev)
-        outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress,
-                         problem.shape_bounds)
+        shapes = problem.shape_bounds
+        if len(shapes) == 1:  # topp: the nested search (planner.search.shaped)
+            outcome = nested_search(plan.search, ev, progress, shapes)
+        else:
+            outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress,
+                             shapes)
     except BaseException:
         if pool is not None:
             pool.terminate()  # at once: an interrupt must end the run within a second
