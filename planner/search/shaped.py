@@ -7,15 +7,18 @@ the search is nested:
 
 - **inside**, for each shape w, a bracketed bisection of T_f finds the least feasible
   T_f: the bracket [lo, hi] is a guess (from [t_min, 2 t_min] for the first shapes, from
-  the neighbouring shapes' boundaries afterwards), widened by doubling until lo fails
-  and hi passes, then halved down to the resolution; the shape's value is the best
-  objective (arrival time, or T_f) of the feasible T_f it simulated;
+  the neighbouring shapes' boundaries +- :data:`BRACKET_PAD` afterwards), widened by
+  doubling until lo fails and hi passes, then halved down to :data:`COARSE_RESOLUTION`
+  in the first round, :data:`ROUND_RESOLUTION` (or the polish resolution if coarser)
+  afterwards; the shape's value is the best objective (arrival time, or T_f) of the
+  feasible T_f it simulated;
 - **outside**, over w: :data:`COARSE_SHAPES` shapes spaced geometrically over the
   interval (the best smoothing is small on every tested task), then rounds that place
   a new shape halfway between the best shape and each of its neighbours, until both
   gaps are at most :data:`SHAPE_RESOLUTION` (or :data:`SHAPE_ROUNDS` rounds ran);
-- **last**, the arrival polish of :func:`planner.search.ga._refine` over T_f at the best
-  shape (its simulated T_f as the log), as after the GA.
+- **last**, the polish of the objective over T_f at the best shape (its simulated T_f
+  as the log), as after the GA: :func:`planner.search.ga._refine` for the arrival
+  time, :func:`planner.search.ga._bisect` of the boundary for ``reference``.
 
 The inner searches of one round run side by side: each step simulates one T_f per
 shape as one batch (lockstep, the kernel's threads or the worker pool). Nothing is
@@ -30,12 +33,21 @@ from typing import Any
 
 import numpy as np
 
-from planner.search.ga import Fitness, GASettings, GenerationRecord, SearchResult, _refine
+from planner.search.ga import (
+    Fitness,
+    GASettings,
+    GenerationRecord,
+    SearchResult,
+    _bisect,
+    _refine,
+)
 
 COARSE_SHAPES = 7  # shapes of the first round, geometrically spaced over the interval
 SHAPE_ROUNDS = 8  # refinement rounds at most (each halves the gaps around the best)
 SHAPE_RESOLUTION = 1e-3  # gap between the best shape and its neighbours that ends it
-COARSE_RESOLUTION = 1e-3  # T_f resolution of the first round's bisections [s]
+COARSE_RESOLUTION = 2e-3  # T_f resolution of the first round's bisections [s]
+ROUND_RESOLUTION = 5e-4  # T_f resolution of the later rounds' bisections [s], at least
+BRACKET_PAD = 0.01  # a later round's T_f bracket: its neighbours' boundaries +- 1 %
 
 # An inner search: yields the T_f to simulate, receives its total violation, returns the
 # least feasible T_f found (None if t_max fails).
@@ -90,7 +102,7 @@ def nested_search(
     """The nested search (module docstring) of T_f and one shape parameter."""
     (w_lo, w_hi), = shape_bounds
     t_min, t_max = settings.t_min, settings.t_max
-    fine = settings.polish_resolution or COARSE_RESOLUTION
+    fine = max(settings.polish_resolution, ROUND_RESOLUTION)
     log: list[tuple[Any, float, float]] = []  # ((T_f, w), total violation, value)
     at: dict[float, list[tuple[float, float, float]]] = {}  # w -> (T_f, cv, value)
     found: dict[float, float | None] = {}  # w -> least feasible T_f
@@ -139,7 +151,7 @@ def nested_search(
                 continue
             known = [found[s] for s in (shapes[i], shapes[j]) if found.get(s) is not None]
             lo, hi = min(known), max(known)
-            pad = max(0.02 * hi, 10.0 * fine)
+            pad = max(BRACKET_PAD * hi, 10.0 * fine)
             inners[w] = boundary(lo - pad, hi + pad, fine, t_min, t_max)
         if not inners:
             break
@@ -170,14 +182,15 @@ def _outcome(settings: GASettings, evaluator: Fitness, log, at, records) -> Sear
     w, ga_best, ga_value = best
     steps = 0
     t_f = ga_best
-    if settings.objective == "arrival" and settings.polish_resolution > 0:
+    if settings.polish_resolution > 0:
         sub = list(at[w])
         seen = len(sub)
 
         def at_shape(durations):
             return evaluator([(float(d), w) for d in durations])
 
-        t_f, steps = _refine(ga_best, sub, at_shape, settings)
+        polish = _refine if settings.objective == "arrival" else _bisect
+        t_f, steps = polish(ga_best, sub, at_shape, settings)
         log.extend(((d, w), cv, f) for d, cv, f in sub[seen:])
     values = {c: f for c, _, f in log}
     assert math.isfinite(values[(t_f, w)])
