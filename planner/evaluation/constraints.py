@@ -125,7 +125,9 @@ class Feasibility:
         return sorted((m for m in self.margins if not m.ok), key=lambda m: m.margin)
 
     def describe_violation(self) -> str:
-        """Short text naming the worst broken constraint."""
+        """Short text naming the worst broken constraint, and every joint that left its
+        position limit besides it (a wrist spinning past its limit while the worst is the
+        arrival is named as such)."""
         if self.diverged:
             return "the simulation (it diverged: lower the gains or raise the controller rate)"
         bad = self.violated
@@ -133,13 +135,21 @@ class Feasibility:
             return "nothing"
         m = bad[0]
         if m.quantity in ARRIVAL:
-            return (
+            text = (
                 f"{m.quantity}: the end effector did not arrive within the horizon T_f + "
                 f"{option('settle')} ({m.peak:.4g} against {m.limit:.4g} at t = "
                 f"{m.time:.3f} s)"
             )
-        where = f"joint '{m.joint}' "
-        return f"{where}{m.quantity} ({m.peak:.4g} against {m.limit:.4g} at t = {m.time:.3f} s)"
+        else:
+            text = (f"joint '{m.joint}' {m.quantity} ({m.peak:.4g} against {m.limit:.4g} at "
+                    f"t = {m.time:.3f} s)")
+        left = [b for b in bad[1:] if b.quantity == "position"]
+        if left:
+            text += "; " + "; ".join(
+                f"joint '{b.joint}' left its position limit ({b.peak:.4g} against "
+                f"{b.limit:.4g} at t = {b.time:.3f} s)" for b in left
+            )
+        return text
 
 
 @dataclass(frozen=True)

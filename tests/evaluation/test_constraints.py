@@ -100,3 +100,19 @@ def test_continuous_joint_has_no_position_constraint():
     f = evaluate(ro, lim, TOL, has_orientation=False)
     assert f.feasible
     assert "position" not in {m.quantity for m in f.margins}
+
+
+def test_a_joint_past_its_position_limit_is_named_beside_the_worst_violation():
+    import numpy as np
+
+    from planner.core.exceptions import render
+    from planner.evaluation.constraints import Feasibility, Margin
+
+    rest = Margin("end_effector", "arrival_rest", 3.0, 0.05, 4.2, 59.0)  # worst by far
+    wrist = Margin("a6", "position", 8.65, 6.11, 2.5, 0.2)
+    fine = Margin("a1", "velocity", 1.0, 2.0, 0.3, -0.5)
+    f = Feasibility((fine, wrist, rest), np.array([-0.5, 0.2, 59.0]), False)
+    text = render(f.describe_violation(), cli=True)
+    assert text.startswith("arrival_rest: the end effector did not arrive")
+    assert "joint 'a6' left its position limit (8.65 against 6.11 at t = 2.500 s)" in text
+    assert "a1" not in text
