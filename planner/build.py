@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.control.base import Gains
+from planner.control.choice import choose_law
 from planner.core import budget
 from planner.core.exceptions import (
     ConfigError,
@@ -154,7 +155,14 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
 
     check_holding_torque(robot, goal_dofs, "goal configuration")
     rate = as_number(spec, "controller.rate")
-    law = spec["controller.law"]
+    law, law_choice = spec.get("controller.law"), None
+    if law is None:  # no --controller, task file or configuration chose one
+        has_task = task_file(robot.name) is not None
+        law, law_choice = choose_law(robot, task, q0, goal, spec, task_file=has_task)
+        spec["controller.law"] = law  # a rebuilt plan (worker, variant) keeps the choice
+        if not has_task:  # a task-file robot's output stays as it was (JSON: the reason)
+            notes.append(f"controller {law} chosen: {law_choice} (give "
+                         f"{option('controller')} to choose another)")
     if law not in CONTROLLERS:
         raise ConfigError(f"controller {law!r}: choose one of {', '.join(CONTROLLERS)}")
     timing = spec["task.timing"]
@@ -257,7 +265,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         controller_law=law,
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs,
-                (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build)
+                (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build,
+                law_choice=law_choice)
 
 
 GAIN_MODES = ("auto", "manual")

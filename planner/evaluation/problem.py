@@ -124,7 +124,7 @@ class PlanningProblem:
     backend: str | Backend = DEFAULTS["simulation.backend"]
     objective: str = DEFAULTS["search.objective"]
     timing: str = DEFAULTS["task.timing"]
-    controller_law: str = DEFAULTS["controller.law"]
+    controller_law: str = "jtpd"
 
     def __post_init__(self) -> None:
         check_timing(self.timing)

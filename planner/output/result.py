@@ -363,6 +363,7 @@ class PlanResult:
                 },
                 "controller": {
                     "name": p.controller.law,
+                    "chosen": self.plan.law_choice,
                     "law": p.controller.formula,
                     **p.gains.to_dict(),
                     "rate_hz": p.settings.rate,

@@ -30,6 +30,8 @@ class Plan:
         tuning: the :class:`~planner.control.gains.GainTuning` behind automatic gains, else None.
         task_file_gains: the gains are the robot's default task file's (tuned for that
             file's start and goal), not given by the user nor computed for this task.
+        law_choice: why the controller law was chosen when no one gave it (the rule of
+            :mod:`planner.control.choice`), else None.
         rebuild: the builder that made this plan from ``spec`` (a module-level function,
             so worker processes rebuild the plan from the specification without the
             search importing the layer that assembles plans).
@@ -43,6 +45,7 @@ class Plan:
     notes: tuple[str, ...] = ()
     tuning: Any = None
     task_file_gains: bool = False
+    law_choice: str | None = None
     rebuild: Callable[[Mapping[str, Any]], Plan] | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:

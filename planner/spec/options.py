@@ -132,8 +132,9 @@ OPTIONS: tuple[Option, ...] = (
            "floats", "X", valid="finite"),
     Option("controller", "controller.law", CONTROL,
            "torque law (docs/modelling.md): " + "; ".join(
-               f"{name}, {law.summary}" for name, law in LAWS.items()), "choice", None,
-           CONTROLLERS, default="jtpd"),
+               f"{name}, {law.summary}" for name, law in LAWS.items()) + " (default: jtpd "
+           "for a robot with a task file or with --kp/--kd, else chosen from the arm, "
+           "docs/modelling.md 'Default controller')", "choice", None, CONTROLLERS),
     Option("omega", "controller.omega", CONTROL,
            "natural frequency of osc (per component), jpd and ctc (per joint) [rad/s]; one "
            "value for all (default: automatic, from the stability budget of the rate)",
