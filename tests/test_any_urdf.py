@@ -160,7 +160,7 @@ def test_gains_lowered_on_a_singular_joint_line_say_so():
     """asr_twodof from elbow +0.5 to elbow -0.4 passes the stretched (singular) arm: the
     task-space inertia of x grows by 1e4 on the line, the rule has to lower omega to about
     1 rad/s, and the note, the no-feasible advice and the weakness name the cause."""
-    plan = build_plan("asr_twodof", q0=[0.3, 0.5], goal_q=[1.2, -0.4])
+    plan = build_plan("asr_twodof", q0=[0.3, 0.5], goal_q=[1.2, -0.4], controller="jtpd")
     tuning = plan.tuning
     assert tuning.omega.min() < 0.25 * tuning.rule.omega
     weak = tuning.weakness(plan.problem.robot.frame_name)
@@ -174,7 +174,7 @@ def test_gains_lowered_on_a_singular_joint_line_say_so():
 
 
 def test_gains_of_a_well_placed_task_have_no_weakness():
-    plan = build_plan("asr_twodof", q0=[0.3, 1.2], goal_q=[1.2, 0.6])
+    plan = build_plan("asr_twodof", q0=[0.3, 1.2], goal_q=[1.2, 0.6], controller="jtpd")
     assert plan.tuning.weakness(plan.problem.robot.frame_name) is None
     assert plan.tuning.omega.min() == plan.tuning.rule.omega
 
@@ -185,7 +185,7 @@ def test_arrival_bound_by_coupled_task_inertia_is_a_warning():
     fastest feasible motion is bound by the settling, which the warning says, naming the
     coupling and what helps."""
     plan = build_plan("baxter", frame="left_gripper", q0=[0, 0.5, 0, 1.2, 0, 0, 0],
-                      goal_q=[0.5, 0.8, 0, 0.75, 0, 0, 0.5])
+                      goal_q=[0.5, 0.8, 0, 0.75, 0, 0, 0.5], controller="jtpd")
     a, b, corr = plan.tuning.coupling
     assert corr > 0.9
     ev = Evaluator(plan.problem).evaluate(0.925)  # the fastest feasible T_f is 0.918 s
