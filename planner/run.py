@@ -20,11 +20,12 @@ from planner.evaluation.constraints import Feasibility, n_constraints
 from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.horizon import MAX_GROWTH, Horizon, censored
 from planner.output.pareto import Optimum, ParetoResult, point_result
-from planner.output.result import PlanResult
+from planner.output.result import PlanResult, edge_warnings
 from planner.search import parallel
 from planner.search.ga import GenerationRecord, search
 from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
 from planner.search.plan import Plan, check_stable
+from planner.spec.defaults import DEFAULTS
 
 
 def solve(
@@ -54,8 +55,20 @@ def solve(
     start = time.perf_counter()
     given = plan.problem.settings.settle
     result, ev = _solve_once(plan, evaluator, progress, workers, start)
+    sims = 0
+    default_interval = plan.spec.get("search.t_min") == DEFAULTS["search.t_min"]
+    for _ in range(MAX_LOWERING if default_interval and evaluator is None else 0):
+        lower = _lowered(result)
+        if lower is None:
+            break
+        try:
+            lowered, lowered_ev = _solve_once(lower, None, progress, workers, start)
+        except NoFeasiblePlan:  # keep the answer of the wider interval
+            break
+        sims += result.simulations
+        plan, result, ev = lower, lowered, lowered_ev
     horizon = _horizon(result, ev, given)
-    grown, sims = 0, 0
+    grown = 0
     while horizon.binds and evaluator is None and grown < MAX_GROWTH:
         grown += 1
         wider = _with_settle(plan, 2.0**grown * given)
@@ -73,6 +86,32 @@ def solve(
             f"not arrive within {option('settle')} = {horizon.settle:g} s after it, and "
             f"might arrive earlier than this answer; raise {option('settle')}")
     return result
+
+
+MAX_LOWERING = 2  # default lower ends 0.2 -> 0.05 -> 0.0125 s (at least MIN_TICKS ticks)
+MIN_TICKS = 20
+
+
+def _lowered(result: PlanResult) -> Plan | None:
+    """The plan searched again below the default ``--t-min`` when its best T_f sits at
+    that lower end: every limit then has room at the fastest motion tried (placeholder
+    limits, a light arm), so the default interval, not a limit, would decide T_f. The new
+    interval is [t_min / 4, 1.25 t_min] (at least :data:`MIN_TICKS` controller ticks),
+    with a note; a ``--t-min`` given by the user is kept (it is not the default)."""
+    plan = result.plan
+    s = plan.search
+    if not result.feasible or not any("lower end" in w for w in edge_warnings(s, result.t_f)):
+        return None
+    floor = MIN_TICKS / plan.problem.settings.rate
+    if s.t_min <= floor * (1 + 1e-9):
+        return None
+    t_min = max(s.t_min / 4.0, floor)
+    search = replace(s, t_min=t_min, t_max=1.25 * s.t_min)
+    note = (f"T_f was at the lower end of the default search interval ({option('t_min')} "
+            f"= {s.t_min:g} s) with every limit free; searched again in [{t_min:g}, "
+            f"{search.t_max:g}] s (give {option('t_min')} to keep an interval)")
+    spec = {**plan.spec, "search.t_min": t_min, "search.t_max": search.t_max}
+    return replace(plan, search=search, spec=spec, notes=(*plan.notes, note))
 
 
 def _with_settle(plan: Plan, settle: float) -> Plan:

@@ -305,6 +305,9 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
             result = full.robust
         else:
             result = solve(plan, progress=progress, workers=n)
+    if not quiet:  # the search's own notes (a default interval searched again lower)
+        for note in result.plan.notes[len(plan.notes):]:
+            print(f"note: {render(note, cli=True)}", file=sys.stderr)
     if getattr(args, "cross_check", None):
         from planner.output.crosscheck import cross_check
 
