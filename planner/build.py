@@ -157,7 +157,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
     rate = as_number(spec, "controller.rate")
     law, law_choice = spec.get("controller.law"), None
     if law is None:  # no --controller, task file or configuration chose one
-        has_task = task_file(robot.name) is not None
+        # the task file's layer was merged (by name or file), not a URDF's <robot name>
+        has_task = bool(spec.get("robot.name")) and task_file(robot.name) is not None
         law, law_choice = choose_law(robot, task, q0, goal, spec, task_file=has_task)
         spec["controller.law"] = law  # a rebuilt plan (worker, variant) keeps the choice
         if not has_task:  # a task-file robot's output stays as it was (JSON: the reason)

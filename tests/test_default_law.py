@@ -73,3 +73,12 @@ def test_the_json_records_the_choice(tmp_path, capsys):
     controller = json.loads(out.read_text())["inputs"]["controller"]
     assert controller["name"] == "ctc" and controller["chosen"].startswith("no task file")
     assert "controller ctc chosen" in text.out + text.err
+
+
+def test_a_urdf_named_like_a_task_file_robot_is_not_that_robot(tmp_path):
+    """pybullet's panda.urdf is named "panda" inside, but planner/tasks/panda.toml is for
+    example-robot-data's file: the rule looks at the task file merged, not the name."""
+    urdf = tmp_path / "p.urdf"
+    urdf.write_text(Path(SCARA).read_text().replace('<robot name="scara4"', '<robot name="panda"'))
+    plan = build_plan(str(urdf), q0=Q0, goal_q=GOAL)
+    assert plan.problem.robot.name == "panda" and plan.problem.controller_law == "ctc"
