@@ -67,9 +67,9 @@ def test_a_moving_boundary_gets_osc():
 def test_the_json_records_the_choice(tmp_path, capsys):
     out = tmp_path / "r.json"
     code = main(["--urdf", SCARA, "--q0", *map(str, Q0), "--goal-q", *map(str, GOAL),
-                 "--generations", "2", "--population", "4", "--json", str(out)])
-    assert code in (0, 3), capsys.readouterr().err
+                 "--generations", "2", "--population", "4", "--elites", "1", "--json", str(out)])
     text = capsys.readouterr()
+    assert code in (0, 3), text.err
     controller = json.loads(out.read_text())["inputs"]["controller"]
     assert controller["name"] == "ctc" and controller["chosen"].startswith("no task file")
     assert "controller ctc chosen" in text.out + text.err
