@@ -213,14 +213,16 @@ def test_overshoot_of_a_component_that_barely_travels_is_undefined():
         ("scara4", [0.3, 1.2, -0.05, 0], [1.2, 0.6, -0.15, 1.0], "shoulder"),
         ("gantry4", [0.1, 0.1, -0.05, 0], [0.8, 0.5, -0.3, 1.5], "x_axis"),
         ("arm6_gripper", [0, -0.3, 1.2, 0, 0.6708, 0], [0.6, 0, 1.3, 0, 0.2708, 0.5],
-         "wrist_roll"),
+         "base_yaw"),
     ],
 )
 def test_hand_written_arm_plans_from_a_start_and_a_goal(tmp_path, capsys, name, q0, goal_q,
                                                         joint):
     """Only --q0 and --goal-q: exit 0, a joint limit binds (not arrival), no warning.
     The binding joints were checked by hand: the SCARA's shoulder and the gantry's x axis
-    reach their speed limits (the longest strokes), the arm's wrist roll turns 0.5 rad."""
+    reach their speed limits (the longest strokes). The law is the default one (ctc, no
+    task file): the arm's base yaw, 0.6 rad at 2.1 rad/s, binds at T_f 0.557 s (under
+    jtpd, which lags, it was the wrist roll)."""
     out = tmp_path / "r.json"
     code = main(["--urdf", str(EXAMPLES / f"{name}.urdf"), "--q0", *map(str, q0),
                  "--goal-q", *map(str, goal_q), "--json", str(out), "--quiet"])

@@ -12,7 +12,8 @@ GOAL = ["0.45", "0.8", "0.1", "1.3", "0.5", "0.2"]
 
 
 def test_the_singular_components_and_a_regular_set_are_named(capsys):
-    code = main(["--urdf", LIFT6, "--q0", *START, "--goal-q", *GOAL, "--quiet"])
+    code = main(["--urdf", LIFT6, "--q0", *START, "--goal-q", *GOAL, "--quiet",
+                 "--controller", "jtpd"])  # the default (ctc, joint space) plans it
     err = capsys.readouterr().err.strip().splitlines()
     assert code == EXIT_BAD_INPUT and len(err) == 1
     line = err[0]
@@ -22,5 +23,14 @@ def test_the_singular_components_and_a_regular_set_are_named(capsys):
     assert len(chosen.split(",")) == 5
     # the set named plans: the search runs with it
     plan = build_plan(LIFT6, q0=[float(x) for x in START], goal_q=[float(x) for x in GOAL],
-                      components=chosen, population=4, generations=1, elites=1)
+                      components=chosen, population=4, generations=1, elites=1,
+                      controller="jtpd")
     assert plan.problem.task.components == tuple(chosen.split(","))
+
+
+def test_by_default_the_joint_space_law_takes_the_singular_start():
+    """No --controller and no task file: ctc on the IK joint path of the line, which exists
+    (the joint line is regular), so the singular task Jacobian does not stop the plan
+    (limit-bound at T_f 1.392 s, lift velocity, docs/robots.md "Default controller")."""
+    plan = build_plan(LIFT6, q0=[float(x) for x in START], goal_q=[float(x) for x in GOAL])
+    assert plan.problem.controller_law == "ctc" and plan.law_choice.startswith("no task file")
