@@ -82,3 +82,18 @@ def test_a_urdf_named_like_a_task_file_robot_is_not_that_robot(tmp_path):
     urdf.write_text(Path(SCARA).read_text().replace('<robot name="scara4"', '<robot name="panda"'))
     plan = build_plan(str(urdf), q0=Q0, goal_q=GOAL)
     assert plan.problem.robot.name == "panda" and plan.problem.controller_law == "ctc"
+
+
+def test_a_best_t_f_at_the_default_lower_end_is_searched_again_lower():
+    """Limits far above the dynamics' needs leave every limit free at 0.2 s: the default
+    interval is searched again below it, with a note; a --t-min given is kept."""
+    import planner
+
+    loose = {"*": {"velocity": 1e3, "effort": 1e5}}
+    quick = {"population": 6, "generations": 3, "elites": 1}
+    result = planner.plan(SCARA, q0=Q0, goal_q=GOAL, limits=loose, **quick)
+    assert result.plan.search.t_min < 0.2 and result.t_f < 0.2
+    assert any(n.startswith("T_f was at the lower end of the default search interval")
+               for n in result.plan.notes)
+    kept = planner.plan(SCARA, q0=Q0, goal_q=GOAL, limits=loose, t_min=0.3, **quick)
+    assert kept.plan.search.t_min == 0.3
