@@ -160,7 +160,7 @@ def test_gains_lowered_on_a_singular_joint_line_say_so():
     """asr_twodof from elbow +0.5 to elbow -0.4 passes the stretched (singular) arm: the
     task-space inertia of x grows by 1e4 on the line, the rule has to lower omega to about
     1 rad/s, and the note, the no-feasible advice and the weakness name the cause."""
-    plan = build_plan("asr_twodof", q0=[0.3, 0.5], goal_q=[1.2, -0.4])
+    plan = build_plan("asr_twodof", q0=[0.3, 0.5], goal_q=[1.2, -0.4], controller="jtpd")
     tuning = plan.tuning
     assert tuning.omega.min() < 0.25 * tuning.rule.omega
     weak = tuning.weakness(plan.problem.robot.frame_name)
@@ -174,7 +174,7 @@ def test_gains_lowered_on_a_singular_joint_line_say_so():
 
 
 def test_gains_of_a_well_placed_task_have_no_weakness():
-    plan = build_plan("asr_twodof", q0=[0.3, 1.2], goal_q=[1.2, 0.6])
+    plan = build_plan("asr_twodof", q0=[0.3, 1.2], goal_q=[1.2, 0.6], controller="jtpd")
     assert plan.tuning.weakness(plan.problem.robot.frame_name) is None
     assert plan.tuning.omega.min() == plan.tuning.rule.omega
 
@@ -185,7 +185,7 @@ def test_arrival_bound_by_coupled_task_inertia_is_a_warning():
     fastest feasible motion is bound by the settling, which the warning says, naming the
     coupling and what helps."""
     plan = build_plan("baxter", frame="left_gripper", q0=[0, 0.5, 0, 1.2, 0, 0, 0],
-                      goal_q=[0.5, 0.8, 0, 0.75, 0, 0, 0.5])
+                      goal_q=[0.5, 0.8, 0, 0.75, 0, 0, 0.5], controller="jtpd")
     a, b, corr = plan.tuning.coupling
     assert corr > 0.9
     ev = Evaluator(plan.problem).evaluate(0.925)  # the fastest feasible T_f is 0.918 s
@@ -213,14 +213,16 @@ def test_overshoot_of_a_component_that_barely_travels_is_undefined():
         ("scara4", [0.3, 1.2, -0.05, 0], [1.2, 0.6, -0.15, 1.0], "shoulder"),
         ("gantry4", [0.1, 0.1, -0.05, 0], [0.8, 0.5, -0.3, 1.5], "x_axis"),
         ("arm6_gripper", [0, -0.3, 1.2, 0, 0.6708, 0], [0.6, 0, 1.3, 0, 0.2708, 0.5],
-         "wrist_roll"),
+         "base_yaw"),
     ],
 )
 def test_hand_written_arm_plans_from_a_start_and_a_goal(tmp_path, capsys, name, q0, goal_q,
                                                         joint):
     """Only --q0 and --goal-q: exit 0, a joint limit binds (not arrival), no warning.
     The binding joints were checked by hand: the SCARA's shoulder and the gantry's x axis
-    reach their speed limits (the longest strokes), the arm's wrist roll turns 0.5 rad."""
+    reach their speed limits (the longest strokes). The law is the default one (ctc, no
+    task file): the arm's base yaw, 0.6 rad at 2.1 rad/s, binds at T_f 0.557 s (under
+    jtpd, which lags, it was the wrist roll)."""
     out = tmp_path / "r.json"
     code = main(["--urdf", str(EXAMPLES / f"{name}.urdf"), "--q0", *map(str, q0),
                  "--goal-q", *map(str, goal_q), "--json", str(out), "--quiet"])
