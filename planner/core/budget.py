@@ -48,6 +48,14 @@ MAX_OUTPUT_BYTES = 256 * 1024**2
 MAX_TOML_BYTES = 16 * 1024**2
 """Size of a TOML configuration or limits file, in [B]."""
 
+MAX_MODEL_DOF = 256
+"""Degrees of freedom of a whole URDF: a 500-joint chain took 62 s and 12 GB before any
+message."""
+
+MAX_PLANNED_DOF = 64
+"""Degrees of freedom left to plan after locking and chain selection (a 200-joint chain
+ran past 60 s)."""
+
 MIN_MOTION_TICKS = 20
 """Controller ticks over the slowest motion (T_f = t_max) at least: fewer samples
 cannot follow a reference (``--rate 1e-10`` planned "feasible" with one sample)."""

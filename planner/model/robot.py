@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from planner.core import budget
 from planner.core.exceptions import (
     ConfigError,
     FloatingBaseError,
@@ -190,6 +191,11 @@ class RobotModel:
             overrides, [n for n, k in joint_types.items() if k in MOVABLE_JOINTS]
         )
         full_model = build_pinocchio_model(path, xml)
+        if full_model.nv > budget.MAX_MODEL_DOF:
+            raise ConfigError(
+                f"the URDF has {full_model.nv} degrees of freedom; the planner reads up to "
+                f"{budget.MAX_MODEL_DOF}: describe the arm to plan in a URDF of its own"
+            )
         pkg = list(package_dirs or [])
         pkg.append(str(Path(path).resolve().parent))
         estimated = ()
@@ -297,6 +303,12 @@ class RobotModel:
             locked = {**locked, **idle}
             model, lock_ids, q_ref = lock_joints(full_model, locked)
             frame_id = frame_index(model, frame_name)
+        if model.nv > budget.MAX_PLANNED_DOF:
+            raise ConfigError(
+                f"{model.nv} joints to plan; the planner plans up to {budget.MAX_PLANNED_DOF}: "
+                f"pick one arm with {option('chain', 'ROOT..TIP')} or {option('group')}, or "
+                f"lock joints with {option('lock', 'JOINT=VALUE')}"
+            )
         for joint, mimicked in (mimics or {}).items():
             if model.existJointName(joint):
                 raise ConfigError(

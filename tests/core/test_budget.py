@@ -158,3 +158,37 @@ def test_duplicate_test_of_a_huge_population_needs_no_matrix():
     dup = has_earlier_twin(x, 1e-16)
     assert not dup[0] and dup[1:].all()
     assert has_twin(x, np.array([1.0 + 1e-12]), 1e-16).sum() == 0
+
+
+def _chain_urdf(tmp_path, n: int) -> str:
+    inertial = ('<inertial><origin xyz="0.05 0 0"/><mass value="0.1"/><inertia ixx="1e-4" '
+                'ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>')
+    links = ['<link name="l0"/>'] + [f'<link name="l{i}">{inertial}</link>'
+                                     for i in range(1, n + 1)]
+    joints = [f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/>'
+              f'<child link="l{i}"/><origin xyz="0.1 0 0"/><axis xyz="0 0 1"/>'
+              '<limit lower="-1" upper="1" velocity="2" effort="5"/></joint>'
+              for i in range(1, n + 1)]
+    path = tmp_path / f"chain{n}.urdf"
+    path.write_text(f'<robot name="c{n}">{"".join(links + joints)}</robot>')
+    return str(path)
+
+
+@pytest.mark.parametrize("n, words", [
+    (budget.MAX_PLANNED_DOF + 1, "joints to plan; the planner plans up to 64: pick one arm"),
+    (budget.MAX_MODEL_DOF + 1, "degrees of freedom; the planner reads up to 256"),
+])
+def test_a_long_chain_is_refused_before_any_work(capsys, tmp_path, n, words):
+    from planner.cli.plan import main
+
+    assert main(["--urdf", _chain_urdf(tmp_path, n), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and words in err[0]
+
+
+def test_a_long_chain_plans_one_arm_of_it(tmp_path):
+    from planner.model.robot import RobotModel
+
+    robot = RobotModel.from_urdf(_chain_urdf(tmp_path, budget.MAX_PLANNED_DOF + 1),
+                                 chain="l0..l6")
+    assert robot.nv == 6
