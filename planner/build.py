@@ -153,6 +153,10 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         )
 
     check_holding_torque(robot, goal_dofs, "goal configuration")
+    collision = work_cell(spec, robot, notes)
+    if collision is not None:
+        collision.check_configuration(q0_dofs, "start configuration")
+        collision.check_configuration(goal_dofs, "goal configuration")
     rate = as_number(spec, "controller.rate")
     law = spec["controller.law"]
     if law not in CONTROLLERS:
@@ -255,12 +259,52 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         objective=search.objective,
         timing=timing,
         controller_law=law,
+        collision=collision,
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs,
                 (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build)
 
 
 GAIN_MODES = ("auto", "manual")
+
+
+def work_cell(spec, robot: RobotModel, notes: list):
+    """The collision model of the plan's scene (``scene.file``: a path, a document or a list
+    of obstacle tables; ``scene.obstacle``: a task file's inline obstacles), or None
+    without a scene."""
+    from os import fspath
+
+    from planner.scene.collision import CollisionModel
+    from planner.scene.obstacles import Scene, load_scene, scene_from_data
+
+    given, inline = spec.get("scene.file"), spec.get("scene.obstacle")
+    if given is None and inline is None:
+        return None
+    if given is None:
+        scene = Scene(source="scene")
+    elif isinstance(given, Scene):
+        scene = given
+    elif isinstance(given, str) or hasattr(given, "__fspath__"):
+        scene = load_scene(fspath(given))
+    else:
+        scene = scene_from_data(given, ".", f"{option('scene')}")
+    if inline:
+        extra = scene_from_data(list(inline), ".", "[[scene.obstacle]] of the task")
+        scene = Scene((*scene.obstacles, *extra.obstacles), scene.srdf, scene.ignore,
+                      scene.source)
+        names = [o.name for o in scene.obstacles]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ConfigError(f"two obstacles are named '{twice[0]}' (scene file and task)")
+    clearance = as_number(spec, "scene.clearance")
+    model = CollisionModel(robot, scene, clearance)
+    self_pairs = sum(1 for a, b in model.pairs if b < model.n_robot)
+    notes.append(
+        f"scene {scene.source}: {len(scene.obstacles)} obstacles, {len(model.pairs)} body "
+        f"pairs checked ({self_pairs} between links"
+        f"{', SRDF ' + model.srdf if model.srdf else ''}), clearance {clearance * 1e3:g} mm"
+    )
+    return model
 
 
 def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):

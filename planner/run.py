@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from planner.core.exceptions import ConfigError, NoFeasiblePlan, option
-from planner.evaluation.constraints import Feasibility, n_constraints
+from planner.evaluation.constraints import Feasibility
 from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.horizon import MAX_GROWTH, Horizon, censored
 from planner.output.pareto import Optimum, ParetoResult, point_result
@@ -104,7 +104,7 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
     try:
         ev = evaluator or Evaluator(problem, pool)
         check_stable(plan, ev)
-        outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress,
+        outcome = search(plan.search, problem.n_constraints, ev, progress,
                          problem.shape_bounds)
     except BaseException:
         if pool is not None:
@@ -114,7 +114,7 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
         pool.close()
         ev.pool = None
     rollout = ev.rollout(outcome.best, record=True)
-    feasibility = problem.check(rollout)
+    feasibility = problem.check(rollout, full=True)
     error = ev.margin_error(rollout, feasibility, outcome.best_shape)
     result = PlanResult.create(
         plan, outcome, rollout, feasibility, time.perf_counter() - start,
@@ -137,6 +137,10 @@ def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:
     arrival one means the controller does not settle (the automatic gains' weakness, if
     any, says why); None keeps the general advice."""
     bad = feasibility.violated
+    if not feasibility.diverged and bad and bad[0].quantity == "clearance":
+        return (f"the motion passes too close to an obstacle or another link at every T_f "
+                f"tried: move the goal or the obstacle, go round it with "
+                f"{option('via', 'X Y Z')}, or lower {option('clearance')}")
     if feasibility.diverged or not bad or not bad[0].quantity.startswith("arrival"):
         return None
     settle = plan.problem.settings.settle

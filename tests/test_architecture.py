@@ -19,6 +19,7 @@ LAYERS = (
     ("core",),
     ("spec",),
     ("model",),
+    ("scene",),
     ("reference",),
     ("control",),
     ("sim",),

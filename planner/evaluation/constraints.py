@@ -7,7 +7,9 @@ relative size of the violation, which lets the GA rank infeasible individuals:
 - velocity: ``max |q_dot| / q_dot_max - 1``;
 - effort:   ``max |tau| / tau_max - 1``;
 - arrival:  final position error / tolerance - 1, final orientation error / tolerance - 1,
-  and final max |q_dot| / rest tolerance - 1.
+  and final max |q_dot| / rest tolerance - 1;
+- clearance (with a scene only): ``1 - d_min / clearance``, d_min the smallest distance
+  between two bodies along the run (:mod:`planner.scene.collision`).
 
 The margin reported to users is ``-g``: the fraction of the limit still free.
 """
@@ -26,6 +28,7 @@ from planner.spec.defaults import DEFAULTS
 DIVERGED = 1.0e3
 QUANTITIES = ("position", "velocity", "effort")
 ARRIVAL = ("arrival_position", "arrival_orientation", "arrival_rest")
+CLEARANCE = "clearance"
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,8 @@ class Margin:
         limit: the bound it is compared to.
         time: when the worst value occurs, in [s].
         g: normalised violation, <= 0 when satisfied.
+        bodies: the two bodies of a clearance margin (empty otherwise).
+        detail: what a clearance margin adds to a message (the first contact).
     """
 
     joint: str
@@ -68,6 +73,8 @@ class Margin:
     limit: float
     time: float
     g: float
+    bodies: tuple[str, ...] = ()
+    detail: str = ""
 
     @property
     def margin(self) -> float:
@@ -81,7 +88,7 @@ class Margin:
 
     def to_dict(self) -> dict:
         """Plain-data form."""
-        return {
+        out = {
             "joint": self.joint,
             "quantity": self.quantity,
             "peak": _finite(self.peak),
@@ -89,6 +96,9 @@ class Margin:
             "time": _finite(self.time),
             "margin": _finite(self.margin),
         }
+        if self.bodies:
+            out["bodies"] = list(self.bodies)
+        return out
 
 
 def _finite(x: float) -> float | None:
@@ -138,6 +148,12 @@ class Feasibility:
                 f"{option('settle')} ({m.peak:.4g} against {m.limit:.4g} at t = "
                 f"{m.time:.3f} s)"
             )
+        if m.quantity == CLEARANCE:
+            a, b = m.bodies
+            if m.detail:
+                return f"clearance: {m.detail}"
+            return (f"clearance: '{a}' and '{b}' come {m.peak * 1e3:.1f} mm close, the clearance "
+                    f"is {m.limit * 1e3:g} mm (at t = {m.time:.3f} s)")
         where = f"joint '{m.joint}' "
         return f"{where}{m.quantity} ({m.peak:.4g} against {m.limit:.4g} at t = {m.time:.3f} s)"
 
@@ -146,14 +162,17 @@ class Feasibility:
 class ConstraintLayout:
     """Where each constraint sits in the vector g handed to the optimiser.
 
-    ``[position (nv) | velocity (nv) | effort (nv) | arrival (3)]``: one row per DOF and
-    limited quantity, in :data:`QUANTITIES` order, then the :data:`ARRIVAL` rows.
+    ``[position (nv) | velocity (nv) | effort (nv) | arrival (3) | clearance (0 or 1)]``:
+    one row per DOF and limited quantity, in :data:`QUANTITIES` order, then the
+    :data:`ARRIVAL` rows, then the clearance row when there is a scene.
 
     Attributes:
         n_dof: degrees of freedom nv.
+        clearance: the vector ends with the clearance row.
     """
 
     n_dof: int
+    clearance: bool = False
 
     def quantity(self, name: str) -> slice:
         """Rows of one of :data:`QUANTITIES`, one per DOF."""
@@ -168,17 +187,18 @@ class ConstraintLayout:
     @property
     def arrival(self) -> slice:
         """Rows of the arrival constraints, in :data:`ARRIVAL` order."""
-        return slice(self.limits.stop, self.size)
+        start = self.limits.stop
+        return slice(start, start + len(ARRIVAL))
 
     @property
     def size(self) -> int:
         """Length of g."""
-        return len(QUANTITIES) * self.n_dof + len(ARRIVAL)
+        return len(QUANTITIES) * self.n_dof + len(ARRIVAL) + int(self.clearance)
 
 
-def n_constraints(n_dof: int) -> int:
-    """Length of the constraint vector for ``n_dof`` degrees of freedom."""
-    return ConstraintLayout(n_dof).size
+def n_constraints(n_dof: int, clearance: bool = False) -> int:
+    """Length of the constraint vector for ``n_dof`` degrees of freedom (and a scene)."""
+    return ConstraintLayout(n_dof, clearance).size
 
 
 def evaluate(

@@ -27,14 +27,17 @@ from planner.control.registry import make_controller
 from planner.core.exceptions import ConfigError
 from planner.evaluation.constraints import (
     ARRIVAL,
+    CLEARANCE,
     ArrivalTolerance,
     ConstraintLayout,
     Feasibility,
+    Margin,
     evaluate,
 )
 from planner.evaluation.tracking import arrival_time
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
+from planner.scene.collision import CollisionModel
 from planner.reference.pose import PoseReference
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
 from planner.sim.backends import Backend, resolve_backend
@@ -107,6 +110,8 @@ class PlanningProblem:
             makes its own backend object (:meth:`new_backend`).
         objective: what a candidate T_f is worth: ``"arrival"``, its arrival time
             (the time the robot needs), or ``"reference"``, T_f itself (the paper's).
+        collision: the work cell's collision model; with one, the constraint vector
+            ends with the clearance row (:meth:`check`).
     """
 
     robot: RobotModel
@@ -125,6 +130,7 @@ class PlanningProblem:
     objective: str = DEFAULTS["search.objective"]
     timing: str = DEFAULTS["task.timing"]
     controller_law: str = DEFAULTS["controller.law"]
+    collision: CollisionModel | None = None
 
     def __post_init__(self) -> None:
         check_timing(self.timing)
@@ -211,15 +217,72 @@ class PlanningProblem:
             record=record, backend=backend or self.new_backend(),
         )
 
-    def check(self, rollout: Rollout) -> Feasibility:
-        """Limits and arrival of a rollout (arrival not judged after an early stop)."""
+    @property
+    def layout(self) -> ConstraintLayout:
+        """Where each constraint sits in g."""
+        return ConstraintLayout(self.robot.nv, self.collision is not None)
+
+    @property
+    def n_constraints(self) -> int:
+        """Length of the constraint vector g."""
+        return self.layout.size
+
+    def check(self, rollout: Rollout, full: bool = False) -> Feasibility:
+        """Limits and arrival of a rollout (arrival not judged after an early stop), and
+        the clearance with a scene.
+
+        The clearance is judged (:meth:`clearance`) on a run that meets every other
+        constraint, or on any run when ``full`` is set; otherwise its row reads 0 (not
+        judged: the run is infeasible anyway), which spares the distance computations
+        for most of the GA's infeasible individuals.
+        """
         f = evaluate(rollout, self.robot.limits, self.arrival, self._has_orientation)
-        if not rollout.extra.get("early_stop") or f.diverged:
+        layout = self.layout
+        if f.diverged:
+            if layout.clearance:
+                g = np.full(layout.size, f.g[0])
+                return Feasibility((), g, True)
             return f
-        g = f.g.copy()
-        g[ConstraintLayout(self.robot.nv).arrival] = 0.0
-        margins = tuple(m for m in f.margins if m.quantity not in ARRIVAL)
+        g, margins = f.g, f.margins
+        if rollout.extra.get("early_stop"):
+            g = g.copy()
+            g[layout.arrival] = 0.0
+            margins = tuple(m for m in margins if m.quantity not in ARRIVAL)
+        if not layout.clearance:
+            return f if g is f.g else Feasibility(margins, g, False)
+        g = np.append(g, 0.0)
+        if full or not np.any(g > 0.0):
+            m = self.clearance(rollout)
+            if m is not None:
+                g[-1] = m.g
+                margins = (*margins, m)
         return Feasibility(margins, g, False)
+
+    def clearance(self, rollout: Rollout) -> Margin | None:
+        """The clearance margin of a run: the smallest distance between two bodies at the
+        ticks, or the lower bound between two ticks when a contact there cannot be ruled
+        out (:mod:`planner.scene.collision`); None without pairs to check."""
+        cm = self.collision
+        if cm is None or not cm.pairs:
+            return None
+        r = cm.clearance_of(rollout.q, rollout.v, self.settings.dt)
+        c = cm.clearance
+        scale = c if c > 0 else 1e-3  # a clearance of 0: g in units of 1 mm
+        peak, time, bodies = r.distance, r.time, r.bodies
+        g = (c - peak) / scale
+        if r.between <= 0.0 and r.between < peak:  # contact possible between two ticks
+            peak, time, bodies = r.between, r.between_time, r.between_bodies
+            g = max(g, (c - peak) / scale)
+        detail = ""
+        if r.contact is not None:
+            t, a, b = r.contact
+            obstacle = next((n for n in (b, a) if n in cm.obstacle_names), None)
+            what = f"obstacle '{obstacle}'" if obstacle else f"'{b}'"
+            other = a if obstacle != a else b
+            detail = (f"'{other}' hits {what}, first contact at t = {t:.3f} s (closest "
+                      f"{r.distance * 1e3:.1f} mm, clearance {c * 1e3:g} mm)")
+        return Margin(f"{bodies[0]} ~ {bodies[1]}", CLEARANCE, peak, c, time, g,
+                      tuple(bodies), detail)
 
     def judge(self, duration, rollout: Rollout) -> Evaluation:
         """The evaluation of a rollout for candidate ``duration`` (T_f in [s], or

@@ -38,7 +38,7 @@ import numpy as np
 
 from planner.core.exceptions import EXIT_INFEASIBLE, ConfigError, PlannerError, option
 from planner.evaluation import objectives as obj
-from planner.evaluation.constraints import Margin, n_constraints
+from planner.evaluation.constraints import Margin
 from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.objectives import Objectives
 from planner.search.ga import EliteSurvival, GenerationRecord, NumpyDuplicateElimination
@@ -188,7 +188,7 @@ class _Search:
     def __init__(self, plan: Plan, space: DecisionSpace, crit: Criteria,
                  evaluate: PopulationEvaluator):
         self.plan, self.space, self.crit, self.evaluate = plan, space, crit, evaluate
-        self.n_limits = n_constraints(plan.problem.robot.nv)
+        self.n_limits = plan.problem.n_constraints
         self._hl: dict[float, float] = {}
 
     def hl(self, x: Sequence[float]) -> float | None:

@@ -110,8 +110,25 @@ def flatten(raw: Mapping[str, Any], source: str) -> dict[str, Any]:
                 raise ConfigError(
                     f"{source}: [{section}] {key} = {shown_value(value)}: expected {expected}"
                 )
-            out[dotted] = value
+            out[dotted] = _relative_to(dotted, value, source)
     return out
+
+
+def _relative_to(key: str, value: Any, source: str) -> Any:
+    """A scene file, or an inline obstacle's mesh file, named relative to the TOML file
+    that names it."""
+    base = Path(source).parent
+    if key == "scene.file" and isinstance(value, str) and not Path(value).is_absolute():
+        return str(base / value)
+    if key == "scene.obstacle":
+        out = []
+        for entry in value:
+            f = entry.get("file")
+            if isinstance(f, str) and not Path(f).is_absolute():
+                entry = {**entry, "file": str(base / f)}
+            out.append(entry)
+        return out
+    return value
 
 
 def task_file(robot_name: str) -> Path | None:

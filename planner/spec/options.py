@@ -105,6 +105,13 @@ OPTIONS: tuple[Option, ...] = (
            "links without mass get the solid inertia of their collision (else visual) "
            "geometry at this density [kg/m^3] (aluminium 2700): an estimate, warned",
            "float", "DENSITY", valid="> 0"),
+    Option("scene", "scene.file", ROBOT,
+           "work cell: a TOML file of [[obstacle]] entries (box, sphere, cylinder or mesh "
+           "in the base frame; docs/work-cells.md); the motion keeps --clearance from every "
+           "obstacle and between the robot's own links", "scene", "FILE"),
+    Option("clearance", "scene.clearance", ROBOT,
+           "smallest allowed distance between two bodies along the simulated motion, with "
+           "a scene [m]", "float", "M", default=0.01, valid=">= 0, finite"),
     Option("order", "task.order", TASK, "polynomial order: 3 (cubic) or 5 (quintic)", "int",
            "N", default=5, valid="3 or 5"),
     Option("timing", "task.timing", TASK,
@@ -267,6 +274,7 @@ KIND_OF_KEY: dict[str, str] = {
     "robot.urdf": "str",
     "robot.name": "str",
     "robot.components": "strs",
+    "scene.obstacle": "tables",
 }
 EXPECTED: dict[str, str] = {
     "float": "a number",
@@ -279,6 +287,8 @@ EXPECTED: dict[str, str] = {
     "limits": "a table of JOINT tables of QUANTITY = number",
     "dirs": "a list of strings (folders)",
     "range": "a number, a string LO..HI or a list [LO, HI]",
+    "scene": "a file path, or a list of obstacle tables",
+    "tables": "a list of tables",
 }
 
 
@@ -325,6 +335,9 @@ _CHECKS = {
     "dirs": lambda x: isinstance(x, (list, tuple)) and all(isinstance(v, str) for v in x),
     "range": lambda x: _is_number(x) or isinstance(x, str) or (
         isinstance(x, (list, tuple)) and len(x) in (1, 2) and all(_is_number(v) for v in x)),
+    "scene": lambda x: isinstance(x, (str, Mapping)) or hasattr(x, "__fspath__") or (
+        isinstance(x, (list, tuple)) and all(isinstance(v, Mapping) for v in x)),
+    "tables": lambda x: isinstance(x, (list, tuple)) and all(isinstance(v, Mapping) for v in x),
 }
 
 
