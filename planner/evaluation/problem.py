@@ -37,9 +37,9 @@ from planner.evaluation.constraints import (
 from planner.evaluation.tracking import arrival_time
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
-from planner.scene.collision import CollisionModel
 from planner.reference.pose import PoseReference
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
+from planner.scene.collision import CollisionModel
 from planner.sim.backends import Backend, resolve_backend
 from planner.sim.simulator import simulate
 from planner.sim.types import Rollout, SimulationSettings

@@ -385,6 +385,10 @@ class PlanResult:
                 },
                 "search": {k.split(".", 1)[1]: spec[k] for k in spec if k.startswith("search.")},
                 "limits": robot.limits.to_dict(),
+                **({} if p.collision is None else {"scene": {
+                    **p.collision.scene.to_dict(), "clearance_m": p.collision.clearance,
+                    "pairs": [list(p.collision.pair_names(k))
+                              for k in range(len(p.collision.pairs))]}}),
             },
             "result": {
                 "feasible": self.is_feasible(),

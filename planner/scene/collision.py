@@ -192,8 +192,10 @@ class CollisionModel:
         for i in range(geom.ngeoms):
             for j in range(i + 1, geom.ngeoms):
                 ji, jj = self.joint[i], self.joint[j]
-                if ji == jj or parents[ji] == jj or parents[jj] == ji:
-                    continue  # same body, adjacent links, or two fixed bodies
+                if ji == jj:
+                    continue  # one body, or two that no joint moves
+                if j < self.n_robot and (parents[ji] == jj or parents[jj] == ji):
+                    continue  # adjacent links
                 if frozenset((names[i], names[j])) in skip:
                     continue
                 pairs.append((i, j))
