@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import re
 
-from planner.spec.defaults import DEFAULTS
+from planner.spec.defaults import DEFAULTS, NOT_OPTIONS
 from planner.spec.options import OPTIONS, keywords
 from tests.conftest import ROOT
 
@@ -51,7 +51,7 @@ def test_api_md_shows_each_option_with_its_flag_and_default():
 
 def test_defaults_are_the_table_s():
     assert {o.key: o.default for o in OPTIONS if o.key} == {
-        k: v for k, v in DEFAULTS.items() if k not in ("robot.urdf", "robot.name")}
+        k: v for k, v in DEFAULTS.items() if k not in NOT_OPTIONS}
 
 
 def test_configuration_md_lists_every_key_with_its_default():

@@ -41,6 +41,7 @@ from planner.output.geometry import (
     geometry_colours,
     material,
     meshcat_parts,
+    rgb,
     translate,
 )
 from planner.output.html_page import PAGE
@@ -88,6 +89,8 @@ class Motion:
     t_f: float | None = None
     active: str = ""
     active_time: float | None = None
+    obstacles: tuple = ()
+    closest: tuple | None = None
 
     @classmethod
     def from_result(cls, result: PlanResult) -> Motion:
@@ -104,7 +107,16 @@ class Motion:
         a = result.active
         active = f"{a.joint} {a.quantity}, margin {100 * a.margin:.3g} % at t = {a.time:.3f} s"
         at = float(a.time) if math.isfinite(a.time) else None
-        return cls(ro.t, ro.q, p_base @ R.T + p, caption, float(result.t_f), active, at)
+        obstacles, closest = (), None
+        cm = problem.collision
+        if cm is not None:
+            obstacles = tuple(cm.obstacle_objects())
+            clear = [m for m in result.feasibility.margins if m.quantity == "clearance"]
+            if clear and math.isfinite(clear[0].time):
+                k = min(len(ro.t) - 1, int(round(clear[0].time / problem.settings.dt)))
+                closest = cm.closest_points(ro.q[k], clear[0].bodies)
+        return cls(ro.t, ro.q, p_base @ R.T + p, caption, float(result.t_f), active, at,
+                   obstacles, closest)
 
     def loop_end(self) -> float:
         """Where the page's loop restarts in [s]: the settle phase is cut once the arm is
@@ -270,7 +282,8 @@ class _Scene:
         rows = np.r_[np.arange(0, len(self.motion.t), step), len(self.motion.t) - 1]
         actual = self.tip_path(self.motion.q[rows])
         reference = np.asarray(self.motion.reference, dtype=float)
-        points = np.vstack([*swept, reference, actual]) if swept else np.vstack([reference, actual])
+        cell = [np.asarray(o.placement.translation)[None] for o in self.motion.obstacles]
+        points = np.vstack([*swept, *cell, reference, actual])
         lo, hi = points.min(axis=0), points.max(axis=0)
         size = max(float(np.linalg.norm(hi - lo)), 0.05)
         radius = PATH_RADIUS * size
@@ -297,6 +310,7 @@ class _Scene:
         )
         vis["paths"]["goal_halo"].set_transform(translate(goal))
 
+        self._draw_cell(vis, radius)
         self._frame_camera(vis, points)
         vis["floor"].set_object(_floor_grid(lo, hi))
         vis["/Grid"].set_property("visible", False)
@@ -308,6 +322,29 @@ class _Scene:
         # The page's own player drives the clock (play, pause, the time slider); meshcat's
         # animator only holds the clip and is seeked by it.
         vis.set_animation(anim, play=True, repetitions=math.inf)
+
+    def _draw_cell(self, vis, radius: float) -> None:
+        """The scene's obstacles (translucent, in their colours) and the closest approach
+        of the motion (two red dots and the segment between them)."""
+        import meshcat.geometry as mg
+
+        for obj in self.motion.obstacles:
+            parts = meshcat_parts(obj) or []
+            rgba = tuple(float(c) for c in obj.meshColor)
+            for j, (g, M) in enumerate(parts):
+                node = vis["cell"][obj.name.replace("/", "_")][f"part{j}"]
+                node.set_object(fixed(g, M), mg.MeshLambertMaterial(
+                    color=rgb(rgba), opacity=rgba[3], transparent=rgba[3] < 1.0))
+                node.set_transform(obj.placement.homogeneous)
+        if self.motion.closest is not None:
+            a, b = self.motion.closest
+            for label, pt in (("a", a), ("b", b)):
+                vis["cell"]["closest"][label].set_object(
+                    mg.Sphere(2.5 * radius), mg.MeshBasicMaterial(color=0xE53935))
+                vis["cell"]["closest"][label].set_transform(translate(pt))
+            vis["cell"]["closest"]["segment"].set_object(mg.Line(
+                mg.PointsGeometry(np.array([a, b]).T.astype(np.float32)),
+                mg.LineBasicMaterial(color=0xE53935)))
 
     def _corners(self) -> list[np.ndarray]:
         """Corners (8 x 3) of each object's bounding box in its geometry frame in [m]."""

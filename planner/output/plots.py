@@ -76,8 +76,12 @@ def export_plots(result: PlanResult, out_dir: str | os.PathLike) -> list[Path]:
         "end-effector": end_effector_figure(result),
         "ga-convergence": convergence_figure(result),
     }
+    names = list(FIGURES)
+    if problem.collision is not None and problem.collision.pairs:
+        figures["clearance"] = clearance_figure(result)
+        names.append("clearance")
     written = []
-    for name in FIGURES:
+    for name in names:
         for fmt in FORMATS:
             written.append(_save(figures[name], out / f"{stem}-{name}.{fmt}", fmt))
     return written
@@ -296,3 +300,35 @@ def _integer_ticks(ax, gen: Sequence[float]) -> None:
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     if len(gen):
         ax.set_xlim(min(gen) - 0.6, max(gen) + 0.6)
+
+
+def clearance_figure(result: PlanResult) -> Figure:
+    """The smallest distance to an obstacle and between two links along the motion, every
+    few ticks (all pairs), with the clearance and the closest approach."""
+    problem = result.plan.problem
+    cm, ro = problem.collision, result.rollout
+    every = max(1, len(ro.t) // 400)
+    rows = np.r_[np.arange(0, len(ro.t), every), len(ro.t) - 1]
+    to_obstacle = np.array([b >= cm.n_robot for _, b in cm.pairs])
+    near, self_near = [], []
+    for k in rows:
+        d = cm.distances(problem.robot.q_from_dofs(ro.q[k]))
+        near.append(d[to_obstacle].min() if to_obstacle.any() else np.nan)
+        self_near.append(d[~to_obstacle].min() if (~to_obstacle).any() else np.nan)
+    fig, (ax,) = _new_figure(1, _title(result, "clearance"))
+    t = ro.t[rows]
+    ax.plot(t, 1e3 * np.array(near), linewidth=1.2, color="#1565c0",
+            label="robot to the nearest obstacle")
+    ax.plot(t, 1e3 * np.array(self_near), linewidth=1.2, color="#6a1b9a",
+            label="between two links")
+    ax.axhline(1e3 * cm.clearance, color="#c62828", linestyle="--", linewidth=1.0,
+               label=f"clearance {1e3 * cm.clearance:g} mm")
+    m = [m for m in result.feasibility.margins if m.quantity == "clearance"]
+    if m and np.isfinite(m[0].time):
+        ax.plot([m[0].time], [1e3 * m[0].peak], "o", color="#c62828", markersize=5,
+                label=f"closest: {m[0].bodies[0]} / {m[0].bodies[1]}")
+    ax.axvline(result.t_f, color="0.5", linewidth=0.8, linestyle=":")
+    ax.set_ylabel("distance [mm]")
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="upper right", fontsize=8)
+    return fig

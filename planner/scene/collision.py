@@ -172,6 +172,8 @@ class CollisionModel:
                                   f"link of '{robot.name}'; rename it")
             obj = pin.GeometryObject(ob.name, 0, 0, base * obstacle_placement(ob), _shape(ob))
             obj.meshColor = np.array(ob.colour)
+            if ob.shape == "mesh":
+                obj.meshPath, obj.meshScale = ob.file, np.array(ob.scale)
             geom.addGeometryObject(obj)
             names.append(ob.name)
         self.names = names
@@ -304,6 +306,20 @@ class CollisionModel:
         """Distance of every pair [m] at configuration ``q`` (Pinocchio, nq)."""
         self._place(q)
         return np.array([self._distance(p) for p in range(len(self.pairs))])
+
+    def obstacle_objects(self) -> list:
+        """The obstacles' geometry objects (world placements, colours)."""
+        return list(self.geom.geometryObjects)[self.n_robot:]
+
+    def closest_points(self, dofs: np.ndarray, bodies: tuple[str, str]
+                       ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The nearest points [m, world] of the pair of ``bodies`` at ``dofs``."""
+        for p in range(len(self.pairs)):
+            if set(self.pair_names(p)) == set(bodies):
+                self._place(self.robot.q_from_dofs(dofs))
+                r = pin.computeDistance(self.geom, self.gdata, p)
+                return np.array(r.getNearestPoint1()), np.array(r.getNearestPoint2())
+        return None
 
     def check_configuration(self, dofs: np.ndarray, what: str) -> None:
         """Raise ConfigError when two bodies are in contact, or closer than the
