@@ -41,9 +41,9 @@ from planner.output.geometry import (
     geometry_colours,
     material,
     meshcat_parts,
-    rgb,
     translate,
 )
+from planner.output.geometry import rgb as rgb_int
 from planner.output.html_page import PAGE
 from planner.reference.polynomial import ORDER_NAMES
 
@@ -334,7 +334,7 @@ class _Scene:
             for j, (g, M) in enumerate(parts):
                 node = vis["cell"][obj.name.replace("/", "_")][f"part{j}"]
                 node.set_object(fixed(g, M), mg.MeshLambertMaterial(
-                    color=rgb(rgba), opacity=rgba[3], transparent=rgba[3] < 1.0))
+                    color=rgb_int(rgba), opacity=rgba[3], transparent=rgba[3] < 1.0))
                 node.set_transform(obj.placement.homogeneous)
         if self.motion.closest is not None:
             a, b = self.motion.closest

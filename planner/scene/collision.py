@@ -266,8 +266,8 @@ class CollisionModel:
         return C
 
     def travel_bounds(self, v: np.ndarray, dt: float) -> np.ndarray:
-        """S (ticks x pairs) [m]: S[k, p] bounds how far pair p's distance can move over
-        [0, t_k] (cumulative), so that over [t_a, t_b] it moves at most S[b] - S[a].
+        """S (pairs x ticks) [m]: S[p, k] bounds how far pair p's distance can move over
+        [0, t_k] (cumulative), so that over [t_a, t_b] it moves at most S[p, b] - S[p, a].
 
         Over the tick [t_i, t_i+1] joint j is taken to move at most at
         max(|q̇_j(t_i)|, |q̇_j(t_i+1)|) + δ_j, δ_j the largest change of q̇_j in one tick
@@ -275,12 +275,15 @@ class CollisionModel:
         cannot leave the range of its two ends by more than one tick's change.
         """
         a = np.abs(v)
-        delta = np.max(np.abs(np.diff(v, axis=0)), axis=0) if len(v) > 1 else np.zeros(
-            v.shape[1])
-        ends = np.maximum(a[:-1], a[1:]) if len(v) > 1 else a[:0]
-        per_tick = (ends + delta) @ self.levers.T * dt  # (ticks-1, pairs)
-        S = np.zeros((len(v), len(self.pairs)))
-        np.cumsum(per_tick, axis=0, out=S[1:])
+        n, n_pairs = len(v), len(self.pairs)
+        S = np.zeros((n_pairs, n))
+        if n < 2:
+            return S
+        delta = np.max(np.abs(np.diff(v, axis=0)), axis=0)
+        ends = (np.maximum(a[:-1], a[1:]) + delta) * dt  # (ticks-1, nv)
+        # (pairs, ticks-1) without BLAS: tiny products, whose threads only contend
+        per_tick = np.einsum("pj,kj->pk", self.levers, ends)
+        np.cumsum(per_tick, axis=1, out=S[:, 1:])
         return S
 
     # ------------------------------------------------------------------ distances
@@ -345,7 +348,8 @@ class CollisionModel:
         inf = float("inf")
         if n_pairs == 0 or n == 0:
             return ClearanceResult(inf, 0.0, ("", ""), inf, 0.0, ("", ""), None, 0)
-        S = np.ascontiguousarray(self.travel_bounds(v, dt).T)  # (pairs, ticks)
+        S = self.travel_bounds(v, dt)  # (pairs, ticks)
+        rows = list(S)
         c = self.clearance
         qs = self._configurations(q)
         last_k = [-2] * n_pairs
@@ -354,7 +358,7 @@ class CollisionModel:
         low, low_k, low_p = inf, 0, 0
         contact = None
         queries = 0
-        search, place, distance = np.searchsorted, self._place, self._distance
+        place, distance = self._place, self._distance
         heap = [(0, p) for p in range(n_pairs)]
         while heap[0][0] < n:
             k = heap[0][0]
@@ -378,8 +382,8 @@ class CollisionModel:
                 last_k[p], last_d[p] = k, d
             theta = best if best <= c else max(c, best - TOLERANCE[0] - TOLERANCE[1] * (best - c))
             for p, d in zip(batch, ds, strict=True):
-                row = S[p]
-                nxt = int(search(row, row[k] + (d - theta), side="right")) - 1
+                row = rows[p]
+                nxt = int(row.searchsorted(row[k] + (d - theta), "right")) - 1
                 heapq.heappush(heap, (max(k + 1, nxt), p))
         return ClearanceResult(best, best_k * dt, self.pair_names(best_p), low, low_k * dt,
                                self.pair_names(low_p), contact, queries)

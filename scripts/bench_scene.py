@@ -1,0 +1,71 @@
+"""Cost of a work cell (#24): the UR5's default single-line plan without a scene and with
+a scene of 10 boxes around it (none on the way), in this process, one worker, compiled
+rollouts when built; best of ``--repeat`` runs of each (the machine is shared).
+
+Prints the search wall time of each, their ratio, the simulations, the clearance
+computations per simulation, and that T_f is the same (the boxes are clear of the
+motion, so the clearance never binds).
+
+    python scripts/bench_scene.py            # about a minute
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import planner
+from planner.scene.collision import CollisionModel
+
+BOXES = [
+    {"name": f"box{k}", "shape": "box", "size": [0.12, 0.12, 0.12],
+     "xyz": [0.75 * math.cos(0.2 + 0.62 * k), 0.75 * math.sin(0.2 + 0.62 * k),
+             0.1 + 0.06 * k]}
+    for k in range(10)
+]
+
+
+def timed(repeat: int, **kw):
+    best, result = math.inf, None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        result = planner.plan("ur5", workers=1, **kw)
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--repeat", type=int, default=3)
+    args = p.parse_args()
+    counter = {"queries": 0, "runs": 0}
+    original = CollisionModel.clearance_of
+
+    def counted(self, q, v, dt):
+        r = original(self, q, v, dt)
+        counter["queries"] += r.queries
+        counter["runs"] += 1
+        return r
+
+    CollisionModel.clearance_of = counted
+    bare_s, bare = timed(args.repeat)
+    cell_s, cell = timed(args.repeat, scene=BOXES)
+    m = [m for m in cell.feasibility.margins if m.quantity == "clearance"][0]
+    pairs = len(cell.plan.problem.collision.pairs)
+    ticks = len(cell.rollout.t)
+    print(f"UR5 default task, {ticks} ticks per run, backend {bare.backend}")
+    print(f"no scene : {bare_s:6.2f} s  T_f {bare.t_f:.6f} s  {bare.simulations} simulations")
+    print(f"10 boxes : {cell_s:6.2f} s  T_f {cell.t_f:.6f} s  {cell.simulations} simulations, "
+          f"{pairs} pairs")
+    print(f"ratio    : {cell_s / bare_s:.2f}x  (target <= 2x)")
+    runs = counter["runs"] or 1
+    print(f"clearance: {counter['runs'] / args.repeat:.0f} runs judged per plan, "
+          f"{counter['queries'] / runs:.0f} distance computations per run "
+          f"(every tick and pair: {ticks * pairs})")
+    print(f"closest  : {m.bodies[0]} / {m.bodies[1]} {1e3 * m.peak:.1f} mm at {m.time:.3f} s")
+    print(f"same T_f : {bare.t_f == cell.t_f}")
+
+
+if __name__ == "__main__":
+    main()
