@@ -80,7 +80,8 @@ def options_to_spec(options: Mapping[str, Any]) -> dict[str, Any]:
             raise ConfigError(f"{option('config')} = {shown_value(value)}: expected a file path")
         if value is None or name in ("config", "progress", "workers"):
             continue
-        key = {"limits": "limits", "package_dirs": "robot.package_dirs", "name": "robot.name"}.get(
+        key = {"limits": "limits", "package_dirs": "robot.package_dirs", "name": "robot.name",
+               "segments": "task.segments"}.get(
             name, BY_NAME[name].key if name in BY_NAME else None
         )
         expected = expected_type(key, value) if key in KIND_OF_KEY else None
@@ -92,6 +93,8 @@ def options_to_spec(options: Mapping[str, Any]) -> dict[str, Any]:
             spec["robot.package_dirs"] = [str(d) for d in value]
         elif name == "name":
             spec["robot.name"] = str(value)
+        elif name == "segments":
+            spec["task.segments"] = [dict(v) for v in value]
         elif name == "components" and isinstance(value, str):
             spec["robot.components"] = [c for c in value.split(",") if c.strip()]
         else:

@@ -136,22 +136,36 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
             f"joints; control fewer components with {option('components')}"
         )
 
-    if spec.get("task.goal_q") is not None:
-        goal_dofs = as_floats(spec["task.goal_q"], "goal_q", robot.nv, joints)
-        robot.check_within_limits(goal_dofs, "goal configuration")
-        goal = robot.frame_pose(robot.q_from_dofs(goal_dofs))
-    elif spec.get("task.goal") is not None:
-        goal = task.goal_pose(as_floats(spec["task.goal"], "goal"), start)
-        goal_dofs = solve_ik(
-            robot, task, goal, [q0_dofs], what=f"the goal pose of frame '{robot.frame_name}'"
-        )
-    else:
-        raise ConfigError(
-            f"no goal for robot '{robot.name}'{no_task}; give {option('goal')} with {task.dim} "
-            f"values ({', '.join(task.components)}) or {option('goal_q')} with {robot.nv} joint "
-            "values"
-        )
+    waypoints: tuple = ()
+    if spec.get("task.segments"):
+        if spec.get("task.via") is not None:
+            raise ConfigError(f"give the via points as [[segment]] entries or "
+                              f"{option('via')}, not both")
+        from planner.build_sequence import sequence_waypoints
 
+        waypoints, goal, goal_dofs = sequence_waypoints(spec, robot, task, start, q0_dofs,
+                                                        notes)
+    else:
+        if spec.get("task.goal_q") is not None:
+            goal_dofs = as_floats(spec["task.goal_q"], "goal_q", robot.nv, joints)
+            robot.check_within_limits(goal_dofs, "goal configuration")
+            goal = robot.frame_pose(robot.q_from_dofs(goal_dofs))
+        elif spec.get("task.goal") is not None:
+            goal = task.goal_pose(as_floats(spec["task.goal"], "goal"), start)
+            goal_dofs = solve_ik(
+                robot, task, goal, [q0_dofs], what=f"the goal pose of frame '{robot.frame_name}'"
+            )
+        else:
+            raise ConfigError(
+                f"no goal for robot '{robot.name}'{no_task}; give {option('goal')} with {task.dim} "
+                f"values ({', '.join(task.components)}) or {option('goal_q')} with {robot.nv} joint "
+                "values"
+            )
+
+    if spec.get("task.via") is not None and not waypoints:
+        from planner.build_sequence import via_waypoints
+
+        waypoints = via_waypoints(spec["task.via"], robot, task, start, goal, q0_dofs)
     check_holding_torque(robot, goal_dofs, "goal configuration")
     collision = work_cell(spec, robot, notes)
     if collision is not None:
@@ -260,6 +274,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         timing=timing,
         controller_law=law,
         collision=collision,
+        waypoints=tuple(waypoints),
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs,
                 (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build)

@@ -27,7 +27,7 @@ LAYERS = (
     ("baselines",),
     ("search",),
     ("output",),
-    ("build", "run", "suite", "api"),
+    ("build", "build_sequence", "run", "suite", "api"),
     ("cli", "__main__"),
 )
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

@@ -38,6 +38,7 @@ from planner.evaluation.tracking import arrival_time
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
 from planner.reference.pose import PoseReference
+from planner.reference.sequence import WEIGHT_BOUNDS, SequenceMotion, Waypoint, durations, shares
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
 from planner.scene.collision import CollisionModel
 from planner.sim.backends import Backend, resolve_backend
@@ -112,6 +113,9 @@ class PlanningProblem:
             (the time the robot needs), or ``"reference"``, T_f itself (the paper's).
         collision: the work cell's collision model; with one, the constraint vector
             ends with the clearance row (:meth:`check`).
+        waypoints: a sequence of segments (:mod:`planner.reference.sequence`), the last
+            at ``goal``; empty for a single move. T_f is then the total time and the
+            shape parameters are the duration weights of every segment but the last.
     """
 
     robot: RobotModel
@@ -131,6 +135,7 @@ class PlanningProblem:
     timing: str = DEFAULTS["task.timing"]
     controller_law: str = DEFAULTS["controller.law"]
     collision: CollisionModel | None = None
+    waypoints: tuple[Waypoint, ...] = ()
 
     def __post_init__(self) -> None:
         check_timing(self.timing)
@@ -145,6 +150,11 @@ class PlanningProblem:
         if not isinstance(self.backend, Backend):
             object.__setattr__(self, "backend", resolved.name)
         object.__setattr__(self, "_has_orientation", bool(np.any(~self.task.position_mask)))
+        if self.waypoints:
+            if self.timing != "poly":
+                raise ConfigError("a sequence of segments is timed by its quintics; drop "
+                                  "--timing topp")
+            object.__setattr__(self, "_shares", shares(self.task, self.start, self.waypoints))
 
     @property
     def backend_name(self) -> str:
@@ -153,8 +163,15 @@ class PlanningProblem:
 
     @property
     def shape_bounds(self) -> tuple[tuple[float, float], ...]:
-        """GA interval of each shape parameter of the timing law (empty for ``poly``)."""
+        """GA interval of each shape parameter of the timing law (empty for ``poly``; a
+        sequence: one duration weight per segment but the last)."""
+        if len(self.waypoints) > 1:
+            return (WEIGHT_BOUNDS,) * (len(self.waypoints) - 1)
         return shape_bounds(self.timing)
+
+    def segment_durations(self, duration: float, shape: Sequence[float] = ()) -> np.ndarray:
+        """T_i [s] of each segment for total ``duration`` and the weights ``shape``."""
+        return durations(duration, self.__dict__["_shares"], shape)
 
     @property
     def profile(self):
@@ -180,7 +197,12 @@ class PlanningProblem:
 
     def reference(self, duration: float, shape: Sequence[float] = ()) -> PoseReference:
         """The reference for motion time ``duration`` in [s]: the polynomial (``poly``),
-        or the straight line timed by the law with shape parameters ``shape``."""
+        or the straight line timed by the law with shape parameters ``shape``; for a
+        sequence the segments, ``duration`` the total and ``shape`` the weights."""
+        if self.waypoints:
+            times = self.segment_durations(duration, shape)
+            motion = SequenceMotion.create(self.task, self.start, self.waypoints, times)
+            return PoseReference(self.task, None, motion)
         if self.timing == "topp":
             if len(shape) != 1:
                 raise ValueError("the topp timing needs its smoothing fraction")

@@ -212,6 +212,9 @@ class PlanResult:
         from planner.reference.timing import shape_names
 
         p = self.plan.problem
+        if p.waypoints:
+            return {"family": "sequence", "parameters": {"segment_weights": list(self.shape)},
+                    "order": 5, "segments": self.segments()}
         out: dict[str, Any] = {
             "family": p.timing,
             "parameters": dict(zip(shape_names(p.timing), self.shape, strict=True)),
@@ -221,6 +224,30 @@ class PlanResult:
         else:
             out["toppra_duration_s"] = p.profile.duration
             out["profile"] = p.profile.to_dict()
+        return out
+
+    def segments(self) -> list[dict[str, Any]]:
+        """Each segment of a sequence (empty for one move): label, stop or pass-through,
+        start, end and duration [s], its goal position [m, base frame], and the end
+        effector's distance from it at the segment's end [m]."""
+        p = self.plan.problem
+        if not p.waypoints:
+            return []
+        motion = self.reference().line
+        ro, dt = self.rollout, p.settings.dt
+        out = []
+        for i, w in enumerate(p.waypoints):
+            end = float(motion.starts[i + 1])
+            k = min(len(ro.t) - 1, int(round(end / dt)))
+            reached = p.robot.frame_pose(p.robot.q_from_dofs(ro.q[k]))
+            out.append({
+                "label": w.label, "path": w.path, "stop": w.stop,
+                "start_s": float(motion.starts[i]), "end_s": end,
+                "duration_s": end - float(motion.starts[i]),
+                "goal_position": _vec(w.pose.translation),
+                "error_at_end_m": float(np.linalg.norm(reached.translation
+                                                       - w.pose.translation)),
+            })
         return out
 
     def polynomials(self, digits: int = 4) -> list[str]:
@@ -295,6 +322,11 @@ class PlanResult:
             f"Kd {', '.join(f'{k:.4g}' for k in g.kd)}"
         )
         lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
+        segments = self.segments()
+        if segments:
+            total = sum(sg["duration_s"] for sg in segments)
+            lines.append(f"segments: {len(segments)}, total {total:.4f} s = " + " + ".join(
+                f"{sg['duration_s']:.4f}" for sg in segments))
         lines.append("reference (t in s):")
         lines += ["  " + s for s in self.polynomials()]
         lines.append(

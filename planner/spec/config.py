@@ -85,6 +85,11 @@ def flatten(raw: Mapping[str, Any], source: str) -> dict[str, Any]:
 
     out: dict[str, Any] = {}
     for section, table in raw.items():
+        if section == "segment":  # [[segment]]: the segments of a sequence
+            if expected_type("task.segments", table):
+                raise ConfigError(f"{source}: [[segment]] must be a list of tables")
+            out["task.segments"] = [dict(t) for t in table]
+            continue
         if section not in _SECTIONS:
             raise UnknownName(f"section in {source}", section, _SECTIONS)
         if section == "limits":

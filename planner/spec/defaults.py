@@ -14,8 +14,9 @@ from planner.spec.options import OPTIONS
 
 # Specification keys that are no option of the table: given as --urdf/--robot or a
 # planner.plan() positional argument and its name= keyword.
-# scene.obstacle: a task file's [[scene.obstacle]] tables.
-NOT_OPTIONS: dict[str, Any] = {"robot.urdf": None, "robot.name": None, "scene.obstacle": None}
+# scene.obstacle: a task file's [[scene.obstacle]] tables; task.segments: its [[segment]].
+NOT_OPTIONS: dict[str, Any] = {"robot.urdf": None, "robot.name": None, "scene.obstacle": None,
+                               "task.segments": None}
 
 DEFAULTS: dict[str, Any] = {
     **NOT_OPTIONS,

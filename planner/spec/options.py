@@ -129,6 +129,10 @@ OPTIONS: tuple[Option, ...] = (
     Option("goal_q", "task.goal_q", TASK,
            "goal as a joint configuration [rad or m]; its forward kinematics gives the "
            "goal pose", "floats", "Q", valid="finite, within the joint limits"),
+    Option("via", "task.via", TASK,
+           "a Cartesian via point the end effector passes through on the way to the goal, "
+           "x y z in the base frame [m] (docs/work-cells.md)", "floats", "X",
+           valid="three finite numbers"),
     Option("v0", "task.v0", TASK, "reference start velocity per component [unit/s]",
            "floats", "X", valid="finite"),
     Option("vf", "task.vf", TASK, "reference end velocity per component [unit/s]",
@@ -275,6 +279,7 @@ KIND_OF_KEY: dict[str, str] = {
     "robot.name": "str",
     "robot.components": "strs",
     "scene.obstacle": "tables",
+    "task.segments": "tables",
 }
 EXPECTED: dict[str, str] = {
     "float": "a number",
@@ -359,7 +364,7 @@ def shown_value(value: Any, keep: int = 40) -> str:
     text = repr(value)
     return text if len(text) <= keep else text[: keep - 3] + "..."
 # Keywords of planner.plan beyond the table (not plan flags, or flags of another form).
-EXTRA_KEYWORDS = ("config", "limits", "package_dirs", "progress", "name")
+EXTRA_KEYWORDS = ("config", "limits", "package_dirs", "progress", "name", "segments")
 
 
 def keywords() -> list[str]:

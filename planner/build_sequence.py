@@ -1,0 +1,93 @@
+"""Waypoints of a sequence of segments (#24): the task file's ``[[segment]]`` entries
+and ``--via``, checked and resolved to poses (part of the composition root beside
+:mod:`planner.build`).
+
+A segment is a table with ``goal`` (one value per task component, as ``task.goal``) or
+``goal_q`` (one value per joint), ``path = "line"`` (the default) and ``stop`` (true by
+default; false passes through). The last segment always stops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from planner.core.exceptions import ConfigError, option
+from planner.model.ik import solve_ik
+from planner.model.robot import RobotModel
+from planner.model.task_space import TaskSpace
+from planner.reference.sequence import Waypoint
+from planner.spec.config import as_floats
+
+SEGMENT_KEYS = ("goal", "goal_q", "path", "stop", "name")
+PATHS = ("line", "joint")
+
+
+def sequence_waypoints(spec: Mapping[str, Any], robot: RobotModel, task: TaskSpace,
+                       start: pin.SE3, q0_dofs: np.ndarray, notes: list
+                       ) -> tuple[tuple[Waypoint, ...], pin.SE3, np.ndarray]:
+    """The waypoints of ``task.segments``, the last pose and its joint values.
+
+    Raises:
+        ConfigError: a bad segment (named by its number and key).
+    """
+    segments = spec["task.segments"]
+    if not isinstance(segments, Sequence) or not all(isinstance(s, Mapping) for s in segments):
+        raise ConfigError("[[segment]] must be a list of tables")
+    if spec.get("task.goal") is not None or spec.get("task.goal_q") is not None:
+        notes.append("the task's goal is replaced by the [[segment]] goals")
+    joints = robot.dof_names
+    out: list[Waypoint] = []
+    dofs = np.asarray(q0_dofs, dtype=float)
+    for k, seg in enumerate(segments):
+        where = f"segment {k + 1}"
+        for key in seg:
+            if key not in SEGMENT_KEYS:
+                raise ConfigError(f"{where}: unknown key '{key}' (valid: "
+                                  f"{', '.join(SEGMENT_KEYS)})")
+        path = seg.get("path", "line")
+        if path not in PATHS:
+            raise ConfigError(f"{where}: path = {path!r}: choose \"line\"")
+        if path == "joint":
+            raise ConfigError(
+                f"{where}: path = \"joint\" (straight in joint space) is not available yet: "
+                "it comes with the joint-space controllers of the issue 'Every arm plans'; "
+                "use path = \"line\"")
+        stop = seg.get("stop", True)
+        if not isinstance(stop, bool):
+            raise ConfigError(f"{where}: stop = {stop!r} must be true or false")
+        if k == len(segments) - 1 and not stop:
+            raise ConfigError(f"{where}: the last segment must stop (stop = true)")
+        has_goal, has_q = seg.get("goal") is not None, seg.get("goal_q") is not None
+        if has_goal == has_q:
+            raise ConfigError(f"{where}: give goal ({task.dim} values: "
+                              f"{', '.join(task.components)}) or goal_q ({robot.nv} joint "
+                              "values), one of them")
+        if has_q:
+            dofs = as_floats(seg["goal_q"], f"{where} goal_q", robot.nv, joints)
+            robot.check_within_limits(dofs, f"{where} goal configuration")
+            pose = robot.frame_pose(robot.q_from_dofs(dofs))
+        else:
+            pose = task.goal_pose(as_floats(seg["goal"], f"{where} goal", task.dim,
+                                            task.components), start)
+            dofs = solve_ik(robot, task, pose, [dofs, q0_dofs],
+                            what=f"the goal pose of {where}")
+        label = str(seg.get("name", f"segment {k + 1}"))
+        out.append(Waypoint(pose, stop, path, label))
+    if not out:
+        raise ConfigError("[[segment]] is empty; give at least one segment")
+    return tuple(out), out[-1].pose, dofs
+
+
+def via_waypoints(values: Any, robot: RobotModel, task: TaskSpace, start: pin.SE3,
+                  goal: pin.SE3, q0_dofs: np.ndarray) -> tuple[Waypoint, ...]:
+    """``--via X Y Z``: pass through that position [m, base frame], the orientation half
+    way between the start's and the goal's, then on to the goal."""
+    xyz = as_floats(values, "via", 3)
+    half = pin.exp3(0.5 * pin.log3(goal.rotation @ start.rotation.T)) @ start.rotation
+    pose = pin.SE3(half, xyz)
+    solve_ik(robot, task, pose, [q0_dofs], what=f"the via point {option('via')}")
+    return (Waypoint(pose, False, "line", "via"), Waypoint(goal, True, "line", "goal"))

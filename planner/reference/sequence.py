@@ -1,0 +1,142 @@
+"""A sequence of segments through waypoints, planned as one motion (#24).
+
+Each segment i goes from waypoint i-1 to waypoint i in T_i [s] (``path = "line"``): a
+quintic per chart coordinate (the six coordinates of :func:`planner.model.task_space.line_ends`,
+one chart around the start orientation for the whole sequence), from (z_i-1, ż_i-1, 0) to
+(z_i, ż_i, 0). A waypoint where the arm stops has ż = 0, so the segment is the
+straight line of a single move with the quintic's rest-to-rest timing. Through a
+pass-through waypoint each position coordinate keeps moving at the mean of the two
+segments' average rates, (Δ_i / T_i + Δ_i+1 / T_i+1) / 2, or 0 where the two segments go
+opposite ways (the textbook heuristic, Craig, Introduction to Robotics, §7.3); the
+orientation coordinates pass at rest. Positions, rates and accelerations are then
+continuous at every waypoint; near a pass-through waypoint the path blends the two lines
+rather than following each exactly.
+
+The segment durations come from the total T and one weight per segment but the last
+(:func:`durations`), so that the GA searches the total with the weights as the timing's
+shape parameters (:meth:`planner.evaluation.problem.PlanningProblem.shape_bounds`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from planner.model.task_space import TaskSpace, line_ends
+from planner.reference.polynomial import PolynomialTrajectory
+
+WEIGHT_BOUNDS = (0.4, 2.5)  # GA interval of each segment's duration weight [-]
+ROTATION_METRE = 0.3  # [m/rad] a turn of 1 rad counts as this much travel in the shares
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """The end of one segment.
+
+    Attributes:
+        pose: the end-effector pose in the base frame.
+        stop: the arm stops there (the last one always does).
+        path: ``"line"``.
+        label: named in messages and the summary.
+    """
+
+    pose: pin.SE3
+    stop: bool = True
+    path: str = "line"
+    label: str = ""
+
+
+def shares(task: TaskSpace, start: pin.SE3, waypoints: Sequence[Waypoint]) -> np.ndarray:
+    """Nominal share of each segment in the total time: ∝ sqrt(travel), the scaling of a
+    rest-to-rest move's time with its length under an acceleration limit."""
+    out, prev = [], start
+    for w in waypoints:
+        z0, zf = line_ends(task, prev, w.pose)
+        d = zf - z0
+        out.append(np.sqrt(np.linalg.norm(d[:3]) + ROTATION_METRE * np.linalg.norm(d[3:])
+                           + 1e-3))
+        prev = w.pose
+    s = np.array(out)
+    return s / s.sum()
+
+
+def durations(total: float, nominal: np.ndarray, weights: Sequence[float]) -> np.ndarray:
+    """T_i [s] of each segment: total × nominal_i w_i / Σ nominal_j w_j, the last weight 1."""
+    w = np.r_[np.asarray(weights, dtype=float), 1.0]
+    share = nominal * w
+    return float(total) * share / share.sum()
+
+
+@dataclass(frozen=True)
+class SequenceMotion:
+    """The six chart coordinates along the whole sequence (module docstring).
+
+    Attributes:
+        pieces: one quintic per segment, in its own time from 0.
+        starts: start time of each segment [s]; the last entry is the end.
+        stops: whether the arm stops at the end of each segment.
+    """
+
+    pieces: tuple[PolynomialTrajectory, ...]
+    starts: np.ndarray
+    stops: tuple[bool, ...]
+
+    @classmethod
+    def create(cls, task: TaskSpace, start: pin.SE3, waypoints: Sequence[Waypoint],
+               times: Sequence[float]) -> SequenceMotion:
+        """The motion from ``start`` through ``waypoints`` with segment durations
+        ``times`` [s]."""
+        z = [line_ends(task, start, start)[0]]
+        z += [line_ends(task, start, w.pose)[1] for w in waypoints]
+        z = np.array(z)
+        T = np.asarray(times, dtype=float)
+        v = np.zeros_like(z)
+        for i in range(1, len(waypoints)):
+            if waypoints[i - 1].stop:
+                continue
+            a = (z[i, :3] - z[i - 1, :3]) / T[i - 1]
+            b = (z[i + 1, :3] - z[i, :3]) / T[i]
+            v[i, :3] = np.where(a * b > 0.0, 0.5 * (a + b), 0.0)
+        pieces = tuple(PolynomialTrajectory.from_boundary(5, T[i], z[i], z[i + 1], v[i],
+                                                          v[i + 1])
+                       for i in range(len(waypoints)))
+        return cls(pieces, np.r_[0.0, np.cumsum(T)], tuple(w.stop for w in waypoints))
+
+    @property
+    def duration(self) -> float:
+        """Total motion time [s]."""
+        return float(self.starts[-1])
+
+    @property
+    def segment_durations(self) -> np.ndarray:
+        """T_i [s]."""
+        return np.diff(self.starts)
+
+    def evaluate(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
+        """Value (or derivative) at times ``t`` [s], held at the end after the last
+        segment (derivatives: their end values, zero)."""
+        t_arr = np.atleast_1d(np.asarray(t, dtype=float))
+        k = np.clip(np.searchsorted(self.starts, t_arr, side="right") - 1, 0,
+                    len(self.pieces) - 1)
+        out = np.empty((t_arr.size, 6))
+        for i, piece in enumerate(self.pieces):
+            rows = k == i
+            if rows.any():
+                out[rows] = piece.evaluate(t_arr[rows] - self.starts[i], derivative)
+        return out[0] if np.ndim(t) == 0 else out
+
+    def format(self, task: TaskSpace, digits: int = 4) -> list[str]:
+        """One line per segment: its time span and end values of the controlled
+        components."""
+        lines = []
+        for i, piece in enumerate(self.pieces):
+            end = piece.evaluate(piece.duration)[task.indices]
+            values = ", ".join(f"{c} {x:.{digits}f}" for c, x in
+                               zip(task.components, end, strict=True))
+            how = "stop" if self.stops[i] else "through"
+            lines.append(f"segment {i + 1} ({how}) {self.starts[i]:.4f} to "
+                         f"{self.starts[i + 1]:.4f} s: line to {values}")
+        return lines
