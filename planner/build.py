@@ -158,9 +158,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         else:
             raise ConfigError(
                 f"no goal for robot '{robot.name}'{no_task}; give {option('goal')} with "
-                f"{task.dim} "
-                f"values ({', '.join(task.components)}) or {option('goal_q')} with {robot.nv} joint "
-                "values"
+                f"{task.dim} values ({', '.join(task.components)}) or {option('goal_q')} "
+                f"with {robot.nv} joint values"
             )
 
     if spec.get("task.via") is not None and not waypoints:
