@@ -209,7 +209,7 @@ class Evaluator:
         fine = replace(s, substeps=2 * s.substeps)
         ro = simulate(problem.controller, problem.reference(rollout.duration, shape),
                       problem.q0, fine, backend=self.backend)
-        g = problem.check(ro).g
+        g = problem.check(ro, full=True).g
         if ro.diverged or len(g) != len(feasibility.g):
             return float("nan")
         p = INTEGRATOR_ORDER[s.integrator]
