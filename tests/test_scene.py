@@ -229,3 +229,90 @@ def test_cli_clearance_margin_in_json(capsys, tmp_path):
     (m,) = [m for m in doc["result"]["margins"] if m["quantity"] == "clearance"]
     assert len(m["bodies"]) == 2 and m["limit"] == 0.01 and m["margin"] > 0
     assert doc["inputs"]["scene"]["obstacles"][0]["name"] == "post"
+
+
+# ---------------------------------------------------------------- sequences
+
+
+def _sequence_plan(tmp_path, segments: str, *extra):
+    from planner.api import build_plan
+
+    f = tmp_path / "seq.toml"
+    f.write_text(segments)
+    return build_plan("ur5", config=str(f), **dict(extra))
+
+
+SEGMENTS = """
+[[segment]]
+goal_q = [0.5, -1.3, 1.3, -1.5708, -1.5708, 0.25]
+stop = false
+[[segment]]
+name = "shelf"
+goal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]
+"""
+
+
+def test_sequence_total_is_the_sum_of_its_segments(tmp_path):
+    plan = _sequence_plan(tmp_path, SEGMENTS)
+    p = plan.problem
+    assert p.shape_bounds and len(p.shape_bounds) == 1
+    ref = p.reference(1.3, (1.7,))
+    times = ref.line.segment_durations
+    assert len(times) == 2 and times.sum() == pytest.approx(1.3, abs=1e-12)
+    assert ref.duration == pytest.approx(1.3, abs=1e-12)
+    # the weight moves time between the segments, the total stays
+    assert p.reference(1.3, (0.5,)).line.segment_durations[0] < times[0]
+
+
+def test_velocity_is_continuous_through_a_via_point(tmp_path):
+    plan = _sequence_plan(tmp_path, SEGMENTS)
+    motion = plan.problem.reference(1.0, (1.0,)).line
+    t1 = motion.starts[1]
+    for d in (0, 1, 2):
+        before, after = motion.evaluate(t1 - 1e-9, d), motion.evaluate(t1 + 1e-9, d)
+        assert np.allclose(before, after, atol=1e-5), d
+    v = motion.evaluate(t1, 1)
+    assert np.linalg.norm(v[:3]) > 0.1  # it passes through, it does not stop
+    assert np.allclose(motion.evaluate(motion.duration, 1), 0.0)  # the last one stops
+
+
+def test_sequence_plan_reports_each_segment(tmp_path, capsys):
+    f = tmp_path / "seq.toml"
+    f.write_text("[search]\nt_max = 4.0\n" + SEGMENTS)
+    out = tmp_path / "r.json"
+    code = main(["--robot", "ur5", "--config", str(f), *TINY, "--json", str(out)])
+    assert code == 0, capsys.readouterr().err
+    text = capsys.readouterr().out
+    assert "segments: 2, total" in text
+    doc = json.loads(out.read_text())
+    segs = doc["inputs"]["timing"]["segments"]
+    assert [s["stop"] for s in segs] == [False, True] and segs[1]["label"] == "shelf"
+    assert sum(s["duration_s"] for s in segs) == pytest.approx(doc["result"]["t_f"], abs=1e-9)
+
+
+def test_via_point(tmp_path):
+    from planner.api import build_plan
+
+    plan = build_plan("ur5", via=[0.45, 0.45, 0.45])
+    wps = plan.problem.waypoints
+    assert [w.stop for w in wps] == [False, True]
+    assert np.allclose(wps[0].pose.translation, [0.45, 0.45, 0.45])
+
+
+@pytest.mark.parametrize("segments, words", [
+    ('[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\npath = "joint"\n',
+     'path = "joint"'),
+    ('[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\nstop = false\n',
+     "the last segment must stop"),
+    ('[[segment]]\nstop = true\n', "give goal"),
+    ('[[segment]]\ngoal_q = [1.0, -1.0]\n', "goal_q needs 6 values"),
+    ('[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\nspeed = 2\n',
+     "unknown key 'speed'"),
+])
+def test_bad_segments_are_exit_2(tmp_path, capsys, segments, words):
+    f = tmp_path / "seq.toml"
+    f.write_text(segments)
+    code = main(["--robot", "ur5", "--config", str(f), *TINY])
+    err = capsys.readouterr().err.strip()
+    assert code == EXIT_BAD_INPUT and len(err.splitlines()) == 1
+    assert words in err, err

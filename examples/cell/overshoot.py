@@ -28,7 +28,7 @@ executed = p.clearance(p.rollout(candidate))
 ref = p.reference(free.t_f, free.shape)  # its perfect tracking: IK at every tick
 positions, rotations, _ = ref.sample(dt, p.settings.n_ticks(free.t_f) + 1)
 q, path = robot.q_from_dofs(cell.plan.q0_dofs), []
-for pos, rot in zip(positions, rotations):
+for pos, rot in zip(positions, rotations, strict=True):
     for _ in range(3):
         now = robot.frame_pose(q)
         err = np.r_[pos - now.translation, pin.log3(rot @ now.rotation.T)]
