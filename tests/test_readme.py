@@ -3,7 +3,7 @@
 Every indented code block of README.md is preceded by a marker comment:
 
 - ``<!-- readme: run -->``: each line is a shell command, run in a temporary folder (which
-  links the checkout's ``urdf/`` and ``configs/``); it must exit 0;
+  links the checkout's ``urdf/``, ``configs/`` and ``examples/``); it must exit 0;
 - ``<!-- readme: slow -->``: the same, but only with ``README_SLOW=1`` (over a minute);
 - ``<!-- readme: python -->``: Python code, run the same way;
 - ``<!-- readme: output -->``: what the previous command printed: every number of every
@@ -56,7 +56,7 @@ def blocks() -> list[tuple[str, list[str], int]]:
 
 
 def _workspace(tmp_path: Path) -> Path:
-    for name in ("urdf", "configs"):
+    for name in ("urdf", "configs", "examples"):
         (tmp_path / name).symlink_to(ROOT / name)
     return tmp_path
 
