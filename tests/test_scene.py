@@ -316,3 +316,26 @@ def test_bad_segments_are_exit_2(tmp_path, capsys, segments, words):
     err = capsys.readouterr().err.strip()
     assert code == EXIT_BAD_INPUT and len(err.splitlines()) == 1
     assert words in err, err
+
+
+def test_page_and_figure_show_the_cell(tmp_path):
+    from planner.output.html import Motion, render_page
+    from planner.output.plots import export_plots
+
+    result = planner_plan_with_post()
+    motion = Motion.from_result(result)
+    assert [o.name for o in motion.obstacles] == ["post"]
+    a, b = motion.closest
+    m = [m for m in result.feasibility.margins if m.quantity == "clearance"][0]
+    assert np.linalg.norm(a - b) == pytest.approx(m.peak, abs=1e-6)
+    assert "<html" in render_page(result.plan.problem.robot, motion)[:2000].lower()
+    written = export_plots(result, tmp_path)
+    assert any(p.name.endswith("-clearance.png") for p in written)
+
+
+def planner_plan_with_post():
+    import planner
+
+    return planner.plan("ur5", scene=[{"name": "post", "shape": "box", "size": [0.1, 0.1, 0.6],
+                                       "xyz": [0.55, 0.55, 0.3]}],
+                        population=4, generations=2, elites=1)

@@ -79,7 +79,7 @@ def _convex(geometry):
 
     if not isinstance(geometry, coal.BVHModelBase):
         return geometry
-    pts = [np.array(geometry.vertices(k)) for k in range(geometry.num_vertices)]
+    pts = list(np.asarray(geometry.vertices(), dtype=float))
     return coal.Convex.convexHull(pts, False, "Qt")
 
 
