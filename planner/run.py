@@ -132,6 +132,13 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
     return result, ev
 
 
+def _no_sequence(plan: Plan) -> None:
+    """The criteria searches do not take a sequence of segments yet."""
+    if plan.problem.waypoints:
+        raise ConfigError(f"{option('pareto')} and {option('minimise')} do not take a "
+                          "sequence of segments ([[segment]], --via) yet; plan it alone")
+
+
 def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:
     """What to change when no T_f is feasible, from the worst broken constraint: an
     arrival one means the controller does not settle (the automatic gains' weakness, if
@@ -178,6 +185,7 @@ def front(
         ConfigError: bad objectives or bounds.
         NoFeasibleFront: no feasible point.
     """
+    _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create(objectives, bounds)
     if len(crit.objectives) < 2:
@@ -216,6 +224,7 @@ def minimise(
         ConfigError: bad objective or bounds.
         NoFeasibleFront: no feasible point.
     """
+    _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create([objective], bounds, "--minimise")
     search, feasible, _, _, steps, _, evaluator = run_search(
