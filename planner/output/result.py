@@ -228,8 +228,9 @@ class PlanResult:
 
     def segments(self) -> list[dict[str, Any]]:
         """Each segment of a sequence (empty for one move): label, stop or pass-through,
-        start, end and duration [s], its goal position [m, base frame], and the end
-        effector's distance from it at the segment's end [m]."""
+        start, end and duration [s], its goal position [m, base frame], the end
+        effector's distance from it at the segment's end [m], and for a stop when the end
+        effector first came within the arrival position tolerance of it [s] (None: never)."""
         p = self.plan.problem
         if not p.waypoints:
             return []
@@ -240,6 +241,14 @@ class PlanResult:
             end = float(motion.starts[i + 1])
             k = min(len(ro.t) - 1, int(round(end / dt)))
             reached = p.robot.frame_pose(p.robot.q_from_dofs(ro.q[k]))
+            near = None  # a stop: the first tick from its start within the arrival tolerance
+            if w.stop:
+                k0 = int(round(float(motion.starts[i]) / dt))
+                for j in range(k0, len(ro.t)):
+                    at = p.robot.frame_pose(p.robot.q_from_dofs(ro.q[j])).translation
+                    if np.linalg.norm(at - w.pose.translation) <= p.arrival.position:
+                        near = float(ro.t[j])
+                        break
             out.append({
                 "label": w.label, "path": w.path, "stop": w.stop,
                 "start_s": float(motion.starts[i]), "end_s": end,
@@ -247,6 +256,7 @@ class PlanResult:
                 "goal_position": _vec(w.pose.translation),
                 "error_at_end_m": float(np.linalg.norm(reached.translation
                                                        - w.pose.translation)),
+                "reached_s": near,
             })
         return out
 
@@ -304,6 +314,8 @@ class PlanResult:
         )
         if math.isfinite(tr.path_overshoot):
             over += f"; along the path {100 * tr.path_overshoot:.2f} %"
+        if p.waypoints:  # overshoot relative to the start and the last goal means little
+            over = "n/a for a sequence"
         lines.append(f"arrival: {arrival}; overshoot*: {over or 'n/a'}")
         st = self.settling
         if st is not None:
@@ -327,6 +339,11 @@ class PlanResult:
             total = sum(sg["duration_s"] for sg in segments)
             lines.append(f"segments: {len(segments)}, total {total:.4f} s = " + " + ".join(
                 f"{sg['duration_s']:.4f}" for sg in segments))
+            stops = [f"{sg['label']} {sg['reached_s']:.3f} s" for sg in segments
+                     if sg["stop"] and sg["reached_s"] is not None]
+            if stops:
+                lines.append("stops reached (within the arrival position tolerance): "
+                             + ", ".join(stops))
         lines.append("reference (t in s):")
         lines += ["  " + s for s in self.polynomials()]
         lines.append(
