@@ -339,3 +339,13 @@ def planner_plan_with_post():
     return planner.plan("ur5", scene=[{"name": "post", "shape": "box", "size": [0.1, 0.1, 0.6],
                                        "xyz": [0.55, 0.55, 0.3]}],
                         population=4, generations=2, elites=1)
+
+
+def test_without_a_scene_the_constraints_are_those_of_before():
+    from planner.api import build_plan
+    from planner.evaluation.constraints import n_constraints
+
+    p = build_plan("ur5").problem
+    assert p.collision is None and p.waypoints == ()
+    assert p.n_constraints == n_constraints(p.robot.nv) == 3 * p.robot.nv + 3
+    assert p.shape_bounds == ()
