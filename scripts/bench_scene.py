@@ -2,7 +2,8 @@
 a scene of 10 boxes around it (none on the way), in this process, one worker, compiled
 rollouts when built; best of ``--repeat`` runs of each (the machine is shared).
 
-Prints the search wall time of each, their ratio, the simulations, the clearance
+Prints the wall and CPU time of each plan (CPU: every thread of this process, steadier
+on a loaded machine), their ratios, the simulations, the clearance
 computations per simulation, and that T_f is the same (the boxes are clear of the
 motion, so the clearance never binds).
 
@@ -27,12 +28,14 @@ BOXES = [
 
 
 def timed(repeat: int, **kw):
-    best, result = math.inf, None
+    """(best wall [s], best CPU time of this process, all its threads [s], result)."""
+    best, cpu, result = math.inf, math.inf, None
     for _ in range(repeat):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         result = planner.plan("ur5", workers=1, **kw)
         best = min(best, time.perf_counter() - start)
-    return best, result
+        cpu = min(cpu, time.process_time() - start_cpu)
+    return best, cpu, result
 
 
 def main() -> None:
@@ -42,23 +45,25 @@ def main() -> None:
     counter = {"queries": 0, "runs": 0}
     original = CollisionModel.clearance_of
 
-    def counted(self, q, v, dt):
-        r = original(self, q, v, dt)
+    def counted(self, *args, **kwargs):
+        r = original(self, *args, **kwargs)
         counter["queries"] += r.queries
         counter["runs"] += 1
         return r
 
     CollisionModel.clearance_of = counted
-    bare_s, bare = timed(args.repeat)
-    cell_s, cell = timed(args.repeat, scene=BOXES)
+    bare_s, bare_cpu, bare = timed(args.repeat)
+    cell_s, cell_cpu, cell = timed(args.repeat, scene=BOXES)
     m = [m for m in cell.feasibility.margins if m.quantity == "clearance"][0]
     pairs = len(cell.plan.problem.collision.pairs)
     ticks = len(cell.rollout.t)
     print(f"UR5 default task, {ticks} ticks per run, backend {bare.backend}")
-    print(f"no scene : {bare_s:6.2f} s  T_f {bare.t_f:.6f} s  {bare.simulations} simulations")
-    print(f"10 boxes : {cell_s:6.2f} s  T_f {cell.t_f:.6f} s  {cell.simulations} simulations, "
-          f"{pairs} pairs")
-    print(f"ratio    : {cell_s / bare_s:.2f}x  (target <= 2x)")
+    print(f"no scene : {bare_s:6.2f} s wall, {bare_cpu:6.2f} s CPU  T_f {bare.t_f:.6f} s  "
+          f"{bare.simulations} simulations")
+    print(f"10 boxes : {cell_s:6.2f} s wall, {cell_cpu:6.2f} s CPU  T_f {cell.t_f:.6f} s  "
+          f"{cell.simulations} simulations, {pairs} pairs")
+    print(f"ratio    : {cell_s / bare_s:.2f}x wall, {cell_cpu / bare_cpu:.2f}x CPU "
+          "(target <= 2x)")
     runs = counter["runs"] or 1
     print(f"clearance: {counter['runs'] / args.repeat:.0f} runs judged per plan, "
           f"{counter['queries'] / runs:.0f} distance computations per run "

@@ -274,20 +274,25 @@ class PlanningProblem:
             return f if g is f.g else Feasibility(margins, g, False)
         g = np.append(g, 0.0)
         if full or not np.any(g > 0.0):
-            m = self.clearance(rollout)
+            m = self.clearance(rollout, exact=full)
             if m is not None:
                 g[-1] = m.g
                 margins = (*margins, m)
         return Feasibility(margins, g, False)
 
-    def clearance(self, rollout: Rollout) -> Margin | None:
+    def clearance(self, rollout: Rollout, exact: bool = True) -> Margin | None:
         """The clearance margin of a run: the smallest distance between two bodies at the
         ticks, or the lower bound between two ticks when a contact there cannot be ruled
-        out (:mod:`planner.scene.collision`); None without pairs to check."""
+        out (:mod:`planner.scene.collision`); None without pairs to check. Whether the
+        clearance holds is exact either way; how far above it the smallest distance is,
+        to 2 mm + 20 % of that (``exact``) or + 90 % (the search's runs)."""
+        from planner.scene.collision import SEARCH_TOLERANCE, TOLERANCE
+
         cm = self.collision
         if cm is None or not cm.pairs:
             return None
-        r = cm.clearance_of(rollout.q, rollout.v, self.settings.dt)
+        r = cm.clearance_of(rollout.q, rollout.v, self.settings.dt,
+                            TOLERANCE if exact else SEARCH_TOLERANCE)
         c = cm.clearance
         scale = c if c > 0 else 1e-3  # a clearance of 0: g in units of 1 mm
         peak, time, bodies = r.distance, r.time, r.bodies

@@ -43,8 +43,10 @@ from planner.scene.obstacles import Obstacle, Scene
 
 DEFAULT_CLEARANCE = 0.01  # [m]
 # the smallest distance is found to within TOLERANCE[0] [m] + TOLERANCE[1] x its excess
-# over the clearance (exactly when below the clearance)
+# over the clearance (exactly when below the clearance); SEARCH_TOLERANCE for the GA's
+# runs, which need only whether the clearance holds (and by how much when it does not)
 TOLERANCE = (0.002, 0.2)
+SEARCH_TOLERANCE = (0.002, 0.9)
 
 
 @dataclass(frozen=True)
@@ -341,9 +343,11 @@ class CollisionModel:
                 f"{d[p] * 1e3:.1f} mm apart, {option('clearance')} is "
                 f"{self.clearance * 1e3:g} mm")
 
-    def clearance_of(self, q: np.ndarray, v: np.ndarray, dt: float) -> ClearanceResult:
+    def clearance_of(self, q: np.ndarray, v: np.ndarray, dt: float,
+                     tolerance: tuple[float, float] = TOLERANCE) -> ClearanceResult:
         """The clearance along a run (module docstring): ``q`` and ``v`` per tick
-        (ticks x nv, per DOF), ``dt`` the tick [s]."""
+        (ticks x nv, per DOF), ``dt`` the tick [s]; the smallest distance within
+        ``tolerance`` (:data:`TOLERANCE`) above the clearance, exact below it."""
         n, n_pairs = len(q), len(self.pairs)
         inf = float("inf")
         if n_pairs == 0 or n == 0:
@@ -359,6 +363,7 @@ class CollisionModel:
         contact = None
         queries = 0
         place, distance = self._place, self._distance
+        tol0, tol1 = tolerance
         heap = [(0, p) for p in range(n_pairs)]
         while heap[0][0] < n:
             k = heap[0][0]
@@ -380,7 +385,7 @@ class CollisionModel:
                 if contact is None and d <= 0.0:
                     contact = (k * dt, *self.pair_names(p))
                 last_k[p], last_d[p] = k, d
-            theta = best if best <= c else max(c, best - TOLERANCE[0] - TOLERANCE[1] * (best - c))
+            theta = best if best <= c else max(c, best - tol0 - tol1 * (best - c))
             for p, d in zip(batch, ds, strict=True):
                 row = rows[p]
                 nxt = int(row.searchsorted(row[k] + (d - theta), "right")) - 1
