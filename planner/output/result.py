@@ -17,6 +17,7 @@ from planner.core.exceptions import option, render
 from planner.evaluation.constraints import DIVERGED, Feasibility, Margin
 from planner.evaluation.settling import iso_line
 from planner.evaluation.tracking import OVERSHOOT_DEFINITION, Tracking, track
+from planner.output.cell import CellReport
 from planner.reference.polynomial import ORDER_NAMES
 from planner.search.ga import GASettings, SearchResult
 from planner.search.plan import Plan
@@ -27,7 +28,7 @@ SCHEMA_VERSION = 3  # 3: order null for topp, settle_s the grown horizon (docs/r
 
 
 @dataclass
-class PlanResult:
+class PlanResult(CellReport):
     """The best motion time found and its simulated closed-loop motion.
 
     Build it with :meth:`create`. The arrays hold one row per controller tick,
@@ -213,8 +214,7 @@ class PlanResult:
 
         p = self.plan.problem
         if p.waypoints:
-            return {"family": "sequence", "parameters": {"segment_weights": list(self.shape)},
-                    "order": 5, "segments": self.segments()}
+            return self.sequence_timing()
         out: dict[str, Any] = {
             "family": p.timing,
             "parameters": dict(zip(shape_names(p.timing), self.shape, strict=True)),
@@ -225,45 +225,6 @@ class PlanResult:
             out["toppra_duration_s"] = p.profile.duration
             out["profile"] = p.profile.to_dict()
         return out
-
-    def segments(self) -> list[dict[str, Any]]:
-        """Each segment of a sequence (empty for one move): label, stop or pass-through,
-        start, end and duration [s], its goal position [m, base frame], the end
-        effector's distance from it at the segment's end [m], and for a stop when the end
-        effector first came within the arrival position tolerance of it [s] (None: never)."""
-        p = self.plan.problem
-        if not p.waypoints:
-            return []
-        motion = self.reference().line
-        ro, dt = self.rollout, p.settings.dt
-        out = []
-        for i, w in enumerate(p.waypoints):
-            end = float(motion.starts[i + 1])
-            k = min(len(ro.t) - 1, int(round(end / dt)))
-            reached = p.robot.frame_pose(p.robot.q_from_dofs(ro.q[k]))
-            near = None  # a stop: the first tick from its start within the arrival tolerance
-            if w.stop:
-                k0 = int(round(float(motion.starts[i]) / dt))
-                for j in range(k0, len(ro.t)):
-                    at = p.robot.frame_pose(p.robot.q_from_dofs(ro.q[j])).translation
-                    if np.linalg.norm(at - w.pose.translation) <= p.arrival.position:
-                        near = float(ro.t[j])
-                        break
-            out.append({
-                "label": w.label, "path": w.path, "stop": w.stop,
-                "start_s": float(motion.starts[i]), "end_s": end,
-                "duration_s": end - float(motion.starts[i]),
-                "goal_position": _vec(w.pose.translation),
-                "error_at_end_m": float(np.linalg.norm(reached.translation
-                                                       - w.pose.translation)),
-                "reached_s": near,
-            })
-        return out
-
-    def polynomials(self, digits: int = 4) -> list[str]:
-        """The reference polynomials in powers of t (another timing law: each component
-        as z0 + (zf - z0) s(t))."""
-        return self.reference().format(digits)
 
     # ------------------------------------------------------------------ text
     def summary(self, cli: bool = False, search: str | None = None) -> str:
@@ -314,8 +275,7 @@ class PlanResult:
         )
         if math.isfinite(tr.path_overshoot):
             over += f"; along the path {100 * tr.path_overshoot:.2f} %"
-        if p.waypoints:  # overshoot relative to the start and the last goal means little
-            over = "n/a for a sequence"
+        over = "n/a for a sequence" if p.waypoints else over  # start to last goal: moot
         lines.append(f"arrival: {arrival}; overshoot*: {over or 'n/a'}")
         st = self.settling
         if st is not None:
@@ -334,16 +294,7 @@ class PlanResult:
             f"Kd {', '.join(f'{k:.4g}' for k in g.kd)}"
         )
         lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
-        segments = self.segments()
-        if segments:
-            total = sum(sg["duration_s"] for sg in segments)
-            lines.append(f"segments: {len(segments)}, total {total:.4f} s = " + " + ".join(
-                f"{sg['duration_s']:.4f}" for sg in segments))
-            stops = [f"{sg['label']} {sg['reached_s']:.3f} s" for sg in segments
-                     if sg["stop"] and sg["reached_s"] is not None]
-            if stops:
-                lines.append("stops reached (within the arrival position tolerance): "
-                             + ", ".join(stops))
+        lines += self.segment_lines()
         lines.append("reference (t in s):")
         lines += ["  " + s for s in self.polynomials()]
         lines.append(
@@ -434,10 +385,7 @@ class PlanResult:
                 },
                 "search": {k.split(".", 1)[1]: spec[k] for k in spec if k.startswith("search.")},
                 "limits": robot.limits.to_dict(),
-                **({} if p.collision is None else {"scene": {
-                    **p.collision.scene.to_dict(), "clearance_m": p.collision.clearance,
-                    "pairs": [list(p.collision.pair_names(k))
-                              for k in range(len(p.collision.pairs))]}}),
+                **self.scene_inputs(),
             },
             "result": {
                 "feasible": self.is_feasible(),

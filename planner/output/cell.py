@@ -1,0 +1,84 @@
+"""What a plan in a work cell reports (#24): the segments of a sequence, the scene of the
+JSON's inputs, and the reference as text (:class:`CellReport`, a base of
+:class:`planner.output.result.PlanResult`)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+class CellReport:
+    """Methods of :class:`~planner.output.result.PlanResult` on sequences and scenes
+    (it provides ``plan``, ``rollout``, ``shape`` and ``reference()``)."""
+
+    def segments(self) -> list[dict[str, Any]]:
+        """Each segment of a sequence (empty for one move): label, path, stop or
+        pass-through, start, end and duration [s], its goal position [m, base frame], the
+        end effector's distance from it at the segment's end [m], and for a stop when the
+        end effector first came within the arrival position tolerance of it [s] (None:
+        never)."""
+        p = self.plan.problem
+        if not p.waypoints:
+            return []
+        motion = self.reference().line
+        ro, dt, robot = self.rollout, p.settings.dt, p.robot
+
+        def position(k: int) -> np.ndarray:
+            return robot.frame_pose(robot.q_from_dofs(ro.q[k])).translation
+
+        out = []
+        for i, w in enumerate(p.waypoints):
+            begin, end = float(motion.starts[i]), float(motion.starts[i + 1])
+            goal = np.asarray(w.pose.translation, dtype=float)
+            k = min(len(ro.t) - 1, int(round(end / dt)))
+            near = None
+            if w.stop:
+                for j in range(int(round(begin / dt)), len(ro.t)):
+                    if np.linalg.norm(position(j) - goal) <= p.arrival.position:
+                        near = float(ro.t[j])
+                        break
+            out.append({
+                "label": w.label, "path": w.path, "stop": w.stop,
+                "start_s": begin, "end_s": end, "duration_s": end - begin,
+                "goal_position": goal.tolist(),
+                "error_at_end_m": float(np.linalg.norm(position(k) - goal)),
+                "reached_s": near,
+            })
+        return out
+
+    def segment_lines(self) -> list[str]:
+        """The summary's lines on the segments (none for one move): the total and each
+        duration, and when each stop was reached."""
+        segments = self.segments()
+        if not segments:
+            return []
+        total = sum(sg["duration_s"] for sg in segments)
+        lines = [f"segments: {len(segments)}, total {total:.4f} s = "
+                 + " + ".join(f"{sg['duration_s']:.4f}" for sg in segments)]
+        stops = [f"{sg['label']} {sg['reached_s']:.3f} s" for sg in segments
+                 if sg["stop"] and sg["reached_s"] is not None]
+        if stops:
+            lines.append("stops reached (within the arrival position tolerance): "
+                         + ", ".join(stops))
+        return lines
+
+    def sequence_timing(self) -> dict[str, Any]:
+        """The JSON's ``inputs.timing`` of a sequence."""
+        return {"family": "sequence", "parameters": {"segment_weights": list(self.shape)},
+                "order": 5, "segments": self.segments()}
+
+    def scene_inputs(self) -> dict[str, Any]:
+        """``{"scene": ...}`` for the JSON's inputs: the obstacles, the clearance and the
+        pairs checked; empty without a scene."""
+        cm = self.plan.problem.collision
+        if cm is None:
+            return {}
+        return {"scene": {**cm.scene.to_dict(), "clearance_m": cm.clearance,
+                          "pairs": [list(cm.pair_names(k)) for k in range(len(cm.pairs))]}}
+
+    def polynomials(self, digits: int = 4) -> list[str]:
+        """The reference polynomials in powers of t (another timing law: each component
+        as z0 + (zf - z0) s(t); a sequence: one line per segment)."""
+        return self.reference().format(digits)
