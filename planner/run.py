@@ -281,7 +281,7 @@ def solve_robust(plan: Plan, progress: Callable[[GenerationRecord], None] | None
     ev = Evaluator(problem)
     key = (outcome.t_f, *shape) if shape else outcome.t_f
     rollout = ev.rollout(key, record=True)
-    feasibility = problem.check(rollout)
+    feasibility = problem.check(rollout, full=True)
     nominal_at_robust = problem.judge(key, rollout)
     search = SearchResult(
         best_duration=outcome.t_f, feasible=feasibility.feasible, history=nominal.search.history,

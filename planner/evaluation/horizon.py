@@ -40,11 +40,11 @@ def censored(evaluations: Iterable, nv: int, objective: str, t_f: float,
         settle: the settle time of the search [s].
     """
     layout = ConstraintLayout(nv)
-    arr = np.zeros(layout.size, dtype=bool)
-    arr[layout.arrival] = True
     found = None
     for ev in evaluations:
         g = ev.feasibility.g
+        arr = np.zeros(len(g), dtype=bool)  # with a scene g ends with the clearance row
+        arr[layout.arrival] = True
         if ev.early_stop or np.any(g[~arr] > 0) or not np.any(g[arr] > 0):
             continue
         limit = (arrival - settle) if objective == "arrival" and arrival is not None else t_f
