@@ -292,6 +292,9 @@ def work_cell(spec, robot: RobotModel, notes: list):
     from planner.scene.collision import CollisionModel
     from planner.scene.obstacles import Scene, load_scene, scene_from_data
 
+    clearance = as_number(spec, "scene.clearance")
+    if not (np.isfinite(clearance) and clearance >= 0):
+        raise ConfigError(f"{option('clearance')} {clearance!r} must be >= 0 and finite [m]")
     given, inline = spec.get("scene.file"), spec.get("scene.obstacle")
     if given is None and inline is None:
         return None
@@ -311,7 +314,6 @@ def work_cell(spec, robot: RobotModel, notes: list):
         twice = sorted({n for n in names if names.count(n) > 1})
         if twice:
             raise ConfigError(f"two obstacles are named '{twice[0]}' (scene file and task)")
-    clearance = as_number(spec, "scene.clearance")
     model = CollisionModel(robot, scene, clearance)
     self_pairs = sum(1 for a, b in model.pairs if b < model.n_robot)
     notes.append(

@@ -30,6 +30,8 @@ WRONG = {
     "limits": None,  # a section of its own, below
     "dirs": "5",
     "range": "true",
+    "scene": "5",
+    "tables": "5",
 }
 
 
@@ -132,6 +134,7 @@ OUT_OF_RANGE = {
     "mass_error": ["1"], "com_error": ["1"], "inertia_error": ["-0.1"],
     "delay": ["-1"], "noise_q": ["-1"], "noise_v": ["nan"],
     "samples": ["-1"],
+    "via": ["nan", "0", "0"], "clearance": ["-1"],
 }
 
 
