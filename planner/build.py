@@ -137,23 +137,41 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
             f"joints; control fewer components with {option('components')}"
         )
 
-    if spec.get("task.goal_q") is not None:
-        goal_dofs = as_floats(spec["task.goal_q"], "goal_q", robot.nv, joints)
-        robot.check_within_limits(goal_dofs, "goal configuration")
-        goal = robot.frame_pose(robot.q_from_dofs(goal_dofs))
-    elif spec.get("task.goal") is not None:
-        goal = task.goal_pose(as_floats(spec["task.goal"], "goal"), start)
-        goal_dofs = solve_ik(
-            robot, task, goal, [q0_dofs], what=f"the goal pose of frame '{robot.frame_name}'"
-        )
-    else:
-        raise ConfigError(
-            f"no goal for robot '{robot.name}'{no_task}; give {option('goal')} with {task.dim} "
-            f"values ({', '.join(task.components)}) or {option('goal_q')} with {robot.nv} joint "
-            "values"
-        )
+    waypoints: tuple = ()
+    if spec.get("task.segments"):
+        if spec.get("task.via") is not None:
+            raise ConfigError(f"give the via points as [[segment]] entries or "
+                              f"{option('via')}, not both")
+        from planner.build_sequence import sequence_waypoints
 
+        waypoints, goal, goal_dofs = sequence_waypoints(spec, robot, task, start, q0_dofs,
+                                                        notes)
+    else:
+        if spec.get("task.goal_q") is not None:
+            goal_dofs = as_floats(spec["task.goal_q"], "goal_q", robot.nv, joints)
+            robot.check_within_limits(goal_dofs, "goal configuration")
+            goal = robot.frame_pose(robot.q_from_dofs(goal_dofs))
+        elif spec.get("task.goal") is not None:
+            goal = task.goal_pose(as_floats(spec["task.goal"], "goal"), start)
+            goal_dofs = solve_ik(
+                robot, task, goal, [q0_dofs], what=f"the goal pose of frame '{robot.frame_name}'"
+            )
+        else:
+            raise ConfigError(
+                f"no goal for robot '{robot.name}'{no_task}; give {option('goal')} with "
+                f"{task.dim} values ({', '.join(task.components)}) or {option('goal_q')} "
+                f"with {robot.nv} joint values"
+            )
+
+    if spec.get("task.via") is not None and not waypoints:
+        from planner.build_sequence import via_waypoints
+
+        waypoints = via_waypoints(spec["task.via"], robot, task, start, goal, q0_dofs)
     check_holding_torque(robot, goal_dofs, "goal configuration")
+    collision = work_cell(spec, robot, notes)
+    if collision is not None:
+        collision.check_configuration(q0_dofs, "start configuration")
+        collision.check_configuration(goal_dofs, "goal configuration")
     rate = as_number(spec, "controller.rate")
     law, law_choice = spec.get("controller.law"), None
     if law is None:  # no --controller, task file or configuration chose one
@@ -264,6 +282,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         objective=search.objective,
         timing=timing,
         controller_law=law,
+        collision=collision,
+        waypoints=tuple(waypoints),
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs,
                 (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build,
@@ -271,6 +291,47 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
 
 
 GAIN_MODES = ("auto", "manual")
+
+
+def work_cell(spec, robot: RobotModel, notes: list):
+    """The collision model of the plan's scene (``scene.file``: a path, a document or a list
+    of obstacle tables; ``scene.obstacle``: a task file's inline obstacles), or None
+    without a scene."""
+    from os import fspath
+
+    from planner.scene.collision import CollisionModel
+    from planner.scene.obstacles import Scene, load_scene, scene_from_data
+
+    clearance = as_number(spec, "scene.clearance")
+    if not (np.isfinite(clearance) and clearance >= 0):
+        raise ConfigError(f"{option('clearance')} {clearance!r} must be >= 0 and finite [m]")
+    given, inline = spec.get("scene.file"), spec.get("scene.obstacle")
+    if given is None and inline is None:
+        return None
+    if given is None:
+        scene = Scene(source="scene")
+    elif isinstance(given, Scene):
+        scene = given
+    elif isinstance(given, str) or hasattr(given, "__fspath__"):
+        scene = load_scene(fspath(given))
+    else:
+        scene = scene_from_data(given, ".", f"{option('scene')}")
+    if inline:
+        extra = scene_from_data(list(inline), ".", "[[scene.obstacle]] of the task")
+        scene = Scene((*scene.obstacles, *extra.obstacles), scene.srdf, scene.ignore,
+                      scene.source)
+        names = [o.name for o in scene.obstacles]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ConfigError(f"two obstacles are named '{twice[0]}' (scene file and task)")
+    model = CollisionModel(robot, scene, clearance)
+    self_pairs = sum(1 for a, b in model.pairs if b < model.n_robot)
+    notes.append(
+        f"scene {scene.source}: {len(scene.obstacles)} obstacles, {len(model.pairs)} body "
+        f"pairs checked ({self_pairs} between links"
+        f"{', SRDF ' + model.srdf if model.srdf else ''}), clearance {clearance * 1e3:g} mm"
+    )
+    return model
 
 
 def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from planner.core.exceptions import ConfigError, NoFeasiblePlan, option
-from planner.evaluation.constraints import Feasibility, n_constraints
+from planner.evaluation.constraints import Feasibility
 from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.horizon import MAX_GROWTH, Horizon, censored
 from planner.output.pareto import Optimum, ParetoResult, point_result
@@ -148,8 +148,7 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
         if len(shapes) == 1:  # topp: the nested search (planner.search.shaped)
             outcome = nested_search(plan.search, ev, progress, shapes)
         else:
-            outcome = search(plan.search, n_constraints(problem.robot.nv), ev, progress,
-                             shapes)
+            outcome = search(plan.search, problem.n_constraints, ev, progress, shapes)
     except BaseException:
         if pool is not None:
             pool.terminate()  # at once: an interrupt must end the run within a second
@@ -158,7 +157,7 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
         pool.close()
         ev.pool = None
     rollout = ev.rollout(outcome.best, record=True)
-    feasibility = problem.check(rollout)
+    feasibility = problem.check(rollout, full=True)
     error = ev.margin_error(rollout, feasibility, outcome.best_shape)
     result = PlanResult.create(
         plan, outcome, rollout, feasibility, time.perf_counter() - start,
@@ -176,11 +175,22 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
     return result, ev
 
 
+def _no_sequence(plan: Plan) -> None:
+    """The criteria searches do not take a sequence of segments yet."""
+    if plan.problem.waypoints:
+        raise ConfigError(f"{option('pareto')} and {option('minimise')} do not take a "
+                          "sequence of segments ([[segment]], --via) yet; plan it alone")
+
+
 def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:
     """What to change when no T_f is feasible, from the worst broken constraint: an
     arrival one means the controller does not settle (the automatic gains' weakness, if
     any, says why); None keeps the general advice."""
     bad = feasibility.violated
+    if not feasibility.diverged and bad and bad[0].quantity == "clearance":
+        return (f"the motion passes too close to an obstacle or another link at every T_f "
+                f"tried: move the goal or the obstacle, go round it with "
+                f"{option('via', 'X Y Z')}, or lower {option('clearance')}")
     if feasibility.diverged or not bad or not bad[0].quantity.startswith("arrival"):
         return None
     settle = plan.problem.settings.settle
@@ -218,6 +228,7 @@ def front(
         ConfigError: bad objectives or bounds.
         NoFeasibleFront: no feasible point.
     """
+    _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create(objectives, bounds)
     if len(crit.objectives) < 2:
@@ -256,6 +267,7 @@ def minimise(
         ConfigError: bad objective or bounds.
         NoFeasibleFront: no feasible point.
     """
+    _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create([objective], bounds, "--minimise")
     search, feasible, _, _, steps, _, evaluator = run_search(
@@ -312,7 +324,7 @@ def solve_robust(plan: Plan, progress: Callable[[GenerationRecord], None] | None
     ev = Evaluator(problem)
     key = (outcome.t_f, *shape) if shape else outcome.t_f
     rollout = ev.rollout(key, record=True)
-    feasibility = problem.check(rollout)
+    feasibility = problem.check(rollout, full=True)
     nominal_at_robust = problem.judge(key, rollout)
     search = SearchResult(
         best_duration=outcome.t_f, feasible=feasibility.feasible, history=nominal.search.history,

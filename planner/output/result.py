@@ -17,6 +17,7 @@ from planner.core.exceptions import option, render
 from planner.evaluation.constraints import DIVERGED, Feasibility, Margin
 from planner.evaluation.settling import iso_line
 from planner.evaluation.tracking import OVERSHOOT_DEFINITION, Tracking, track
+from planner.output.cell import CellReport
 from planner.reference.polynomial import ORDER_NAMES
 from planner.search.ga import GASettings, SearchResult
 from planner.search.plan import Plan
@@ -27,7 +28,7 @@ SCHEMA_VERSION = 3  # 3: order null for topp, settle_s the grown horizon (docs/r
 
 
 @dataclass
-class PlanResult:
+class PlanResult(CellReport):
     """The best motion time found and its simulated closed-loop motion.
 
     Build it with :meth:`create`. The arrays hold one row per controller tick,
@@ -212,6 +213,8 @@ class PlanResult:
         from planner.reference.timing import shape_names
 
         p = self.plan.problem
+        if p.waypoints:
+            return self.sequence_timing()
         out: dict[str, Any] = {
             "family": p.timing,
             "parameters": dict(zip(shape_names(p.timing), self.shape, strict=True)),
@@ -222,11 +225,6 @@ class PlanResult:
             out["toppra_duration_s"] = p.profile.duration
             out["profile"] = p.profile.to_dict()
         return out
-
-    def polynomials(self, digits: int = 4) -> list[str]:
-        """The reference polynomials in powers of t (another timing law: each component
-        as z0 + (zf - z0) s(t))."""
-        return self.reference().format(digits)
 
     # ------------------------------------------------------------------ text
     def summary(self, cli: bool = False, search: str | None = None) -> str:
@@ -277,6 +275,7 @@ class PlanResult:
         )
         if math.isfinite(tr.path_overshoot):
             over += f"; along the path {100 * tr.path_overshoot:.2f} %"
+        over = "n/a for a sequence" if p.waypoints else over  # start to last goal: moot
         lines.append(f"arrival: {arrival}; overshoot*: {over or 'n/a'}")
         st = self.settling
         if st is not None:
@@ -295,6 +294,7 @@ class PlanResult:
             f"Kd {', '.join(f'{k:.4g}' for k in g.kd)}"
         )
         lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
+        lines += self.segment_lines()
         lines.append("reference (t in s):")
         lines += ["  " + s for s in self.polynomials()]
         lines.append(
@@ -386,6 +386,7 @@ class PlanResult:
                 },
                 "search": {k.split(".", 1)[1]: spec[k] for k in spec if k.startswith("search.")},
                 "limits": robot.limits.to_dict(),
+                **self.scene_inputs(),
             },
             "result": {
                 "feasible": self.is_feasible(),
