@@ -12,7 +12,7 @@ import pytest
 from planner.api import build_plan
 from planner.cli.plan import main
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SCARA = str(ROOT / "urdf" / "examples" / "scara4.urdf")
 Q0, GOAL = [0.3, 1.2, -0.05, 0.0], [1.2, 0.6, -0.15, 1.0]
 
