@@ -15,7 +15,7 @@ active-set bisection:
 
 The bracket's lower end is always infeasible for some sample, so the result is the least
 robust-feasible T_f within the resolution, and never below the nominal T_f. Every
-simulation runs on :class:`~planner.sim.perturbed.PlantBackend` (the compiled kernel
+simulation runs on :class:`~planner.sim.backends.PythonBackend` (the compiled kernel
 simulates the controller's own model only). A run's numbers depend only on its T_f and its
 sample, so the result is the same, bit for bit, whatever batches or processes ran it.
 """
@@ -31,7 +31,7 @@ import numpy as np
 from planner.core.exceptions import NoFeasiblePlan
 from planner.evaluation.problem import Evaluation, PlanningProblem
 from planner.evaluation.uncertainty import Sample
-from planner.sim.perturbed import PlantBackend
+from planner.sim.backends import PythonBackend
 from planner.sim.simulator import simulate_batch
 from planner.sim.types import EarlyStop, Rollout
 
@@ -84,10 +84,10 @@ class RobustOutcome:
 
 
 def sample_runner(problem: PlanningProblem, samples: Sequence[Sample], shape=(),
-                  backend: PlantBackend | None = None, stop: bool = True) -> BatchRunner:
+                  backend: PythonBackend | None = None, stop: bool = True) -> BatchRunner:
     """A function [(T_f, sample index), ...] -> their evaluations, simulated in this
     process as one lockstep batch (early stop on)."""
-    backend = backend or PlantBackend()
+    backend = backend or PythonBackend()
     rule = EarlyStop.from_robot(problem.robot) if stop else None
 
     def run(pairs: Sequence[tuple[float, int]]) -> list[Evaluation]:
@@ -106,7 +106,7 @@ def simulate_sample_rollouts(problem, samples, t_f, which, shape=(), backend=Non
     """The rollouts of samples ``which`` at ``t_f`` (one lockstep batch)."""
     ref = problem.reference(float(t_f), shape)
     return simulate_batch(problem.controller, [ref] * len(which), problem.q0, problem.settings,
-                          backend=backend or PlantBackend(), stop=stop, record=record,
+                          backend=backend or PythonBackend(), stop=stop, record=record,
                           plants=[samples[i].plant for i in which])
 
 

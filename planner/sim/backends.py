@@ -5,7 +5,8 @@ batch of one) and returns one :class:`~planner.sim.simulator.Rollout` per refere
 
 - :class:`PythonBackend`: the runs in lockstep, with Pinocchio's Python bindings
   (``abaInParallel`` for the dynamics, the controller's ``batch_torque`` for the law,
-  with the rows of its per-tick inputs, :meth:`Controller.feed`, when it has any);
+  with the rows of its per-tick inputs, :meth:`Controller.feed`, when it has any),
+  optionally each run on its own perturbed plant (:mod:`planner.sim.plant`);
 - :class:`CompiledBackend`: the same steps in C++ (:mod:`planner.sim.kernel`), one run at
   a time per thread, agreeing with the Python backend to rounding (about 1e-14
   relative) and ending every run at the same tick.
@@ -30,6 +31,7 @@ from planner.control.base import Controller
 from planner.core.exceptions import ConfigError
 from planner.reference.pose import PoseReference, held
 from planner.sim import kernel as _kernel
+from planner.sim.plant import Plant, PlantBatch
 from planner.sim.rollout import assemble
 from planner.sim.types import (
     DIVERGENCE_FACTOR,
@@ -144,11 +146,20 @@ class PythonBackend(Backend):
     alone or in any batch. Divergence and early stop are checked every
     :data:`CHECK_EVERY` ticks on the stored samples (:class:`_Watch`); a run leaves the
     batch at the first check after its end.
+
+    ``run(..., plants=)`` takes one :class:`~planner.sim.plant.Plant` per reference (or
+    None, the controller's own model): the controller sees the measured state, its
+    command is applied after the plant's delay, and the plant's model, less its friction
+    torque, gives the accelerations (:class:`~planner.sim.plant.PlantBatch`). A recorded
+    torque is the applied one.
     """
 
     name = "python"
 
-    def run(self, controller, references, q0, settings, *, record=False, stop=None):
+    def run(self, controller, references, q0, settings, *, record=False, stop=None,
+            plants: Sequence[Plant] | None = None):
+        if plants is not None and len(plants) != len(references):
+            raise ConfigError(f"{len(plants)} plants for {len(references)} references")
         robot = controller.robot
         model = robot.model
         B = len(references)
@@ -196,8 +207,20 @@ class PythonBackend(Backend):
             return np.array([integrate(model, Q[i], dQ[i]) for i in range(len(Q))])
 
         torque = controller.batch_torque
+
+        def law(Q, V, k, rows, E):  # the torque of runs ``rows`` at tick k
+            return torque(Q, V, P_d[k, rows], R_d[k, rows], E,
+                          {name: x[k, rows] for name, x in feeds.items()})
+
+        plant = None if plants is None else PlantBatch(plants, pool, nv, n_max, advance)
+
+        def plant_accel(Q, V, TAU):  # the runs ``rows`` still going (read at each call)
+            return plant.accel(rows, Q, V, TAU)
+
+        dynamics = accel if plant is None else plant_accel
+
         rows = np.arange(B)
-        full = True
+        full = plant is None  # every run still going, on the controller's model
         Q = np.tile(np.asarray(q0, dtype=float), (B, 1))
         V = np.zeros((B, nv))
         out: list[Rollout | None] = [None] * B
@@ -210,8 +233,10 @@ class PythonBackend(Backend):
                     HQ[k], HV[k], HT[k] = Q, V, TAU
                 else:
                     E = np.empty((rows.size, HE.shape[2]))
-                    TAU = torque(Q, V, P_d[k, rows], R_d[k, rows], E,
-                                 {name: x[k, rows] for name, x in feeds.items()})
+                    if plant is None:
+                        TAU = law(Q, V, k, rows, E)
+                    else:
+                        TAU = plant.command(law, k, rows, Q, V, E)
                     HQ[k, rows], HV[k, rows], HT[k, rows], HE[k, rows] = Q, V, TAU, E
                 if k == check_at:
                     sl = slice(k0, k + 1)
@@ -237,7 +262,7 @@ class PythonBackend(Backend):
                             break
                     k0, check_at = k + 1, min(k + CHECK_EVERY, n_max - 1)
                 for _ in range(substeps):
-                    Q, V = plant_step(scheme, accel, advance, h, Q, V, TAU)
+                    Q, V = plant_step(scheme, dynamics, advance, h, Q, V, TAU)
         return out  # type: ignore[return-value]
 
 

@@ -18,12 +18,14 @@ The laws, per joint, with q̇ the true joint velocity:
   normal, drawn per tick from the plant's own seed (so a sample's noise does not depend on
   the batch it runs in, nor on T_f: tick k gets the same draw for every T_f).
 
-Only :class:`planner.sim.backends.PythonBackend` runs a plant (the compiled kernel
-simulates the controller's own model and is not changed for this).
+Only :class:`planner.sim.backends.PythonBackend` runs a plant (``run(..., plants=)``),
+its lockstep loop calling a :class:`PlantBatch` for the command and the accelerations;
+the compiled kernel simulates the controller's own model and is not changed for this.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -142,3 +144,80 @@ def perturbed_model(
         j = frame.parentJoint
         out.inertias[j] = out.inertias[j] + Y
     return out
+
+
+class PlantBatch:
+    """The plants of one lockstep batch (:class:`planner.sim.backends.PythonBackend`),
+    one per run: what the loop asks of them is the applied torque of a tick
+    (:meth:`command`: measurement noise, then the command delay) and the accelerations
+    (:meth:`accel`: the plant's model, less its friction torque).
+
+    Runs sharing the controller's model are integrated by one ``abaInParallel`` call, a
+    perturbed model by one ABA per run. A run's numbers depend only on its reference and
+    its plant, never on the other runs of the batch; a plant without any perturbation
+    gives the run without a plant bit for bit.
+
+    Args:
+        plants: one per run of the batch.
+        pool: the controller's model pool (``abaInParallel``).
+        nv: degrees of freedom.
+        n_max: ticks of the longest run.
+        advance: ``advance(Q, dQ)``, q (+) dq per row (the noisy measurement of q).
+    """
+
+    def __init__(self, plants: Sequence[Plant], pool, nv: int, n_max: int, advance):
+        B = len(plants)
+        self.nv, self.nominal_pool, self.advance = nv, pool, advance
+        self.delay = np.array([int(p.delay) for p in plants])
+        self.delayed = bool(self.delay.any())
+        self.HC = np.empty((n_max, B, nv))  # commanded torque
+        self.rubbing = any(p.has_friction for p in plants)
+        self.VIS = np.array([p.viscous for p in plants], dtype=float).reshape(B, nv)
+        self.COU = np.array([p.coulomb for p in plants], dtype=float).reshape(B, nv)
+        self.noisy = any(p.has_noise for p in plants)
+        if self.noisy:
+            self.NQ, self.NV = np.zeros((n_max, B, nv)), np.zeros((n_max, B, nv))
+            for b, p in enumerate(plants):
+                if p.has_noise:
+                    nq_, nv_ = p.noise(n_max, nv)
+                    self.NQ[:, b], self.NV[:, b] = p.noise_q * nq_, p.noise_v * nv_
+        self.on_nominal = np.array([p.nominal_model for p in plants])
+        self.models = [p.model for p in plants]
+        self.datas = [None if p.nominal_model else p.model.createData() for p in plants]
+        self.selections: dict[int, tuple] = {}
+
+    def command(self, law, k: int, rows, Q, V, E):
+        """The torque applied at tick ``k`` to runs ``rows`` (at true states Q, V).
+
+        ``law(Q, V, k, rows, E)`` is the controller's torque, writing the task error to
+        ``E``; with noise it sees the measured state, and is evaluated once more on the
+        true state for the task error ``E`` (arrival is judged on it)."""
+        if self.noisy:
+            CMD = law(self.advance(Q, self.NQ[k, rows]), V + self.NV[k, rows], k, rows,
+                      np.empty(E.shape))
+            law(Q, V, k, rows, E)
+        else:
+            CMD = law(Q, V, k, rows, E)
+        self.HC[k, rows] = CMD
+        return self.HC[np.maximum(k - self.delay[rows], 0), rows] if self.delayed else CMD
+
+    def accel(self, rows, Q, V, TAU):
+        """The accelerations of runs ``rows`` under the held torques ``TAU``."""
+        nv = self.nv
+        T = TAU
+        if self.rubbing:
+            T = TAU - (self.VIS[rows] * V + self.COU[rows] * np.tanh(V / COULOMB_VELOCITY))
+        if rows.size not in self.selections:  # rows only shrink: their count names them
+            nom = self.on_nominal[rows]
+            self.selections[rows.size] = (nom.all(), np.flatnonzero(nom), np.flatnonzero(~nom))
+        everyone, nom, own = self.selections[rows.size]
+        aba = pin.abaInParallel
+        if everyone:
+            return aba(1, self.nominal_pool, Q.T, V.T, T.T).reshape(nv, -1).T
+        out = np.empty_like(V)
+        if nom.size:
+            out[nom] = aba(1, self.nominal_pool, Q[nom].T, V[nom].T, T[nom].T).reshape(nv, -1).T
+        for i in own:
+            b = rows[i]
+            out[i] = pin.aba(self.models[b], self.datas[b], Q[i], V[i], T[i])
+        return out

@@ -14,7 +14,7 @@ from planner.evaluation.uncertainty import Uncertainty
 from planner.model.robot import RobotModel
 from planner.run import solve, solve_robust
 from planner.search.robust import robust_search, sample_runner
-from planner.sim.perturbed import PlantBackend
+from planner.sim.backends import PythonBackend
 from planner.sim.plant import COULOMB_VELOCITY, Plant, perturbed_model
 from planner.sim.simulator import simulate_batch
 from tests.conftest import PLANAR3
@@ -44,7 +44,7 @@ def test_delay_zero_equals_todays_loop(problem, delay):
     a = simulate_batch(problem.controller, [ref], problem.q0, problem.settings,
                        backend="python")[0]
     b = simulate_batch(problem.controller, [ref], problem.q0, problem.settings,
-                       backend=PlantBackend(),
+                       backend=PythonBackend(),
                        plants=[_nominal_plant(problem.robot, delay=delay)])[0]
     for x, y in ((a.q, b.q), (a.v, b.v), (a.tau, b.tau), (a.e_pos, b.e_pos)):
         assert np.array_equal(x, y)
@@ -53,7 +53,7 @@ def test_delay_zero_equals_todays_loop(problem, delay):
 def test_delay_holds_the_first_command(problem):
     ref = problem.reference(1.6)
     ro = simulate_batch(problem.controller, [ref], problem.q0, problem.settings,
-                        backend=PlantBackend(), plants=[_nominal_plant(problem.robot, delay=3)])[0]
+                        backend=PythonBackend(), plants=[_nominal_plant(problem.robot, delay=3)])[0]
     free = simulate_batch(problem.controller, [ref], problem.q0, problem.settings,
                           backend="python")[0]
     assert np.array_equal(ro.tau[:4], np.tile(free.tau[0], (4, 1)))
@@ -66,10 +66,10 @@ def test_a_run_does_not_depend_on_its_batch(problem):
                     noise_q=1e-4, seed=i) for i, m in enumerate([0.2, 0.4, 0.6])]
     refs = [problem.reference(t) for t in (1.7, 1.8, 1.9)]
     together = simulate_batch(problem.controller, refs, problem.q0, problem.settings,
-                              backend=PlantBackend(), plants=plants)
+                              backend=PythonBackend(), plants=plants)
     for ref, plant, ro in zip(refs, plants, together, strict=True):
         alone = simulate_batch(problem.controller, [ref], problem.q0, problem.settings,
-                               backend=PlantBackend(), plants=[plant])[0]
+                               backend=PythonBackend(), plants=[plant])[0]
         assert np.array_equal(alone.tau, ro.tau)
 
 
@@ -90,7 +90,7 @@ def test_friction_from_the_urdf_follows_the_stated_law(tmp_path):
     assert np.array_equal(sample.plant.viscous, [0.0, 0.7, 0.0])
     assert np.array_equal(sample.plant.coulomb, [0.0, 0.4, 0.0])
     ro = simulate_batch(p.controller, [p.reference(1.8)], p.q0, p.settings,
-                        backend=PlantBackend(), plants=[sample.plant])[0]
+                        backend=PythonBackend(), plants=[sample.plant])[0]
     model, data, h = p.robot.model, p.robot.model.createData(), p.settings.h
     for k in (5, 200, 900):  # semi-implicit Euler, one step per tick, by hand
         v = ro.v[k]
@@ -119,7 +119,7 @@ def test_robust_t_f_holds_every_sample_and_is_not_below_the_nominal():
     p = plan.problem
     for s in result.samples:  # each alone, in full (no early stop)
         ro = simulate_batch(p.controller, [p.reference(result.t_f)], p.q0, p.settings,
-                            backend=PlantBackend(), plants=[s.plant])[0]
+                            backend=PythonBackend(), plants=[s.plant])[0]
         assert p.check(ro).feasible, s.label
     worst = {(w.joint, w.quantity): w for w in result.worst}
     assert min(w.margin for w in worst.values()) >= 0
