@@ -146,24 +146,12 @@ struct RightInverse {
   }
 };
 
-// The osc law (OscController.batch_torque for one row); zd_d, zdd_d: the task rows' rates.
-void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
-                const double *zd_d, const double *zdd_d, Workspace &w, Vec &tau) {
-  const Index dim = Index(K.rows.size()), nv = v.size();
-  pinocchio::computeFrameJacobian(K.model, K.data, q, K.frame, pinocchio::LOCAL_WORLD_ALIGNED,
-                                  w.J6);
-  const pinocchio::SE3 oMf = K.data.oMf[K.frame];
-  Vec3 p = oMf.translation();
-  Mat3 R = oMf.rotation();
-  pinocchio::forwardKinematics(K.model, K.data, q, v, w.zero);
-  Eigen::Matrix<double, 6, 1> jdv = pinocchio::getFrameClassicalAcceleration(
-      K.model, K.data, K.frame, pinocchio::LOCAL_WORLD_ALIGNED).toVector();
+// The frame pose in the base frame (left in w.p, w.R) and the task error z_d - z on the
+// controlled rows (left in w.e), from the world pose (p, R) of the frame: every law's.
+void task_error(const Kernel &K, Vec3 p, Mat3 R, const Vec3 &p_d, const Mat3 &R_d,
+                Workspace &w) {
   if (!K.world) {
     const Mat3 Rt = K.base_R.transpose();
-    w.J6.topRows<3>() = (Rt * w.J6.topRows<3>()).eval();
-    w.J6.bottomRows<3>() = (Rt * w.J6.bottomRows<3>()).eval();
-    jdv.head<3>() = (Rt * jdv.head<3>()).eval();
-    jdv.tail<3>() = (Rt * jdv.tail<3>()).eval();
     p = Rt * (p - K.base_t);
     R = Rt * R;
   }
@@ -173,12 +161,38 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Ma
   e6.head<3>() = p_d - p;
   e6.tail<3>().setZero();
   if (K.rows.back() >= 3) e6.tail<3>() = rotation_error(R_d * R.transpose());
-  Vec a(dim), jdv_rows(dim);
-  for (Index i = 0; i < dim; ++i) {
-    w.J.row(i) = w.J6.row(K.rows[i]);
-    w.e(i) = e6(K.rows[i]);
-    jdv_rows(i) = jdv(K.rows[i]);
+  for (Index i = 0; i < Index(K.rows.size()); ++i) w.e(i) = e6(K.rows[i]);
+}
+
+// The frame Jacobian rows of the task, rotated into the base frame (left in w.J6, w.J).
+void task_jacobian(const Kernel &K, Workspace &w) {
+  if (!K.world) {
+    const Mat3 Rt = K.base_R.transpose();
+    w.J6.topRows<3>() = (Rt * w.J6.topRows<3>()).eval();
+    w.J6.bottomRows<3>() = (Rt * w.J6.bottomRows<3>()).eval();
   }
+  for (Index i = 0; i < Index(K.rows.size()); ++i) w.J.row(i) = w.J6.row(K.rows[i]);
+}
+
+// The osc law (OscController.batch_torque for one row); zd_d, zdd_d: the task rows' rates.
+void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
+                const double *zd_d, const double *zdd_d, Workspace &w, Vec &tau) {
+  const Index dim = Index(K.rows.size()), nv = v.size();
+  pinocchio::computeFrameJacobian(K.model, K.data, q, K.frame, pinocchio::LOCAL_WORLD_ALIGNED,
+                                  w.J6);
+  const pinocchio::SE3 oMf = K.data.oMf[K.frame];  // a copy: the next call updates data
+  pinocchio::forwardKinematics(K.model, K.data, q, v, w.zero);
+  Eigen::Matrix<double, 6, 1> jdv = pinocchio::getFrameClassicalAcceleration(
+      K.model, K.data, K.frame, pinocchio::LOCAL_WORLD_ALIGNED).toVector();
+  task_error(K, oMf.translation(), oMf.rotation(), p_d, R_d, w);
+  task_jacobian(K, w);
+  if (!K.world) {
+    const Mat3 Rt = K.base_R.transpose();
+    jdv.head<3>() = (Rt * jdv.head<3>()).eval();
+    jdv.tail<3>() = (Rt * jdv.tail<3>()).eval();
+  }
+  Vec a(dim), jdv_rows(dim);
+  for (Index i = 0; i < dim; ++i) jdv_rows(i) = jdv(K.rows[i]);
   w.c = pinocchio::nonLinearEffects(K.model, K.data, q, v);
   Vec G;
   if (K.gravity) {
@@ -216,28 +230,11 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Ma
 // error is left in w.e.
 void torque(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
             Workspace &w, Vec &tau) {
-  const Index dim = Index(K.rows.size());
   pinocchio::computeFrameJacobian(K.model, K.data, q, K.frame, pinocchio::LOCAL_WORLD_ALIGNED,
                                   w.J6);
   const pinocchio::SE3 &oMf = K.data.oMf[K.frame];
-  Vec3 p = oMf.translation();
-  Mat3 R = oMf.rotation();
-  if (!K.world) {
-    const Mat3 Rt = K.base_R.transpose();
-    w.J6.topRows<3>() = (Rt * w.J6.topRows<3>()).eval();
-    w.J6.bottomRows<3>() = (Rt * w.J6.bottomRows<3>()).eval();
-    p = Rt * (p - K.base_t);
-    R = Rt * R;
-  }
-  w.p = p;
-  w.R = R;
-  Eigen::Matrix<double, 6, 1> e6;
-  e6.head<3>() = p_d - p;
-  if (K.rows.back() >= 3) e6.tail<3>() = rotation_error(R_d * R.transpose());
-  for (Index i = 0; i < dim; ++i) {
-    w.J.row(i) = w.J6.row(K.rows[i]);
-    w.e(i) = e6(K.rows[i]);
-  }
+  task_error(K, oMf.translation(), oMf.rotation(), p_d, R_d, w);
+  task_jacobian(K, w);
   w.Jv.noalias() = w.J * v;
   w.F = K.kp.cwiseProduct(w.e) - K.kd.cwiseProduct(w.Jv);
   tau.noalias() = w.J.transpose() * w.F;
@@ -251,23 +248,10 @@ void torque(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &
 void torque_joint(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
                   const double *q_d, const double *qd_d, const double *qdd_d, Workspace &w,
                   Vec &tau) {
-  const Index dim = Index(K.rows.size()), nq = q.size(), nv = v.size();
+  const Index nq = q.size(), nv = v.size();
   pinocchio::forwardKinematics(K.model, K.data, q);
   const pinocchio::SE3 &oMf = pinocchio::updateFramePlacement(K.model, K.data, K.frame);
-  Vec3 p = oMf.translation();
-  Mat3 R = oMf.rotation();
-  if (!K.world) {
-    const Mat3 Rt = K.base_R.transpose();
-    p = Rt * (p - K.base_t);
-    R = Rt * R;
-  }
-  w.p = p;
-  w.R = R;
-  Eigen::Matrix<double, 6, 1> e6;
-  e6.head<3>() = p_d - p;
-  e6.tail<3>().setZero();
-  if (K.rows.back() >= 3) e6.tail<3>() = rotation_error(R_d * R.transpose());
-  for (Index i = 0; i < dim; ++i) w.e(i) = e6(K.rows[i]);
+  task_error(K, oMf.translation(), oMf.rotation(), p_d, R_d, w);
   const Eigen::Map<const Vec> qd(q_d, nq), vd(qd_d, nv);
   if (nq == nv)
     w.dq = qd - q;
@@ -718,7 +702,7 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",
 
 }  // namespace
 
-// The version of the make/run contract; planner._kernel refuses a build of another one.
+// The version of the make/run contract; planner.sim.kernel refuses a build of another one.
 PyMODINIT_FUNC PyInit__rollout() {
   PyObject *m = PyModule_Create(&module);
   if (m && PyModule_AddIntConstant(m, "CONTRACT", 6) != 0) {
