@@ -93,6 +93,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         )
     no_task = "" if task_file(robot.name) else f" (no default task for '{robot.name}')"
     lim = robot.limits
+    if not task_file(robot.name):
+        notes += placeholder_notes(lim, spec.get("limits", {}))
 
     # Task components are inferred at the start (or neutral) configuration.
     probe = spec.get("task.q0")
@@ -451,6 +453,27 @@ def _choose_gains(spec, robot, task, q0_dofs, goal_dofs, rate: float, null_dampi
         raise ConfigError(f"controller rate {rate!r} Hz must be positive")
     tuning = auto_gains(robot, task, q0_dofs, goal_dofs, rate, null_damping)
     return tuning.kp, tuning.kd, tuning
+
+
+PLACEHOLDER_JOINTS = 3  # equal limits on this many joints or more look like placeholders
+
+
+def placeholder_notes(limits, overrides) -> list[str]:
+    """A note when every joint has the same velocity or effort limit from the URDF (a
+    description whose limits were filled in with one number, not the actuators' ratings):
+    the answer then rests on that number. Limits the user set are not questioned."""
+    given = {q for joint in overrides.values() for q in joint}
+    out = []
+    for quantity, unit in (("velocity", "rad/s or m/s"), ("effort", "N·m or N")):
+        values = getattr(limits, quantity)
+        if quantity in given or values.size < PLACEHOLDER_JOINTS or np.ptp(values) != 0.0:
+            continue
+        out.append(
+            f"every joint has the same {quantity} limit in the URDF ({values[0]:g} {unit}): "
+            "it looks like a placeholder, not the actuators' rating, and T_f rests on it; "
+            f"give the real ones with {option('limit', f'JOINT.{quantity}=VALUE')}"
+        )
+    return out
 
 
 def check_holding_torque(robot: RobotModel, dofs: np.ndarray, what: str) -> None:
