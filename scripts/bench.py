@@ -49,7 +49,7 @@ import pinocchio as pin
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from planner import config  # noqa: E402
+from planner import build as config  # noqa: E402
 from planner.evaluation.evaluator import Evaluator  # noqa: E402
 from planner.model.registry import resolve_robot  # noqa: E402
 from planner.run import solve  # noqa: E402
