@@ -197,7 +197,27 @@ def _rotation_distance(R: np.ndarray, ref: np.ndarray, rows: np.ndarray) -> np.n
                          rel[:, 1, 0] - rel[:, 0, 1]], axis=1)
         return np.arctan2(0.5 * np.linalg.norm(skew, axis=1),
                           0.5 * (np.trace(rel, axis1=1, axis2=2) - 1.0))
-    return np.array([np.linalg.norm(pin.log3(r)[rows]) for r in rel])
+    return np.linalg.norm(log3_batch(rel)[:, rows], axis=1)
+
+
+NEAR_HALF_TURN = np.pi - 1e-3  # [rad] beyond it the skew part loses the axis: pin.log3
+
+
+def log3_batch(rel: np.ndarray) -> np.ndarray:
+    """``pinocchio.log3`` of each rotation of (N, 3, 3), as (N, 3) rotation vectors [rad]:
+    the angle from the trace and the skew part, the axis from the skew part (series of
+    theta / (2 sin theta) for small angles), ``pinocchio.log3`` itself near a half turn."""
+    skew = np.stack([rel[:, 2, 1] - rel[:, 1, 2], rel[:, 0, 2] - rel[:, 2, 0],
+                     rel[:, 1, 0] - rel[:, 0, 1]], axis=1)
+    s = 0.5 * np.linalg.norm(skew, axis=1)
+    theta = np.arctan2(s, 0.5 * (np.trace(rel, axis1=1, axis2=2) - 1.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.where(s > 1e-8, theta / (2.0 * s), 0.5 + theta * theta / 12.0)
+    out = skew * factor[:, None]
+    far = np.flatnonzero(theta > NEAR_HALF_TURN)
+    for k in far:
+        out[k] = pin.log3(rel[k])
+    return out
 
 
 def end_effector_series(problem, q_dofs: np.ndarray, dt: float):
@@ -206,7 +226,9 @@ def end_effector_series(problem, q_dofs: np.ndarray, dt: float):
     the tick that ends there (``|p_k - p_k-1| / dt``, ``|log3(R_k R_k-1^T)| / dt``; 0 at
     the first tick)."""
     robot, task = problem.robot, problem.task
-    poses = [robot.frame_pose(robot.q_from_dofs(q)) for q in q_dofs]
+    # without continuous joints a configuration is its joint values (no per-tick rebuild)
+    qs = q_dofs if robot.nq == robot.nv else [robot.q_from_dofs(q) for q in q_dofs]
+    poses = [robot.frame_pose(q) for q in qs]
     rows = task.indices
     pm, rm = rows[rows < 3], rows[rows >= 3] - 3
     p = np.array([x.translation for x in poses])

@@ -96,7 +96,7 @@ class PlanResult(CellReport):
     def settling(self):
         """ISO 9283 stabilisation time and overshoot of the recorded motion, with the
         task-scaled band (:mod:`planner.evaluation.settling`); None after a divergence.
-        Computed on first use (forward kinematics at every tick, about 50 ms)."""
+        Computed on first use (forward kinematics at every tick, about 10 ms on planar3)."""
         if self._settling is None and not self.rollout.diverged and self.rollout.n_samples:
             from planner.evaluation.settling import settling
 

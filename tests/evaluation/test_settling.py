@@ -62,3 +62,20 @@ def test_a_short_horizon_that_binds_is_grown():
     h = r.to_dict()["result"]["horizon"]
     assert h["grown"] and h["settle_s"] == 1.0 and not h["binds"]
     assert "horizon: grown from settle = 0.5 s to 1 s" in r.summary()
+
+
+def test_the_batched_log3_is_pinocchios():
+    import numpy as np
+    import pinocchio as pin
+
+    from planner.evaluation.settling import log3_batch
+
+    rng = np.random.default_rng(3)
+    axes = rng.normal(size=(60, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    angles = np.concatenate([rng.uniform(0, np.pi, 40), [0.0, 1e-12, 1e-9, 1e-6, 1e-4],
+                             np.pi - np.array([1e-2, 2e-3, 1e-3, 5e-4, 1e-6, 0.0]),
+                             rng.uniform(0, 0.01, 9)])
+    R = np.array([pin.exp3(a * w) for a, w in zip(angles, axes, strict=True)])
+    expected = np.array([pin.log3(r) for r in R])
+    np.testing.assert_allclose(log3_batch(R), expected, atol=1e-9)
