@@ -336,6 +336,22 @@ def work_cell(spec, robot: RobotModel, notes: list):
     return model
 
 
+def _omega_zeta(spec, law: str) -> tuple[np.ndarray | None, float]:
+    """``controller.omega`` [rad/s] as numbers (None: the budget rule chooses) and
+    ``controller.zeta`` [-] (default :data:`ZETA`) of the laws tuned by omega and zeta.
+
+    Raises:
+        ConfigError: manual gains without omega, or values that are not numbers.
+    """
+    zeta = ZETA if spec.get("controller.zeta") is None else as_number(spec, "controller.zeta")
+    omega = spec.get("controller.omega")
+    if omega is None and spec["controller.gains"] == "manual":
+        raise ConfigError(
+            f"{option('controller')} {law} with {option('gains')} manual needs {option('omega')}"
+        )
+    return (None if omega is None else as_floats(omega, "omega")), zeta
+
+
 def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):
     """(Kp, Kd, tuning) of the osc law: Kp = omega^2 [1/s^2], Kd = 2 zeta omega [1/s] per
     component; omega given (``controller.omega``) or by :func:`planner.control.gains.osc_gains`.
@@ -345,15 +361,8 @@ def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):
 
     if not (np.isfinite(rate) and rate > 0):
         raise ConfigError(f"controller rate {rate!r} Hz must be positive")
-    zeta = ZETA if spec.get("controller.zeta") is None else as_number(
-        spec, "controller.zeta")
-    omega = spec.get("controller.omega")
-    if omega is None and spec["controller.gains"] == "manual":
-        raise ConfigError(
-            f"{option('controller')} osc with {option('gains')} manual needs {option('omega')}"
-        )
+    omega, zeta = _omega_zeta(spec, "osc")
     if omega is not None:
-        omega = as_floats(omega, "omega")
         if omega.size == 1:
             omega = np.full(task.dim, omega[0])
         if omega.size != task.dim:
@@ -380,14 +389,7 @@ def _joint_gains(spec, law: str, robot, q0_dofs, goal_dofs, rate: float, notes: 
     task-space gains Kp/Kd (of the task files) are in other units and not used."""
     from planner.control.joint_gains import joint_gains
 
-    zeta = ZETA if spec.get("controller.zeta") is None else as_number(spec, "controller.zeta")
-    omega = spec.get("controller.omega")
-    if omega is None and spec["controller.gains"] == "manual":
-        raise ConfigError(
-            f"{option('controller')} {law} with {option('gains')} manual needs {option('omega')}"
-        )
-    if omega is not None:
-        omega = as_floats(omega, "omega")
+    omega, zeta = _omega_zeta(spec, law)
     tuning = joint_gains(law, robot, q0_dofs, goal_dofs, rate, omega, zeta)
     if spec.get("controller.kp") is not None:
         notes.append(
