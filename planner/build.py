@@ -234,11 +234,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         settle=as_number(spec, "simulation.settle"),
         integrator=spec["simulation.integrator"],
     )
-    arrival = ArrivalTolerance(
-        position=as_number(spec, "arrival.position"),
-        orientation=as_number(spec, "arrival.orientation"),
-        velocity=as_number(spec, "arrival.velocity"),
-    )
+    arrival = _arrival(spec, robot, task, q0, goal, notes)
     search = GASettings(
         t_min=as_number(spec, "search.t_min"),
         t_max=as_number(spec, "search.t_max"),
@@ -290,6 +286,31 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
     return Plan(problem, search, spec, q0_dofs, goal_dofs,
                 (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build,
                 law_choice=law_choice)
+
+
+def _arrival(spec, robot: RobotModel, task, q0, goal, notes: list) -> ArrivalTolerance:
+    """The arrival tolerances: the three given values, or (``arrival.band = "scaled"``)
+    the task-scaled band of :func:`planner.evaluation.settling.scaled_tolerance`."""
+    band = spec.get("arrival.band", "fixed")
+    if band not in ("fixed", "scaled"):
+        raise ConfigError(f"{option('arrival_band')} {band!r}: choose fixed or scaled")
+    if band == "fixed":
+        return ArrivalTolerance(
+            position=as_number(spec, "arrival.position"),
+            orientation=as_number(spec, "arrival.orientation"),
+            velocity=as_number(spec, "arrival.velocity"),
+        )
+    from types import SimpleNamespace
+
+    from planner.evaluation.settling import scaled_tolerance
+
+    where = SimpleNamespace(robot=robot, task=task, q0=q0, goal=goal,
+                            start=robot.frame_pose(q0))
+    position, orientation, velocity, rule = scaled_tolerance(where)
+    notes.append(f"arrival tolerances {rule} ({option('arrival_band')} scaled; "
+                 f"{option('pos_tol')}, {option('rot_tol')} and {option('vel_tol')} "
+                 "are not used)")
+    return ArrivalTolerance(position, orientation, velocity, band="scaled", rule=rule)
 
 
 GAIN_MODES = ("auto", "manual")

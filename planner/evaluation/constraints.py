@@ -39,11 +39,16 @@ class ArrivalTolerance:
         position: end-effector position error in [m].
         orientation: end-effector orientation error in [rad].
         velocity: largest joint speed in [rad/s] or [m/s].
+        band: ``"fixed"`` (the values as given) or ``"scaled"`` (derived from the task,
+            :func:`planner.evaluation.settling.scaled_tolerance`).
+        rule: how scaled values were derived (text), empty when fixed.
     """
 
     position: float = DEFAULTS["arrival.position"]
     orientation: float = DEFAULTS["arrival.orientation"]
     velocity: float = DEFAULTS["arrival.velocity"]
+    band: str = "fixed"
+    rule: str = ""
 
     def __post_init__(self) -> None:
         for name in ("position", "orientation", "velocity"):

@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from planner.core.exceptions import ConfigError, option
+
 REST_TIME = 0.1  # [s] the rest speed is the band crossed in this time
 BAND_SHARE = 1e-3  # band per unit of travel or reach
 
@@ -120,6 +122,59 @@ def task_band(problem) -> Band:
             f"{1e3 * b_r:.3g} mrad; at rest below {1e3 * b_p / REST_TIME:.3g} mm/s, "
             f"{1e3 * b_r / REST_TIME:.3g} mrad/s")
     return Band(b_p, b_r, b_p / REST_TIME, b_r / REST_TIME, rule)
+
+
+def lever_bounds(robot) -> tuple[np.ndarray, np.ndarray]:
+    """Per DOF, configuration-independent bounds on the end-effector frame's speed per unit
+    joint speed: (linear [m/rad or 1], angular [1 or 0]).
+
+    A revolute DOF moves the frame at most by its distance to the axis, at most the length
+    of the chain of joint placements from it to the frame plus the largest extension of
+    every prismatic DOF in between (triangle inequality); a prismatic DOF moves it at 1 m/s
+    per m/s and does not turn it; a DOF not on the frame's chain does not move it. So
+    ``|v_ee| <= sum_i lin_i |qd_i|`` and ``|w_ee| <= sum_i ang_i |qd_i|`` at every q.
+    """
+    model = robot.model
+    lin, ang = np.zeros(robot.nv), np.zeros(robot.nv)
+    frame = model.frames[robot.frame_id]
+    length = float(np.linalg.norm(frame.placement.translation))
+    j = frame.parentJoint
+    while j > 0:
+        joint = model.joints[j]
+        if joint.shortname().startswith("JointModelP"):  # prismatic
+            lin[joint.idx_v] = 1.0
+            lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+            length += max(abs(lo), abs(hi))  # inf without limits: no bound upstream
+        else:
+            lin[joint.idx_v], ang[joint.idx_v] = length, 1.0
+        length += float(np.linalg.norm(model.jointPlacements[j].translation))
+        j = model.parents[j]
+    return lin, ang
+
+
+def scaled_tolerance(problem) -> tuple[float, float, float, str]:
+    """The ``scaled`` arrival tolerances of ``problem``: (position [m], orientation [rad],
+    joint speed [rad/s or m/s], rule text).
+
+    Position and orientation are the task band (:func:`task_band`); the joint speed is the
+    largest one at which :func:`lever_bounds` keeps the end effector below the band's rest
+    speeds (the angular one only when an orientation is controlled), so the joint-speed
+    rest test implies the end effector's.
+    """
+    band = task_band(problem)
+    lin, ang = lever_bounds(problem.robot)
+    limits = [band.speed / lin.sum()]
+    if np.any(~problem.task.position_mask) and ang.sum() > 0:
+        limits.append(band.angular_speed / ang.sum())
+    speed = float(min(limits))
+    if not (np.isfinite(speed) and speed > 0.0):
+        raise ConfigError(
+            f"{option('arrival_band')} scaled needs a bound on the end effector's speed, "
+            "but a prismatic joint without position limits leaves it unbounded; give the "
+            f"joint limits or use {option('arrival_band')} fixed")
+    rule = (f"scaled to the task: {band.rule}; joints at rest below {speed:.3g} rad/s or "
+            f"m/s, which keeps the end effector below those speeds")
+    return band.position, band.orientation, speed, rule
 
 
 @dataclass(frozen=True)

@@ -383,6 +383,7 @@ class PlanResult(CellReport):
                     "position_m": p.arrival.position,
                     "orientation_rad": p.arrival.orientation,
                     "velocity": p.arrival.velocity,
+                    "band": p.arrival.band, "rule": p.arrival.rule or None,
                 },
                 "search": {k.split(".", 1)[1]: spec[k] for k in spec if k.startswith("search.")},
                 "limits": robot.limits.to_dict(),

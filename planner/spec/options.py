@@ -190,6 +190,12 @@ OPTIONS: tuple[Option, ...] = (
     Option("vel_tol", "arrival.velocity", CONTROL,
            "at-rest joint speed tolerance [rad/s or m/s]", "float", "V",
            default=5e-2, valid="> 0, finite"),
+    Option("arrival_band", "arrival.band", CONTROL,
+           "arrival tolerances: fixed, the three values above; scaled, ISO 9283's band "
+           "scaled to the task (1e-3 of max(travel, reach)) with a joint-speed rest "
+           "tolerance that keeps the end effector below the band crossed in 0.1 s "
+           "(replaces --pos-tol, --rot-tol, --vel-tol; docs/modelling.md)", "choice", None,
+           ("fixed", "scaled"), default="fixed"),
     Option("backend", "simulation.backend", CONTROL,
            "rollout simulation: the compiled kernel if built (auto), the Python path, or "
            "the compiled kernel or an error (see docs/performance.md)", "choice", None,
