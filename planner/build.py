@@ -193,6 +193,11 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
             f"{option('order')} {spec['task.order']} is not used by {option('timing')} topp: "
             "its timing is the smoothed TOPP-RA one, not a polynomial"
         )
+    path = spec["task.path"]
+    if path == "joint" and not waypoints:
+        how = ("the given goal configuration" if spec.get("task.goal_q") is not None
+               else "the goal configuration solved by IK from the goal pose")
+        notes.append(f"joint-space move: straight in joint space from q0 to {how}")
     null_damping = _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)
     if LAWS[law].space == "joint":
         kp, kd, tuning = _joint_gains(spec, law, robot, q0_dofs, goal_dofs, rate, notes)
@@ -286,6 +291,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         controller_law=law,
         collision=collision,
         waypoints=tuple(waypoints),
+        path=path,
+        goal_q=robot.q_from_dofs(goal_dofs),
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs,
                 (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build,

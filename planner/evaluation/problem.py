@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from planner.control.base import Gains
 from planner.control.registry import make_controller
-from planner.core.exceptions import ConfigError
+from planner.core.exceptions import ConfigError, option
 from planner.evaluation.constraints import (
     ARRIVAL,
     CLEARANCE,
@@ -37,9 +37,11 @@ from planner.evaluation.constraints import (
 from planner.evaluation.tracking import arrival_time
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
+from planner.reference.joint_line import JointImage, JointLine, UnitPolynomial
 from planner.reference.pose import PoseReference
 from planner.reference.sequence import WEIGHT_BOUNDS, SequenceMotion, Waypoint, durations, shares
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
+from planner.reference.topp import PATH_POINTS, joint_path
 from planner.scene.collision import CollisionModel
 from planner.sim.backends import Backend, resolve_backend
 from planner.sim.simulator import simulate
@@ -47,6 +49,27 @@ from planner.sim.types import Rollout, SimulationSettings
 from planner.spec.defaults import DEFAULTS
 
 OBJECTIVES = ("arrival", "reference")  # what the search minimises: arrival time or T_f
+PATHS = ("line", "joint")  # the end-effector line, or straight in joint space
+
+
+def check_path(problem) -> None:
+    """Raise ConfigError for an unknown path, or a joint path without a goal
+    configuration or with moving boundary rates."""
+    if problem.path not in PATHS:
+        raise ConfigError(f"path {problem.path!r}: choose one of {', '.join(PATHS)}")
+    if problem.path != "joint":
+        return
+    if problem.waypoints:
+        raise ConfigError(f"{option('path')} joint is a single move; for a sequence set "
+                          "path = \"joint\" in its [[segment]] entries (no --via)")
+    if problem.goal_q is None:
+        raise ConfigError(f"{option('path')} joint needs the goal configuration; give "
+                          f"{option('goal_q')} (or {option('goal')}, solved by IK)")
+    moving = [k for k in ("v0", "vf", "a0", "af") if getattr(problem, k) is not None
+              and np.any(np.asarray(getattr(problem, k), dtype=float) != 0.0)]
+    if moving:
+        raise ConfigError(f"{option('path')} joint is rest to rest; drop {option(moving[0])} "
+                          f"or use {option('path')} line")
 
 
 @dataclass
@@ -116,6 +139,9 @@ class PlanningProblem:
         waypoints: a sequence of segments (:mod:`planner.reference.sequence`), the last
             at ``goal``; empty for a single move. T_f is then the total time and the
             shape parameters are the duration weights of every segment but the last.
+        path: ``"line"`` (the straight end-effector line) or ``"joint"`` (straight in
+            joint space from q0 to ``goal_q``, :mod:`planner.reference.joint_line`).
+        goal_q: the goal configuration (Pinocchio, nq); needed by ``path = "joint"``.
     """
 
     robot: RobotModel
@@ -136,9 +162,12 @@ class PlanningProblem:
     controller_law: str = "jtpd"
     collision: CollisionModel | None = None
     waypoints: tuple[Waypoint, ...] = ()
+    path: str = DEFAULTS["task.path"]
+    goal_q: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         check_timing(self.timing)
+        check_path(self)
         if self.objective not in OBJECTIVES:
             raise ConfigError(
                 f"objective {self.objective!r}: choose one of {', '.join(OBJECTIVES)}"
@@ -182,6 +211,14 @@ class PlanningProblem:
             object.__setattr__(self, "_profile", topp_profile(self))
         return self.__dict__["_profile"]
 
+    @property
+    def joint_image(self) -> JointImage:
+        """The end-effector image of the joint path (``path = "joint"``, computed once)."""
+        if "_image" not in self.__dict__:
+            object.__setattr__(self, "_image", JointImage.create(
+                self.robot, self.task, joint_path(self, PATH_POINTS)))
+        return self.__dict__["_image"]
+
     def key(self, candidate) -> float | tuple[float, ...]:
         """The cache key of a candidate: float T_f (``poly``) or (T_f, *shape)."""
         if not self.shape_bounds:
@@ -207,7 +244,12 @@ class PlanningProblem:
             if len(shape) != 1:
                 raise ValueError("the topp timing needs its smoothing fraction")
             law = SmoothedTopp(self.profile, float(shape[0]), float(duration))
+            if self.path == "joint":
+                return PoseReference(self.task, None, JointLine(self.joint_image, law))
             return PoseReference.along_line(self.task, self.start, self.goal, law)
+        if self.path == "joint":
+            law = UnitPolynomial(self.order, float(duration))
+            return PoseReference(self.task, None, JointLine(self.joint_image, law))
         return PoseReference.create(
             self.task,
             self.start,

@@ -245,7 +245,8 @@ class PlanResult(CellReport):
             timing = f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s)"
         lines.append(
             f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
-            f"components {', '.join(p.task.components)}, {timing}, "
+            f"components {', '.join(p.task.components)}, "
+            f"{'path joint (straight in joint space), ' * (p.path == 'joint')}{timing}, "
             f"{p.controller.law} controller"
         )
         objective = p.objective if search is None else None
@@ -345,22 +346,22 @@ class PlanResult(CellReport):
                 "units": list(task.units),
                 "order": p.order if p.timing == "poly" else None,
                 "timing": self.timing(),
+                "path": p.path,
                 "q0": self.plan.q0_dofs.tolist(),
                 "goal": {
                     "components": _vec(task.coordinates(p.goal)[task.indices]),
                     "position": _vec(p.goal.translation),
                     "rotation": np.asarray(p.goal.rotation).tolist(),
                     "q": self.plan.goal_q_dofs.tolist(),
+                    "q_from": "goal_q" if self.plan.spec.get("task.goal_q") is not None else "ik",
                 },
                 "start": {
                     "components": _vec(task.coordinates(p.start)[task.indices]),
                     "position": _vec(p.start.translation),
                     "rotation": np.asarray(p.start.rotation).tolist(),
                 },
-                "boundary": {
-                    k: (None if getattr(p, k) is None else _vec(getattr(p, k)))
-                    for k in ("v0", "vf", "a0", "af")
-                },
+                "boundary": {k: (None if getattr(p, k) is None else _vec(getattr(p, k)))
+                             for k in ("v0", "vf", "a0", "af")},
                 "controller": {
                     "name": p.controller.law,
                     "chosen": self.plan.law_choice,

@@ -108,7 +108,7 @@ class PoseReference:
     def format(self, digits: int = 4) -> list[str]:
         """The controlled components' polynomials in powers of t, as the paper prints them
         (for another timing law: each component as z0 + (zf - z0) s(t))."""
-        if self.poly is None and hasattr(self.line, "pieces"):  # a sequence of segments
+        if self.poly is None and hasattr(self.line, "format"):  # a sequence, a joint move
             return self.line.format(self.task, digits)
         if self.poly is None:
             line = self.line

@@ -1,4 +1,5 @@
-"""The joint path of the straight task-space line and its TOPP-RA speed profile.
+"""The joint path of the straight task-space line and its TOPP-RA speed profile (and the
+straight joint-space path of ``path = "joint"``, :func:`straight_joint_path`).
 
 The task path z(s) = z0 + s (zf - z0), s in [0, 1], is solved for the joints on a uniform
 grid of s by a local Newton step (Gauss-Newton, minimum-norm for redundant arms) from the
@@ -92,6 +93,8 @@ def joint_path(
         PathError: Newton does not converge at some point (singular or unreachable path).
     """
     _check_rest_to_rest(problem)
+    if getattr(problem, "path", "line") == "joint":
+        return straight_joint_path(problem.robot, problem.q0, problem.goal_q, n_points)
     robot, task = problem.robot, problem.task
     z0, zf = line_ends(task, problem.start, problem.goal)
     s_grid = np.linspace(0.0, 1.0, n_points)
@@ -118,6 +121,28 @@ def joint_path(
         worst = max(worst, float(np.linalg.norm(e)))
         qs[k] = x
     return JointPath(s_grid, qs, toppra.SplineInterpolator(s_grid, qs), worst)
+
+def straight_joint_path(robot, q0: np.ndarray, qf: np.ndarray,
+                        n_points: int = PATH_POINTS) -> JointPath:
+    """The straight joint-space path q(s) = q0 (+) s (qf (-) q0), s in [0, 1].
+
+    In the robot's joint values (an angle for a continuous joint, so that ``pinocchio``
+    ``difference`` takes the shorter way round) it is x(s) = x0 + s d with d = qf (-) q0:
+    x'(s) = d and x''(s) = 0 exactly (the spline through its grid points is that line).
+
+    Args:
+        robot: the robot model.
+        q0, qf: start and goal configurations (Pinocchio, nq).
+        n_points: grid points over s in [0, 1].
+    """
+    if qf is None:
+        raise PathError("a joint-space path needs the goal configuration")
+    x0 = robot.dofs_from_q(np.asarray(q0, dtype=float)[None, :])[0]
+    d = pin.difference(robot.model, np.asarray(q0, dtype=float), np.asarray(qf, dtype=float))
+    s_grid = np.linspace(0.0, 1.0, n_points)
+    qs = x0[None, :] + s_grid[:, None] * d[None, :]
+    return JointPath(s_grid, qs, toppra.SplineInterpolator(s_grid, qs), 0.0)
+
 
 def toppra_instance(problem: PathProblem, path: JointPath, n_grid: int) -> ta.TOPPRA:
     """The TOPP-RA instance of the path: joint velocity and RNEA torque limits, the
@@ -163,8 +188,7 @@ def toppra_speeds(
     path = path or joint_path(problem)
     lim = problem.robot.limits
     if np.any(path.q < lim.lower) or np.any(path.q > lim.upper):
-        raise PathError("the joint path of the straight end-effector path leaves the "
-                        "position limits")
+        raise PathError("the joint path leaves the position limits")
     algo = toppra_instance(problem, path, n_grid)
     _, sd, _ = algo.compute_parameterization(0.0, 0.0)
     if sd is None or not np.all(np.isfinite(sd)):

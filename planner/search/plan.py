@@ -62,7 +62,7 @@ def _check_reference(problem: PlanningProblem, duration: float) -> None:
     """
     t = np.linspace(0.0, duration, 101)
     with np.errstate(all="ignore"):
-        poly = problem.reference(duration).poly
+        poly = problem.reference(duration).motion  # a polynomial or a joint move
         finite = all(np.all(np.isfinite(poly.evaluate(t, d))) for d in range(3))
     if not finite:
         raise ConfigError(

@@ -118,6 +118,11 @@ OPTIONS: tuple[Option, ...] = (
            "timing law along the straight path: poly (the --order polynomial) or topp (the "
            "TOPP-RA timing of the path, smoothed; its smoothing is optimised with T_f, "
            "docs/modelling.md)", "choice", None, ("poly", "topp"), default="poly"),
+    Option("path", "task.path", TASK,
+           "the path from start to goal: line (straight end-effector line) or joint "
+           "(straight in joint space from q0 to the goal configuration, --goal-q or the IK "
+           "of --goal; docs/modelling.md)", "choice", None, ("line", "joint"),
+           default="line"),
     Option("q0", "task.q0", TASK, "start configuration, one value per joint [rad or m]",
            "floats", "Q", valid="finite, within the joint limits"),
     Option("start_pose", "task.start_pose", TASK,
