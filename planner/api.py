@@ -205,7 +205,7 @@ def plan(
         workers: processes evaluating the population; default: one per core on the
             Python backend, one with the compiled kernel.
         **options: the ``plan`` options in snake_case (``order``, ``q0``, ``goal``,
-            ``goal_q``, ``frame``, ``kp``, ``kd``, ``t_max``, ``population``, ``seed``,
+            ``goal_q``, ``path``, ``frame``, ``kp``, ``kd``, ``t_max``, ``population``, ``seed``,
             ``backend``, ...; see ``docs/api.md``), plus ``config`` (a TOML file),
             ``limits`` (``{joint: {quantity: value}}``), ``lock`` (``{joint: value}``),
             ``package_dirs`` and ``name``.

@@ -1,0 +1,77 @@
+"""Every law plans a joint-space move (``--path joint``): it exits 0, arrives and a
+limit binds; computed torque is not faster than the perfect-tracking bound of the same
+joint path; bad joint moves are one line and exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import planner
+from planner.baselines.bounds import open_loop_bound
+from planner.cli.plan import main as plan_main
+from planner.control.registry import CONTROLLERS
+from tests.conftest import plan_refuses
+
+QUICK = {"population": 8, "generations": 4, "elites": 2}
+BINDS = 0.01  # the active constraint keeps less than 1 % of its limit free
+
+
+@pytest.mark.parametrize("law", CONTROLLERS)
+@pytest.mark.parametrize("robot", ["planar3", "ur5"])
+def test_every_law_plans_a_joint_move_that_arrives_with_a_limit_binding(robot, law):
+    result = planner.plan(robot, path="joint", controller=law, **QUICK)
+    assert result.is_feasible()
+    assert result.arrival_time is not None
+    assert result.active.margin < BINDS
+    assert result.active.quantity in ("velocity", "effort", "position")
+    data = result.to_dict()
+    assert data["inputs"]["path"] == "joint"
+    assert "path joint" in result.summary().splitlines()[0]
+
+
+def test_ctc_on_a_joint_path_is_not_below_its_perfect_tracking_bound():
+    result = planner.plan("planar3", path="joint", controller="ctc", objective="reference",
+                          **QUICK)
+    bound = open_loop_bound(result.plan.problem)  # the same joint path and quintic
+    assert np.isfinite(bound)
+    assert result.t_f >= bound * (1 - 1e-4)
+    # with the exact model and no initial error, ctc tracks the path perfectly: the
+    # search finds the bound within its resolution
+    assert result.t_f <= bound * 1.01
+
+
+def test_the_json_says_path_joint_and_where_the_goal_configuration_came_from(tmp_path):
+    out = tmp_path / "r.json"
+    code = plan_main(["--robot", "planar3", "--path", "joint", "--controller", "ctc",
+                      "--population", "8", "--generations", "4", "--elites", "2",
+                      "--json", str(out), "--quiet"])
+    assert code == 0
+    inputs = json.loads(out.read_text())["inputs"]
+    assert inputs["path"] == "joint" and inputs["goal"]["q_from"] == "ik"
+
+
+def test_the_default_path_is_the_line():
+    plan = planner.build_plan("planar3")
+    assert plan.problem.path == "line"
+
+
+def test_a_joint_move_without_a_goal_is_one_line_exit_2(capsys, urdf_factory):
+    path = urdf_factory([{"axis": "0 0 1"}, {"axis": "0 0 1"}])
+    line = plan_refuses(capsys, ["--urdf", str(path), "--q0", "0.1", "0.2", "--path", "joint",
+                                 "--limit", "*.effort=50"])
+    assert "no goal" in line and "--goal-q" in line
+
+
+def test_a_joint_move_to_an_unreachable_goal_pose_is_one_line_exit_2(capsys):
+    line = plan_refuses(capsys, ["--robot", "planar3", "--path", "joint",
+                                 "--goal", "5.0", "5.0", "0.0"])
+    assert "goal pose" in line
+
+
+def test_a_joint_move_with_via_points_is_one_line_exit_2(capsys):
+    line = plan_refuses(capsys, ["--robot", "planar3", "--path", "joint",
+                                 "--via", "0.5", "1.5", "0"])
+    assert "[[segment]]" in line
