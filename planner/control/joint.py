@@ -6,7 +6,9 @@ and computed torque (``ctc``), written out in docs/modelling.md::
 
 The joint reference follows the Cartesian line of the task: q_d(t) = q(s(t)) with q(s)
 the continuous IK branch from q0 (:func:`planner.reference.topp.joint_path`, a cubic
-spline through 1001 IK points) and s(t) the reference's timing (poly or topp,
+spline through 1001 IK points), or with ``path = "joint"`` the straight joint path
+q0 (+) s (goal_q (-) q0) (:func:`planner.reference.topp.straight_joint_path`, no IK), and
+s(t) the reference's timing (poly or topp,
 :meth:`planner.reference.pose.PoseReference.path_parameter`); by the chain rule
 qd_d = q'(s) s_dot and qdd_d = q''(s) s_dot^2 + q'(s) s_ddot. jpd gains are per joint in
 [N·m/rad] and [N·m·s/rad] ([N/m], [N·s/m] for a prismatic joint); ctc gains in [1/s^2]
