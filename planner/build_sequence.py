@@ -3,8 +3,10 @@ and ``--via``, checked and resolved to poses (part of the composition root besid
 :mod:`planner.build`).
 
 A segment is a table with ``goal`` (one value per task component, as ``task.goal``) or
-``goal_q`` (one value per joint), ``path = "line"`` (the default) and ``stop`` (true by
-default; false passes through). The last segment always stops.
+``goal_q`` (one value per joint), ``path = "line"`` (the default) or ``"joint"``
+(straight in joint space to the configuration of ``goal_q``, or the IK of ``goal``
+continued from the previous one; every segment of a sequence takes the same path) and
+``stop`` (true by default; false passes through). The last segment always stops.
 """
 
 from __future__ import annotations
@@ -50,12 +52,11 @@ def sequence_waypoints(spec: Mapping[str, Any], robot: RobotModel, task: TaskSpa
                                   f"{', '.join(SEGMENT_KEYS)})")
         path = seg.get("path", "line")
         if path not in PATHS:
-            raise ConfigError(f"{where}: path = {path!r}: choose \"line\"")
-        if path == "joint":
+            raise ConfigError(f"{where}: path = {path!r}: choose \"line\" or \"joint\"")
+        if out and path != out[0].path:
             raise ConfigError(
-                f"{where}: path = \"joint\" (straight in joint space) is not available yet: "
-                "it comes with the joint-space controllers of the issue 'Every arm plans'; "
-                "use path = \"line\"")
+                f"{where}: path = {path!r} after {out[0].path!r} segments; a sequence is all "
+                "line or all joint segments: give every [[segment]] the same path")
         stop = seg.get("stop", True)
         if not isinstance(stop, bool):
             raise ConfigError(f"{where}: stop = {stop!r} must be true or false")
@@ -76,7 +77,7 @@ def sequence_waypoints(spec: Mapping[str, Any], robot: RobotModel, task: TaskSpa
             dofs = solve_ik(robot, task, pose, [dofs, q0_dofs],
                             what=f"the goal pose of {where}")
         label = str(seg.get("name", f"segment {k + 1}"))
-        out.append(Waypoint(pose, stop, path, label))
+        out.append(Waypoint(pose, stop, path, label, robot.q_from_dofs(dofs)))
     if not out:
         raise ConfigError("[[segment]] is empty; give at least one segment")
     return tuple(out), out[-1].pose, dofs

@@ -52,8 +52,13 @@ class JointSpaceController(Controller):
                               "for its joint reference")
         from planner.reference.topp import joint_path
 
-        try:
-            self.path = joint_path(problem, PATH_POINTS)
+        waypoints = getattr(problem, "waypoints", ())
+        if waypoints and waypoints[0].path != "joint":
+            raise ConfigError(f"{option('controller')} {self.law} follows joint segments of "
+                              "a sequence only; set path = \"joint\" in every [[segment]] "
+                              f"(no --via), or use {option('controller')} jtpd or osc")
+        try:  # a joint sequence brings its own joint reference (JointSequence.joints)
+            self.path = None if waypoints else joint_path(problem, PATH_POINTS)
         except ConfigError as exc:
             raise ConfigError(f"{option('controller')} {self.law} follows the straight "
                               f"line with a rest-to-rest timing: {exc}") from None
@@ -68,16 +73,23 @@ class JointSpaceController(Controller):
         """``q_d`` (n, nq) as Pinocchio configurations, ``qd_d`` (n, nv) [rad/s, m/s] and,
         for ctc, ``qdd_d`` (n, nv) [rad/s^2, m/s^2] at t = 0, dt, ..., (n - 1) dt."""
         t = np.arange(n) * dt
-        s = np.clip(reference.path_parameter(t, 0), 0.0, 1.0)
-        sd = reference.path_parameter(t, 1)
-        x, x1 = self.path(s, 0), self.path(s, 1)
+        motion = reference.line
+        if hasattr(motion, "joints"):  # a sequence of joint segments
+            x, x1 = motion.joints(t), motion.joints(t, 1)
+            s = sd = None
+        else:
+            s = np.clip(reference.path_parameter(t, 0), 0.0, 1.0)
+            sd = reference.path_parameter(t, 1)
+            x, x1 = self.path(s, 0), self.path(s, 1)
         if self._euclidean:
             q_d = np.ascontiguousarray(x)
         else:
             q_d = np.array([self.robot.q_from_dofs(row) for row in x])
         end = min(int(np.searchsorted(t, reference.duration)), n)  # first tick at/after T
-        out = {"q_d": q_d, "qd_d": x1 * sd[:, None]}
-        if "qdd_d" in self.feeds:
+        out = {"q_d": q_d, "qd_d": x1 if s is None else x1 * sd[:, None]}
+        if "qdd_d" in self.feeds and s is None:
+            out["qdd_d"] = motion.joints(t, 2)
+        elif "qdd_d" in self.feeds:
             sdd = reference.path_parameter(t, 2)
             out["qdd_d"] = self.path(s, 2) * (sd * sd)[:, None] + x1 * sdd[:, None]
         for name in ("qd_d", "qdd_d"):  # at rest from T on, as PoseReference.rates

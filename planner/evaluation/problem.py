@@ -38,6 +38,7 @@ from planner.evaluation.tracking import arrival_time
 from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
 from planner.reference.joint_line import JointImage, JointLine, UnitPolynomial
+from planner.reference.joint_sequence import JointSequence
 from planner.reference.pose import PoseReference
 from planner.reference.sequence import WEIGHT_BOUNDS, SequenceMotion, Waypoint, durations, shares
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
@@ -238,7 +239,11 @@ class PlanningProblem:
         sequence the segments, ``duration`` the total and ``shape`` the weights."""
         if self.waypoints:
             times = self.segment_durations(duration, shape)
-            motion = SequenceMotion.create(self.task, self.start, self.waypoints, times)
+            if self.waypoints[0].path == "joint":
+                motion = JointSequence.create(self.robot, self.task, self.q0, self.waypoints,
+                                              times)
+            else:
+                motion = SequenceMotion.create(self.task, self.start, self.waypoints, times)
             return PoseReference(self.task, None, motion)
         if self.timing == "topp":
             if len(shape) != 1:

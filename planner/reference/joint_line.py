@@ -56,7 +56,7 @@ class UnitPolynomial:
         return {}
 
 
-def _unwrap(w: np.ndarray) -> np.ndarray:
+def unwrap(w: np.ndarray) -> np.ndarray:
     """Rotation vectors (N, 3) made continuous along the rows: each row is the rotation
     vector of the same rotation closest to the previous row."""
     out = w.copy()
@@ -111,7 +111,7 @@ class JointImage:
             acc = pin.getFrameClassicalAcceleration(model, data, fid, lwa)
             V[k] = np.r_[Rt @ vel.linear, Rt @ vel.angular]
             A[k] = np.r_[Rt @ acc.linear, Rt @ acc.angular]
-        z = np.hstack([P, task.rho0 + _unwrap(W)])
+        z = np.hstack([P, task.rho0 + unwrap(W)])
         return cls(path, s, z, V, A)
 
     def __post_init__(self) -> None:

@@ -39,14 +39,16 @@ class Waypoint:
     Attributes:
         pose: the end-effector pose in the base frame.
         stop: the arm stops there (the last one always does).
-        path: ``"line"``.
+        path: ``"line"`` or ``"joint"`` (:mod:`planner.reference.joint_sequence`).
         label: named in messages and the summary.
+        q: the configuration there (Pinocchio, nq): given, or the IK of ``pose``.
     """
 
     pose: pin.SE3
     stop: bool = True
     path: str = "line"
     label: str = ""
+    q: np.ndarray | None = None
 
 
 def shares(task: TaskSpace, start: pin.SE3, waypoints: Sequence[Waypoint]) -> np.ndarray:

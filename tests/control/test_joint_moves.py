@@ -75,3 +75,22 @@ def test_a_joint_move_with_via_points_is_one_line_exit_2(capsys):
     line = plan_refuses(capsys, ["--robot", "planar3", "--path", "joint",
                                  "--via", "0.5", "1.5", "0"])
     assert "[[segment]]" in line
+
+
+@pytest.mark.slow  # about 10 s of CPU
+def test_a_sequence_of_joint_segments_plans_and_reports_each(tmp_path):
+    f = tmp_path / "seq.toml"
+    f.write_text('[search]\nt_max = 4.0\n[[segment]]\n'
+                 'goal_q = [0.5, -1.5, 1.5, -1.5708, -1.2, 0.0]\npath = "joint"\nstop = false\n'
+                 '[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\n'
+                 'path = "joint"\n')
+    out = tmp_path / "r.json"
+    code = plan_main(["--robot", "ur5", "--config", str(f), "--controller", "ctc",
+                      "--population", "8", "--generations", "4", "--elites", "2",
+                      "--json", str(out), "--quiet"])
+    assert code == 0
+    doc = json.loads(out.read_text())
+    segs = doc["inputs"]["timing"]["segments"]
+    assert [s["path"] for s in segs] == ["joint", "joint"]
+    assert sum(s["duration_s"] for s in segs) == pytest.approx(doc["result"]["t_f"], abs=1e-9)
+    assert doc["result"]["arrival_time"] is not None

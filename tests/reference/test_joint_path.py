@@ -120,3 +120,87 @@ def test_a_joint_path_without_a_goal_configuration_is_refused():
 def test_a_joint_path_with_moving_boundary_rates_is_refused():
     with pytest.raises(ConfigError, match="path joint is rest to rest; drop (--)?vf"):
         joint_plan("osc", vf=[0.1, 0.0, 0.0])
+
+
+# ---------------------------------------------------------------- joint sequences
+
+THROUGH = """
+[[segment]]
+goal_q = [0.5, -1.5, 1.5, -1.5708, -1.2, 0.0]
+path = "joint"
+stop = {stop}
+[[segment]]
+goal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]
+path = "joint"
+"""
+
+
+def sequence_plan(tmp_path, stop: str, controller: str):
+    f = tmp_path / "seq.toml"
+    f.write_text(THROUGH.format(stop=stop))
+    return build_plan("ur5", config=str(f), controller=controller)
+
+
+def test_the_joint_velocity_is_continuous_through_a_pass_through_waypoint(tmp_path):
+    p = sequence_plan(tmp_path, "false", "ctc").problem
+    ref = p.reference(1.0, (1.0,))
+    t1 = ref.line.starts[1]
+    h = 1e-9
+    feed = p.controller.feed(ref, h, 2)  # ticks 0 and h: only the shape of the call
+    assert set(feed) == {"q_d", "qd_d", "qdd_d"}
+    motion = ref.line
+    for d in (1, 2):
+        before, after = motion.joints(t1 - h, d)[0], motion.joints(t1 + h, d)[0]
+        assert np.allclose(before, after, atol=1e-6), d
+    v = motion.joints(t1, 1)[0]
+    assert np.linalg.norm(v) > 0.1  # it passes through, it does not stop
+    assert np.allclose(motion.joints(motion.duration, 1), 0.0)  # the last one stops
+    # the controller's feed is that motion at its ticks
+    dt = 1e-3
+    feed = p.controller.feed(ref, dt, 1200)
+    k = int(t1 / dt)
+    assert np.allclose(feed["qd_d"][k], motion.joints(k * dt, 1)[0])
+    assert np.allclose(feed["qd_d"][1000:], 0.0)
+
+
+def test_a_joint_segment_that_stops_is_straight_in_joint_space(tmp_path):
+    p = sequence_plan(tmp_path, "true", "jpd").problem
+    ref = p.reference(1.0, (1.0,))
+    motion = ref.line
+    t = np.linspace(0.0, motion.starts[1], 50)
+    e = motion.joints(t) - motion.joints(0.0)
+    d = motion.joints(motion.starts[1]) - motion.joints(0.0)
+    unit = d[0] / np.linalg.norm(d[0])
+    assert np.max(np.abs(e - (e @ unit)[:, None] * unit)) < 1e-12
+    assert np.allclose(motion.joints(motion.starts[1], 1), 0.0)  # at rest at the stop
+    q1 = p.robot.q_from_dofs(motion.joints(motion.starts[1])[0])
+    assert np.allclose(pin.difference(p.robot.model, q1, p.waypoints[0].q), 0.0, atol=1e-12)
+
+
+def test_the_image_of_a_joint_sequence_is_its_forward_kinematics_with_its_rates(tmp_path):
+    p = sequence_plan(tmp_path, "false", "osc").problem
+    motion = p.reference(1.0, (1.0,)).line
+    robot, h = p.robot, 1e-5
+    t = np.linspace(0.02, 0.98, 13)
+    z, vel, acc = motion.evaluate(t), motion.evaluate(t, 1), motion.evaluate(t, 2)
+    for k, tk in enumerate(t):
+        pose = robot.frame_pose(robot.q_from_dofs(motion.joints(tk)[0]))
+        assert np.allclose(pose.translation, z[k, :3], atol=1e-12)
+        R = p.task.rotation_from_chart(z[k, 3:])
+        assert np.linalg.norm(pin.log3(R @ pose.rotation.T)) < 1e-9
+    vel_fd = (motion.evaluate(t + h)[:, :3] - motion.evaluate(t - h)[:, :3]) / (2 * h)
+    assert np.max(np.abs(vel_fd - vel[:, :3])) < 1e-6
+    acc_fd = (motion.evaluate(t + h, 1) - motion.evaluate(t - h, 1)) / (2 * h)
+    assert np.max(np.abs(acc_fd - acc)) < 1e-4 * np.max(np.abs(acc))
+
+
+def test_mixed_line_and_joint_segments_are_refused(tmp_path):
+    f = tmp_path / "seq.toml"
+    f.write_text(THROUGH.format(stop="true").replace('path = "joint"', 'path = "line"', 1))
+    with pytest.raises(ConfigError, match="all line or all joint segments"):
+        build_plan("ur5", config=str(f))
+
+
+def test_a_line_sequence_under_a_joint_law_is_refused():
+    with pytest.raises(ConfigError, match="follows joint segments of a sequence only"):
+        build_plan("ur5", via=[0.45, 0.45, 0.45], controller="ctc")

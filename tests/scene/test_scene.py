@@ -300,8 +300,9 @@ def test_via_point(tmp_path):
 
 
 @pytest.mark.parametrize("segments, words", [
-    ('[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\npath = "joint"\n',
-     'path = "joint"'),
+    ('[[segment]]\ngoal_q = [0.5, -1.3, 1.3, -1.5708, -1.5708, 0.25]\npath = "joint"\n'
+     '[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\n',
+     "all line or all joint segments"),
     ('[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\nstop = false\n',
      "the last segment must stop"),
     ('[[segment]]\nstop = true\n', "give goal"),
