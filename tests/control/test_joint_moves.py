@@ -94,3 +94,18 @@ def test_a_sequence_of_joint_segments_plans_and_reports_each(tmp_path):
     assert [s["path"] for s in segs] == ["joint", "joint"]
     assert sum(s["duration_s"] for s in segs) == pytest.approx(doc["result"]["t_f"], abs=1e-9)
     assert doc["result"]["arrival_time"] is not None
+
+
+@pytest.mark.parametrize("law", CONTROLLERS)
+def test_a_joint_move_simulates_alike_on_every_backend_and_the_plain_oracle(law):
+    from dataclasses import replace
+
+    from planner.sim.backends import available_backends
+    from planner.sim.oracle import plain_rollout
+
+    base = planner.build_plan("planar3", path="joint", controller=law).problem
+    oracle = plain_rollout(base, 1.8)
+    for name in available_backends():
+        run = replace(base, backend=name).rollout(1.8)
+        assert np.allclose(run.q, oracle.q, atol=1e-9), name
+        assert np.allclose(run.tau, oracle.tau, atol=1e-6 * np.max(np.abs(oracle.tau))), name
