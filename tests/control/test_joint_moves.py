@@ -109,3 +109,24 @@ def test_a_joint_move_simulates_alike_on_every_backend_and_the_plain_oracle(law)
         run = replace(base, backend=name).rollout(1.8)
         assert np.allclose(run.q, oracle.q, atol=1e-9), name
         assert np.allclose(run.tau, oracle.tau, atol=1e-6 * np.max(np.abs(oracle.tau))), name
+
+
+def test_a_joint_move_through_pi_on_a_continuous_joint_plans_the_short_way():
+    result = planner.plan("double_pendulum_continuous", q0=[2.9, 0.5], goal_q=[-2.9, 1.0],
+                          limits={"*": {"velocity": 5.0, "effort": 1.0}}, path="joint",
+                          controller="ctc", **QUICK)
+    assert result.is_feasible() and result.active.margin < BINDS
+    d = result.plan.problem.joint_image.path(0.0, 1)
+    assert d[0] == pytest.approx(2 * np.pi - 5.8)  # through pi, not the long way round
+    wrapped = np.angle(np.exp(1j * (result.rollout.q[-1] - [-2.9, 1.0])))
+    assert np.max(np.abs(wrapped)) < 1e-3  # at the goal
+
+
+def test_ctc_under_topp_on_a_joint_path_is_not_below_its_toppra_bound():
+    from planner.baselines.bounds import toppra_bound
+
+    result = planner.plan("planar3", path="joint", controller="ctc", timing="topp",
+                          objective="reference", **QUICK)
+    bound = toppra_bound(result.plan.problem)  # the same joint path, perfect tracking
+    assert np.isfinite(bound)
+    assert result.t_f >= bound * (1 - 1e-3)
