@@ -6,7 +6,9 @@ and computed torque (``ctc``), written out in docs/modelling.md::
 
 The joint reference follows the Cartesian line of the task: q_d(t) = q(s(t)) with q(s)
 the continuous IK branch from q0 (:func:`planner.reference.topp.joint_path`, a cubic
-spline through 1001 IK points) and s(t) the reference's timing (poly or topp,
+spline through 1001 IK points), or with ``path = "joint"`` the straight joint path
+q0 (+) s (goal_q (-) q0) (:func:`planner.reference.topp.straight_joint_path`, no IK), and
+s(t) the reference's timing (poly or topp,
 :meth:`planner.reference.pose.PoseReference.path_parameter`); by the chain rule
 qd_d = q'(s) s_dot and qdd_d = q''(s) s_dot^2 + q'(s) s_ddot. jpd gains are per joint in
 [N·m/rad] and [N·m·s/rad] ([N/m], [N·s/m] for a prismatic joint); ctc gains in [1/s^2]
@@ -50,8 +52,13 @@ class JointSpaceController(Controller):
                               "for its joint reference")
         from planner.reference.topp import joint_path
 
-        try:
-            self.path = joint_path(problem, PATH_POINTS)
+        waypoints = getattr(problem, "waypoints", ())
+        if waypoints and waypoints[0].path != "joint":
+            raise ConfigError(f"{option('controller')} {self.law} follows joint segments of "
+                              "a sequence only; set path = \"joint\" in every [[segment]] "
+                              f"(no --via), or use {option('controller')} jtpd or osc")
+        try:  # a joint sequence brings its own joint reference (JointSequence.joints)
+            self.path = None if waypoints else joint_path(problem, PATH_POINTS)
         except ConfigError as exc:
             raise ConfigError(f"{option('controller')} {self.law} follows the straight "
                               f"line with a rest-to-rest timing: {exc}") from None
@@ -66,16 +73,23 @@ class JointSpaceController(Controller):
         """``q_d`` (n, nq) as Pinocchio configurations, ``qd_d`` (n, nv) [rad/s, m/s] and,
         for ctc, ``qdd_d`` (n, nv) [rad/s^2, m/s^2] at t = 0, dt, ..., (n - 1) dt."""
         t = np.arange(n) * dt
-        s = np.clip(reference.path_parameter(t, 0), 0.0, 1.0)
-        sd = reference.path_parameter(t, 1)
-        x, x1 = self.path(s, 0), self.path(s, 1)
+        motion = reference.line
+        if hasattr(motion, "joints"):  # a sequence of joint segments
+            x, x1 = motion.joints(t), motion.joints(t, 1)
+            s = sd = None
+        else:
+            s = np.clip(reference.path_parameter(t, 0), 0.0, 1.0)
+            sd = reference.path_parameter(t, 1)
+            x, x1 = self.path(s, 0), self.path(s, 1)
         if self._euclidean:
             q_d = np.ascontiguousarray(x)
         else:
             q_d = np.array([self.robot.q_from_dofs(row) for row in x])
         end = min(int(np.searchsorted(t, reference.duration)), n)  # first tick at/after T
-        out = {"q_d": q_d, "qd_d": x1 * sd[:, None]}
-        if "qdd_d" in self.feeds:
+        out = {"q_d": q_d, "qd_d": x1 if s is None else x1 * sd[:, None]}
+        if "qdd_d" in self.feeds and s is None:
+            out["qdd_d"] = motion.joints(t, 2)
+        elif "qdd_d" in self.feeds:
             sdd = reference.path_parameter(t, 2)
             out["qdd_d"] = self.path(s, 2) * (sd * sd)[:, None] + x1 * sdd[:, None]
         for name in ("qd_d", "qdd_d"):  # at rest from T on, as PoseReference.rates
