@@ -86,7 +86,8 @@ class RobustResult:
                          f"({100 * w.nominal_margin:.3f} %)  {w.label}, peak {w.peak:.4g} / "
                          f"{w.limit:.4g} at {w.time:.3f} s")
         lines.append(f"robust search: {o.steps} steps, {o.simulations} sample simulations, "
-                     f"{o.wall:.2f} s (python backend: the perturbed plants); "
+                     f"{o.wall:.2f} s ({o.backend} backend"
+                     f"{': ' + o.backend_note if o.backend_note else ''}); "
                      f"{self.wall_time_s:.2f} s wall in all")
         return "\n".join(lines)
 
@@ -110,7 +111,7 @@ class RobustResult:
             "search": {"steps": self.outcome.steps, "simulations": self.outcome.simulations,
                        "wall_time_s": self.outcome.wall,
                        "trail": [list(t) for t in self.outcome.trail]},
-            "backend": "python",
+            "backend": self.outcome.backend,
         }
 
     def to_dict(self) -> dict[str, Any]:

@@ -14,10 +14,12 @@ active-set bisection:
    active set and the search goes on from there (2.), else that T_f is the robust one.
 
 The bracket's lower end is always infeasible for some sample, so the result is the least
-robust-feasible T_f within the resolution, and never below the nominal T_f. Every
-simulation runs on :class:`~planner.sim.backends.PythonBackend` (the compiled kernel
-simulates the controller's own model only). A run's numbers depend only on its T_f and its
-sample, so the result is the same, bit for bit, whatever batches or processes ran it.
+robust-feasible T_f within the resolution, and never below the nominal T_f. The samples
+run on the plan's backend (:func:`planner.sim.backends.plant_backend`: the compiled kernel's
+threads when the plan uses them, else, or for a plant it cannot run, the Python lockstep
+loop, with the reason). A run's numbers depend only on its T_f and its sample, so the
+result is the same, bit for bit, whatever batches or processes ran it on one backend, and
+the same within float noise on the other.
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ import numpy as np
 from planner.core.exceptions import NoFeasiblePlan
 from planner.evaluation.problem import Evaluation, PlanningProblem
 from planner.evaluation.uncertainty import Sample
-from planner.sim.backends import PythonBackend
+from planner.sim.backends import Backend, plant_backend
 from planner.sim.simulator import simulate_batch
 from planner.sim.types import EarlyStop, Rollout
 
@@ -71,6 +73,8 @@ class RobustOutcome:
         steps: T_f values tried.
         wall: seconds.
         trail: (T_f, samples simulated, all of them feasible) per step.
+        backend: the backend the samples ran on (the runner's ``backend`` attribute).
+        backend_note: why that is not the compiled one (None when it is).
     """
 
     t_f: float
@@ -81,13 +85,25 @@ class RobustOutcome:
     steps: int
     wall: float
     trail: list[tuple[float, int, bool]] = field(default_factory=list)
+    backend: str = "python"
+    backend_note: str | None = None
+
+
+def sample_backend(problem: PlanningProblem, samples: Sequence[Sample]
+                   ) -> tuple[Backend, str | None]:
+    """The backend the samples run on, and why it is not the compiled one (None when it
+    is): the plan's, unless the kernel cannot run these plants."""
+    return plant_backend(problem.backend, problem.controller, [s.plant for s in samples])
 
 
 def sample_runner(problem: PlanningProblem, samples: Sequence[Sample], shape=(),
-                  backend: PythonBackend | None = None, stop: bool = True) -> BatchRunner:
+                  backend: Backend | None = None, stop: bool = True) -> BatchRunner:
     """A function [(T_f, sample index), ...] -> their evaluations, simulated in this
-    process as one lockstep batch (early stop on)."""
-    backend = backend or PythonBackend()
+    process as one batch (early stop on), on ``backend`` (default :func:`sample_backend`);
+    its ``backend`` and ``backend_note`` attributes say which and why."""
+    note = None
+    if backend is None:
+        backend, note = sample_backend(problem, samples)
     rule = EarlyStop.from_robot(problem.robot) if stop else None
 
     def run(pairs: Sequence[tuple[float, int]]) -> list[Evaluation]:
@@ -98,15 +114,18 @@ def sample_runner(problem: PlanningProblem, samples: Sequence[Sample], shape=(),
         return [problem.judge((t, *shape) if shape else t, ro)
                 for (t, _), ro in zip(pairs, ros, strict=True)]
 
+    run.backend, run.backend_note = backend.name, note
     return run
 
 
 def simulate_sample_rollouts(problem, samples, t_f, which, shape=(), backend=None, stop=None,
                              record: bool = False) -> list[Rollout]:
-    """The rollouts of samples ``which`` at ``t_f`` (one lockstep batch)."""
+    """The rollouts of samples ``which`` at ``t_f`` (one batch, by default on
+    :func:`sample_backend`)."""
     ref = problem.reference(float(t_f), shape)
+    backend = backend or sample_backend(problem, [samples[i] for i in which])[0]
     return simulate_batch(problem.controller, [ref] * len(which), problem.q0, problem.settings,
-                          backend=backend or PythonBackend(), stop=stop, record=record,
+                          backend=backend, stop=stop, record=record,
                           plants=[samples[i].plant for i in which])
 
 
@@ -188,7 +207,8 @@ def robust_search(problem: PlanningProblem, samples: Sequence[Sample], nominal_t
     arrivals = [ev.arrival_time for ev in evaluations]
     worst = None if any(a is None for a in arrivals) else float(max(arrivals))
     return RobustOutcome(hi, float(nominal_t_f), evaluations, worst, sims[0], len(trail),
-                         time.perf_counter() - start, trail)
+                         time.perf_counter() - start, trail, getattr(runner, "backend", "?"),
+                         getattr(runner, "backend_note", None))
 
 
 def _violation(ev: Evaluation, sample: Sample) -> str:

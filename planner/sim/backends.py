@@ -9,11 +9,12 @@ batch of one) and returns one :class:`~planner.sim.simulator.Rollout` per refere
   optionally each run on its own perturbed plant (:mod:`planner.sim.plant`);
 - :class:`CompiledBackend`: the same steps in C++ (:mod:`planner.sim.kernel`), one run at
   a time per thread, agreeing with the Python backend to rounding (about 1e-14
-  relative) and ending every run at the same tick.
+  relative) and ending every run at the same tick, on perturbed plants too.
 
 The backend is chosen per call, by name or as an object (:func:`resolve_backend`):
 ``"auto"`` (compiled when it is built and supports the robot, else python),
-``"python"`` or ``"compiled"``. Nothing is chosen per process.
+``"python"`` or ``"compiled"``. Nothing is chosen per process. :func:`plant_backend`
+chooses for a batch of perturbed plants, falling back to python with the reason.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from planner.control.base import Controller
 from planner.core.exceptions import ConfigError
 from planner.reference.pose import PoseReference, held
 from planner.sim import kernel as _kernel
-from planner.sim.plant import Plant, PlantBatch
+from planner.sim.plant import COULOMB_VELOCITY, Plant, PlantBatch
 from planner.sim.rollout import assemble
 from planner.sim.types import (
     DIVERGENCE_FACTOR,
@@ -68,6 +69,7 @@ class Backend(abc.ABC):
         *,
         record: bool = False,
         stop: EarlyStop | None = None,
+        plants: Sequence[Plant | None] | None = None,
     ) -> list[Rollout]:
         """Run the closed loop from rest at ``q0`` over [0, T_f + settle] per reference.
 
@@ -78,6 +80,8 @@ class Backend(abc.ABC):
             settings: rate, substeps, integrator and settle time.
             record: also store the measured and reference task coordinates.
             stop: early-stop rule (see :class:`~planner.sim.simulator.EarlyStop`).
+            plants: one :class:`~planner.sim.plant.Plant` per reference (None: the
+                controller's own model), or None for no plant at all.
 
         Returns:
             One rollout per reference, in order; each depends only on its reference.
@@ -320,8 +324,14 @@ def rk4_step(accel, advance, h: float, Q, V, TAU):
 
 class CompiledBackend(Backend):
     """The runs in C++ (:mod:`planner.sim.kernel`), spread over ``_kernel.threads()``
-    threads, each with its own kernel; a run's numbers depend only on its own reference,
-    never on the thread or the other runs.
+    threads, each with its own kernel; a run's numbers depend only on its own reference
+    (and plant), never on the thread or the other runs.
+
+    ``run(..., plants=)`` runs each reference on its own
+    :class:`~planner.sim.plant.Plant` as :class:`PythonBackend` does (the same laws; the
+    noise drawn from the plant's seed in Python, :func:`planner.sim.kernel.plant_buffers`);
+    a plant whose model has other joints than the controller's is refused
+    (:meth:`unusable_plants`).
 
     The kernels built for a controller are kept on this backend (per rate, substep
     count, integrator, stop rule and thread), for as long as the controller lives.
@@ -340,6 +350,17 @@ class CompiledBackend(Backend):
             self._kernels[controller] = {}
         return reason
 
+    def unusable_plants(self, controller: Controller,
+                        plants: Sequence[Plant | None] | None) -> str | None:
+        """Why this backend cannot simulate ``plants`` under ``controller`` (None when it
+        can)."""
+        reason = self.unusable(controller)
+        if reason is not None or plants is None:
+            return reason
+        model = controller.robot.model
+        return next((r for r in (_kernel.plant_unsupported(p, model)
+                                 for p in plants if p is not None) if r), None)
+
     def _kernel(self, controller, settings: SimulationSettings, stop, slot: int):
         cache = self._kernels[controller]
         key = (float(settings.rate), int(settings.substeps), settings.integrator, id(stop), slot)
@@ -348,20 +369,29 @@ class CompiledBackend(Backend):
                                                  stop, settings.integrator))
         return cache[key][1]
 
-    def run(self, controller, references, q0, settings, *, record=False, stop=None):
+    def run(self, controller, references, q0, settings, *, record=False, stop=None,
+            plants: Sequence[Plant | None] | None = None):
         _check(self, controller)
+        if plants is not None:
+            if len(plants) != len(references):
+                raise ConfigError(f"{len(plants)} plants for {len(references)} references")
+            reason = self.unusable_plants(controller, plants)
+            if reason is not None:
+                raise ConfigError(f"backend 'compiled': {reason}; choose backend 'python'")
         threads = min(_kernel.threads(), len(references))
         kernels = [self._kernel(controller, settings, stop, i) for i in range(threads)]
         out: list[Rollout | None] = [None] * len(references)
         robot, task = controller.robot, controller.task
 
-        def one(kernel, reference: PoseReference) -> Rollout:
+        def one(kernel, reference: PoseReference, plant: Plant | None) -> Rollout:
             n = settings.n_ticks(reference.duration) + 1
             chart = reference.chart(settings.dt, n)
             feed = controller.feed(reference, settings.dt, n)
             end = motion_ticks(reference.duration, settings.rate)
+            buffers = (None if plant is None else
+                       _kernel.plant_buffers(plant, n, robot.nv, COULOMB_VELOCITY))
             qs, vs, taus, e_pos, e_rot, z, diverged, stopped = kernel.run(
-                chart, n, q0, end, feed, measure=record)
+                chart, n, q0, end, feed, measure=record, plant=buffers)
             goal = pin.SE3(task.rotation_from_chart(chart[-1, 3:]), chart[-1, :3])
             z_d = held(chart[:, task.indices], n) if record else None
             return assemble(robot, reference, settings, qs, vs, taus, diverged, stopped,
@@ -378,7 +408,7 @@ class CompiledBackend(Backend):
                     b = next(queue, None)
                 if b is None:
                     return
-                out[b] = one(kernels[i], references[b])
+                out[b] = one(kernels[i], references[b], None if plants is None else plants[b])
 
         if threads == 1:
             work(0)
@@ -419,6 +449,23 @@ def resolve_backend(choice: str | Backend, controller: Controller) -> Backend:
         raise ConfigError(f"backend {choice!r}: choose one of {', '.join(BACKENDS)}")
     _check(backend, controller)
     return backend
+
+
+def plant_backend(choice: str | Backend, controller: Controller,
+                  plants: Sequence[Plant | None]) -> tuple[Backend, str | None]:
+    """The backend that is to simulate ``plants`` under ``controller``: ``choice``
+    resolved as :func:`resolve_backend` does, but python instead of a compiled backend
+    that cannot run these plants.
+
+    Returns:
+        (backend, why it is not the compiled one; None when it is).
+    """
+    backend = resolve_backend(choice, controller)
+    if not isinstance(backend, CompiledBackend):
+        return backend, (CompiledBackend().unusable(controller)
+                         or f"backend {backend.name!r} chosen")
+    reason = backend.unusable_plants(controller, plants)
+    return (PythonBackend(), reason) if reason else (backend, None)
 
 
 def _check(backend: Backend, controller: Controller) -> None:

@@ -18,9 +18,11 @@ The laws, per joint, with q̇ the true joint velocity:
   normal, drawn per tick from the plant's own seed (so a sample's noise does not depend on
   the batch it runs in, nor on T_f: tick k gets the same draw for every T_f).
 
-Only :class:`planner.sim.backends.PythonBackend` runs a plant (``run(..., plants=)``),
-its lockstep loop calling a :class:`PlantBatch` for the command and the accelerations;
-the compiled kernel simulates the controller's own model and is not changed for this.
+Both backends run plants (``run(..., plants=)``): :class:`planner.sim.backends.PythonBackend`
+in its lockstep loop, calling a :class:`PlantBatch` for the command and the accelerations,
+and :class:`planner.sim.backends.CompiledBackend` in C++ with the same laws (the plant's
+model parameters, friction, delay and this module's noise draws handed over by
+:func:`planner.sim.kernel.plant_buffers`).
 """
 
 from __future__ import annotations

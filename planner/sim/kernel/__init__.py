@@ -11,6 +11,13 @@ The contract with C++ is named: ``make`` takes the dict of :func:`parameters` an
 a dict of buffers, each entry read by name in ``rollout.cpp`` and checked there for its
 type (float64 or int64, C-contiguous) and size. Adding a parameter is one entry here and
 one read there; no other parameter moves.
+
+A run may simulate a perturbed plant (:class:`planner.sim.plant.Plant`, the robust plans):
+:func:`plant_buffers` hands over its model's joint placements, inertias, armature and
+gravity (the law keeps the controller's model), its friction, its command delay and its
+measurement noise, drawn here from the plant's seed exactly as the Python backend draws
+it, so both backends see the same noise. :func:`plant_unsupported` says when a plant
+cannot run here (its model has other joints than the controller's).
 """
 
 from __future__ import annotations
@@ -31,7 +38,7 @@ JOINT_KINDS = (
     "JointModelPrismaticUnaligned",
 )
 _UNALIGNED = {9, 10, 11}
-CONTRACT = 6  # version of the make/run contract this module speaks (rollout.cpp says its own)
+CONTRACT = 7  # version of the make/run contract this module speaks (rollout.cpp says its own)
 DYNAMICS = ("aba", "crba")  # forward dynamics, in the order of the Dynamics enum
 CRBA_MAX_NV = 7  # forward_dynamics: the crba route up to this many DOF (measured to 7)
 
@@ -209,6 +216,60 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
     }
 
 
+def plant_unsupported(plant, model) -> str | None:
+    """Why the kernel cannot simulate ``plant`` (a :class:`~planner.sim.plant.Plant`) for a
+    controller of ``model`` (None when it can): its model must have the same joints, in
+    the same tree, as the controller's; only placements, inertias, armature and gravity
+    may differ."""
+    if plant.nominal_model or plant.model is model:
+        return None
+    pm = plant.model
+    same = (pm.njoints == model.njoints and pm.nq == model.nq and pm.nv == model.nv
+            and list(pm.parents) == list(model.parents)
+            and [j.shortname() for j in pm.joints] == [j.shortname() for j in model.joints])
+    if same:
+        kinds = _joint_kinds(model) or []
+        same = all(np.array_equal(pm.joints[j + 1].extract().axis,
+                                  model.joints[j + 1].extract().axis)
+                   for j, kind in enumerate(kinds) if kind in _UNALIGNED)
+    if not same:
+        return f"plant {plant.label or '?'} has other joints than the controller's model"
+    return None
+
+
+def plant_buffers(plant, n: int, nv: int, coulomb_velocity: float) -> dict[str, object]:
+    """The run buffers of ``plant`` (a :class:`~planner.sim.plant.Plant`) for a run of
+    ``n`` ticks: only what differs from the controller's own loop.
+
+    Args:
+        plant: one that :func:`plant_unsupported` accepts.
+        n: ticks of the run.
+        nv: degrees of freedom.
+        coulomb_velocity: the width of the smooth sign of Coulomb friction [rad/s or m/s].
+    """
+    def f64(x) -> np.ndarray:
+        return np.ascontiguousarray(x, dtype=np.float64)
+
+    out: dict[str, object] = {}
+    if not plant.nominal_model:
+        m = plant.model
+        out["plant_placements"] = f64([_se3(M) for M in m.jointPlacements[1:]])  # (nj, 12)
+        out["plant_inertias"] = f64([  # (nj, 13): mass, lever (3), rotational inertia (3 x 3)
+            np.concatenate([[Y.mass], np.asarray(Y.lever), np.asarray(Y.inertia).reshape(9)])
+            for Y in m.inertias[1:]])
+        out["plant_armature"] = f64(m.armature)  # (nv,)
+        out["plant_gravity"] = f64(m.gravity.vector)  # (6,)
+    if plant.has_friction:
+        out["viscous"], out["coulomb"] = f64(plant.viscous), f64(plant.coulomb)  # (nv,) each
+        out["coulomb_velocity"] = float(coulomb_velocity)
+    if plant.delay:
+        out["delay"] = int(plant.delay)  # [ticks]
+    if plant.has_noise:  # scaled as PlantBatch scales them: sigma n per tick, (n, nv)
+        n_q, n_v = plant.noise(n, nv)
+        out["noise_q"], out["noise_v"] = f64(plant.noise_q * n_q), f64(plant.noise_v * n_v)
+    return out
+
+
 class Kernel:
     """One compiled kernel for one controller, rate, substep count, integrator and stop
     rule.
@@ -227,7 +288,8 @@ class Kernel:
         self.m = controller.task.dim
 
     def run(self, z_d: np.ndarray, n: int, q0: np.ndarray, motion_end: int,
-            feed: dict[str, np.ndarray] | None = None, measure: bool = False):
+            feed: dict[str, np.ndarray] | None = None, measure: bool = False,
+            plant: dict[str, object] | None = None):
         """One run over ``n`` ticks from rest at ``q0``.
 
         Args:
@@ -240,6 +302,8 @@ class Kernel:
             feed: the law's per-tick inputs by name (:meth:`Controller.feed`), each
                 with n rows; handed over as buffers of those names.
             measure: also return the measured chart coordinates of the task rows.
+            plant: the buffers of a perturbed plant (:func:`plant_buffers`), or None: the
+                controller's own model.
 
         Returns:
             (q, v, tau, e_pos, e_rot, z) over the simulated ticks, diverged,
@@ -255,6 +319,7 @@ class Kernel:
         if measure:
             buffers["z"] = Z
         end, diverged, stopped = _module.run(self.handle, {
+            **(plant or {}),
             **buffers,
             "z_d": np.ascontiguousarray(z_d, dtype=np.float64),
             "n_ticks": int(n),

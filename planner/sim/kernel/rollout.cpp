@@ -29,6 +29,12 @@
 // chart coordinates of the task rows are stored per tick. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
 // prismatic joints only), which hands every parameter over by name (see the glue below).
+// A run may simulate a perturbed plant (planner.sim.plant, the robust plans): the forward
+// dynamics then use the plant's own joint placements, inertias, armature and gravity (the
+// law keeps the controller's model), less the joint friction b v + c tanh(v / v_c) at
+// every stage; the controller sees q (+) n_q[k] and v + n_v[k] (noise drawn in Python),
+// its task error is taken on the true state, and the torque applied and stored at tick k
+// is the command of tick max(k - delay, 0).
 // Header-only Pinocchio: nothing links to libpinocchio_default.
 
 #define PY_SSIZE_T_CLEAN
@@ -72,10 +78,11 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Vec c, zero;
   Eigen::LLT<Mat, Eigen::Upper> llt;  // M = L L^T for the crba forward dynamics
   Vec ddq;
+  Vec tf, qm, vm, cmd;  // a plant's torque less friction, measured q and v, the command
   Workspace(Index dim, Index nq, Index nv)
       : J6(Mat::Zero(6, nv)), J(dim, nv), e(dim), Jv(dim), F(dim), a1(nv), a2(nv), a3(nv),
         a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv), Minv(nv, nv), JM(dim, nv), L(dim, dim),
-        c(nv), zero(Vec::Zero(nv)), llt(nv), ddq(nv) {}
+        c(nv), zero(Vec::Zero(nv)), llt(nv), ddq(nv), tf(nv), qm(nq), vm(nv), cmd(nv) {}
 };
 
 enum Law { JTPD = 0, OSC = 1, JPD = 2, CTC = 3 };  // the order of laws() below
@@ -99,6 +106,20 @@ struct Kernel {
   Integrator integrator;  // always set by make() from the parameters (no default here)
   Dynamics dynamics = ABA;
   int law = 0;  // the index in laws(): 0 jtpd, 1 osc, 2 jpd, 3 ctc
+  pinocchio::Model plant_model;  // the perturbed plant of the current run, when it has one
+  pinocchio::Data plant_data;
+};
+
+// The robot one run simulates (planner.sim.plant.Plant): the model its dynamics integrate
+// (the controller's own, or Kernel::plant_model), joint friction, a command delay in ticks
+// and measurement noise. Default: the controller's model, none of the rest.
+struct Plant {
+  const pinocchio::Model *model;
+  pinocchio::Data *data;
+  const double *viscous = nullptr, *coulomb = nullptr;  // nv each, or no friction
+  double coulomb_velocity = 1.0;  // [rad/s or m/s] the width of the smooth sign
+  long delay = 0;
+  const double *noise_q = nullptr, *noise_v = nullptr;  // n x nv each (scaled), or none
 };
 
 // log3(E) as planner.controller.rotation_error_batch computes it.
@@ -292,23 +313,32 @@ void advance(const Kernel &K, const Vec &q, const Vec &dq, Vec &out) {
     pinocchio::integrate(K.model, q, dq, out);
 }
 
-// The joint accelerations M(q)^-1 (tau - c(q, v) - g(q)): Pinocchio's ABA, or the joint
-// inertia matrix (CRBA, upper triangle) and the nonlinear effects (RNEA) with a Cholesky
-// solve, which costs less on short chains (planner._kernel.forward_dynamics).
-const Vec &accel(Kernel &K, const Vec &q, const Vec &v, const Vec &tau, Workspace &w) {
-  if (K.dynamics == ABA) return pinocchio::aba(K.model, K.data, q, v, tau);
-  pinocchio::crba(K.model, K.data, q);
-  w.llt.compute(K.data.M);
-  w.ddq = tau - pinocchio::nonLinearEffects(K.model, K.data, q, v);
+// The joint accelerations of the plant M(q)^-1 (tau - tau_f - c(q, v) - g(q)): Pinocchio's
+// ABA, or the joint inertia matrix (CRBA, upper triangle) and the nonlinear effects (RNEA)
+// with a Cholesky solve, which costs less on short chains (planner._kernel.forward_dynamics);
+// tau_f = b v + c tanh(v / v_c) when the plant has friction (PlantBatch.accel's operations).
+const Vec &accel(const Kernel &K, const Plant &P, const Vec &q, const Vec &v, const Vec &tau,
+                 Workspace &w) {
+  const Vec *t = &tau;
+  if (P.viscous) {
+    for (Index i = 0; i < v.size(); ++i)
+      w.tf(i) = tau(i) - (P.viscous[i] * v(i) +
+                          P.coulomb[i] * std::tanh(v(i) / P.coulomb_velocity));
+    t = &w.tf;
+  }
+  if (K.dynamics == ABA) return pinocchio::aba(*P.model, *P.data, q, v, *t);
+  pinocchio::crba(*P.model, *P.data, q);
+  w.llt.compute(P.data->M);
+  w.ddq = *t - pinocchio::nonLinearEffects(*P.model, *P.data, q, v);
   w.llt.solveInPlace(w.ddq);
   return w.ddq;
 }
 
 // One integration step of K.h from (q, v) with tau held, in place.
-void step(Kernel &K, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
+void step(const Kernel &K, const Plant &P, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
   const double h = K.h;
   if (K.integrator == EULER) {
-    v += h * accel(K, q, v, tau, w);
+    v += h * accel(K, P, q, v, tau, w);
     w.dq = h * v;
     advance(K, q, w.dq, w.qs);
     q = w.qs;
@@ -316,11 +346,11 @@ void step(Kernel &K, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
   }
   if (K.integrator == HEUN) {  // planner.backends.heun_step
     const double h2 = 0.5 * h;
-    w.a1 = accel(K, q, v, tau, w);
+    w.a1 = accel(K, P, q, v, tau, w);
     w.v1 = v + h * w.a1;
     w.dq = h * v;
     advance(K, q, w.dq, w.qs);
-    w.a2 = accel(K, w.qs, w.v1, tau, w);
+    w.a2 = accel(K, P, w.qs, w.v1, tau, w);
     w.dq = h2 * (v + w.v1);
     advance(K, q, w.dq, w.qs);
     q = w.qs;
@@ -328,19 +358,19 @@ void step(Kernel &K, Vec &q, Vec &v, const Vec &tau, Workspace &w) {
     return;
   }
   const double h2 = 0.5 * h, h6 = h / 6.0;
-  w.a1 = accel(K, q, v, tau, w);
+  w.a1 = accel(K, P, q, v, tau, w);
   w.v1 = v + h2 * w.a1;
   w.dq = h2 * v;
   advance(K, q, w.dq, w.qs);
-  w.a2 = accel(K, w.qs, w.v1, tau, w);
+  w.a2 = accel(K, P, w.qs, w.v1, tau, w);
   w.v2 = v + h2 * w.a2;
   w.dq = h2 * w.v1;
   advance(K, q, w.dq, w.qs);
-  w.a3 = accel(K, w.qs, w.v2, tau, w);
+  w.a3 = accel(K, P, w.qs, w.v2, tau, w);
   w.v3 = v + h * w.a3;
   w.dq = h * w.v2;
   advance(K, q, w.dq, w.qs);
-  w.a4 = accel(K, w.qs, w.v3, tau, w);
+  w.a4 = accel(K, P, w.qs, w.v3, tau, w);
   w.dq = h6 * (v + 2.0 * w.v1 + 2.0 * w.v2 + w.v3);
   advance(K, q, w.dq, w.qs);
   q = w.qs;
@@ -367,12 +397,22 @@ void chart_coordinates(const Kernel &K, const Workspace &w, double *z) {
     z[i] = K.rows[i] < 3 ? w.p(K.rows[i]) : rot(K.rows[i] - 3);
 }
 
+// The task error (w.e) and frame pose (w.p, w.R) of the true state q, when the law saw a
+// measured one.
+void true_error(Kernel &K, const Vec &q, const Vec3 &p_d, const Mat3 &R_d, Workspace &w) {
+  pinocchio::forwardKinematics(K.model, K.data, q);
+  const pinocchio::SE3 &oMf = pinocchio::updateFramePlacement(K.model, K.data, K.frame);
+  task_error(K, oMf.translation(), oMf.rotation(), p_d, R_d, w);
+}
+
 // One run of n ticks from rest at q0 after the reference's chart coordinates Z_d (n_ref x
 // 6, the last row held from tick n_ref - 1 on); writes rows 0..end of Q (n x nq), V, T
 // (n x nv), of EP, ER (n): the task error norms over the position and orientation rows,
-// and, when Z is given, of Z (n x m): the measured chart coordinates of the task rows.
-Outcome rollout(Kernel &K, const double *Z_d, long n_ref, const double *ZD, const double *ZDD,
-                const double *QD, const double *VD, const double *AD, const double *q0, long n, long motion_end, double *Q, double *V, double *T,
+// and, when Z is given, of Z (n x m): the measured chart coordinates of the task rows; on
+// the plant P (T holds the applied torques).
+Outcome rollout(Kernel &K, const Plant &P, const double *Z_d, long n_ref, const double *ZD,
+                const double *ZDD, const double *QD, const double *VD, const double *AD,
+                const double *q0, long n, long motion_end, double *Q, double *V, double *T,
                 double *EP, double *ER, double *Z) {
   const Index nq = K.model.nq, nv = K.model.nv, m = Index(K.rows.size());
   Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv);
@@ -382,6 +422,9 @@ Outcome rollout(Kernel &K, const double *Z_d, long n_ref, const double *ZD, cons
   long row = -1;  // the reference row p_d and R_d hold
   long k_div = -1, k_viol = -1;
   Outcome out{n - 1, false, false};
+  const bool noisy = P.noise_q != nullptr;
+  Mat held;  // the commands of the last delay + 1 ticks, column k % (delay + 1)
+  if (P.delay > 0) held.resize(nv, P.delay + 1);
   for (long k = 0; k < n; ++k) {
     if (std::min(k, n_ref - 1) != row) {
       row = std::min(k, n_ref - 1);
@@ -390,13 +433,27 @@ Outcome rollout(Kernel &K, const double *Z_d, long n_ref, const double *ZD, cons
       if (K.rows.back() >= 3)
         R_d = pinocchio::exp3(Vec3(Eigen::Map<const Vec3>(z + 3) - K.chart_rho0)) * K.chart_R0;
     }
+    const Vec *qc = &q, *vc = &v;  // the state the controller sees
+    if (noisy) {
+      w.dq = Eigen::Map<const Vec>(P.noise_q + nv * k, nv);
+      advance(K, q, w.dq, w.qm);
+      w.vm = v + Eigen::Map<const Vec>(P.noise_v + nv * k, nv);
+      qc = &w.qm;
+      vc = &w.vm;
+    }
+    Vec &cmd = P.delay > 0 ? w.cmd : tau;
     if (K.law == OSC)
-      torque_osc(K, q, v, p_d, R_d, ZD + m * k, ZDD + m * k, w, tau);
+      torque_osc(K, *qc, *vc, p_d, R_d, ZD + m * k, ZDD + m * k, w, cmd);
     else if (K.law == JPD || K.law == CTC)
-      torque_joint(K, q, v, p_d, R_d, QD + nq * k, VD + nv * k, AD ? AD + nv * k : nullptr, w,
-                   tau);
+      torque_joint(K, *qc, *vc, p_d, R_d, QD + nq * k, VD + nv * k, AD ? AD + nv * k : nullptr,
+                   w, cmd);
     else
-      torque(K, q, v, p_d, R_d, w, tau);
+      torque(K, *qc, *vc, p_d, R_d, w, cmd);
+    if (noisy) true_error(K, q, p_d, R_d, w);
+    if (P.delay > 0) {
+      held.col(k % (P.delay + 1)) = cmd;
+      tau = held.col(std::max(k - P.delay, 0L) % (P.delay + 1));
+    }
     Eigen::Map<Vec>(Q + k * nq, nq) = q;
     Eigen::Map<Vec>(V + k * nv, nv) = v;
     Eigen::Map<Vec>(T + k * nv, nv) = tau;
@@ -421,7 +478,7 @@ Outcome rollout(Kernel &K, const double *Z_d, long n_ref, const double *ZD, cons
       out = Outcome{end, diverged, stopped && !diverged};
       break;
     }
-    for (int s = 0; s < K.substeps; ++s) step(K, q, v, tau, w);
+    for (int s = 0; s < K.substeps; ++s) step(K, P, q, v, tau, w);
   }
   return out;
 }
@@ -629,6 +686,27 @@ PyObject *make(PyObject *, PyObject *params) {
   return capsule;
 }
 
+// The plant's own model for this run: the kernel's model with the joint placements,
+// inertias, armature and gravity of the run's buffers (planner._kernel.plant_buffers).
+void set_plant_model(Kernel &K, PyObject *b, Plant &P) {
+  const Py_ssize_t nj = Py_ssize_t(K.model.njoints) - 1, nv = K.model.nv;
+  const Buffer placements(b, "plant_placements", 'd', 12 * nj);
+  const Buffer inertias(b, "plant_inertias", 'd', 13 * nj);
+  const Buffer armature(b, "plant_armature", 'd', nv), gravity(b, "plant_gravity", 'd', 6);
+  K.plant_model = K.model;
+  for (Py_ssize_t j = 0; j < nj; ++j) {
+    K.plant_model.jointPlacements[j + 1] = to_se3(placements.f64() + 12 * j);
+    const double *y = inertias.f64() + 13 * j;
+    K.plant_model.inertias[j + 1] = pinocchio::Inertia(
+        y[0], Eigen::Map<const Vec3>(y + 1), Mat3(Eigen::Map<const RowMat3>(y + 4)));
+  }
+  K.plant_model.armature = armature.vec();
+  K.plant_model.gravity = pinocchio::Motion(Eigen::Matrix<double, 6, 1>(gravity.vec()));
+  K.plant_data = pinocchio::Data(K.plant_model);
+  P.model = &K.plant_model;
+  P.data = &K.plant_data;
+}
+
 PyObject *run(PyObject *, PyObject *args) {
   PyObject *capsule, *b;
   if (!PyArg_ParseTuple(args, "OO!", &capsule, &PyDict_Type, &b)) return nullptr;
@@ -666,9 +744,32 @@ PyObject *run(PyObject *, PyObject *args) {
     }
     const double *QD = qd ? qd->f64() : nullptr, *VD = vd ? vd->f64() : nullptr;
     const double *AD = ad ? ad->f64() : nullptr;
+    Plant P{&K->model, &K->data};
+    if (PyDict_GetItemString(b, "plant_inertias")) set_plant_model(*K, b, P);
+    std::unique_ptr<Buffer> vis, cou, noise_q, noise_v;  // held until the run ends
+    if (PyDict_GetItemString(b, "viscous")) {
+      vis.reset(new Buffer(b, "viscous", 'd', nv));
+      cou.reset(new Buffer(b, "coulomb", 'd', nv));
+      P.viscous = vis->f64();
+      P.coulomb = cou->f64();
+      P.coulomb_velocity = number(b, "coulomb_velocity");
+      if (!(P.coulomb_velocity > 0.0))
+        throw std::invalid_argument(bad("coulomb_velocity", "must be > 0"));
+    }
+    if (PyDict_GetItemString(b, "delay")) {
+      const long long delay = integer(b, "delay");
+      if (delay < 0) throw std::invalid_argument(bad("delay", "must be >= 0"));
+      P.delay = long(delay);
+    }
+    if (PyDict_GetItemString(b, "noise_q")) {
+      noise_q.reset(new Buffer(b, "noise_q", 'd', n * nv));
+      noise_v.reset(new Buffer(b, "noise_v", 'd', n * nv));
+      P.noise_q = noise_q->f64();
+      P.noise_v = noise_v->f64();
+    }
     Py_BEGIN_ALLOW_THREADS;
     try {
-      o = rollout(*K, z_d.f64(), long(n_ref), ZD, ZDD, QD, VD, AD, q0.f64(), long(n), long(motion_end),
+      o = rollout(*K, P, z_d.f64(), long(n_ref), ZD, ZDD, QD, VD, AD, q0.f64(), long(n), long(motion_end),
                   Q.out(), V.out(), T.out(), EP.out(), ER.out(), z ? z->out() : nullptr);
     } catch (const std::exception &exc) {
       error = exc.what();
@@ -705,7 +806,7 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",
 // The version of the make/run contract; planner.sim.kernel refuses a build of another one.
 PyMODINIT_FUNC PyInit__rollout() {
   PyObject *m = PyModule_Create(&module);
-  if (m && PyModule_AddIntConstant(m, "CONTRACT", 6) != 0) {
+  if (m && PyModule_AddIntConstant(m, "CONTRACT", 7) != 0) {
     Py_DECREF(m);
     return nullptr;
   }
