@@ -196,9 +196,11 @@ def test_a_plant_with_other_joints_falls_back_to_python(planar3_problem):
 def test_robust_search_runs_on_the_kernel_with_the_same_t_f():
     plan = config.build(planar3_spec(**{"task.order": 5, "robust.payload": "0..0.4",
                                         "robust.mass_error": 0.1, "robust.delay": 1,
+                                        "robust.viscous": "0..0.2", "robust.coulomb": 0.05,
                                         "robust.noise_v": 1e-3, "robust.samples": 3}))
     p = plan.problem
     samples = Uncertainty.from_spec(plan.spec, 1).draw(p.robot)
+    assert all(s.plant.has_friction and s.plant.delay == 1 for s in samples)
     backend, why = sample_backend(p, samples)
     assert (backend.name, why) == ("compiled", None)
     compiled = sample_runner(p, samples)
@@ -212,3 +214,18 @@ def test_robust_search_runs_on_the_kernel_with_the_same_t_f():
     assert a.t_f == b.t_f and a.trail == b.trail
     for x, y in zip(a.evaluations, b.evaluations, strict=True):
         np.testing.assert_allclose(x.feasibility.g, y.feasibility.g, rtol=0, atol=1e-8)
+
+
+@needs_kernel
+@pytest.mark.parametrize("backend", ["compiled", "python"])
+def test_the_robust_plan_says_where_its_samples_ran(backend):
+    from planner.api import build_plan
+    from planner.run import solve_robust
+
+    result = solve_robust(build_plan("planar3", payload="0..0.2", samples=1, backend=backend,
+                                     order=5, population=8, generations=4, seed=3))
+    note = None if backend == "compiled" else "backend 'python' chosen"
+    assert (result.outcome.backend, result.outcome.backend_note) == (backend, note)
+    assert result.to_dict()["robust"]["backend"] == backend
+    line = next(x for x in result.summary().splitlines() if x.startswith("robust search:"))
+    assert f"({backend} backend{': ' + note if note else ''})" in line
