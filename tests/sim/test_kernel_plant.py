@@ -24,7 +24,7 @@ from planner.sim.plant import COULOMB_VELOCITY, Plant, perturbed_model
 from planner.sim.simulator import simulate_batch
 from planner.sim.types import INTEGRATORS, EarlyStop, motion_ticks
 from planner.spec.laws import CONTROLLERS
-from tests.conftest import needs_kernel, planar3_spec
+from tests.conftest import needs_kernel, planar3_spec, rotated_base_problem
 from tests.control.test_laws import with_law
 from tests.sim.test_kernel import assert_close
 
@@ -38,10 +38,11 @@ def plants_of(robot):
     """Three plants: everything at once (payload, link errors, friction, delay, noise),
     friction and noise on the nominal model, and a heavier model with a one-tick delay."""
     model, frame, nv = robot.model, robot.frame_id, robot.nv
+    nj = model.njoints - 1
     heavy = perturbed_model(model, frame, 0.3, np.array([0.02, 0.0, 0.0]),
-                            np.array([1e-3, 1e-3, 2e-3]), np.array([1.1, 0.9, 1.05]),
-                            np.array([1.05, 0.95, 1.0]), np.array([0.9, 1.1, 1.0]))
-    lighter = perturbed_model(model, frame, 0.0, mass_scale=np.full(nv, 0.92))
+                            np.array([1e-3, 1e-3, 2e-3]), np.linspace(1.1, 0.9, nj),
+                            np.linspace(1.05, 0.95, nj), np.linspace(0.9, 1.1, nj))
+    lighter = perturbed_model(model, frame, 0.0, mass_scale=np.full(nj, 0.92))
     return [
         Plant(heavy, np.full(nv, 0.3), np.linspace(0.2, 0.5, nv), delay=2, noise_q=2e-4,
               noise_v=2e-3, seed=11, label="all"),
@@ -73,6 +74,21 @@ def test_kernel_matches_python_on_perturbed_plants(planar3_problem, law, integra
     first = run(CompiledBackend())[0]
     n = min(first.n_samples, nominal.n_samples)
     assert np.abs(first.tau[:n] - nominal.tau[:n]).max() > 1e-3 * np.abs(nominal.tau).max()
+
+
+@needs_kernel
+def test_kernel_matches_python_on_a_rotated_base_with_a_continuous_joint(urdf_factory):
+    """nq != nv (the noisy measurement is q (+) n_q by pinocchio.integrate), gravity along
+    a rotated mount, a redundant task with null-space damping, two substeps."""
+    p = rotated_base_problem(urdf_factory, "0 0.6 0.8", substeps=2)
+    assert p.robot.model.nq != p.robot.nv
+    plants = plants_of(p.robot)
+    refs = [p.reference(d) for d in (0.6, 0.5, 0.55)]
+    runs = [simulate_batch(p.controller, refs, p.q0, p.settings, backend=b, plants=plants)
+            for b in (PythonBackend(), CompiledBackend())]
+    for py, cc in zip(*runs, strict=True):
+        assert not py.diverged
+        assert_close(py, cc)
 
 
 @needs_kernel
