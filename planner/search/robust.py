@@ -73,7 +73,8 @@ class RobustOutcome:
         steps: T_f values tried.
         wall: seconds.
         trail: (T_f, samples simulated, all of them feasible) per step.
-        backend: the backend the samples ran on (the runner's ``backend`` attribute).
+        backend: the backend the samples ran on (the runner's ``backend`` attribute,
+            ``"unknown"`` for a runner without one).
         backend_note: why that is not the compiled one (None when it is).
     """
 
@@ -207,7 +208,7 @@ def robust_search(problem: PlanningProblem, samples: Sequence[Sample], nominal_t
     arrivals = [ev.arrival_time for ev in evaluations]
     worst = None if any(a is None for a in arrivals) else float(max(arrivals))
     return RobustOutcome(hi, float(nominal_t_f), evaluations, worst, sims[0], len(trail),
-                         time.perf_counter() - start, trail, getattr(runner, "backend", "?"),
+                         time.perf_counter() - start, trail, getattr(runner, "backend", "unknown"),
                          getattr(runner, "backend_note", None))
 
 
