@@ -20,7 +20,10 @@ Measures, in one run and on one machine:
    osc``, and of the previous default (semi-implicit Euler, GA without a stall window),
    as ratios to the ``poly`` plan in the same run, for planar3 and the UR5 task, with
    ``plan --help`` as the floor of start-up and imports, and whether repeated runs give
-   the same answer bit for bit (``--laws-only`` runs just this part).
+   the same answer bit for bit (``--laws-only`` runs just this part). Each process's
+   CPU time is reported beside its wall; ``--baseline DIR`` (another checkout, such as
+   a worktree of main) runs that tree's ``plan`` right after this one's in every
+   repetition and gives the medians of the per-repetition ratios.
 
 Without a built kernel the compiled columns are left out.
 
@@ -171,15 +174,31 @@ def bench_rollouts(robot: str, repeat: int) -> dict:
     }
 
 
-def run_plan_cli(args: list[str]) -> tuple[float, float, float]:
-    """Wall time of the `plan` process, its own reported planning time, and T_f."""
-    t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "planner", *args, "--quiet"], cwd=ROOT,
+def _child_cpu() -> float:
+    """CPU seconds (user + system) of the waited-for child processes so far."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def run_process(args: list[str], root: Path = ROOT) -> tuple[float, float, str]:
+    """Wall and CPU time [s] of one ``python -m planner ARGS`` process importing the
+    tree at ``root``, and its stdout."""
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    cpu0, t0 = _child_cpu(), time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "planner", *args], cwd=root, env=env,
                          capture_output=True, text=True, check=True).stdout
-    wall = time.perf_counter() - t0
+    return time.perf_counter() - t0, _child_cpu() - cpu0, out
+
+
+def run_plan_cli(args: list[str], root: Path = ROOT) -> tuple[float, float, float, float]:
+    """Wall time of the `plan` process, its own reported planning time, T_f, and the
+    process's CPU time (all in s)."""
+    wall, cpu, out = run_process([*args, "--quiet"], root)
     t_f = float(out.split("T_f = ")[1].split()[0])
     solve_wall = float(out.split(" simulations, ")[1].split()[0])
-    return wall, solve_wall, t_f
+    return wall, solve_wall, t_f, cpu
 
 
 def bench_plan(robot: str, order: int | None, repeat: int, plain_plan: bool) -> dict:
@@ -267,49 +286,74 @@ LAWS = (
 )
 
 
-def bench_laws(repeat: int) -> list[dict]:
-    """`plan` process wall time (median of ``repeat``, default workers) of each of
-    :data:`LAWS`, interleaved run by run so that load changes hit every variant alike,
-    and of ``plan --help`` (interpreter start-up and imports)."""
+def bench_laws(repeat: int, baseline: Path | None = None,
+               robots: tuple[str, ...] = ("planar3", "ur5"),
+               laws: tuple[str, ...] | None = None) -> list[dict]:
+    """`plan` process wall and CPU time (median of ``repeat``, default workers) of each of
+    :data:`LAWS` (or the names in ``laws``), interleaved run by run so that load changes
+    hit every variant alike, and of ``plan --help`` (interpreter start-up and imports).
+    With ``baseline`` (another checkout, byte-compiled too) every process is also run
+    from that tree right after this one's, and the ratios this / baseline are given."""
     out = []
-    for robot in ("planar3", "ur5"):
+    chosen = [(n, e) for n, e in LAWS if laws is None or n in laws]
+    trees = [("", ROOT)] + ([("base_", baseline)] if baseline is not None else [])
+    for robot in robots:
         cli = ["--robot", robot]
-        runs: dict[str, list] = {name: [] for name, _ in LAWS}
-        helps = []
+        runs: dict[str, list] = {t + n: [] for t, _ in trees for n, _ in chosen}
+        helps: dict[str, list] = {t: [] for t, _ in trees}
         for _ in range(repeat):
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "planner", "--help"], cwd=ROOT, check=True,
-                           capture_output=True)
-            helps.append(time.perf_counter() - t0)
-            for name, extra in LAWS:
-                runs[name].append(run_plan_cli([*cli, *extra]))
-        row: dict = {"robot": robot, "wall_median_help": float(np.median(helps))}
-        for name, _ in LAWS:
-            row[f"wall_median_{name}"] = float(np.median([r[0] for r in runs[name]]))
-            row[f"wall_min_{name}"] = min(r[0] for r in runs[name])
-            row[f"t_f_{name}"] = runs[name][0][2]
-            row[f"same_answer_{name}"] = len({r[2] for r in runs[name]}) == 1
-        for name, _ in LAWS:
-            row[f"ratio_{name}"] = row[f"wall_median_{name}"] / row["wall_median_poly"]
+            for tag, root in trees:
+                helps[tag].append(run_process(["--help"], root)[:2])
+            for name, extra in chosen:
+                for tag, root in trees:
+                    runs[tag + name].append(run_plan_cli([*cli, *extra], root))
+        row: dict = {"robot": robot}
+        for tag, _ in trees:
+            row[f"{tag}wall_median_help"] = float(np.median([h[0] for h in helps[tag]]))
+            row[f"{tag}cpu_median_help"] = float(np.median([h[1] for h in helps[tag]]))
+            for name, _ in chosen:
+                r = runs[tag + name]
+                row[f"{tag}wall_median_{name}"] = float(np.median([x[0] for x in r]))
+                row[f"{tag}cpu_median_{name}"] = float(np.median([x[3] for x in r]))
+                row[f"{tag}wall_min_{name}"] = min(x[0] for x in r)
+                row[f"{tag}t_f_{name}"] = r[0][2]
+                row[f"{tag}same_answer_{name}"] = len({x[2] for x in r}) == 1
+        for name, _ in chosen:
+            if "wall_median_poly" in row:
+                row[f"ratio_{name}"] = row[f"wall_median_{name}"] / row["wall_median_poly"]
+            if baseline is not None:
+                # per repetition (the two processes ran back to back), then the median
+                pairs = zip(runs[name], runs["base_" + name], strict=True)
+                ratios = [(a[0] / b[0], a[3] / b[3]) for a, b in pairs]
+                row[f"wall_vs_base_{name}"] = float(np.median([x[0] for x in ratios]))
+                row[f"cpu_vs_base_{name}"] = float(np.median([x[1] for x in ratios]))
         out.append(row)
-        print(f"laws {robot} (median of {repeat}, `plan --help` {row['wall_median_help']:.2f} s):",
-              flush=True)
-        for name, extra in LAWS:
-            print(f"  {name:14s} {row[f'wall_median_{name}']:6.2f} s  "
-                  f"x{row[f'ratio_{name}']:.2f} of poly  T_f {row[f't_f_{name}']:.6f}  same "
-                  f"answer every run: {row[f'same_answer_{name}']}  ({' '.join(extra)})",
-                  flush=True)
+        print(f"laws {robot} (median of {repeat}; `plan --help` {row['wall_median_help']:.2f} s "
+              f"wall, {row['cpu_median_help']:.2f} s CPU):", flush=True)
+        for name, extra in chosen:
+            line = (f"  {name:14s} {row[f'wall_median_{name}']:6.2f} s wall "
+                    f"{row[f'cpu_median_{name}']:6.2f} s CPU  T_f {row[f't_f_{name}']:.6f}  "
+                    f"same answer every run: {row[f'same_answer_{name}']}")
+            if f"ratio_{name}" in row:
+                line += f"  x{row[f'ratio_{name}']:.2f} of poly"
+            if baseline is not None:
+                line += (f"\n  {'':14s} baseline {row[f'base_wall_median_{name}']:.2f} s wall "
+                         f"{row[f'base_cpu_median_{name}']:.2f} s CPU  T_f "
+                         f"{row[f'base_t_f_{name}']:.6f}; this / baseline: wall "
+                         f"x{row[f'wall_vs_base_{name}']:.3f}, CPU "
+                         f"x{row[f'cpu_vs_base_{name}']:.3f}")
+            print(f"{line}  ({' '.join(extra)})", flush=True)
     return out
 
 
-def byte_compile() -> bool:
+def byte_compile(root: Path = ROOT) -> bool:
     """Byte-compile the planner's modules before timing processes, as ``pip install``
     does for an installed package: under ``PYTHONDONTWRITEBYTECODE`` (set on this
     project's machines) an editable install would otherwise compile every module from
     source at every start. Returns whether every module compiled."""
     import compileall
 
-    return bool(compileall.compile_dir(ROOT / "planner", quiet=1))
+    return bool(compileall.compile_dir(root / "planner", quiet=1))
 
 
 def main() -> int:
@@ -320,7 +364,17 @@ def main() -> int:
     p.add_argument("--json", metavar="PATH", help="also write the results as JSON")
     p.add_argument("--laws-only", action="store_true",
                    help="only the timing-law / controller comparison (part 5)")
+    p.add_argument("--baseline", metavar="DIR", type=Path,
+                   help="another checkout (e.g. a worktree of main) whose `plan` runs right "
+                   "after this tree's in every repetition of part 5, with ratios")
+    p.add_argument("--robots", default="planar3,ur5",
+                   help="robots of part 5, comma-separated [default: planar3,ur5]")
+    p.add_argument("--laws", help="variants of part 5, comma-separated, of "
+                   f"{', '.join(n for n, _ in LAWS)} [default: all]")
     a = p.parse_args()
+    if a.baseline is not None and not (a.baseline / "planner" / "__init__.py").is_file():
+        p.error(f"--baseline {a.baseline}: not a checkout of this project (no "
+                "planner/__init__.py); give the folder holding planner/")
     info = {
         "cpus": os.cpu_count(),
         "load_before": os.getloadavg(),
@@ -331,9 +385,13 @@ def main() -> int:
         "date": time.strftime("%Y-%m-%d %H:%M"),
         "PYTHONDONTWRITEBYTECODE": os.environ.get("PYTHONDONTWRITEBYTECODE", ""),
         "byte_compiled": byte_compile(),
+        "baseline": str(a.baseline) if a.baseline else None,
     }
+    if a.baseline is not None:
+        byte_compile(a.baseline)
     results = {"machine": info, "rollouts": [], "plans": []}
-    results["laws"] = bench_laws(a.repeat)
+    laws = tuple(a.laws.split(",")) if a.laws else None
+    results["laws"] = bench_laws(a.repeat, a.baseline, tuple(a.robots.split(",")), laws)
     for robot in ([] if a.laws_only else ("planar3", "ur5")):
         r = bench_rollouts(robot, a.repeat)
         results["rollouts"].append(r)
