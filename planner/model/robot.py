@@ -124,6 +124,8 @@ class RobotModel:
         self._continuous = np.array(
             [self.model.joints[j].nq == 2 for j in self._dof_joint_ids()], dtype=bool
         )
+        # where each DOF sits in q (computed once: q_from_dofs runs per tick in Python)
+        self._iq = np.array([self.model.idx_qs[j] for j in self._dof_joint_ids()], dtype=int)
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -380,9 +382,11 @@ class RobotModel:
                 f"expected {self.nv} joint values ({', '.join(self.dof_names)}), got {values.size}"
             )
         q = np.empty(self.nq)
-        for k, j in enumerate(self._dof_joint_ids()):
-            iq = self.model.idx_qs[j]
-            if self.model.joints[j].nq == 2:
+        if not self._continuous.any():
+            q[self._iq] = values
+            return q
+        for k, iq in enumerate(self._iq):
+            if self._continuous[k]:
                 q[iq] = math.cos(values[k])
                 q[iq + 1] = math.sin(values[k])
             else:

@@ -24,6 +24,19 @@ from planner.core.exceptions import ConfigError, UnknownName, option
 from planner.model.robot import RobotModel
 
 COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
+
+
+class _IndexCache(dict):
+    """Row indices of a tuple of components, built once per tuple (read per tick)."""
+
+    def __missing__(self, components: tuple[str, ...]) -> np.ndarray:
+        rows = np.array([COMPONENTS.index(c) for c in components], dtype=int)
+        rows.flags.writeable = False
+        self[components] = rows
+        return rows
+
+
+_INDICES = _IndexCache()
 _PLANAR = {0: ("y", "z", "rx"), 1: ("x", "z", "ry"), 2: ("x", "y", "rz")}
 
 
@@ -59,7 +72,7 @@ class TaskSpace:
     @property
     def indices(self) -> np.ndarray:
         """Row indices of the components in the 6-vector [x y z rx ry rz]."""
-        return np.array([COMPONENTS.index(c) for c in self.components], dtype=int)
+        return _INDICES[self.components].copy()
 
     @property
     def dim(self) -> int:
@@ -69,7 +82,7 @@ class TaskSpace:
     @property
     def position_mask(self) -> np.ndarray:
         """True for position components, False for orientation components."""
-        return self.indices < 3
+        return _INDICES[self.components] < 3
 
     @property
     def units(self) -> tuple[str, ...]:
@@ -115,13 +128,13 @@ class TaskSpace:
         e = np.concatenate(
             [target.translation - pose.translation, pin.log3(target.rotation @ pose.rotation.T)]
         )
-        return e[self.indices]
+        return e[_INDICES[self.components]]
 
     def split_error(self, pose: pin.SE3, target: pin.SE3) -> tuple[float, float]:
         """Position error norm in [m] and orientation error norm in [rad] over the
         controlled components."""
         e = self.error(pose, target)
-        mask = self.position_mask
+        mask = _INDICES[self.components] < 3
         return float(np.linalg.norm(e[mask])), float(np.linalg.norm(e[~mask]))
 
 
