@@ -25,7 +25,7 @@ from planner.search import parallel
 from planner.search.ga import GenerationRecord, search
 from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
 from planner.search.plan import Plan, check_stable
-from planner.search.shaped import nested_search
+from planner.search.shaped import nested_search, uses_nested_search
 from planner.spec.defaults import DEFAULTS
 
 
@@ -145,7 +145,7 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
         ev = evaluator or Evaluator(problem, pool)
         check_stable(plan, ev)
         shapes = problem.shape_bounds
-        if len(shapes) == 1:  # topp: the nested search (planner.search.shaped)
+        if uses_nested_search(shapes):  # topp: the nested search (planner.search.shaped)
             outcome = nested_search(plan.search, ev, progress, shapes)
         else:
             outcome = search(plan.search, problem.n_constraints, ev, progress, shapes)

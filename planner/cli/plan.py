@@ -38,7 +38,7 @@ _GROUPS = {
     "robot": "robot",
     "task": "task",
     "controller and simulation": "controller and simulation",
-    "search": "search (genetic algorithm)",
+    "search": "search (a genetic algorithm; with --timing topp a nested bracketed search)",
     "robustness": "robustness (docs/robustness.md)",
 }
 
@@ -266,7 +266,7 @@ def check_output_args(args: argparse.Namespace) -> None:
 
 def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=None) -> int:
     from planner.api import build_plan, resolve_workers
-    from planner.cli.progress import ga_progress
+    from planner.cli.progress import search_progress
     from planner.run import solve
 
     quiet = getattr(args, "quiet", False)
@@ -295,7 +295,7 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
     robust = robust_requested(plan.spec)
     if robust and getattr(args, "cross_check", None):
         raise ConfigError("--cross-check re-runs the nominal robot; drop it for a robust plan")
-    with ga_progress(plan.search.generations, quiet=quiet) as progress:
+    with search_progress(plan, quiet=quiet) as progress:
         if robust:
             from planner.run import solve_robust
 

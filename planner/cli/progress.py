@@ -1,9 +1,12 @@
-"""Progress of the genetic algorithm on stderr.
+"""Progress of the search on stderr: the genetic algorithm's generations ("GA 3/20"), or
+the rounds of the nested search of a one-shape timing such as ``--timing topp``
+("round 3/9", :mod:`planner.search.shaped`; it stops when its shapes are resolved, so
+usually before the last).
 
 Shown only when the stream is a terminal and the run is not ``--quiet``, so logs and
-pipes never receive control characters. After every generation it shows the generation
-count, the best feasible T_f so far, the feasible share of the latest generation, the
-simulations run and the elapsed time.
+pipes never receive control characters. After every generation (round) it shows the
+count, the best feasible T_f so far, the feasible share of the latest generation
+(round), the simulations run and the elapsed time.
 
 * A terminal of known width gets one bar line redrawn in place (``\\r``) and removed at
   the end. The bar is at least :data:`MIN_BAR` characters wide; the text after it is
@@ -68,14 +71,18 @@ def _bar(fraction: float, width: int, unicode: bool) -> str:
     return ("█" * full + tail).ljust(width)
 
 
-def plain_line(record: GenerationRecord, generations: int, elapsed: float) -> str:
+GA, ROUND = "GA", "round"  # the label of a GA generation, of a nested-search round
+
+
+def plain_line(record: GenerationRecord, generations: int, elapsed: float,
+               label: str = GA) -> str:
     """One progress line, for a terminal of unknown width."""
-    return f"GA {record.generation}/{generations}: {_texts(record, elapsed)[0]}"
+    return f"{label} {record.generation}/{generations}: {_texts(record, elapsed)[0]}"
 
 
 def render(
     record: GenerationRecord, generations: int, columns: int, elapsed: float,
-    unicode: bool = True,
+    unicode: bool = True, label: str = GA,
 ) -> str:
     """The bar line for a terminal ``columns`` wide, at most ``columns - 1`` characters.
 
@@ -86,7 +93,7 @@ def render(
     """
     width = max(columns - 1, 1)  # the last column would wrap on some terminals
     n = len(str(generations))
-    head = f"GA {record.generation:>{n}}/{generations} "
+    head = f"{label} {record.generation:>{n}}/{generations} "
     frac = record.generation / generations if generations > 0 else 1.0
     for text in _texts(record, elapsed):
         room = width - len(head) - 3 - len(text)
@@ -104,14 +111,17 @@ class GAProgress:
     """Callable given to :func:`planner.run.solve` as ``progress``; a context manager.
 
     Args:
-        generations: generations the GA runs at most.
+        generations: generations the GA (rounds the nested search) runs at most.
         stream: where the progress goes [default: ``sys.stderr``].
         enabled: show it; ``None`` means "when ``stream`` is a terminal".
+        label: what a step is called: :data:`GA` or :data:`ROUND`.
     """
 
     def __init__(
-        self, generations: int, stream: TextIO | None = None, enabled: bool | None = None
+        self, generations: int, stream: TextIO | None = None, enabled: bool | None = None,
+        label: str = GA,
     ) -> None:
+        self.label = label
         self.stream = sys.stderr if stream is None else stream
         if enabled is None:
             isatty = getattr(self.stream, "isatty", None)
@@ -131,9 +141,11 @@ class GAProgress:
         columns = terminal_columns(self.stream)
         if columns <= 0:
             self._clear()
-            self.stream.write(plain_line(record, self.generations, elapsed) + "\n")
+            self.stream.write(plain_line(record, self.generations, elapsed, self.label)
+                              + "\n")
         else:
-            line = render(record, self.generations, columns, elapsed, self.unicode)
+            line = render(record, self.generations, columns, elapsed, self.unicode,
+                          self.label)
             pad = " " * max(0, min(self._drawn, columns - 1) - len(line))
             self.stream.write("\r" + line + pad)
             self._drawn = len(line)
@@ -147,7 +159,7 @@ class GAProgress:
             self._drawn = 0
 
     def close(self) -> None:
-        """Remove the bar line (the GA may stop before its last generation)."""
+        """Remove the bar line (the search may stop before its last generation)."""
         if self.enabled:
             self._clear()
             self.stream.flush()
@@ -160,6 +172,17 @@ class GAProgress:
         self.close()
 
 
-def ga_progress(generations: int, quiet: bool = False, stream: TextIO | None = None) -> GAProgress:
+def ga_progress(generations: int, quiet: bool = False, stream: TextIO | None = None,
+                label: str = GA) -> GAProgress:
     """The progress of a run: off when ``quiet``, else on when ``stream`` is a terminal."""
-    return GAProgress(generations, stream, enabled=False if quiet else None)
+    return GAProgress(generations, stream, enabled=False if quiet else None, label=label)
+
+
+def search_progress(plan, quiet: bool = False, stream: TextIO | None = None) -> GAProgress:
+    """The progress of ``plan``'s search: rounds of the nested search for a one-shape
+    timing (``--timing topp``), else the GA's generations."""
+    from planner.search.shaped import MAX_ROUNDS, uses_nested_search
+
+    if uses_nested_search(plan.problem.shape_bounds):
+        return ga_progress(MAX_ROUNDS, quiet, stream, ROUND)
+    return ga_progress(plan.search.generations, quiet, stream)

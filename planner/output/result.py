@@ -21,6 +21,7 @@ from planner.output.cell import CellReport
 from planner.reference.polynomial import ORDER_NAMES
 from planner.search.ga import GASettings, SearchResult
 from planner.search.plan import Plan
+from planner.search.shaped import uses_nested_search
 from planner.sim.types import Rollout
 
 SCHEMA = "cl-planner/plan-result"
@@ -243,15 +244,14 @@ class PlanResult(CellReport):
         else:
             params = ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items())
             timing = f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s)"
-        lines.append(
-            f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
-            f"components {', '.join(p.task.components)}, {timing}, "
-            f"{p.controller.law} controller"
-        )
+        lines.append(f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
+                     f"components {', '.join(p.task.components)}, {timing}, "
+                     f"{p.controller.law} controller")
         objective = p.objective if search is None else None
         if search is None:
+            by = "the nested search's" if uses_nested_search(p.shape_bounds) else "GA"
             search = (f"objective {objective}; {self.search.polish_steps} polish simulations "
-                      f"after GA best T_f {self.search.ga_best_duration:.6f} s")
+                      f"after {by} best T_f {self.search.ga_best_duration:.6f} s")
         lines.append(f"T_f = {self.t_f:.6f} s  ({status}; {search})")
         a = self.active
         d = margin_decimals(self.margin_error)

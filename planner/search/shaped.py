@@ -48,6 +48,13 @@ SHAPE_RESOLUTION = 1e-3  # gap between the best shape and its neighbours that en
 COARSE_RESOLUTION = 2e-3  # T_f resolution of the first round's bisections [s]
 ROUND_RESOLUTION = 5e-4  # T_f resolution of the later rounds' bisections [s], at least
 BRACKET_PAD = 0.01  # a later round's T_f bracket: its neighbours' boundaries +- 1 %
+MAX_ROUNDS = 1 + SHAPE_ROUNDS  # rounds of the search at most (the progress's total)
+
+
+def uses_nested_search(shape_bounds: tuple[tuple[float, float], ...]) -> bool:
+    """Whether :func:`planner.run.solve` searches with :func:`nested_search` (one shape
+    parameter: ``--timing topp``, or a sequence of two segments) rather than the GA."""
+    return len(shape_bounds) == 1
 
 # An inner search: yields the T_f to simulate, receives its total violation, returns the
 # least feasible T_f found (None if t_max fails).

@@ -68,6 +68,9 @@ class Option:
 
 
 BUDGET = "within the resource budget, docs/errors.md"
+# the GA's settings: the nested search of a one-shape timing (--timing topp) has no
+# population, generations or randomness (planner.search.shaped)
+GA_ONLY = "; GA only, unused by the nested search of --timing topp"
 NULL_DAMPING = 1.0  # [N m s/rad] when not given, capped by the budget under automatic gains
 ZETA = 0.7  # [-] damping ratio of the automatic gains (jtpd) and of osc when not given
 
@@ -203,22 +206,25 @@ OPTIONS: tuple[Option, ...] = (
            default=0.2, valid="> 0, below --t-max"),
     Option("t_max", "search.t_max", SEARCH, "upper bound of T_f [s]", "float", "S",
            default=5.0, valid=f"> 0, {BUDGET}"),
-    Option("population", "search.population", SEARCH, "population size", "int", "N",
+    Option("population", "search.population", SEARCH, f"population size{GA_ONLY}", "int", "N",
            default=20, valid=f">= 2, {BUDGET}"),
-    Option("generations", "search.generations", SEARCH, "generations", "int", "N",
+    Option("generations", "search.generations", SEARCH, f"generations{GA_ONLY}", "int", "N",
            default=20, valid=">= 1"),
-    Option("elites", "search.elites", SEARCH, "elite individuals", "int", "N",
+    Option("elites", "search.elites", SEARCH, f"elite individuals{GA_ONLY}", "int", "N",
            default=5, valid="0 to population - 1"),
-    Option("tolerance", "search.tolerance", SEARCH, "function tolerance on T_f [s]", "float",
+    Option("tolerance", "search.tolerance", SEARCH, f"the GA's function tolerance on T_f "
+           f"[s]{GA_ONLY}", "float",
            "S", default=1e-8, valid="> 0, finite"),
     Option("stall_generations", "search.stall_generations", SEARCH,
            "end the GA after this many generations without improvement (0: automatic, 5 "
-           "for T_f alone, off with shape parameters)", "int", "N", default=0, valid=">= 0"),
+           f"for T_f alone, off with shape parameters){GA_ONLY}", "int", "N", default=0,
+           valid=">= 0"),
     Option("seed", "search.seed", SEARCH, "random seed", "int", "N",
            default=1, valid=f"0 to {2**32 - 1}"),
     Option("polish_resolution", "search.polish_resolution", SEARCH,
-           "narrow the GA's best bracket down to this width [s] (bisection for reference, "
-           "grid refinement for arrival); 0 = pure GA", "float", "S",
+           "narrow the search's best bracket down to this width [s] (bisection for "
+           "reference, grid refinement for arrival; after the GA, or after the nested search "
+           "of --timing topp); 0 = no polish", "float", "S",
            default=1e-4, valid=">= 0, finite"),
     Option("payload", "robust.payload", ROBUST,
            "payload mass at the tool frame, a value or a range LO..HI [kg]; any robustness "
