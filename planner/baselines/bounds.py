@@ -18,8 +18,8 @@ Joint path. The task path z(s) = z0 + s (zf - z0), s in [0, 1], is solved for th
 joints on a uniform grid of s by a local Newton (Gauss-Newton, minimum-norm for
 redundant arms) step from the previous grid point, starting at q0, so the joint path
 is the continuous branch through q0 (the one a tracking controller follows from rest).
-A cubic spline through the grid points (:class:`toppra.SplineInterpolator`) supplies
-q(s), q'(s), q''(s).
+A not-a-knot cubic spline through the grid points
+(:class:`planner.reference.spline.CubicPath`) supplies q(s), q'(s), q''(s).
 
 Search of the open-loop T_f. With s = sigma(t / T), q_dot = q' sigma' / T and
 q_ddot = (q'' sigma'^2 + q' sigma'') / T^2, and RNEA is linear in q_ddot and

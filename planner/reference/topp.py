@@ -3,7 +3,8 @@
 The task path z(s) = z0 + s (zf - z0), s in [0, 1], is solved for the joints on a uniform
 grid of s by a local Newton step (Gauss-Newton, minimum-norm for redundant arms) from the
 previous grid point, starting at q0: the continuous branch a tracking controller follows
-from rest. A cubic spline through the grid points supplies q(s), q'(s), q''(s).
+from rest. A not-a-knot cubic spline through the grid points
+(:class:`planner.reference.spline.CubicPath`) supplies q(s), q'(s), q''(s).
 TOPP-RA (the ``toppra`` package) gives the time-optimal path speed under the joint
 velocity and RNEA torque limits. The ``topp`` timing law (:mod:`planner.reference.timing`)
 and the perfect-tracking bounds (:mod:`planner.baselines.bounds`) both build on it.
@@ -18,8 +19,9 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.exceptions import ConfigError, InputError
-from planner.core.toppra_import import ta, tc, toppra
+from planner.core.toppra_import import ta, tc
 from planner.model.task_space import line_ends
+from planner.reference.spline import CubicPath
 
 PATH_POINTS = 1001
 TOPPRA_GRID = 2001
@@ -56,7 +58,7 @@ class JointPath:
 
     s: np.ndarray
     q: np.ndarray
-    spline: toppra.SplineInterpolator
+    spline: CubicPath
     residual: float
 
     def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
@@ -117,7 +119,7 @@ def joint_path(
             )
         worst = max(worst, float(np.linalg.norm(e)))
         qs[k] = x
-    return JointPath(s_grid, qs, toppra.SplineInterpolator(s_grid, qs), worst)
+    return JointPath(s_grid, qs, CubicPath(s_grid, qs), worst)
 
 def toppra_instance(problem: PathProblem, path: JointPath, n_grid: int) -> ta.TOPPRA:
     """The TOPP-RA instance of the path: joint velocity and RNEA torque limits, the
