@@ -19,6 +19,7 @@ from planner.evaluation.settling import iso_line
 from planner.evaluation.tracking import OVERSHOOT_DEFINITION, Tracking, track
 from planner.output.cell import CellReport
 from planner.reference.polynomial import ORDER_NAMES
+from planner.reference.timing import with_grid_limit
 from planner.search.ga import GASettings, SearchResult
 from planner.search.plan import Plan
 from planner.search.shaped import uses_nested_search
@@ -243,7 +244,8 @@ class PlanResult(CellReport):
             timing = f"{ORDER_NAMES[p.order]} reference"
         else:
             params = ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items())
-            timing = f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s)"
+            timing = (f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s on "
+                      f"{p.profile.n_grid} points)")
         lines.append(f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
                      f"components {', '.join(p.task.components)}, {timing}, "
                      f"{p.controller.law} controller")
@@ -255,10 +257,8 @@ class PlanResult(CellReport):
         lines.append(f"T_f = {self.t_f:.6f} s  ({status}; {search})")
         a = self.active
         d = margin_decimals(self.margin_error)
-        lines.append(
-            f"active constraint: {a.joint} {a.quantity}, margin {100 * a.margin:.{d}f} % "
-            f"at t = {a.time:.3f} s"
-        )
+        lines.append(f"active constraint: {a.joint} {a.quantity}, margin "
+                     f"{100 * a.margin:.{d}f} % at t = {a.time:.3f} s")
         tr = self.tracking
         if tr.arrival_time is None:
             arrival = (
@@ -344,7 +344,7 @@ class PlanResult(CellReport):
                 "components": list(task.components),
                 "units": list(task.units),
                 "order": p.order if p.timing == "poly" else None,
-                "timing": self.timing(),
+                "timing": with_grid_limit(self.timing(), p),
                 "q0": self.plan.q0_dofs.tolist(),
                 "goal": {
                     "components": _vec(task.coordinates(p.goal)[task.indices]),

@@ -35,7 +35,12 @@ import numpy as np
 from planner.core.exceptions import ConfigError, option
 
 TIMINGS = ("poly", "topp")
-TOPP_GRID = 501  # TOPP-RA grid points of the shape (the bound itself: planner.baselines.bounds)
+# TOPP-RA grid points of the shape (the bound itself: planner.baselines.bounds). Its T0 is
+# 0.93 % above the grid limit on planar3, but finer grids gave later arrivals under the
+# closed loop (planar3 topp/osc: 0.979 s at 501 points, 0.985 / 0.986 / 0.984 s at 1001
+# / 2001 / 4001; UR5 0.409 / 0.410 s at 501 / 2001; docs/performance.md), so the shape
+# keeps it and :func:`grid_limit` reports how far its T0 is from the limit.
+TOPP_GRID = 501
 PATH_POINTS = 201  # IK points of the joint path behind the shape (cubic spline between)
 SMOOTHING_BOUNDS = (0.005, 0.3)  # GA interval of the topp smoothing fraction w [-]
 
@@ -212,3 +217,60 @@ def topp_profile(problem, n_grid: int = TOPP_GRID) -> ToppProfile:
             f"{option('timing')} topp needs the TOPP-RA timing of the path: {exc}"
         ) from None
     return ToppProfile.from_speeds(grid, speed)
+
+
+@dataclass(frozen=True)
+class GridLimit:
+    """The TOPP-RA duration of the path at the grid limit, estimated from three grids.
+
+    Attributes:
+        value: the estimate [s] (second-order Richardson extrapolation).
+        error: its error estimate [s]: the change from the first-order extrapolation on
+            the two finer grids.
+        grids: the grid points used, (n, 2n - 1, 4n - 3).
+        durations: T0 on each of them [s].
+    """
+
+    value: float
+    error: float
+    grids: tuple[int, int, int]
+    durations: tuple[float, float, float]
+
+    def to_dict(self) -> dict:
+        """Plain data (times in [s])."""
+        return {"value_s": self.value, "error_s": self.error, "grids": list(self.grids),
+                "durations_s": list(self.durations)}
+
+
+def grid_limit(problem, n_grid: int = TOPP_GRID) -> GridLimit:
+    """The grid limit of the TOPP-RA duration of the problem's straight path (the path of
+    :func:`topp_profile`): the duration B(N) converges like L + a / N + b / N^2, so on
+    grids of n, 2n - 1 and 4n - 3 points (intervals doubling) R1 = 2 B(2N) - B(N) per
+    pair and L = (4 R1(fine) - R1(coarse)) / 3. Costs two TOPP-RA runs on the finer grids
+    (about 0.15 s on planar3), so only reports that show it call it.
+
+    Raises:
+        ConfigError: no admissible timing of the path.
+    """
+    from planner.core.exceptions import InputError
+    from planner.reference import topp
+
+    grids = (n_grid, 2 * n_grid - 1, 4 * n_grid - 3)
+    try:
+        path = topp.joint_path(problem, PATH_POINTS)
+        b = tuple(ToppProfile.from_speeds(*topp.toppra_speeds(problem, path, n)).duration
+                  for n in grids)
+    except InputError as exc:
+        raise ConfigError(f"the TOPP-RA grid limit: {exc}") from None
+    coarse, fine = 2.0 * b[1] - b[0], 2.0 * b[2] - b[1]
+    value = (4.0 * fine - coarse) / 3.0
+    return GridLimit(value, abs(value - fine), grids, b)
+
+
+def with_grid_limit(timing: dict, problem) -> dict:
+    """A result's ``timing`` record with, for ``topp``, the grid limit of T0
+    (``toppra_grid_limit``, :func:`grid_limit`): computed for the JSON only."""
+    if timing.get("family") != "topp":
+        return timing
+    limit = grid_limit(problem, timing["profile"]["n_grid"])
+    return {**timing, "toppra_grid_limit": limit.to_dict()}
