@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,14 +19,15 @@ from planner.core.exceptions import ConfigError, NoFeasiblePlan, option
 from planner.evaluation.constraints import Feasibility
 from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.horizon import MAX_GROWTH, Horizon, censored
-from planner.output.pareto import Optimum, ParetoResult, point_result
 from planner.output.result import PlanResult, edge_warnings
 from planner.search import parallel
 from planner.search.ga import GenerationRecord, search
-from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
 from planner.search.plan import Plan, check_stable
 from planner.search.shaped import nested_search, uses_nested_search
 from planner.spec.defaults import DEFAULTS
+
+if TYPE_CHECKING:  # imported where used: plan() does not need the Pareto modules
+    from planner.output.pareto import Optimum, ParetoResult
 
 
 def solve(
@@ -228,6 +229,9 @@ def front(
         ConfigError: bad objectives or bounds.
         NoFeasibleFront: no feasible point.
     """
+    from planner.output.pareto import ParetoResult
+    from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
+
     _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create(objectives, bounds)
@@ -267,6 +271,9 @@ def minimise(
         ConfigError: bad objective or bounds.
         NoFeasibleFront: no feasible point.
     """
+    from planner.output.pareto import Optimum, point_result
+    from planner.search.pareto import Criteria, run_search
+
     _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create([objective], bounds, "--minimise")

@@ -33,7 +33,6 @@ identical to a local run (every job is seeded and independent).
 from __future__ import annotations
 
 import contextlib
-import multiprocessing as mp
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -178,6 +177,8 @@ class WorkerPool:
 
         self.plan = plan
         self.workers = check_workers(workers)
+        import multiprocessing as mp  # here: a plan without workers does not load it
+
         method = "fork" if sys.platform.startswith("linux") else "spawn"
         ctx = mp.get_context(method)
         problem = plan.problem
@@ -306,6 +307,8 @@ class WorkerPool:
 
 def can_fork_workers() -> bool:
     """False inside a daemonic process (a pool worker), which may not have children."""
+    import multiprocessing as mp
+
     return not mp.current_process().daemon
 
 
