@@ -252,9 +252,11 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         objective=str(spec["search.objective"]),
     )
     budget.check(settings, search, robot.nq, robot.nv, task.dim)  # before any allocation
-    from planner.evaluation.uncertainty import Uncertainty
+    if any(k.startswith("robust.") and v is not None and v != DEFAULTS.get(k)
+           for k, v in spec.items()):  # the robustness options given, checked up front
+        from planner.evaluation.uncertainty import Uncertainty
 
-    Uncertainty.from_spec(spec, search.seed)  # the robustness options, checked up front
+        Uncertainty.from_spec(spec, search.seed)
     boundary = {}
     for key in ("v0", "vf", "a0", "af"):
         value = spec.get(f"task.{key}")
@@ -301,15 +303,15 @@ def work_cell(spec, robot: RobotModel, notes: list):
     without a scene."""
     from os import fspath
 
-    from planner.scene.collision import CollisionModel
-    from planner.scene.obstacles import Scene, load_scene, scene_from_data
-
     clearance = as_number(spec, "scene.clearance")
     if not (np.isfinite(clearance) and clearance >= 0):
         raise ConfigError(f"{option('clearance')} {clearance!r} must be >= 0 and finite [m]")
     given, inline = spec.get("scene.file"), spec.get("scene.obstacle")
     if given is None and inline is None:
         return None
+    from planner.scene.collision import CollisionModel  # here: most plans have no scene
+    from planner.scene.obstacles import Scene, load_scene, scene_from_data
+
     if given is None:
         scene = Scene(source="scene")
     elif isinstance(given, Scene):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -40,11 +41,13 @@ from planner.model.task_space import TaskSpace
 from planner.reference.pose import PoseReference
 from planner.reference.sequence import WEIGHT_BOUNDS, SequenceMotion, Waypoint, durations, shares
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
-from planner.scene.collision import CollisionModel
 from planner.sim.backends import Backend, resolve_backend
 from planner.sim.simulator import simulate
 from planner.sim.types import Rollout, SimulationSettings
 from planner.spec.defaults import DEFAULTS
+
+if TYPE_CHECKING:  # a plan without a scene does not load the collision modules
+    from planner.scene.collision import CollisionModel
 
 OBJECTIVES = ("arrival", "reference")  # what the search minimises: arrival time or T_f
 
