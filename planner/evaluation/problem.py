@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -42,12 +43,13 @@ from planner.reference.joint_sequence import JointSequence
 from planner.reference.pose import PoseReference
 from planner.reference.sequence import WEIGHT_BOUNDS, SequenceMotion, Waypoint, durations, shares
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
-from planner.reference.topp import PATH_POINTS, joint_path
-from planner.scene.collision import CollisionModel
 from planner.sim.backends import Backend, resolve_backend
 from planner.sim.simulator import simulate
 from planner.sim.types import Rollout, SimulationSettings
 from planner.spec.defaults import DEFAULTS
+
+if TYPE_CHECKING:  # a plan without a scene does not load the collision modules
+    from planner.scene.collision import CollisionModel
 
 OBJECTIVES = ("arrival", "reference")  # what the search minimises: arrival time or T_f
 PATHS = ("line", "joint")  # the end-effector line, or straight in joint space
@@ -216,6 +218,8 @@ class PlanningProblem:
     def joint_image(self) -> JointImage:
         """The end-effector image of the joint path (``path = "joint"``, computed once)."""
         if "_image" not in self.__dict__:
+            from planner.reference.topp import PATH_POINTS, joint_path
+
             object.__setattr__(self, "_image", JointImage.create(
                 self.robot, self.task, joint_path(self, PATH_POINTS)))
         return self.__dict__["_image"]

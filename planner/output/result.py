@@ -19,8 +19,10 @@ from planner.evaluation.settling import iso_line
 from planner.evaluation.tracking import OVERSHOOT_DEFINITION, Tracking, track
 from planner.output.cell import CellReport
 from planner.reference.polynomial import ORDER_NAMES
+from planner.reference.timing import with_grid_limit
 from planner.search.ga import GASettings, SearchResult
 from planner.search.plan import Plan
+from planner.search.shaped import uses_nested_search
 from planner.sim.types import Rollout
 
 SCHEMA = "cl-planner/plan-result"
@@ -242,24 +244,22 @@ class PlanResult(CellReport):
             timing = f"{ORDER_NAMES[p.order]} reference"
         else:
             params = ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items())
-            timing = f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s)"
-        lines.append(
-            f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
-            f"components {', '.join(p.task.components)}, "
-            f"{'path joint (straight in joint space), ' * (p.path == 'joint')}{timing}, "
-            f"{p.controller.law} controller"
-        )
+            timing = (f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s on "
+                      f"{p.profile.n_grid} points)")
+        joint = "path joint (straight in joint space), " if p.path == "joint" else ""
+        lines.append(f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
+                     f"components {', '.join(p.task.components)}, {joint}{timing}, "
+                     f"{p.controller.law} controller")
         objective = p.objective if search is None else None
         if search is None:
+            by = "the nested search's" if uses_nested_search(p.shape_bounds) else "GA"
             search = (f"objective {objective}; {self.search.polish_steps} polish simulations "
-                      f"after GA best T_f {self.search.ga_best_duration:.6f} s")
+                      f"after {by} best T_f {self.search.ga_best_duration:.6f} s")
         lines.append(f"T_f = {self.t_f:.6f} s  ({status}; {search})")
         a = self.active
         d = margin_decimals(self.margin_error)
-        lines.append(
-            f"active constraint: {a.joint} {a.quantity}, margin {100 * a.margin:.{d}f} % "
-            f"at t = {a.time:.3f} s"
-        )
+        lines.append(f"active constraint: {a.joint} {a.quantity}, margin "
+                     f"{100 * a.margin:.{d}f} % at t = {a.time:.3f} s")
         tr = self.tracking
         if tr.arrival_time is None:
             arrival = (
@@ -345,7 +345,7 @@ class PlanResult(CellReport):
                 "components": list(task.components),
                 "units": list(task.units),
                 "order": p.order if p.timing == "poly" else None,
-                "timing": self.timing(),
+                "timing": with_grid_limit(self.timing(), p),
                 "path": p.path,
                 "q0": self.plan.q0_dofs.tolist(),
                 "goal": {
