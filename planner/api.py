@@ -192,6 +192,7 @@ def plan(
     *,
     progress: Callable[[GenerationRecord], None] | None = None,
     workers: int | None = None,
+    scheduler: Any = None,
     **options: Any,
 ) -> PlanResult:
     """Find the minimum motion time T_f of a robot's end-effector trajectory under closed-
@@ -204,6 +205,8 @@ def plan(
             :class:`~planner.search.ga.GenerationRecord`.
         workers: processes evaluating the population; default: one per core on the
             Python backend, one with the compiled kernel.
+        scheduler: a dask.distributed scheduler address (``tcp://HOST:PORT``) or
+            ``Client`` running a robust plan's sample runs (docs/robustness.md).
         **options: the ``plan`` options in snake_case (``order``, ``q0``, ``goal``,
             ``goal_q``, ``path``, ``frame``, ``kp``, ``kd``, ``t_max``, ``population``, ``seed``,
             ``backend``, ...; see ``docs/api.md``), plus ``config`` (a TOML file),
@@ -224,7 +227,8 @@ def plan(
     """
     from planner.run import solve
 
-    check_keywords({**options, "progress": progress, "workers": workers})
+    check_keywords({**options, "progress": progress, "workers": workers,
+                    "scheduler": scheduler})
     resolved = build_plan(robot, **options)
     n, note = resolve_workers(resolved, workers)
     if note:
@@ -232,7 +236,11 @@ def plan(
     from planner.run import robust_requested, solve_robust
 
     if robust_requested(resolved.spec):  # docs/robustness.md
-        return solve_robust(resolved, progress=progress, workers=n).robust
+        return solve_robust(resolved, progress=progress, workers=n, scheduler=scheduler).robust
+    if scheduler is not None:
+        raise ConfigError("scheduler runs the sample runs of a robust plan: state an "
+                          "uncertainty (payload, mass_error, ...); planner.front and "
+                          "planner.minimise take their own scheduler")
     return solve(resolved, progress=progress, workers=n)
 
 

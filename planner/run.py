@@ -298,10 +298,21 @@ def uncertainty_of(plan: Plan):
 
 
 def solve_robust(plan: Plan, progress: Callable[[GenerationRecord], None] | None = None,
-                 workers: int | None = None):
+                 workers: int | None = None, scheduler: Any = None):
     """The nominal plan (:func:`solve`), then the least T_f at or above it for which every
     sample of the plan's uncertainty holds every limit and arrives
-    (:func:`planner.search.robust.robust_search`).
+    (:func:`planner.search.robust.robust_search`); with ``robust.fraction`` below 1, the
+    least T_f at which that fraction of the samples does
+    (:func:`planner.search.robust.fraction_search`).
+
+    Args:
+        plan: the resolved plan (on a cluster, ``plan.spec`` must rebuild it).
+        progress: called after every generation of the nominal GA.
+        workers: processes for the nominal GA and for the sample runs (None or 1: this
+            process).
+        scheduler: dask.distributed scheduler address or Client: the sample runs go to
+            that cluster (the nominal GA stays here). The same seed gives the same
+            robust T_f serial, on workers and on dask.
 
     Returns:
         a :class:`planner.output.robust.RobustResult`.
@@ -311,16 +322,31 @@ def solve_robust(plan: Plan, progress: Callable[[GenerationRecord], None] | None
     """
     from planner.output.robust import RobustResult
     from planner.search.ga import SearchResult
-    from planner.search.robust import robust_search, worst_cases
+    from planner.search.robust import fraction_search, robust_search, worst_cases
+    from planner.search.robust_runners import DistributedRunner
 
     start = time.perf_counter()
     unc, samples = uncertainty_of(plan)
-    nominal = solve(plan, progress=progress, workers=workers)
-    problem = plan.problem
-    shape = tuple(nominal.search.best_shape)
-    resolution = plan.search.polish_resolution or 1e-4
-    outcome = robust_search(problem, samples, nominal.t_f, resolution, plan.search.t_max,
-                            runner=None, shape=shape)
+    fraction = unc.fraction
+    with DistributedRunner(plan, samples, (), workers, scheduler) as runner:
+        nominal = solve(plan, progress=progress, workers=workers)
+        problem = plan.problem
+        shape = tuple(nominal.search.best_shape)
+        runner.shape = shape
+        resolution = plan.search.polish_resolution or 1e-4
+        cache: dict = {}
+        outcome = robust_search(problem, samples, nominal.t_f, resolution, plan.search.t_max,
+                                runner=runner, shape=shape, cache=cache)
+        if fraction < 1.0:
+            full_outcome = outcome
+            outcome = fraction_search(problem, samples, nominal.t_f, full_outcome.t_f,
+                                      resolution, fraction, runner=runner, shape=shape,
+                                      cache=cache)
+            outcome.simulations += full_outcome.simulations
+            outcome.steps += full_outcome.steps
+            outcome.wall += full_outcome.wall
+            outcome.trail = full_outcome.trail + outcome.trail
+        where = runner.where
     ev = Evaluator(problem)
     key = (outcome.t_f, *shape) if shape else outcome.t_f
     rollout = ev.rollout(key, record=True)
@@ -338,34 +364,68 @@ def solve_robust(plan: Plan, progress: Callable[[GenerationRecord], None] | None
                                margin_error=error, backend=ev.backend.name)
     worst = worst_cases(outcome.evaluations, samples, nominal_at_robust)
     full = RobustResult(nominal, robust, unc, samples, outcome, worst,
-                        time.perf_counter() - start)
+                        time.perf_counter() - start, where=where)
     robust.robustness = full
     return full
 
 
-def check_robust(plan: Plan, t_f: float, shape: Sequence[float] = (), source: str = "plan",
-                 envelopes: bool = False):
-    """Re-simulate T_f (and the timing shape) of a given plan on every sample of the
-    plan's uncertainty, in full, and tabulate the peaks per constraint.
+def check_robust(plan: Plan, t_f: float | None = None, shape: Sequence[float] = (),
+                 source: str = "plan", envelopes: bool = False, trajectory=None):
+    """Re-simulate T_f (and the timing shape) of a given plan, or a given joint
+    ``trajectory``, on every sample of the plan's uncertainty, in full, and tabulate the
+    peaks per constraint.
+
+    Args:
+        plan: the resolved plan (with a ``trajectory``: built from its first and last
+            samples, ``q0`` and ``goal_q``).
+        t_f: the plan's T_f [s] (unused with a ``trajectory``).
+        shape: its timing shape parameters.
+        source: where the plan or trajectory came from (for the summary).
+        envelopes: also the torque envelopes over the samples (for the figure).
+        trajectory: a :class:`planner.output.trajectory_file.TrajectoryFile`: its spline
+            is the reference the plan's controller follows
+            (:mod:`planner.reference.tabulated`).
 
     Returns:
         a :class:`planner.output.robust.RobustCheck`.
+
+    Raises:
+        ConfigError: the trajectory does not start at the plan's start configuration.
     """
     from planner.output.robust import RobustCheck
+    from planner.reference.pose import PoseReference
     from planner.search.robust import peak_distribution, simulate_sample_rollouts
+    from planner.sim.backends import PythonBackend
+    from planner.sim.simulator import simulate
 
     unc, samples = uncertainty_of(plan)
     problem = plan.problem
     shape = tuple(shape)
-    ros = simulate_sample_rollouts(problem, samples, t_f, range(len(samples)), shape)
+    reference = None
+    if trajectory is not None:
+        from planner.reference.tabulated import JointTrajectoryMotion
+
+        robot = problem.robot
+        if not np.allclose(robot.q_from_dofs(trajectory.q[0]), problem.q0, rtol=0.0,
+                           atol=1e-9):
+            raise ConfigError(f"--check-robust '{trajectory.source}': the plan starts "
+                              "elsewhere than the trajectory's first sample")
+        motion = JointTrajectoryMotion(robot, problem.task, trajectory.t, trajectory.q,
+                                       trajectory.v)
+        reference = PoseReference(problem.task, None, motion)
+        t_f, shape = trajectory.duration, ()
+    ros = simulate_sample_rollouts(problem, samples, t_f, range(len(samples)), shape,
+                                   reference=reference)
     key = (t_f, *shape) if shape else t_f
     feasible = [problem.judge(key, ro).feasible for ro in ros]
     env = None
     if envelopes:
         n = min(ro.n_samples for ro in ros)
         taus = np.array([ro.tau[:n] for ro in ros])
-        nominal = problem.rollout(key)
+        nominal = (problem.rollout(key) if reference is None else
+                   simulate(problem.controller, reference, problem.q0, problem.settings,
+                            backend=PythonBackend()))
         env = {"t": ros[0].t[:n], "lo": taus.min(axis=0), "hi": taus.max(axis=0),
                "nominal": nominal.tau[:n], "names": list(problem.robot.dof_names)}
     return RobustCheck(float(t_f), source, unc, samples, peak_distribution(ros, problem),
-                       feasible, env)
+                       feasible, env, kind="plan" if trajectory is None else "trajectory")

@@ -36,17 +36,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    "within the stability budget of the automatic gains")
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="simulate the population on a dask.distributed cluster "
-                   "(tcp://HOST:PORT)")
+                   "(tcp://HOST:PORT); for a robust plan, its sample runs "
+                   "(docs/robustness.md)")
     g.add_argument("--csv", metavar="PATH", help="write the Pareto front as CSV")
 
 
-def wanted(args: argparse.Namespace) -> bool:
-    """True when the arguments ask for more than the plain minimum-time search."""
+def wanted(args: argparse.Namespace, robust: bool = False) -> bool:
+    """True when the arguments ask for more than the plain minimum-time search (with
+    ``robust``, a robust plan, ``--scheduler`` takes the sample runs instead)."""
     ns = vars(args)
     return bool(
         ns.get("pareto") or ns.get("minimise", "time") != "time"
         or any(ns.get(b) is not None for b in BOUNDS) or ns.get("optimise_gains")
-        or ns.get("scheduler") or ns.get("csv")
+        or (ns.get("scheduler") and not robust) or ns.get("csv")
     )
 
 

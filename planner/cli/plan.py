@@ -120,10 +120,12 @@ def get_argument_parser() -> argparse.ArgumentParser:
                    help="re-run the best motion under the same controller in MuJoCo and "
                    "report every limit's peak and the arrival in both engines (needs "
                    "cl-planner[mujoco]; docs/cross-check.md)")
-    g.add_argument("--check-robust", metavar="PLAN.json",
-                   help="re-simulate the T_f of a plan's JSON (plan --json) on every sample of "
-                   "the stated uncertainty and print per constraint the distribution of the "
-                   "peaks (docs/robustness.md); with --plots, the torque envelope figure")
+    g.add_argument("--check-robust", metavar="FILE",
+                   help="re-simulate the T_f of a plan's JSON (plan --json), or a joint "
+                   "trajectory (.csv of t, q_J[, qd_J]; a ROS JointTrajectory .json; a "
+                   "FollowJointTrajectory .yaml) followed by the controller, on every sample "
+                   "of the stated uncertainty and print per constraint the distribution of "
+                   "the peaks (docs/robustness.md); with --plots, the torque envelope figure")
     g.add_argument("--quiet", action="store_true", help="print only the result summary")
     g.add_argument("--debug", action="store_true", help="show Python tracebacks on errors")
     from planner.cli.pareto_flags import add_arguments as add_objective_arguments
@@ -282,24 +284,24 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
         for note in [*plan.notes, *filter(None, [workers_note])]:
             print(f"note: {render(note, cli=True)}", file=sys.stderr)
     from planner.cli import pareto_flags as pareto_cli
+    from planner.run import robust_requested
 
-    if pareto_cli.wanted(args):
+    robust = robust_requested(plan.spec)
+    if pareto_cli.wanted(args, robust):
         if getattr(args, "cross_check", None):
             raise ConfigError("--cross-check checks the one plan of a minimum-time search; "
                               "drop it with the Pareto and gain-search options")
         return pareto_cli.run(args, plan, n, json_path, html_path, plots_dir, quiet)
-    from planner.run import robust_requested
-
     if getattr(args, "check_robust", None):
-        return _check_robust(args, plan, json_path, plots_dir, quiet)
-    robust = robust_requested(plan.spec)
+        return _check_robust(args, plan, json_path, plots_dir, quiet, n)
     if robust and getattr(args, "cross_check", None):
         raise ConfigError("--cross-check re-runs the nominal robot; drop it for a robust plan")
     with ga_progress(plan.search.generations, quiet=quiet) as progress:
         if robust:
             from planner.run import solve_robust
 
-            full = solve_robust(plan, progress=progress, workers=n)
+            full = solve_robust(plan, progress=progress, workers=n,
+                                scheduler=getattr(args, "scheduler", None))
             print_stdout(full.summary(cli=True))
             print_stdout("robust plan (the nominal robot at the robust T_f):")
             result = full.robust
@@ -336,32 +338,24 @@ def _plan(args: argparse.Namespace, json_path, html_path, plots_dir, traj_path=N
     return EXIT_OK
 
 
-def _check_robust(args, plan, json_path, plots_dir, quiet) -> int:
-    """``--check-robust PLAN.json``: the plan's T_f re-simulated on every sample."""
-    import json
+def _check_robust(args, plan, json_path, plots_dir, quiet, workers=None) -> int:
+    """``--check-robust FILE``: a plan JSON's T_f, or a joint trajectory file followed by
+    the controller, re-simulated on every sample (docs/robustness.md)."""
     from pathlib import Path
 
-    from planner.core.io import InputFileError, read_input_file
     from planner.run import check_robust, robust_requested
 
     path = args.check_robust
-    try:
-        data = json.loads(read_input_file(Path(path), 64 * 2**20).decode("utf-8"))
-        t_f = float(data["result"]["t_f"])
-        shape = list((data["inputs"].get("timing", {}).get("parameters") or {}).values())
-    except InputFileError as exc:
-        raise ConfigError(f"--check-robust '{path}': {exc.reason}") from None
-    except (ValueError, KeyError, TypeError, AttributeError):
-        raise ConfigError(f"--check-robust '{path}': not a plan JSON of plan --json "
-                          "(needs result.t_f)") from None
     if not robust_requested(plan.spec):
         raise ConfigError("--check-robust needs an uncertainty: give --payload, --mass-error, "
                           "--viscous, --delay, --noise-q, ... or --samples")
-    robot = data.get("inputs", {}).get("robot")
-    if robot and robot != plan.problem.robot.name and not quiet:
-        print(f"note: {path} was planned for robot '{robot}', checked on "
-              f"'{plan.problem.robot.name}'", file=sys.stderr)
-    check = check_robust(plan, t_f, shape, source=path, envelopes=bool(plots_dir))
+    data = _plan_json(path)
+    if data is not None:
+        t_f, shape = data
+        check = check_robust(plan, t_f, shape, source=path, envelopes=bool(plots_dir))
+    else:
+        plan, traj = _trajectory_plan(args, plan, path, quiet)
+        check = check_robust(plan, source=path, envelopes=bool(plots_dir), trajectory=traj)
     print_stdout(check.summary(cli=True))
     if json_path:
         check.write_json(json_path)
@@ -372,6 +366,61 @@ def _check_robust(args, plan, json_path, plots_dir, quiet) -> int:
         if not quiet:
             print(f"wrote {figure}", file=sys.stderr)
     return EXIT_OK
+
+
+def _plan_json(path: str):
+    """(T_f, timing shape) of a plan JSON of ``plan --json``; None for a file that is a
+    joint trajectory (any other suffix, or JSON without ``result``).
+
+    Raises:
+        ConfigError: a plan JSON that cannot be read or lacks ``result.t_f``.
+    """
+    import json
+    from pathlib import Path
+
+    from planner.core.io import InputFileError, read_input_file
+
+    if Path(path).suffix.lower() != ".json":
+        return None
+    try:
+        data = json.loads(read_input_file(Path(path), 256 * 2**20).decode("utf-8"))
+    except InputFileError as exc:
+        raise ConfigError(f"--check-robust '{path}': {exc.reason}") from None
+    except (ValueError, UnicodeDecodeError):
+        raise ConfigError(f"--check-robust '{path}': not valid JSON; give a plan JSON "
+                          "(plan --json) or a trajectory (.csv, ROS JointTrajectory .json, "
+                          ".yaml)") from None
+    if not isinstance(data, dict) or "result" not in data:
+        return None
+    try:
+        t_f = float(data["result"]["t_f"])
+        shape = list((data["inputs"].get("timing", {}).get("parameters") or {}).values())
+    except (ValueError, KeyError, TypeError, AttributeError):
+        raise ConfigError(f"--check-robust '{path}': not a plan JSON of plan --json "
+                          "(needs result.t_f)") from None
+    return t_f, shape
+
+
+def _trajectory_plan(args, plan, path: str, quiet: bool):
+    """The trajectory in ``path`` and the plan rebuilt to start at its first sample and
+    end at its last (``q0``, ``goal_q``; a given start or goal pose gives way)."""
+    from planner.api import build_plan
+    from planner.output.trajectory_file import read_trajectory
+
+    robot = plan.problem.robot
+    traj = read_trajectory(path, tuple(robot.dof_names))
+    robot.check_within_limits(traj.q[0], f"--check-robust '{path}': the first sample")
+    kw = keywords_from_args(args)
+    kw.pop("workers", None)
+    dropped = [k for k in ("q0", "start_pose", "goal", "goal_q", "via") if kw.pop(k, None)
+               is not None]
+    if dropped and not quiet:
+        print(f"note: {path} sets the start and the goal; "
+              f"{', '.join('--' + k.replace('_', '-') for k in dropped)} ignored",
+              file=sys.stderr)
+    kw.update(q0=[float(x) for x in traj.q[0]], goal_q=[float(x) for x in traj.q[-1]])
+    rebuilt = build_plan(getattr(args, "robot", None) or getattr(args, "urdf", None), **kw)
+    return rebuilt, traj
 
 
 if __name__ == "__main__":

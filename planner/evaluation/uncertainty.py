@@ -109,6 +109,17 @@ def _relative(value: Any, name: str) -> float:
     return x
 
 
+def _fraction(value: Any) -> float:
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        f = float("nan")
+    if isinstance(value, bool) or not 0.0 < f <= 1.0:
+        raise ConfigError(f"--robust-fraction {value!r}: the fraction of the samples that "
+                          "must hold, in (0, 1], e.g. 0.9")
+    return f
+
+
 @dataclass(frozen=True)
 class Uncertainty:
     """The stated uncertainty (module docstring); every field's zero is "none".
@@ -130,6 +141,8 @@ class Uncertainty:
         samples: sampled points besides the corners.
         sampler: ``lhs`` (Latin hypercube) or ``sobol``.
         seed: seed of the samples and of the noise.
+        fraction: the fraction of the samples a robust plan must hold, in (0, 1] (1: every
+            one; below 1, the chance-constrained reading).
     """
 
     payload: Range = Range(0.0, 0.0)
@@ -147,6 +160,7 @@ class Uncertainty:
     samples: int = 16
     sampler: str = "lhs"
     seed: int = 1
+    fraction: float = 1.0
 
     @classmethod
     def from_spec(cls, spec: dict, seed: int = 1) -> Uncertainty:
@@ -192,6 +206,8 @@ class Uncertainty:
             if get("sampler") not in SAMPLERS:
                 raise ConfigError(f"--sampler {get('sampler')!r}: choose lhs or sobol")
             kw["sampler"] = get("sampler")
+        if get("fraction") is not None:
+            kw["fraction"] = _fraction(get("fraction"))
         return cls(**kw)
 
     def stated(self, robot: RobotModel | None = None) -> bool:
@@ -315,6 +331,7 @@ class Uncertainty:
             "samples": self.samples,
             "sampler": self.sampler,
             "seed": self.seed,
+            "fraction": self.fraction,
         }
 
     def describe(self) -> str:

@@ -36,6 +36,8 @@ class RobustResult:
         outcome: the robust search's outcome.
         worst: per constraint, the worst sample at the robust T_f.
         wall_time_s: the whole run [s].
+        where: where the sample runs were simulated (``this process``, ``N processes``,
+            ``dask cluster``).
     """
 
     nominal: PlanResult
@@ -46,6 +48,7 @@ class RobustResult:
     worst: list[Worst]
     wall_time_s: float
     notes: list[str] = field(default_factory=list)
+    where: str = "this process"
 
     @property
     def t_f(self) -> float:
@@ -76,6 +79,13 @@ class RobustResult:
         a0 = n.arrival_time
         lines.append(f"{'arrival [s]':22s}{(a0 if a0 is not None else float('nan')):12.3f}"
                      f"{(o.worst_arrival or float('nan')):12.3f}   (robust: latest sample)")
+        if o.fraction < 1.0:
+            S = len(self.samples)
+            full = o.all_samples_t_f
+            lines.append(f"chance-constrained: at least {100 * o.fraction:g} % of the samples "
+                         f"({S - o.allowed} of {S}) hold; {o.n_feasible} do at the robust T_f; "
+                         f"every sample holds at T_f {full:.6f} s "
+                         f"(+{100 * (full - n.t_f) / n.t_f:.2f} %)")
         lines.append(f"price of robustness: T_f +{d:.6f} s (+{pct:.2f} %)")
         ap = self.arrival_price()
         if ap is not None:
@@ -87,7 +97,7 @@ class RobustResult:
                          f"{w.limit:.4g} at {w.time:.3f} s")
         lines.append(f"robust search: {o.steps} steps, {o.simulations} sample simulations, "
                      f"{o.wall:.2f} s ({o.backend} backend"
-                     f"{': ' + o.backend_note if o.backend_note else ''}); "
+                     f"{': ' + o.backend_note if o.backend_note else ''}), in {self.where}; "
                      f"{self.wall_time_s:.2f} s wall in all")
         return "\n".join(lines)
 
@@ -102,6 +112,11 @@ class RobustResult:
             "robust_arrival_s": _num(self.outcome.worst_arrival),
             "price_s": d,
             "price_percent": pct,
+            "fraction": self.outcome.fraction,
+            "allowed_failures": self.outcome.allowed,
+            "feasible_samples": self.outcome.n_feasible,
+            "all_samples_t_f": (self.outcome.t_f if self.outcome.all_samples_t_f is None
+                                else self.outcome.all_samples_t_f),
             "worst": [w.to_dict() for w in self.worst],
             "samples": [
                 {"index": s.index, "label": s.label, "values": s.changed(nominal_values),
@@ -112,6 +127,7 @@ class RobustResult:
                        "wall_time_s": self.outcome.wall,
                        "trail": [list(t) for t in self.outcome.trail]},
             "backend": self.outcome.backend,
+            "where": self.where,
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -141,6 +157,8 @@ class RobustCheck:
         table: per constraint, min, median, max peak and the fraction over the limit.
         feasible: per sample, whether it holds every limit and arrives.
         envelopes: t [s] and the min and max torque per joint over the samples, per tick.
+        kind: ``plan`` (a plan JSON's T_f) or ``trajectory`` (a joint trajectory file
+            followed by the controller; ``t_f`` is its last sample's time).
     """
 
     t_f: float
@@ -150,11 +168,13 @@ class RobustCheck:
     table: list[dict]
     feasible: list[bool]
     envelopes: dict[str, Any] | None = None
+    kind: str = "plan"
 
     def summary(self, cli: bool = False) -> str:
         n_ok = sum(self.feasible)
         lines = [
-            f"robustness of {self.source} (T_f = {self.t_f:.6f} s) under "
+            f"robustness of {self.source} ({'T_f' if self.kind == 'plan' else 'trajectory'}"
+            f" = {self.t_f:.6f} s) under "
             f"{self.uncertainty.describe()}: {len(self.samples)} samples, {n_ok} feasible "
             f"({100 * n_ok / max(1, len(self.samples)):.1f} %)",
             f"  {'joint':16s} {'quantity':22s} {'limit':>9s} {'min':>9s} {'median':>9s} "
@@ -168,7 +188,7 @@ class RobustCheck:
 
     def to_dict(self) -> dict[str, Any]:
         return {"schema": "cl-planner/robust-check", "version": 1, "t_f": self.t_f,
-                "source": self.source, "uncertainty": self.uncertainty.to_dict(),
+                "source": self.source, "kind": self.kind, "uncertainty": self.uncertainty.to_dict(),
                 "constraints": self.table,
                 "samples": [{"index": s.index, "label": s.label, "feasible": ok}
                             for s, ok in zip(self.samples, self.feasible, strict=True)]}

@@ -276,6 +276,11 @@ OPTIONS: tuple[Option, ...] = (
     Option("sampler", "robust.sampler", ROBUST,
            "how the samples are drawn (seeded by --seed): lhs, a Latin hypercube, or sobol",
            "choice", None, ("lhs", "sobol"), default="lhs"),
+    Option("robust_fraction", "robust.fraction", ROBUST,
+           "the fraction of the samples that must hold every limit and arrive: below 1, "
+           "the least T_f at which at least that fraction does (a chance-constrained "
+           "reading, next to the T_f of every sample) [-]", "float", "F", default=1.0,
+           valid="0 < F <= 1"),
     Option("workers", None, SEARCH,
            "processes evaluating the population in parallel (default: one per core; with "
            "the compiled kernel one process, whose rollouts already run on one thread per "
@@ -376,7 +381,8 @@ def shown_value(value: Any, keep: int = 40) -> str:
     text = repr(value)
     return text if len(text) <= keep else text[: keep - 3] + "..."
 # Keywords of planner.plan beyond the table (not plan flags, or flags of another form).
-EXTRA_KEYWORDS = ("config", "limits", "package_dirs", "progress", "name", "segments")
+EXTRA_KEYWORDS = ("config", "limits", "package_dirs", "progress", "name", "segments",
+                  "scheduler")
 
 
 def keywords() -> list[str]:

@@ -133,7 +133,7 @@ OUT_OF_RANGE = {
     "payload_com": ["nan", "0", "0"], "payload_inertia": ["-1", "0", "0"],
     "mass_error": ["1"], "com_error": ["1"], "inertia_error": ["-0.1"],
     "delay": ["-1"], "noise_q": ["-1"], "noise_v": ["nan"],
-    "samples": ["-1"],
+    "samples": ["-1"], "robust_fraction": ["0"],
     "via": ["nan", "0", "0"], "clearance": ["-1"],
 }
 
