@@ -252,6 +252,10 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         polish_resolution=as_number(spec, "search.polish_resolution"),
         objective=str(spec["search.objective"]),
     )
+    if waypoints:
+        from planner.build_sequence import shift_for_dwells
+
+        search = shift_for_dwells(search, waypoints, notes)
     budget.check(settings, search, robot.nq, robot.nv, task.dim)  # before any allocation
     if any(k.startswith("robust.") and v is not None and v != DEFAULTS.get(k)
            for k, v in spec.items()):  # the robustness options given, checked up front

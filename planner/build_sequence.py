@@ -5,8 +5,9 @@ and ``--via``, checked and resolved to poses (part of the composition root besid
 A segment is a table with ``goal`` (one value per task component, as ``task.goal``) or
 ``goal_q`` (one value per joint), ``path = "line"`` (the default) or ``"joint"``
 (straight in joint space to the configuration of ``goal_q``, or the IK of ``goal``
-continued from the previous one; every segment of a sequence takes the same path) and
-``stop`` (true by default; false passes through). The last segment always stops.
+continued from the previous one; every segment of a sequence takes the same path),
+``stop`` (true by default; false passes through) and ``dwell`` (seconds the arm holds a
+stop before the next segment; 0 by default). The last segment always stops.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from planner.model.task_space import TaskSpace
 from planner.reference.sequence import Waypoint
 from planner.spec.config import as_floats
 
-SEGMENT_KEYS = ("goal", "goal_q", "path", "stop", "name")
+SEGMENT_KEYS = ("goal", "goal_q", "path", "stop", "name", "dwell")
 PATHS = ("line", "joint")
 
 
@@ -77,10 +78,53 @@ def sequence_waypoints(spec: Mapping[str, Any], robot: RobotModel, task: TaskSpa
             dofs = solve_ik(robot, task, pose, [dofs, q0_dofs],
                             what=f"the goal pose of {where}")
         label = str(seg.get("name", f"segment {k + 1}"))
-        out.append(Waypoint(pose, stop, path, label, robot.q_from_dofs(dofs)))
+        out.append(Waypoint(pose, stop, path, label, robot.q_from_dofs(dofs),
+                            dwell=_dwell(seg, where, stop, k == len(segments) - 1)))
     if not out:
         raise ConfigError("[[segment]] is empty; give at least one segment")
     return tuple(out), out[-1].pose, dofs
+
+
+def _dwell(seg: Mapping[str, Any], where: str, stop: bool, last: bool) -> float:
+    """A segment's ``dwell`` [s]: a number >= 0 at a stop that is not the last one."""
+    value = seg.get("dwell", 0.0)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            np.isfinite(value) and value >= 0.0):
+        raise ConfigError(f"{where}: dwell = {value!r} must be a number of seconds >= 0")
+    value = float(value)
+    if value > 0.0 and not stop:
+        raise ConfigError(f"{where}: dwell = {value:g} s needs a stop; set stop = true "
+                          "or drop the dwell")
+    if value > 0.0 and last:
+        raise ConfigError(f"{where}: a dwell at the last stop adds nothing (the arm holds "
+                          "the goal after the motion); drop it")
+    return value
+
+
+def dwell_note(waypoints: Sequence[Waypoint]) -> str | None:
+    """The note on the dwells of a sequence, or None without them."""
+    held = [w for w in waypoints if w.dwell > 0.0]
+    if not held:
+        return None
+    total = sum(w.dwell for w in held)
+    each = ", ".join(f"{w.label} {w.dwell:g} s" for w in held)
+    return (f"dwells {each}: T_f counts them ({total:g} s in all, not searched); the "
+            f"search interval is shifted by them: {option('t_min')} and "
+            f"{option('t_max')} bound the moving time")
+
+
+def shift_for_dwells(search, waypoints: Sequence[Waypoint], notes: list):
+    """``search`` (:class:`planner.search.ga.GASettings`) with its T_f interval moved up by
+    the sequence's dwells, so that the given interval bounds the moving time; itself
+    without dwells."""
+    from dataclasses import replace
+
+    note = dwell_note(waypoints)
+    if note is None:
+        return search
+    total = float(sum(w.dwell for w in waypoints))
+    notes.append(note)
+    return replace(search, t_min=search.t_min + total, t_max=search.t_max + total)
 
 
 def via_waypoints(values: Any, robot: RobotModel, task: TaskSpace, start: pin.SE3,

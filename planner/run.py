@@ -105,14 +105,16 @@ def _lowered(result: PlanResult) -> Plan | None:
     if not result.feasible or not any("lower end" in w for w in edge_warnings(s, result.t_f)):
         return None
     floor = MIN_TICKS / plan.problem.settings.rate
-    if s.t_min <= floor * (1 + 1e-9):
+    dwell = plan.problem.dwell  # the interval bounds the moving time, T_f - dwell
+    moving = s.t_min - dwell
+    if moving <= floor * (1 + 1e-9):
         return None
-    t_min = max(s.t_min / 4.0, floor)
-    search = replace(s, t_min=t_min, t_max=1.25 * s.t_min)
+    t_min = dwell + max(moving / 4.0, floor)
+    search = replace(s, t_min=t_min, t_max=dwell + 1.25 * moving)
     note = (f"T_f was at the lower end of the default search interval ({option('t_min')} "
             f"= {s.t_min:g} s) with every limit free; searched again in [{t_min:g}, "
             f"{search.t_max:g}] s (give {option('t_min')} to keep an interval)")
-    spec = {**plan.spec, "search.t_min": t_min, "search.t_max": search.t_max}
+    spec = {**plan.spec, "search.t_min": t_min - dwell, "search.t_max": search.t_max - dwell}
     return replace(plan, search=search, spec=spec, notes=(*plan.notes, note))
 
 

@@ -41,7 +41,14 @@ from planner.model.task_space import TaskSpace
 from planner.reference.joint_line import JointImage, JointLine, UnitPolynomial
 from planner.reference.joint_sequence import JointSequence
 from planner.reference.pose import PoseReference
-from planner.reference.sequence import WEIGHT_BOUNDS, SequenceMotion, Waypoint, durations, shares
+from planner.reference.sequence import (
+    WEIGHT_BOUNDS,
+    SequenceMotion,
+    Waypoint,
+    durations,
+    shares,
+    total_dwell,
+)
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
 from planner.sim.backends import Backend, resolve_backend
 from planner.sim.simulator import simulate
@@ -141,7 +148,8 @@ class PlanningProblem:
             ends with the clearance row (:meth:`check`).
         waypoints: a sequence of segments (:mod:`planner.reference.sequence`), the last
             at ``goal``; empty for a single move. T_f is then the total time and the
-            shape parameters are the duration weights of every segment but the last.
+            shape parameters are the duration weights of every segment but the last; the
+            waypoints' dwells (:attr:`dwell`) count in T_f and are not searched.
         path: ``"line"`` (the straight end-effector line) or ``"joint"`` (straight in
             joint space from q0 to ``goal_q``, :mod:`planner.reference.joint_line`).
         goal_q: the goal configuration (Pinocchio, nq); needed by ``path = "joint"``.
@@ -201,9 +209,20 @@ class PlanningProblem:
             return (WEIGHT_BOUNDS,) * (len(self.waypoints) - 1)
         return shape_bounds(self.timing)
 
+    @property
+    def dwell(self) -> float:
+        """Σ of the sequence's dwells [s] (0.0 for one move or no dwell): the part of T_f
+        the arm holds its stops."""
+        return total_dwell(self.waypoints)
+
     def segment_durations(self, duration: float, shape: Sequence[float] = ()) -> np.ndarray:
-        """T_i [s] of each segment for total ``duration`` and the weights ``shape``."""
-        return durations(duration, self.__dict__["_shares"], shape)
+        """T_i [s] of each segment for total ``duration`` [s] (dwells included) and the
+        weights ``shape``: the segments share ``duration`` minus the dwells."""
+        moving = duration - self.dwell
+        if not moving > 0.0:
+            raise ConfigError(f"T_f = {duration:g} s leaves no time to move after the "
+                              f"dwells ({self.dwell:g} s); raise {option('t_min')}")
+        return durations(moving, self.__dict__["_shares"], shape)
 
     @property
     def profile(self):

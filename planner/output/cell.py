@@ -15,7 +15,8 @@ class CellReport:
 
     def segments(self) -> list[dict[str, Any]]:
         """Each segment of a sequence (empty for one move): label, path, stop or
-        pass-through, start, end and duration [s], its goal position [m, base frame], the
+        pass-through, start, end and duration [s] of its motion, the dwell that follows
+        it [s], its goal position [m, base frame], the
         end effector's distance from it at the segment's end [m], and for a stop when the
         end effector first came within the arrival position tolerance of it [s] (None:
         never)."""
@@ -30,7 +31,7 @@ class CellReport:
 
         out = []
         for i, w in enumerate(p.waypoints):
-            begin, end = float(motion.starts[i]), float(motion.starts[i + 1])
+            begin, end = float(motion.starts[i]), float(motion.ends[i])
             goal = np.asarray(w.pose.translation, dtype=float)
             k = min(len(ro.t) - 1, int(round(end / dt)))
             near = None
@@ -42,6 +43,7 @@ class CellReport:
             out.append({
                 "label": w.label, "path": w.path, "stop": w.stop,
                 "start_s": begin, "end_s": end, "duration_s": end - begin,
+                "dwell_s": float(w.dwell),
                 "goal_position": goal.tolist(),
                 "error_at_end_m": float(np.linalg.norm(position(k) - goal)),
                 "reached_s": near,
@@ -50,13 +52,17 @@ class CellReport:
 
     def segment_lines(self) -> list[str]:
         """The summary's lines on the segments (none for one move): the total and each
-        duration, and when each stop was reached."""
+        duration (and dwell), and when each stop was reached."""
         segments = self.segments()
         if not segments:
             return []
-        total = sum(sg["duration_s"] for sg in segments)
-        lines = [f"segments: {len(segments)}, total {total:.4f} s = "
-                 + " + ".join(f"{sg['duration_s']:.4f}" for sg in segments)]
+        total = sum(sg["duration_s"] + sg["dwell_s"] for sg in segments)
+        parts = []
+        for sg in segments:
+            parts.append(f"{sg['duration_s']:.4f}")
+            if sg["dwell_s"] > 0.0:
+                parts.append(f"{sg['dwell_s']:.4f} dwell")
+        lines = [f"segments: {len(segments)}, total {total:.4f} s = " + " + ".join(parts)]
         stops = [f"{sg['label']} {sg['reached_s']:.3f} s" for sg in segments
                  if sg["stop"] and sg["reached_s"] is not None]
         if stops:

@@ -40,6 +40,7 @@ class JointSequence:
         pieces: one quintic over the joint values per segment, in its own time from 0.
         starts: start time of each segment [s]; the last entry is the end.
         stops: whether the arm stops at the end of each segment.
+        dwells: the hold after each segment [s] (its waypoint's ``dwell``; zeros without).
     """
 
     robot: object
@@ -47,6 +48,7 @@ class JointSequence:
     pieces: tuple[PolynomialTrajectory, ...]
     starts: np.ndarray
     stops: tuple[bool, ...]
+    dwells: np.ndarray | None = None
 
     @classmethod
     def create(cls, robot, task: TaskSpace, q0: np.ndarray, waypoints: Sequence[Waypoint],
@@ -71,8 +73,9 @@ class JointSequence:
         pieces = tuple(PolynomialTrajectory.from_boundary(5, T[i], x[i], x[i + 1], v[i],
                                                           v[i + 1])
                        for i in range(len(waypoints)))
-        return cls(robot, task, pieces, np.r_[0.0, np.cumsum(T)],
-                   tuple(w.stop for w in waypoints))
+        D = np.array([float(w.dwell) for w in waypoints])  # a dwell of 0 adds nothing
+        return cls(robot, task, pieces, np.r_[0.0, np.cumsum(T + D)],
+                   tuple(w.stop for w in waypoints), D)
 
     @property
     def duration(self) -> float:
@@ -80,9 +83,15 @@ class JointSequence:
         return float(self.starts[-1])
 
     @property
+    def ends(self) -> np.ndarray:
+        """End time of each segment's motion [s] (its dwell follows, holding the pose)."""
+        holds = np.zeros(len(self.pieces)) if self.dwells is None else self.dwells
+        return self.starts[1:] - holds
+
+    @property
     def segment_durations(self) -> np.ndarray:
-        """T_i [s]."""
-        return np.diff(self.starts)
+        """T_i [s], dwells not included."""
+        return self.ends - self.starts[:-1]
 
     def joints(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
         """Joint values [rad, m] (or their rates) at times ``t`` [s], (len(t), nv); held at
@@ -134,6 +143,9 @@ class JointSequence:
         for i, piece in enumerate(self.pieces):
             end = ", ".join(f"{v:.{digits}f}" for v in piece.evaluate(piece.duration))
             how = "stop" if self.stops[i] else "through"
+            hold = ""
+            if self.dwells is not None and self.dwells[i] > 0.0:
+                hold = f"; holds {self.dwells[i]:.4f} s to {self.starts[i + 1]:.4f} s"
             lines.append(f"segment {i + 1} ({how}) {self.starts[i]:.4f} to "
-                         f"{self.starts[i + 1]:.4f} s: joint path to [{end}]")
+                         f"{self.ends[i]:.4f} s: joint path to [{end}]{hold}")
         return lines

@@ -15,6 +15,11 @@ rather than following each exactly.
 The segment durations come from the total T and one weight per segment but the last
 (:func:`durations`), so that the GA searches the total with the weights as the timing's
 shape parameters (:meth:`planner.evaluation.problem.PlanningProblem.shape_bounds`).
+
+A dwell D_i [s] at a stop holds its waypoint for that time before the next segment: the
+reference stays at the waypoint (rates 0) over [end_i, end_i + D_i], and the next segment
+starts at its end. Dwells are fixed, not searched; the total T counts them, and the
+segments share T - Σ D_i.
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ class Waypoint:
         path: ``"line"`` or ``"joint"`` (:mod:`planner.reference.joint_sequence`).
         label: named in messages and the summary.
         q: the configuration there (Pinocchio, nq): given, or the IK of ``pose``.
+        dwell: time the arm holds this waypoint before the next segment [s] (a stop only).
     """
 
     pose: pin.SE3
@@ -49,6 +55,12 @@ class Waypoint:
     path: str = "line"
     label: str = ""
     q: np.ndarray | None = None
+    dwell: float = 0.0
+
+
+def total_dwell(waypoints: Sequence[Waypoint]) -> float:
+    """Σ D_i [s]: the time the sequence holds its stops (0.0 without dwells)."""
+    return float(sum(w.dwell for w in waypoints))
 
 
 def shares(task: TaskSpace, start: pin.SE3, waypoints: Sequence[Waypoint]) -> np.ndarray:
@@ -77,14 +89,17 @@ class SequenceMotion:
     """The six chart coordinates along the whole sequence (module docstring).
 
     Attributes:
-        pieces: one quintic per segment, in its own time from 0.
+        pieces: one quintic per segment, in its own time from 0 (each holds its end
+            value past its duration).
         starts: start time of each segment [s]; the last entry is the end.
         stops: whether the arm stops at the end of each segment.
+        dwells: the hold after each segment [s] (zeros without dwells).
     """
 
     pieces: tuple[PolynomialTrajectory, ...]
     starts: np.ndarray
     stops: tuple[bool, ...]
+    dwells: np.ndarray | None = None
 
     @classmethod
     def create(cls, task: TaskSpace, start: pin.SE3, waypoints: Sequence[Waypoint],
@@ -105,7 +120,16 @@ class SequenceMotion:
         pieces = tuple(PolynomialTrajectory.from_boundary(5, T[i], z[i], z[i + 1], v[i],
                                                           v[i + 1])
                        for i in range(len(waypoints)))
-        return cls(pieces, np.r_[0.0, np.cumsum(T)], tuple(w.stop for w in waypoints))
+        return cls.joined(pieces, T, waypoints)
+
+    @classmethod
+    def joined(cls, pieces, times: np.ndarray, waypoints: Sequence[Waypoint]
+               ) -> SequenceMotion:
+        """The segments ``pieces`` of durations ``times`` [s] one after the other, each
+        followed by its waypoint's dwell (a dwell of 0 adds exactly nothing)."""
+        D = np.array([float(w.dwell) for w in waypoints])
+        return cls(tuple(pieces), np.r_[0.0, np.cumsum(times + D)],
+                   tuple(w.stop for w in waypoints), D)
 
     @property
     def duration(self) -> float:
@@ -113,13 +137,19 @@ class SequenceMotion:
         return float(self.starts[-1])
 
     @property
+    def ends(self) -> np.ndarray:
+        """End time of each segment's motion [s] (its dwell follows)."""
+        holds = np.zeros(len(self.pieces)) if self.dwells is None else self.dwells
+        return self.starts[1:] - holds
+
+    @property
     def segment_durations(self) -> np.ndarray:
-        """T_i [s]."""
-        return np.diff(self.starts)
+        """T_i [s], dwells not included."""
+        return self.ends - self.starts[:-1]
 
     def evaluate(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
-        """Value (or derivative) at times ``t`` [s], held at the end after the last
-        segment (derivatives: their end values, zero)."""
+        """Value (or derivative) at times ``t`` [s], held at the end of a segment during
+        its dwell and after the last segment (derivatives: their end values, zero)."""
         t_arr = np.atleast_1d(np.asarray(t, dtype=float))
         k = np.clip(np.searchsorted(self.starts, t_arr, side="right") - 1, 0,
                     len(self.pieces) - 1)
@@ -139,6 +169,10 @@ class SequenceMotion:
             values = ", ".join(f"{c} {x:.{digits}f}" for c, x in
                                zip(task.components, end, strict=True))
             how = "stop" if self.stops[i] else "through"
+            end_t = self.ends[i]
+            hold = ""
+            if self.dwells is not None and self.dwells[i] > 0.0:
+                hold = f"; holds {self.dwells[i]:.4f} s to {self.starts[i + 1]:.4f} s"
             lines.append(f"segment {i + 1} ({how}) {self.starts[i]:.4f} to "
-                         f"{self.starts[i + 1]:.4f} s: line to {values}")
+                         f"{end_t:.4f} s: line to {values}{hold}")
         return lines

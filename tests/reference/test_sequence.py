@@ -1,0 +1,130 @@
+"""Sequences of segments (#24): dwells at stops, the TOPP-RA timing of all-stop sequences,
+and what the criteria searches do with a sequence (docs/work-cells.md)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from planner.cli.plan import main
+from planner.core.exceptions import EXIT_BAD_INPUT
+
+TINY = ["--population", "4", "--generations", "2", "--elites", "1", "--quiet"]
+
+# Two stops: part way, then on to the UR5's default goal configuration.
+TWO_STOPS = """
+[[segment]]
+name = "first"
+goal_q = [0.5, -1.3, 1.3, -1.5708, -1.5708, 0.25]
+{extra}
+[[segment]]
+name = "shelf"
+goal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]
+"""
+
+
+def _plan(tmp_path, extra: str = "", **kw):
+    from planner.api import build_plan
+
+    f = tmp_path / "seq.toml"
+    f.write_text(TWO_STOPS.format(extra=extra))
+    return build_plan("ur5", config=str(f), **kw)
+
+
+def test_a_dwell_of_zero_is_no_dwell_bit_for_bit(tmp_path):
+    plain = _plan(tmp_path).problem
+    zero = _plan(tmp_path, "dwell = 0.0").problem
+    assert zero.dwell == 0.0
+    a, b = plain.reference(1.4, (1.3,)), zero.reference(1.4, (1.3,))
+    assert np.array_equal(a.line.starts, b.line.starts)
+    dt = plain.settings.dt
+    n = int(2.0 / dt)
+    for x, y in zip(a.sample(dt, n), b.sample(dt, n), strict=True):
+        assert np.array_equal(x, y)
+    ra, rb = plain.rollout((1.4, 1.3)), zero.rollout((1.4, 1.3))
+    assert np.array_equal(ra.q, rb.q) and np.array_equal(ra.tau, rb.tau)
+
+
+def test_the_reference_holds_the_stop_during_its_dwell(tmp_path):
+    p = _plan(tmp_path, "dwell = 0.3").problem
+    ref = p.reference(1.7, (1.0,))
+    motion = ref.line
+    end, resume = motion.ends[0], motion.starts[1]
+    assert resume - end == pytest.approx(0.3, abs=1e-12)
+    t = np.linspace(end, resume, 50)[1:-1]
+    z = motion.evaluate(t)
+    assert np.all(z == z[0])  # the same numbers at every time inside the dwell
+    for edge in (end, resume):  # and continuous at both of its ends (to rounding)
+        assert np.allclose(motion.evaluate(edge), z[0], rtol=0, atol=1e-12)
+    assert np.allclose(motion.evaluate(t, 1), 0.0, atol=1e-12)
+    assert np.allclose(motion.evaluate(t, 2), 0.0, atol=1e-9)
+    # the end of the first segment is its waypoint; the next one leaves it afterwards
+    assert not np.allclose(motion.evaluate(resume + 0.05), z[0])
+
+
+def test_the_total_is_the_sum_of_segments_and_dwells(tmp_path):
+    p = _plan(tmp_path, "dwell = 0.25").problem
+    ref = p.reference(1.9, (0.8,))
+    motion = ref.line
+    assert motion.segment_durations.sum() + 0.25 == pytest.approx(1.9, abs=1e-12)
+    assert ref.duration == pytest.approx(1.9, abs=1e-12)
+    # the dwell is not searched: one weight for two segments, as without it
+    assert len(p.shape_bounds) == 1
+    # the moving time splits as without the dwell
+    plain = _plan(tmp_path).problem.reference(1.65, (0.8,)).line
+    assert np.allclose(motion.segment_durations, plain.segment_durations, atol=1e-12)
+
+
+def test_the_search_interval_bounds_the_moving_time(tmp_path):
+    plan = _plan(tmp_path, "dwell = 0.25")
+    base = _plan(tmp_path)
+    assert plan.search.t_min == pytest.approx(base.search.t_min + 0.25)
+    assert plan.search.t_max == pytest.approx(base.search.t_max + 0.25)
+    assert any("dwells first 0.25 s" in n for n in plan.notes)
+
+
+def test_a_plan_with_a_dwell_reports_it(tmp_path, capsys):
+    f = tmp_path / "seq.toml"
+    f.write_text("[search]\nt_max = 4.0\n" + TWO_STOPS.format(extra="dwell = 0.2"))
+    out = tmp_path / "r.json"
+    csv = tmp_path / "m.csv"
+    code = main(["--robot", "ur5", "--config", str(f), *TINY, "--json", str(out),
+                 "--trajectory", str(csv)])
+    assert code == 0, capsys.readouterr().err
+    text = capsys.readouterr().out
+    assert "0.2000 dwell" in text and "holds 0.2000 s" in text
+    doc = json.loads(out.read_text())
+    segs = doc["inputs"]["timing"]["segments"]
+    assert [s["dwell_s"] for s in segs] == [0.2, 0.0]
+    total = sum(s["duration_s"] + s["dwell_s"] for s in segs)
+    assert total == pytest.approx(doc["result"]["t_f"], abs=1e-9)
+    assert segs[1]["start_s"] == pytest.approx(segs[0]["end_s"] + 0.2, abs=1e-9)
+    # the exported motion covers the dwell: the arm is near the first stop throughout
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1)
+    held = rows[(rows[:, 0] > segs[0]["end_s"] + 0.1) & (rows[:, 0] < segs[1]["start_s"])]
+    assert len(held) > 50
+    assert np.allclose(held[:, 1:7], [0.5, -1.3, 1.3, -1.5708, -1.5708, 0.25], atol=0.02)
+
+
+@pytest.mark.parametrize("extra, words", [
+    ("dwell = -0.1", "dwell = -0.1 must be a number of seconds >= 0"),
+    ('dwell = "long"', "must be a number of seconds"),
+    ("stop = false\ndwell = 0.2", "needs a stop"),
+])
+def test_bad_dwells_are_exit_2(tmp_path, capsys, extra, words):
+    f = tmp_path / "seq.toml"
+    f.write_text(TWO_STOPS.format(extra=extra))
+    code = main(["--robot", "ur5", "--config", str(f), *TINY])
+    err = capsys.readouterr().err.strip()
+    assert code == EXIT_BAD_INPUT and len(err.splitlines()) == 1
+    assert words in err, err
+
+
+def test_a_dwell_at_the_last_stop_is_exit_2(tmp_path, capsys):
+    f = tmp_path / "seq.toml"
+    f.write_text(TWO_STOPS.format(extra="") + "dwell = 0.5\n")
+    code = main(["--robot", "ur5", "--config", str(f), *TINY])
+    err = capsys.readouterr().err.strip()
+    assert code == EXIT_BAD_INPUT and "dwell at the last stop" in err, err
