@@ -122,8 +122,9 @@ def _with_settle(plan: Plan, settle: float) -> Plan:
     """``plan`` with another settle time (the problem's derived TOPP-RA profile kept)."""
     problem = plan.problem
     wider = replace(problem, settings=replace(problem.settings, settle=settle))
-    if "_profile" in problem.__dict__:
-        object.__setattr__(wider, "_profile", problem.__dict__["_profile"])
+    for derived in ("_profile", "_profiles", "_shares"):  # TOPP-RA profiles, computed once
+        if derived in problem.__dict__:
+            object.__setattr__(wider, derived, problem.__dict__[derived])
     return replace(plan, problem=wider, spec={**plan.spec, "simulation.settle": settle})
 
 
@@ -178,13 +179,6 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
     return result, ev
 
 
-def _no_sequence(plan: Plan) -> None:
-    """The criteria searches do not take a sequence of segments yet."""
-    if plan.problem.waypoints:
-        raise ConfigError(f"{option('pareto')} and {option('minimise')} do not take a "
-                          "sequence of segments ([[segment]], --via) yet; plan it alone")
-
-
 def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:
     """What to change when no T_f is feasible, from the worst broken constraint: an
     arrival one means the controller does not settle (the automatic gains' weakness, if
@@ -234,7 +228,6 @@ def front(
     from planner.output.pareto import ParetoResult
     from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
 
-    _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create(objectives, bounds)
     if len(crit.objectives) < 2:
@@ -276,7 +269,6 @@ def minimise(
     from planner.output.pareto import Optimum, point_result
     from planner.search.pareto import Criteria, run_search
 
-    _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create([objective], bounds, "--minimise")
     search, feasible, _, _, steps, _, evaluator = run_search(

@@ -191,10 +191,17 @@ class PlanningProblem:
             object.__setattr__(self, "backend", resolved.name)
         object.__setattr__(self, "_has_orientation", bool(np.any(~self.task.position_mask)))
         if self.waypoints:
-            if self.timing != "poly":
-                raise ConfigError("a sequence of segments is timed by its quintics; drop "
-                                  "--timing topp")
-            object.__setattr__(self, "_shares", shares(self.task, self.start, self.waypoints))
+            if self.timing == "topp":  # shares from the segments' TOPP-RA profiles, later
+                from planner.reference.sequence_topp import check_all_stops
+
+                if self.waypoints[0].path == "joint":
+                    raise ConfigError(f"{option('timing')} topp times line segments; joint "
+                                      f"segments are timed by their quintics: use "
+                                      f"{option('timing')} poly")
+                check_all_stops(self.waypoints)
+            else:
+                object.__setattr__(self, "_shares", shares(self.task, self.start,
+                                                           self.waypoints))
 
     @property
     def backend_name(self) -> str:
@@ -205,9 +212,23 @@ class PlanningProblem:
     def shape_bounds(self) -> tuple[tuple[float, float], ...]:
         """GA interval of each shape parameter of the timing law (empty for ``poly``; a
         sequence: one duration weight per segment but the last)."""
+        if self.waypoints and self.timing == "topp":
+            from planner.reference import sequence_topp
+
+            return sequence_topp.shape_bounds(len(self.waypoints))
         if len(self.waypoints) > 1:
             return (WEIGHT_BOUNDS,) * (len(self.waypoints) - 1)
         return shape_bounds(self.timing)
+
+    @property
+    def shape_names(self) -> tuple[str, ...]:
+        """Names of the shape parameters, in :attr:`shape_bounds` order."""
+        from planner.reference.timing import shape_names
+
+        if not self.waypoints:
+            return shape_names(self.timing)
+        weights = tuple(f"weight_{k + 1}" for k in range(len(self.waypoints) - 1))
+        return (*weights, "smoothing") if self.timing == "topp" else weights
 
     @property
     def dwell(self) -> float:
@@ -222,7 +243,31 @@ class PlanningProblem:
         if not moving > 0.0:
             raise ConfigError(f"T_f = {duration:g} s leaves no time to move after the "
                               f"dwells ({self.dwell:g} s); raise {option('t_min')}")
+        if self.timing == "topp":  # the weights, then the smoothing
+            from planner.reference.sequence_topp import topp_shares
+
+            if "_shares" not in self.__dict__:
+                object.__setattr__(self, "_shares", topp_shares(self.segment_profiles))
+            shape = tuple(shape)[:-1]
         return durations(moving, self.__dict__["_shares"], shape)
+
+    @property
+    def segment_profiles(self):
+        """The TOPP-RA profile of each segment of a ``topp`` sequence (computed once)."""
+        if "_profiles" not in self.__dict__:
+            from planner.reference.sequence_topp import segment_profiles
+
+            object.__setattr__(self, "_profiles", segment_profiles(
+                self.robot, self.task, self.start, self.q0, self.waypoints))
+        return self.__dict__["_profiles"]
+
+    @property
+    def toppra_duration(self) -> float:
+        """The TOPP-RA (perfect-tracking) time of the ``topp`` timing's path [s]: the
+        single line's, or the sum over a sequence's segments (dwells not included)."""
+        if self.waypoints:
+            return float(sum(p.duration for p in self.segment_profiles))
+        return self.profile.duration
 
     @property
     def profile(self):
@@ -265,6 +310,11 @@ class PlanningProblem:
             if self.waypoints[0].path == "joint":
                 motion = JointSequence.create(self.robot, self.task, self.q0, self.waypoints,
                                               times)
+            elif self.timing == "topp":
+                from planner.reference.sequence_topp import topp_motion
+
+                motion = topp_motion(self.task, self.start, self.waypoints, times,
+                                     self.segment_profiles, float(tuple(shape)[-1]))
             else:
                 motion = SequenceMotion.create(self.task, self.start, self.waypoints, times)
             return PoseReference(self.task, None, motion)

@@ -71,8 +71,18 @@ class CellReport:
         return lines
 
     def sequence_timing(self) -> dict[str, Any]:
-        """The JSON's ``inputs.timing`` of a sequence."""
-        return {"family": "sequence", "parameters": {"segment_weights": list(self.shape)},
+        """The JSON's ``inputs.timing`` of a sequence (``timing``: how each segment is
+        timed, ``poly`` quintics or ``topp``)."""
+        p = self.plan.problem
+        if p.timing == "topp":
+            profiles = p.segment_profiles
+            return {"family": "sequence", "timing": "topp",
+                    "parameters": {"segment_weights": list(self.shape[:-1]),
+                                   "smoothing": self.shape[-1]},
+                    "toppra_duration_s": [pr.duration for pr in profiles],
+                    "segments": self.segments()}
+        return {"family": "sequence", "timing": "poly",
+                "parameters": {"segment_weights": list(self.shape)},
                 "order": 5, "segments": self.segments()}
 
     def scene_inputs(self) -> dict[str, Any]:

@@ -243,9 +243,11 @@ class PlanResult(CellReport):
         if p.timing == "poly":
             timing = f"{ORDER_NAMES[p.order]} reference"
         else:
-            params = ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items())
-            timing = (f"{p.timing} timing ({params}; TOPP-RA {p.profile.duration:.4f} s on "
-                      f"{p.profile.n_grid} points)")
+            params = ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items()
+                               if not isinstance(v, list))
+            grid = p.segment_profiles[0].n_grid if p.waypoints else p.profile.n_grid
+            timing = (f"{p.timing} timing ({params}; TOPP-RA {p.toppra_duration:.4f} s on "
+                      f"{grid} points)")
         joint = "path joint (straight in joint space), " if p.path == "joint" else ""
         lines.append(f"robot {p.robot.name} ({p.robot.nv} DOF), frame '{p.robot.frame_name}', "
                      f"components {', '.join(p.task.components)}, {joint}{timing}, "

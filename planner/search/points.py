@@ -63,13 +63,11 @@ class DecisionSpace:
         """The space of ``plan``: T_f in its search interval, the shape parameters of
         its timing family in their GA intervals, gain scales in :data:`GAIN_RANGE` under
         the stability budget."""
-        from planner.reference.timing import shape_bounds, shape_names
-
         s = plan.search
-        timing = plan.problem.timing
+        problem = plan.problem
         variables = [Variable("t_f", s.t_min, s.t_max, "s")]
         variables += [Variable(name, lo, hi, "-") for name, (lo, hi) in
-                      zip(shape_names(timing), shape_bounds(timing), strict=True)]
+                      zip(problem.shape_names, problem.shape_bounds, strict=True)]
         n_shape = len(variables) - 1
         budget = math.inf
         if optimise_gains:

@@ -128,3 +128,90 @@ def test_a_dwell_at_the_last_stop_is_exit_2(tmp_path, capsys):
     code = main(["--robot", "ur5", "--config", str(f), *TINY])
     err = capsys.readouterr().err.strip()
     assert code == EXIT_BAD_INPUT and "dwell at the last stop" in err, err
+
+
+# ---------------------------------------------------------------- --timing topp
+
+def test_one_topp_segment_is_the_single_topp_move_bit_for_bit(tmp_path):
+    """The oracle: the single move's topp reference, built by its own code."""
+    from planner.api import build_plan
+
+    f = tmp_path / "one.toml"
+    f.write_text('[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\n')
+    seq = build_plan("ur5", config=str(f), timing="topp").problem
+    single = build_plan("ur5", timing="topp").problem
+    assert seq.shape_bounds == single.shape_bounds  # the smoothing alone
+    dt = seq.settings.dt
+    n = int(1.5 / dt)
+    a, b = seq.reference(0.9, (0.05,)), single.reference(0.9, (0.05,))
+    for x, y in zip(a.sample(dt, n), b.sample(dt, n), strict=True):
+        assert np.array_equal(x, y)
+    assert seq.toppra_duration == single.profile.duration
+
+
+def test_topp_segments_stop_on_their_lines_in_proportion_to_their_toppra_times(tmp_path):
+    p = _plan(tmp_path, "dwell = 0.1", timing="topp").problem
+    assert len(p.shape_bounds) == 2  # one weight, the smoothing
+    motion = p.reference(1.5, (1.0, 0.05)).line
+    T, T0 = motion.segment_durations, np.array([q.duration for q in p.segment_profiles])
+    assert np.allclose(T / T0, T[0] / T0[0], rtol=1e-12)  # weight 1: the TOPP-RA split
+    assert T.sum() + 0.1 == pytest.approx(1.5, abs=1e-12)
+    ends = np.r_[motion.ends]
+    begins = motion.starts[:-1]
+    for i in range(2):
+        z0, z1 = motion.evaluate(begins[i]), motion.evaluate(ends[i])
+        assert np.allclose(motion.evaluate(ends[i], 1), 0.0, atol=1e-12)  # at rest
+        # every point of the segment on the straight line from z0 to z1
+        t = np.linspace(begins[i], ends[i], 23)[1:-1]
+        z = motion.evaluate(t)
+        s = (z - z0) @ (z1 - z0) / np.dot(z1 - z0, z1 - z0)
+        assert np.allclose(z, z0 + s[:, None] * (z1 - z0), atol=1e-9)
+        assert np.all(np.diff(s) >= -1e-12)  # forward only
+
+
+def test_topp_with_a_pass_through_point_is_exit_2(tmp_path, capsys):
+    f = tmp_path / "seq.toml"
+    f.write_text(TWO_STOPS.format(extra="stop = false"))
+    code = main(["--robot", "ur5", "--config", str(f), "--timing", "topp", *TINY])
+    err = capsys.readouterr().err.strip()
+    assert code == EXIT_BAD_INPUT and len(err.splitlines()) == 1
+    assert "'first' is passed through" in err and "--timing poly" in err, err
+
+
+def test_a_topp_sequence_plans_and_reports_its_timing(tmp_path, capsys):
+    f = tmp_path / "seq.toml"
+    f.write_text("[search]\nt_max = 4.0\n" + TWO_STOPS.format(extra=""))
+    out = tmp_path / "r.json"
+    code = main(["--robot", "ur5", "--config", str(f), "--timing", "topp", *TINY,
+                 "--json", str(out)])
+    assert code == 0, capsys.readouterr().err
+    assert "topp timing (smoothing" in capsys.readouterr().out
+    doc = json.loads(out.read_text())
+    timing = doc["inputs"]["timing"]
+    assert timing["family"] == "sequence" and timing["timing"] == "topp"
+    assert len(timing["toppra_duration_s"]) == 2 and len(timing["parameters"]
+                                                         ["segment_weights"]) == 1
+    total = sum(s["duration_s"] for s in timing["segments"])
+    assert total == pytest.approx(doc["result"]["t_f"], abs=1e-9)
+
+
+# ---------------------------------------------------------------- --pareto, --minimise
+
+def test_the_pareto_front_of_a_sequence_searches_its_weights(tmp_path):
+    from planner.api import build_plan
+    from planner.run import front as pareto_front
+
+    f = tmp_path / "seq.toml"
+    f.write_text("[search]\nt_max = 4.0\n" + TWO_STOPS.format(extra="dwell = 0.1"))
+    plan = build_plan("ur5", config=str(f), population=6, generations=2)
+    front = pareto_front(plan, ("time", "energy"))
+    assert front.space.names == ["t_f", "weight_1"]
+    assert front.points
+    for point in front.points:
+        x = point.x
+        assert 0.4 <= x[1] <= 2.5 and x[0] >= plan.search.t_min
+        # each point is a feasible closed-loop motion of the sequence with its dwell
+        ro = plan.problem.rollout(tuple(x))
+        assert plan.problem.check(ro, full=True).feasible
+        motion = plan.problem.reference(x[0], x[1:]).line
+        assert motion.segment_durations.sum() + 0.1 == pytest.approx(x[0], abs=1e-12)
