@@ -8,13 +8,28 @@ computations per simulation, and that T_f is the same (the boxes are clear of th
 motion, so the clearance never binds).
 
     python scripts/bench_scene.py            # about a minute
+
+``--cell [--baseline CHECKOUT]``: the example cell's command (README, "Work cells") as
+child processes, this checkout's and the baseline's (another checkout of the project,
+e.g. a worktree of main) alternately, best of ``--repeat`` each: the wall and CPU time
+(the child's every thread), their ratio, and whether the T_f of the two are the same bit
+for bit.
+
+    python scripts/bench_scene.py --cell --baseline ../main --repeat 3   # about 3 minutes
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import planner
 from planner.scene.collision import CollisionModel
@@ -38,10 +53,56 @@ def timed(repeat: int, **kw):
     return best, cpu, result
 
 
+ROOT = Path(__file__).resolve().parent.parent
+CELL = ["--robot", "ur5", "--config", "examples/cell/ur5_cell.toml", "--quiet"]
+
+
+def cell_run(checkout: Path) -> tuple[float, float, float]:
+    """(wall [s], CPU of the child [s], T_f [s]) of one ``plan`` of the example cell with
+    ``checkout``'s planner (run from that checkout, its examples/cell files)."""
+    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "cell.json"
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        start = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "planner.cli.plan", *CELL, "--json", str(out)],
+                       cwd=checkout, env=env, check=True, stdout=subprocess.DEVNULL)
+        wall = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        t_f = json.loads(out.read_text())["result"]["t_f"]
+    return wall, cpu, t_f
+
+
+def cell_bench(baseline: Path | None, repeat: int) -> None:
+    """The ``--cell`` comparison (module docstring)."""
+    trees = {"this": ROOT} | ({"baseline": baseline.resolve()} if baseline else {})
+    best = {k: [math.inf, math.inf, None] for k in trees}
+    for _ in range(repeat):
+        for name, tree in trees.items():  # alternately: both see the same load
+            wall, cpu, t_f = cell_run(tree)
+            b = best[name]
+            b[0], b[1], b[2] = min(b[0], wall), min(b[1], cpu), t_f
+    print(f"example cell: plan {' '.join(CELL)}; best of {repeat}, load average "
+          f"{os.getloadavg()[0]:.1f}")
+    for name, (wall, cpu, t_f) in best.items():
+        print(f"{name:9s}: {wall:6.2f} s wall, {cpu:6.2f} s CPU  T_f {t_f!r} s  ({trees[name]})")
+    if baseline:
+        (w0, c0, t0), (w1, c1, t1) = best["baseline"], best["this"]
+        print(f"ratio    : {w1 / w0:.2f}x wall, {c1 / c0:.2f}x CPU (this / baseline)")
+        print(f"same T_f : {t0 == t1}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--cell", action="store_true", help="time the example cell's plan")
+    p.add_argument("--baseline", type=Path, metavar="CHECKOUT",
+                   help="with --cell: another checkout to compare with in the same run")
     args = p.parse_args()
+    if args.cell:
+        cell_bench(args.baseline, args.repeat)
+        return
     counter = {"queries": 0, "runs": 0}
     original = CollisionModel.clearance_of
 

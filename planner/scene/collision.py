@@ -277,16 +277,17 @@ class CollisionModel:
         cannot leave the range of its two ends by more than one tick's change.
         """
         a = np.abs(v)
-        n, n_pairs = len(v), len(self.pairs)
-        S = np.zeros((n_pairs, n))
+        n = len(v)
         if n < 2:
-            return S
+            return np.zeros((len(self.pairs), n))
         delta = np.max(np.abs(np.diff(v, axis=0)), axis=0)
         ends = (np.maximum(a[:-1], a[1:]) + delta) * dt  # (ticks-1, nv)
-        # (pairs, ticks-1) without BLAS: tiny products, whose threads only contend
-        per_tick = np.einsum("pj,kj->pk", self.levers, ends)
-        np.cumsum(per_tick, axis=1, out=S[:, 1:])
-        return S
+        # S = C E^T with E the cumulative joint travel (ticks, nv): the sum over the ticks
+        # on the small (ticks, nv) array rather than on (pairs, ticks); without BLAS (tiny
+        # products, whose threads only contend)
+        E = np.zeros((n, ends.shape[1]))
+        np.cumsum(ends, axis=0, out=E[1:])
+        return np.einsum("pj,kj->pk", self.levers, E)
 
     # ------------------------------------------------------------------ distances
     def pair_names(self, p: int) -> tuple[str, str]:
@@ -363,13 +364,14 @@ class CollisionModel:
         contact = None
         queries = 0
         place, distance = self._place, self._distance
+        pop, push = heapq.heappop, heapq.heappush
         tol0, tol1 = tolerance
         heap = [(0, p) for p in range(n_pairs)]
         while heap[0][0] < n:
-            k = heap[0][0]
-            batch = []
+            k, p = pop(heap)
+            batch = [p]
             while heap and heap[0][0] == k:
-                batch.append(heapq.heappop(heap)[1])
+                batch.append(pop(heap)[1])
             place(qs[k])
             ds = [distance(p) for p in batch]
             queries += len(batch)
@@ -377,18 +379,20 @@ class CollisionModel:
                 if d < best:
                     best, best_k, best_p = d, k, p
                 if last_k[p] == k - 1:
-                    lb = (last_d[p] + d - (S[p, k] - S[p, k - 1])) / 2.0
+                    row = rows[p]
+                    lb = (last_d[p] + d - (row[k] - row[k - 1])) / 2.0
                     if lb < low:
                         low, low_k, low_p = lb, k - 1, p
                     if contact is None and lb <= 0.0 < d:
                         contact = ((k - 1) * dt, *self.pair_names(p))
                 if contact is None and d <= 0.0:
                     contact = (k * dt, *self.pair_names(p))
-                last_k[p], last_d[p] = k, d
+                last_k[p] = k
+                last_d[p] = d
             theta = best if best <= c else max(c, best - tol0 - tol1 * (best - c))
             for p, d in zip(batch, ds, strict=True):
                 row = rows[p]
                 nxt = int(row.searchsorted(row[k] + (d - theta), "right")) - 1
-                heapq.heappush(heap, (max(k + 1, nxt), p))
+                push(heap, (nxt if nxt > k else k + 1, p))
         return ClearanceResult(best, best_k * dt, self.pair_names(best_p), low, low_k * dt,
                                self.pair_names(low_p), contact, queries)

@@ -123,6 +123,24 @@ def test_advancement_finds_the_tick_minimum(arm, a1, a2):
         assert res.contact is None
 
 
+def test_travel_bounds_are_the_summed_lever_speeds(arm):
+    """S[p, k] is the sum over the ticks before k of sum_j C_pj (max(|v_j|) at the tick's
+    ends + the run's largest one-tick change of v_j) h, summed here tick by tick."""
+    cm = CollisionModel(arm, scene_from_data(OBSTACLES), clearance=0.01)
+    dt = 1e-3
+    t = np.arange(0.0, 0.5, dt)
+    v = np.column_stack((np.sin(7 * t), np.cos(3 * t) - 0.5))
+    S = cm.travel_bounds(v, dt)
+    delta = np.abs(np.diff(v, axis=0)).max(axis=0)
+    want = np.zeros_like(S)
+    for k in range(1, len(t)):
+        speed = np.maximum(np.abs(v[k - 1]), np.abs(v[k])) + delta
+        want[:, k] = want[:, k - 1] + cm.levers @ speed * dt
+    assert S.shape == (len(cm.pairs), len(t)) and S.flags.c_contiguous
+    assert np.allclose(S, want, rtol=1e-12, atol=1e-15)
+    assert np.all(np.diff(S, axis=1) >= 0.0)
+
+
 def test_advancement_never_skips_a_breach(arm):
     """A scene placed so that the motion comes within the clearance: the tick minimum is
     then found exactly."""
