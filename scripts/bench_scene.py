@@ -74,22 +74,57 @@ def cell_run(checkout: Path) -> tuple[float, float, float]:
     return wall, cpu, t_f
 
 
+# Child of cell_clearance: the cell's clearance on four fixed runs, the thread's CPU time
+# per run [ms] and the distance computations (the same in two checkouts: same schedule).
+CLEARANCE_CHILD = """
+import sys, time
+from planner.api import build_plan
+from planner.scene.collision import SEARCH_TOLERANCE
+p = build_plan("ur5", config="examples/cell/ur5_cell.toml").problem
+cm = p.collision
+runs = [p.rollout(c) for c in [(2.524244, 1.0, 1.0, 1.0, 1.0), (2.4, 1.2, 0.8, 1.0, 1.1),
+                               (2.7, 0.9, 1.3, 1.1, 0.9), (2.3388, 1.0, 0.7, 1.0, 1.0)]]
+queries = sum(cm.clearance_of(r.q, r.v, p.settings.dt, SEARCH_TOLERANCE).queries for r in runs)
+reps = int(sys.argv[1])
+start = time.thread_time()
+for _ in range(reps):
+    for r in runs:
+        cm.clearance_of(r.q, r.v, p.settings.dt, SEARCH_TOLERANCE)
+print(1e3 * (time.thread_time() - start) / (reps * len(runs)), queries)
+"""
+
+
+def cell_clearance(checkout: Path, reps: int = 10) -> tuple[float, int]:
+    """(CPU per clearance check [ms], distance computations of the four runs)."""
+    env = {**os.environ, "PYTHONPATH": str(checkout)}
+    out = subprocess.run([sys.executable, "-c", CLEARANCE_CHILD, str(reps)], cwd=checkout,
+                         env=env, check=True, capture_output=True, text=True).stdout.split()
+    return float(out[0]), int(out[1])
+
+
 def cell_bench(baseline: Path | None, repeat: int) -> None:
     """The ``--cell`` comparison (module docstring)."""
     trees = {"this": ROOT} | ({"baseline": baseline.resolve()} if baseline else {})
     best = {k: [math.inf, math.inf, None] for k in trees}
+    check = {k: [math.inf, 0] for k in trees}
     for _ in range(repeat):
         for name, tree in trees.items():  # alternately: both see the same load
             wall, cpu, t_f = cell_run(tree)
             b = best[name]
             b[0], b[1], b[2] = min(b[0], wall), min(b[1], cpu), t_f
+            ms, queries = cell_clearance(tree)
+            check[name] = [min(check[name][0], ms), queries]
     print(f"example cell: plan {' '.join(CELL)}; best of {repeat}, load average "
           f"{os.getloadavg()[0]:.1f}")
     for name, (wall, cpu, t_f) in best.items():
         print(f"{name:9s}: {wall:6.2f} s wall, {cpu:6.2f} s CPU  T_f {t_f!r} s  ({trees[name]})")
+        print(f"{'':9s}  clearance check {check[name][0]:.2f} ms CPU a run, "
+              f"{check[name][1]} distance computations on four runs")
     if baseline:
         (w0, c0, t0), (w1, c1, t1) = best["baseline"], best["this"]
-        print(f"ratio    : {w1 / w0:.2f}x wall, {c1 / c0:.2f}x CPU (this / baseline)")
+        print(f"ratio    : {w1 / w0:.2f}x wall, {c1 / c0:.2f}x CPU of the plan, "
+              f"{check['this'][0] / check['baseline'][0]:.2f}x CPU of a clearance check "
+              "(this / baseline)")
         print(f"same T_f : {t0 == t1}")
 
 
