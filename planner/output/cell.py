@@ -85,6 +85,12 @@ class CellReport:
                 "parameters": {"segment_weights": list(self.shape)},
                 "order": 5, "segments": self.segments()}
 
+    def timing_parameters(self) -> str:
+        """The timing law's scalar shape parameters as ``name value`` text (a sequence's
+        weights are in its segment lines)."""
+        return ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items()
+                         if not isinstance(v, list))
+
     def scene_inputs(self) -> dict[str, Any]:
         """``{"scene": ...}`` for the JSON's inputs: the obstacles, the clearance and the
         pairs checked; empty without a scene."""

@@ -243,8 +243,7 @@ class PlanResult(CellReport):
         if p.timing == "poly":
             timing = f"{ORDER_NAMES[p.order]} reference"
         else:
-            params = ", ".join(f"{k} {v:.4g}" for k, v in self.timing()["parameters"].items()
-                               if not isinstance(v, list))
+            params = self.timing_parameters()
             grid = p.segment_profiles[0].n_grid if p.waypoints else p.profile.n_grid
             timing = (f"{p.timing} timing ({params}; TOPP-RA {p.toppra_duration:.4f} s on "
                       f"{grid} points)")

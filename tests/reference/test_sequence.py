@@ -215,3 +215,24 @@ def test_the_pareto_front_of_a_sequence_searches_its_weights(tmp_path):
         assert plan.problem.check(ro, full=True).feasible
         motion = plan.problem.reference(x[0], x[1:]).line
         assert motion.segment_durations.sum() + 0.1 == pytest.approx(x[0], abs=1e-12)
+
+
+def test_a_dwell_in_a_joint_sequence_holds_the_configuration(tmp_path):
+    joint = TWO_STOPS.replace('goal_q = [0.5', 'path = "joint"\ngoal_q = [0.5').replace(
+        'name = "shelf"\n', 'name = "shelf"\npath = "joint"\n')
+    from planner.api import build_plan
+
+    f = tmp_path / "joint.toml"
+    f.write_text(joint.format(extra="dwell = 0.2"))
+    p = build_plan("ur5", config=str(f)).problem
+    g = tmp_path / "plain.toml"
+    g.write_text(joint.format(extra=""))
+    plain = build_plan("ur5", config=str(g)).problem.reference(1.2, (1.0,)).line
+    motion = p.reference(1.4, (1.0,)).line
+    assert motion.segment_durations.sum() + 0.2 == pytest.approx(1.4, abs=1e-12)
+    assert np.allclose(motion.segment_durations, plain.segment_durations, atol=1e-12)
+    t = np.linspace(motion.ends[0], motion.starts[1], 20)[1:-1]
+    x = motion.joints(t)
+    assert np.all(x == x[0])
+    assert np.allclose(x[0], [0.5, -1.3, 1.3, -1.5708, -1.5708, 0.25], atol=1e-12)
+    assert np.allclose(motion.joints(t, 1), 0.0, atol=1e-12)
