@@ -236,3 +236,12 @@ def test_a_dwell_in_a_joint_sequence_holds_the_configuration(tmp_path):
     assert np.all(x == x[0])
     assert np.allclose(x[0], [0.5, -1.3, 1.3, -1.5708, -1.5708, 0.25], atol=1e-12)
     assert np.allclose(motion.joints(t, 1), 0.0, atol=1e-12)
+
+
+def test_topp_with_joint_segments_is_exit_2(tmp_path, capsys):
+    f = tmp_path / "joint.toml"
+    f.write_text('[[segment]]\npath = "joint"\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\n')
+    code = main(["--robot", "ur5", "--config", str(f), "--timing", "topp", *TINY])
+    err = capsys.readouterr().err.strip()
+    assert code == EXIT_BAD_INPUT and len(err.splitlines()) == 1
+    assert "joint segments are timed by their quintics" in err, err
