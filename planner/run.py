@@ -105,14 +105,16 @@ def _lowered(result: PlanResult) -> Plan | None:
     if not result.feasible or not any("lower end" in w for w in edge_warnings(s, result.t_f)):
         return None
     floor = MIN_TICKS / plan.problem.settings.rate
-    if s.t_min <= floor * (1 + 1e-9):
+    dwell = plan.problem.dwell  # the interval bounds the moving time, T_f - dwell
+    moving = s.t_min - dwell
+    if moving <= floor * (1 + 1e-9):
         return None
-    t_min = max(s.t_min / 4.0, floor)
-    search = replace(s, t_min=t_min, t_max=1.25 * s.t_min)
+    t_min = dwell + max(moving / 4.0, floor)
+    search = replace(s, t_min=t_min, t_max=dwell + 1.25 * moving)
     note = (f"T_f was at the lower end of the default search interval ({option('t_min')} "
             f"= {s.t_min:g} s) with every limit free; searched again in [{t_min:g}, "
             f"{search.t_max:g}] s (give {option('t_min')} to keep an interval)")
-    spec = {**plan.spec, "search.t_min": t_min, "search.t_max": search.t_max}
+    spec = {**plan.spec, "search.t_min": t_min - dwell, "search.t_max": search.t_max - dwell}
     return replace(plan, search=search, spec=spec, notes=(*plan.notes, note))
 
 
@@ -120,8 +122,9 @@ def _with_settle(plan: Plan, settle: float) -> Plan:
     """``plan`` with another settle time (the problem's derived TOPP-RA profile kept)."""
     problem = plan.problem
     wider = replace(problem, settings=replace(problem.settings, settle=settle))
-    if "_profile" in problem.__dict__:
-        object.__setattr__(wider, "_profile", problem.__dict__["_profile"])
+    for derived in ("_profile", "_profiles", "_shares"):  # TOPP-RA profiles, computed once
+        if derived in problem.__dict__:
+            object.__setattr__(wider, derived, problem.__dict__[derived])
     return replace(plan, problem=wider, spec={**plan.spec, "simulation.settle": settle})
 
 
@@ -176,13 +179,6 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
     return result, ev
 
 
-def _no_sequence(plan: Plan) -> None:
-    """The criteria searches do not take a sequence of segments yet."""
-    if plan.problem.waypoints:
-        raise ConfigError(f"{option('pareto')} and {option('minimise')} do not take a "
-                          "sequence of segments ([[segment]], --via) yet; plan it alone")
-
-
 def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:
     """What to change when no T_f is feasible, from the worst broken constraint: an
     arrival one means the controller does not settle (the automatic gains' weakness, if
@@ -232,7 +228,6 @@ def front(
     from planner.output.pareto import ParetoResult
     from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
 
-    _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create(objectives, bounds)
     if len(crit.objectives) < 2:
@@ -274,7 +269,6 @@ def minimise(
     from planner.output.pareto import Optimum, point_result
     from planner.search.pareto import Criteria, run_search
 
-    _no_sequence(plan)
     start = time.perf_counter()
     crit = Criteria.create([objective], bounds, "--minimise")
     search, feasible, _, _, steps, _, evaluator = run_search(

@@ -41,7 +41,14 @@ from planner.model.task_space import TaskSpace
 from planner.reference.joint_line import JointImage, JointLine, UnitPolynomial
 from planner.reference.joint_sequence import JointSequence
 from planner.reference.pose import PoseReference
-from planner.reference.sequence import WEIGHT_BOUNDS, SequenceMotion, Waypoint, durations, shares
+from planner.reference.sequence import (
+    WEIGHT_BOUNDS,
+    SequenceMotion,
+    Waypoint,
+    durations,
+    shares,
+    total_dwell,
+)
 from planner.reference.timing import SmoothedTopp, check_timing, shape_bounds, topp_profile
 from planner.sim.backends import Backend, resolve_backend
 from planner.sim.simulator import simulate
@@ -141,7 +148,8 @@ class PlanningProblem:
             ends with the clearance row (:meth:`check`).
         waypoints: a sequence of segments (:mod:`planner.reference.sequence`), the last
             at ``goal``; empty for a single move. T_f is then the total time and the
-            shape parameters are the duration weights of every segment but the last.
+            shape parameters are the duration weights of every segment but the last; the
+            waypoints' dwells (:attr:`dwell`) count in T_f and are not searched.
         path: ``"line"`` (the straight end-effector line) or ``"joint"`` (straight in
             joint space from q0 to ``goal_q``, :mod:`planner.reference.joint_line`).
         goal_q: the goal configuration (Pinocchio, nq); needed by ``path = "joint"``.
@@ -183,10 +191,17 @@ class PlanningProblem:
             object.__setattr__(self, "backend", resolved.name)
         object.__setattr__(self, "_has_orientation", bool(np.any(~self.task.position_mask)))
         if self.waypoints:
-            if self.timing != "poly":
-                raise ConfigError("a sequence of segments is timed by its quintics; drop "
-                                  "--timing topp")
-            object.__setattr__(self, "_shares", shares(self.task, self.start, self.waypoints))
+            if self.timing == "topp":  # shares from the segments' TOPP-RA profiles, later
+                from planner.reference.sequence_topp import check_all_stops
+
+                if self.waypoints[0].path == "joint":
+                    raise ConfigError(f"{option('timing')} topp times line segments; joint "
+                                      f"segments are timed by their quintics: use "
+                                      f"{option('timing')} poly")
+                check_all_stops(self.waypoints)
+            else:
+                object.__setattr__(self, "_shares", shares(self.task, self.start,
+                                                           self.waypoints))
 
     @property
     def backend_name(self) -> str:
@@ -197,13 +212,62 @@ class PlanningProblem:
     def shape_bounds(self) -> tuple[tuple[float, float], ...]:
         """GA interval of each shape parameter of the timing law (empty for ``poly``; a
         sequence: one duration weight per segment but the last)."""
+        if self.waypoints and self.timing == "topp":
+            from planner.reference import sequence_topp
+
+            return sequence_topp.shape_bounds(len(self.waypoints))
         if len(self.waypoints) > 1:
             return (WEIGHT_BOUNDS,) * (len(self.waypoints) - 1)
         return shape_bounds(self.timing)
 
+    @property
+    def shape_names(self) -> tuple[str, ...]:
+        """Names of the shape parameters, in :attr:`shape_bounds` order."""
+        from planner.reference.timing import shape_names
+
+        if not self.waypoints:
+            return shape_names(self.timing)
+        weights = tuple(f"weight_{k + 1}" for k in range(len(self.waypoints) - 1))
+        return (*weights, "smoothing") if self.timing == "topp" else weights
+
+    @property
+    def dwell(self) -> float:
+        """Σ of the sequence's dwells [s] (0.0 for one move or no dwell): the part of T_f
+        the arm holds its stops."""
+        return total_dwell(self.waypoints)
+
     def segment_durations(self, duration: float, shape: Sequence[float] = ()) -> np.ndarray:
-        """T_i [s] of each segment for total ``duration`` and the weights ``shape``."""
-        return durations(duration, self.__dict__["_shares"], shape)
+        """T_i [s] of each segment for total ``duration`` [s] (dwells included) and the
+        weights ``shape``: the segments share ``duration`` minus the dwells."""
+        moving = duration - self.dwell
+        if not moving > 0.0:
+            raise ConfigError(f"T_f = {duration:g} s leaves no time to move after the "
+                              f"dwells ({self.dwell:g} s); raise {option('t_min')}")
+        if self.timing == "topp":  # the weights, then the smoothing
+            from planner.reference.sequence_topp import topp_shares
+
+            if "_shares" not in self.__dict__:
+                object.__setattr__(self, "_shares", topp_shares(self.segment_profiles))
+            shape = tuple(shape)[:-1]
+        return durations(moving, self.__dict__["_shares"], shape)
+
+    @property
+    def segment_profiles(self):
+        """The TOPP-RA profile of each segment of a ``topp`` sequence (computed once)."""
+        if "_profiles" not in self.__dict__:
+            from planner.reference.sequence_topp import segment_profiles
+
+            object.__setattr__(self, "_profiles", segment_profiles(
+                self.robot, self.task, self.start, self.q0, self.waypoints))
+        return self.__dict__["_profiles"]
+
+    @property
+    def toppra_duration(self) -> float:
+        """The TOPP-RA (perfect-tracking) time of the ``topp`` timing's path [s]: the
+        single line's, or the sum over a sequence's segments (dwells not included)."""
+        if self.waypoints:
+            return float(sum(p.duration for p in self.segment_profiles))
+        return self.profile.duration
 
     @property
     def profile(self):
@@ -246,6 +310,11 @@ class PlanningProblem:
             if self.waypoints[0].path == "joint":
                 motion = JointSequence.create(self.robot, self.task, self.q0, self.waypoints,
                                               times)
+            elif self.timing == "topp":
+                from planner.reference.sequence_topp import topp_motion
+
+                motion = topp_motion(self.task, self.start, self.waypoints, times,
+                                     self.segment_profiles, float(tuple(shape)[-1]))
             else:
                 motion = SequenceMotion.create(self.task, self.start, self.waypoints, times)
             return PoseReference(self.task, None, motion)
