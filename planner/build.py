@@ -179,13 +179,24 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
     if law is None:  # no --controller, task file or configuration chose one
         # the task file's layer was merged (by name or file), not a URDF's <robot name>
         has_task = bool(spec.get("robot.name")) and task_file(robot.name) is not None
-        law, law_choice = choose_law(robot, task, q0, goal, spec, task_file=has_task)
+        law, law_choice = choose_law(robot, task, q0, goal, spec, task_file=has_task,
+                                     posture=_posture(spec, robot, task, goal_dofs, waypoints))
         spec["controller.law"] = law  # a rebuilt plan (worker, variant) keeps the choice
         if not has_task:  # a task-file robot's output stays as it was (JSON: the reason)
             notes.append(f"controller {law} chosen: {law_choice} (give "
                          f"{option('controller')} to choose another)")
     if law not in CONTROLLERS:
         raise ConfigError(f"controller {law!r}: choose one of {', '.join(CONTROLLERS)}")
+    posture = None
+    if LAWS[law].space == "joint":
+        posture = _posture(spec, robot, task, goal_dofs, waypoints)
+    if posture is not None:
+        notes.append(
+            f"the joint path of the line moves the {robot.nv - task.dim} joints that "
+            f"{', '.join(task.components)} leave free toward the joint line from "
+            f"{option('q0')} to {option('goal_q')}, so the motion ends at the goal "
+            "configuration (its uncontrolled components reached too)"
+        )
     timing = spec["task.timing"]
     check_timing(timing)
     if timing == "topp" and spec.get("task.order") not in (None, DEFAULTS["task.order"]):
@@ -286,6 +297,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         controller_law=law,
         collision=collision,
         waypoints=tuple(waypoints),
+        posture=posture,
     )
     return Plan(problem, search, spec, q0_dofs, goal_dofs,
                 (*first_notes, *notes, *last_notes), tuning, task_file_gains, rebuild=build,
@@ -293,6 +305,15 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
 
 
 GAIN_MODES = ("auto", "manual")
+
+
+def _posture(spec, robot: RobotModel, task: TaskSpace, goal_dofs, waypoints):
+    """The goal configuration (DOF values) a joint-space law's path resolves the free
+    joints toward: the given ``task.goal_q`` of a single move on an arm with more joints
+    than controlled components; else None (a goal pose, a sequence, no freedom)."""
+    if spec.get("task.goal_q") is None or waypoints or robot.nv <= task.dim:
+        return None
+    return np.array(goal_dofs, dtype=float)
 
 
 def work_cell(spec, robot: RobotModel, notes: list):

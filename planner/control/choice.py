@@ -31,7 +31,7 @@ from planner.core.exceptions import ConfigError, InputError, option
 
 
 def choose_law(robot, task, q0, goal, spec: Mapping[str, Any], *,
-               task_file: bool) -> tuple[str, str]:
+               task_file: bool, posture=None) -> tuple[str, str]:
     """(law, reason) for a plan whose specification sets no ``controller.law``.
 
     Args:
@@ -40,6 +40,8 @@ def choose_law(robot, task, q0, goal, spec: Mapping[str, Any], *,
         q0: the start configuration (nq); goal: the goal pose (``pin.SE3``).
         spec: the merged specification.
         task_file: the robot has a default task file.
+        posture: the goal DOF values ctc's joint path would resolve the free joints
+            toward (:attr:`planner.evaluation.problem.PlanningProblem.posture`), or None.
     """
     if task_file:
         return "jtpd", (f"the default task of '{robot.name}' (planner/tasks/{robot.name}.toml) "
@@ -54,7 +56,7 @@ def choose_law(robot, task, q0, goal, spec: Mapping[str, Any], *,
     if moving:
         return "osc", (f"{option(moving[0])} makes the reference not rest to rest, which the "
                        "joint-space laws need; osc is the feed-forward task-space law")
-    problem = _LineProblem(robot, task, q0, goal)
+    problem = _LineProblem(robot, task, q0, goal, posture)
     from planner.reference.topp import joint_path
 
     try:
@@ -77,8 +79,9 @@ class _LineProblem:
     v0 = vf = a0 = af = None
     timing = "poly"
 
-    def __init__(self, robot, task, q0, goal):
+    def __init__(self, robot, task, q0, goal, posture=None):
         self.robot, self.task, self.q0, self.goal = robot, task, q0, goal
+        self.posture = posture
         self.start = robot.frame_pose(q0)
 
 

@@ -116,6 +116,10 @@ class PlanningProblem:
         waypoints: a sequence of segments (:mod:`planner.reference.sequence`), the last
             at ``goal``; empty for a single move. T_f is then the total time and the
             shape parameters are the duration weights of every segment but the last.
+        posture: goal joint values per DOF [rad or m] toward which the joint path of
+            the line resolves the joints the task leaves free
+            (:func:`planner.reference.topp.joint_path`; the joint-space laws given a goal
+            configuration), or None: minimum-norm steps.
     """
 
     robot: RobotModel
@@ -136,6 +140,7 @@ class PlanningProblem:
     controller_law: str = "jtpd"
     collision: CollisionModel | None = None
     waypoints: tuple[Waypoint, ...] = ()
+    posture: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         check_timing(self.timing)

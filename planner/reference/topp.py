@@ -3,7 +3,11 @@
 The task path z(s) = z0 + s (zf - z0), s in [0, 1], is solved for the joints on a uniform
 grid of s by a local Newton step (Gauss-Newton, minimum-norm for redundant arms) from the
 previous grid point, starting at q0: the continuous branch a tracking controller follows
-from rest. A cubic spline through the grid points supplies q(s), q'(s), q''(s).
+from rest. A problem with a ``posture`` (the goal configuration the user gave, on an arm
+with more joints than controlled components) resolves the free joints toward the joint
+line q0 + s (posture - q0) instead: each Newton step adds the null-space projection of
+the way to that line, so the path ends at the posture and reaches its uncontrolled
+components too. A cubic spline through the grid points supplies q(s), q'(s), q''(s).
 TOPP-RA (the ``toppra`` package) gives the time-optimal path speed under the joint
 velocity and RNEA torque limits. The ``topp`` timing law (:mod:`planner.reference.timing`)
 and the perfect-tracking bounds (:mod:`planner.baselines.bounds`) both build on it.
@@ -23,6 +27,7 @@ from planner.model.task_space import line_ends
 
 PATH_POINTS = 1001
 TOPPRA_GRID = 2001
+NULL_TOLERANCE = 1e-9  # null-space step [rad or m] at which a posture-resolved solve stops
 
 
 class PathProblem(Protocol):
@@ -38,6 +43,7 @@ class PathProblem(Protocol):
     vf: Any
     a0: Any
     af: Any
+    # optional: ``posture``, the goal DOF values the redundancy is resolved toward
 
 
 class PathError(InputError):
@@ -73,6 +79,16 @@ def _check_rest_to_rest(problem: PathProblem) -> None:
             )
 
 
+def path_posture(problem: PathProblem) -> np.ndarray | None:
+    """The goal DOF values [rad or m] the path's free joints move toward, or None: the
+    problem's ``posture`` when it has one and the arm has more joints than the task has
+    components (otherwise there is no freedom to resolve)."""
+    posture = getattr(problem, "posture", None)
+    if posture is None or problem.robot.nv <= problem.task.dim:
+        return None
+    return np.asarray(posture, dtype=float)
+
+
 def joint_path(
     problem: PathProblem,
     n_points: int = PATH_POINTS,
@@ -84,7 +100,8 @@ def joint_path(
     Args:
         problem: the planning problem (start, goal, task components).
         n_points: IK grid points over s in [0, 1].
-        tolerance: task error at which a Newton solve stops ([m] / [rad]).
+        tolerance: task error at which a Newton solve stops ([m] / [rad]); with a
+            posture the null-space step must also be below :data:`NULL_TOLERANCE`.
         iterations: Newton iterations per grid point.
 
     Raises:
@@ -96,6 +113,8 @@ def joint_path(
     z0, zf = line_ends(task, problem.start, problem.goal)
     s_grid = np.linspace(0.0, 1.0, n_points)
     x = robot.dofs_from_q(problem.q0[None, :])[0]
+    posture = path_posture(problem)
+    x_start = x.copy()
     qs = np.empty((n_points, robot.nv))
     worst = 0.0
     for k, s in enumerate(s_grid):
@@ -106,15 +125,24 @@ def joint_path(
             J = np.reshape(robot.frame_jacobian(q), (6, robot.nv))[task.indices]
             pose = robot.base_placement.actInv(robot.data.oMf[robot.frame_id])
             e = task.error(pose, target)
-            if np.linalg.norm(e) < tolerance:
+            if posture is None:
+                if np.linalg.norm(e) < tolerance:
+                    break
+                x = x + np.linalg.lstsq(J, e, rcond=None)[0]
+                continue
+            # the way to the joint line, less what would move the controlled components
+            d = x_start + s * (posture - x_start) - x
+            null = d - np.linalg.lstsq(J, J @ d, rcond=None)[0]
+            if np.linalg.norm(e) < tolerance and np.linalg.norm(null) < NULL_TOLERANCE:
                 break
-            x = x + np.linalg.lstsq(J, e, rcond=None)[0]
+            x = x + np.linalg.lstsq(J, e, rcond=None)[0] + null
         else:
-            raise PathError(
-                f"IK of the straight end-effector path did not converge at s = {s:.4f} "
-                f"(error {np.linalg.norm(e):.2e}); the path passes a singularity or leaves "
-                "the workspace"
-            )
+            if posture is None or np.linalg.norm(e) >= tolerance:  # null part: a preference
+                raise PathError(
+                    f"IK of the straight end-effector path did not converge at s = {s:.4f} "
+                    f"(error {np.linalg.norm(e):.2e}); the path passes a singularity or "
+                    "leaves the workspace"
+                )
         worst = max(worst, float(np.linalg.norm(e)))
         qs[k] = x
     return JointPath(s_grid, qs, toppra.SplineInterpolator(s_grid, qs), worst)

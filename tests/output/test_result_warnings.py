@@ -42,8 +42,10 @@ def test_an_arrival_bound_plan_is_left_to_the_arrival_warning(planar3_plan):
 
 
 def test_a_missed_uncontrolled_orientation_is_a_warning():
+    # a task-space law: the joint-space ones resolve the free joints toward --goal-q
+    # (tests/reference/test_joint_path_posture.py)
     plan = build_plan(str(PALLETISER), q0=[0, 0.3, 0.2, 0], goal_q=[1.2, 0.6, -0.2, 1.0],
-                      components="x,y,z", **TINY)
+                      components="x,y,z", controller="osc", **TINY)
     rollout = plan.problem.rollout(2.0)
     (line,) = map(lambda w: render(w, cli=True), goal_warnings(plan, rollout))
     # the flange yaw is not controlled: it stays at the start's 0 rad, the goal has 1 rad
