@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from planner.core.exceptions import ConfigError, NoFeasiblePlan, option
+from planner.core.exceptions import ConfigError, NoFeasiblePlan, PlaceholderLimits, option
 from planner.evaluation.constraints import Feasibility
 from planner.evaluation.evaluator import Evaluator
 from planner.evaluation.horizon import MAX_GROWTH, Horizon, censored
 from planner.output.pareto import Optimum, ParetoResult, point_result
-from planner.output.result import PlanResult, edge_warnings
+from planner.output.result import SLACK, PlanResult, edge_warnings
 from planner.search import parallel
 from planner.search.ga import GenerationRecord, search
 from planner.search.pareto import Criteria, hypervolume, nondominated, run_search
@@ -62,6 +62,7 @@ def solve(
         lower = _lowered(result)
         if lower is None:
             break
+        check_limits_bind(result)
         try:
             lowered, lowered_ev = _solve_once(lower, None, progress, workers, start)
         except NoFeasiblePlan:  # keep the answer of the wider interval
@@ -113,6 +114,39 @@ def _lowered(result: PlanResult) -> Plan | None:
             f"{search.t_max:g}] s (give {option('t_min')} to keep an interval)")
     spec = {**plan.spec, "search.t_min": t_min, "search.t_max": search.t_max}
     return replace(plan, search=search, spec=spec, notes=(*plan.notes, note))
+
+
+def check_limits_bind(result: PlanResult) -> None:
+    """Raise :class:`PlaceholderLimits` when a run at the default interval's floor
+    (:data:`MIN_TICKS` controller ticks, the fastest motion a lowering would try, with the
+    result's timing shape) keeps more than :data:`SLACK` of every joint limit free: no
+    search below the default interval can then end on a limit. One rollout; a run that
+    breaks or nears a limit there returns, and the lowering goes on."""
+    plan = result.plan
+    problem = plan.problem
+    ticks = MIN_TICKS
+    floor = ticks / problem.settings.rate
+    shape = tuple(result.search.best_shape)
+    rollout = problem.rollout((floor, *shape) if shape else floor)
+    if rollout.diverged:
+        return
+    joint = [m for m in problem.check(rollout, full=True).margins
+             if m.quantity in ("position", "velocity", "effort")]
+    if not joint or any(m.margin <= SLACK for m in joint):
+        return
+    robot = problem.robot
+    kinds = [k for k, _ in robot.joint_axes(problem.q0)]
+    given = {q for values in plan.spec.get("limits", {}).values() for q in values}
+    used = []
+    for quantity, units in (("velocity", ("rad/s", "m/s")), ("effort", ("N·m", "N"))):
+        rows = [m for m in joint if m.quantity == quantity]
+        worst = min(rows, key=lambda m: m.margin)
+        k = robot.dof_names.index(worst.joint)
+        values = getattr(robot.limits, quantity)
+        used.append((quantity, worst.joint, 1.0 - worst.margin, float(values[k]),
+                     units[kinds[k] == "prismatic"], values.size > 1 and np.ptp(values) == 0.0,
+                     quantity in given))
+    raise PlaceholderLimits(floor, ticks, used)
 
 
 def _with_settle(plan: Plan, settle: float) -> Plan:

@@ -145,7 +145,8 @@ CASES: tuple[Case, ...] = (
     Case("asr_twodof", "asr_twodof", None, [0.3, 1.2], [1.2, 0.6],
          why="2-DOF planar: x, y inferred"),
     Case("finger_edu (URDF limits)", "finger_edu", None, [0, 0.5, -1.0], [0.5, 0.9, -1.6],
-         why="1000 N·m / 1000 rad/s placeholders: T_f at --t-min, with the warning"),
+         expect=2, why="1000 N·m / 1000 rad/s placeholders: nothing binds even at 0.02 s "
+         "(exit 2, the fix named)"),
     Case("finger_edu", "finger_edu", None, [0, 0.5, -1.0], [0.5, 0.9, -1.6],
          ("--limit", "*.effort=0.36", "--limit", "*.velocity=10", "--t-min", "0.02"),
          why="the motors' 0.36 N·m and 10 rad/s"),

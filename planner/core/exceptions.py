@@ -298,6 +298,42 @@ class UnstableGains(InputError):
         )
 
 
+class PlaceholderLimits(InputError):
+    """No joint limit binds even at the shortest motion the default search tries: the
+    velocity and effort limits are far above what the motion needs (placeholders in the
+    URDF, or values given that are not the actuators'), so T_f would be set by the
+    controller rate and the interval, not by the robot.
+
+    Attributes:
+        duration: the motion time tried, in [s] (the default interval's floor).
+        ticks: controller ticks in it.
+        used: per quantity, (quantity, joint, fraction, limit, unit, every, given): the
+            joint using the largest ``fraction`` of its ``limit`` [unit]; ``every``: all
+            joints have that limit; ``given``: it was set with ``--limit``.
+    """
+
+    def __init__(self, duration: float, ticks: int,
+                 used: Sequence[tuple[str, str, float, float, str, bool, bool]]):
+        self.duration = duration
+        self.ticks = ticks
+        self.used = list(used)
+        parts, flags = [], []
+        for quantity, joint, fraction, limit, unit, every, given in self.used:
+            where = "every joint" if every else f"joint '{joint}'"
+            src = "given" if given else "URDF"
+            parts.append(f"{quantity} {limit:g} {unit} ({src}, {where}) at most "
+                         f"{100 * fraction:.2g} % used ({joint})")
+            flags.append(option("limit", f"JOINT.{quantity}=VALUE"))
+        super().__init__(
+            f"no joint limit binds even at T_f = {duration:g} s ({ticks} controller ticks, "
+            f"the shortest motion the default search tries): {'; '.join(parts)}; such "
+            f"limits look like placeholders, not the actuators' ratings, and T_f would rest "
+            f"on the search interval: give the real ones with {' and '.join(flags)} (JOINT "
+            f"'*' for every joint), or {option('t_min')} to plan with these limits in an "
+            "interval of your own"
+        )
+
+
 class NoFeasiblePlan(PlannerError):
     """No motion time in the search interval satisfies every constraint."""
 

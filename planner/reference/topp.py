@@ -28,6 +28,7 @@ from planner.model.task_space import line_ends
 PATH_POINTS = 1001
 TOPPRA_GRID = 2001
 NULL_TOLERANCE = 1e-9  # null-space step [rad or m] at which a posture-resolved solve stops
+PATHS_KEPT = 4  # joint paths kept for the same robot, task, start, goal and posture
 
 
 class PathProblem(Protocol):
@@ -68,6 +69,10 @@ class JointPath:
     def __call__(self, s: float | np.ndarray, order: int = 0) -> np.ndarray:
         """q(s), q'(s) or q''(s) for ``order`` 0, 1, 2."""
         return self.spline(s, order)
+
+
+_PATHS: list[tuple[Any, Any, tuple, JointPath]] = []  # the last PATHS_KEPT, computed once
+
 
 def _check_rest_to_rest(problem: PathProblem) -> None:
     for name in ("v0", "vf", "a0", "af"):
@@ -110,16 +115,23 @@ def joint_path(
     """
     _check_rest_to_rest(problem)
     robot, task = problem.robot, problem.task
+    posture = path_posture(problem)
+    key = (np.asarray(problem.q0, dtype=float).tobytes(), problem.goal.homogeneous.tobytes(),
+           None if posture is None else posture.tobytes(), n_points, tolerance, iterations)
+    for entry in _PATHS:  # the law choice, the controller and a rebuilt problem share it
+        if entry[0] is robot and entry[1] is task and entry[2] == key:
+            return entry[3]
     z0, zf = line_ends(task, problem.start, problem.goal)
     s_grid = np.linspace(0.0, 1.0, n_points)
     x = robot.dofs_from_q(problem.q0[None, :])[0]
-    posture = path_posture(problem)
     x_start = x.copy()
     qs = np.empty((n_points, robot.nv))
     worst = 0.0
     for k, s in enumerate(s_grid):
         z = z0 + s * (zf - z0)
         target = pin.SE3(task.rotation_from_chart(z[3:]), z[:3])
+        if posture is not None and k >= 2:  # start from the line through the last two
+            x = 2.0 * qs[k - 1] - qs[k - 2]
         for _ in range(iterations):
             q = robot.q_from_dofs(x)
             J = np.reshape(robot.frame_jacobian(q), (6, robot.nv))[task.indices]
@@ -132,10 +144,11 @@ def joint_path(
                 continue
             # the way to the joint line, less what would move the controlled components
             d = x_start + s * (posture - x_start) - x
-            null = d - np.linalg.lstsq(J, J @ d, rcond=None)[0]
+            J_pinv = _pinv(J)
+            null = d - J_pinv @ (J @ d)
             if np.linalg.norm(e) < tolerance and np.linalg.norm(null) < NULL_TOLERANCE:
                 break
-            x = x + np.linalg.lstsq(J, e, rcond=None)[0] + null
+            x = x + J_pinv @ e + null
         else:
             if posture is None or np.linalg.norm(e) >= tolerance:  # null part: a preference
                 raise PathError(
@@ -145,7 +158,20 @@ def joint_path(
                 )
         worst = max(worst, float(np.linalg.norm(e)))
         qs[k] = x
-    return JointPath(s_grid, qs, toppra.SplineInterpolator(s_grid, qs), worst)
+    path = JointPath(s_grid, qs, toppra.SplineInterpolator(s_grid, qs), worst)
+    qs.setflags(write=False)  # shared through the cache
+    _PATHS.append((robot, task, key, path))
+    del _PATHS[:-PATHS_KEPT]
+    return path
+
+def _pinv(J: np.ndarray) -> np.ndarray:
+    """Moore-Penrose inverse of J by its SVD, singular values below the cut-off of
+    ``numpy.linalg.lstsq`` (``rcond=None``) treated as zero."""
+    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+    cut = np.finfo(float).eps * max(J.shape) * (S[0] if S.size else 0.0)
+    inv = np.divide(1.0, S, out=np.zeros_like(S), where=cut < S)
+    return (Vt.T * inv) @ U.T
+
 
 def toppra_instance(problem: PathProblem, path: JointPath, n_grid: int) -> ta.TOPPRA:
     """The TOPP-RA instance of the path: joint velocity and RNEA torque limits, the

@@ -86,10 +86,11 @@ def test_a_urdf_named_like_a_task_file_robot_is_not_that_robot(tmp_path):
 
 def test_a_best_t_f_at_the_default_lower_end_is_searched_again_lower():
     """Limits far above the dynamics' needs leave every limit free at 0.2 s: the default
-    interval is searched again below it, with a note; a --t-min given is kept."""
+    interval is searched again below it, with a note; a --t-min given is kept. (Limits
+    free even at the floor of the lowering are exit 2: tests/test_placeholder_limits.py.)"""
     import planner
 
-    loose = {"*": {"velocity": 1e3, "effort": 1e5}}
+    loose = {"*": {"velocity": 20.0, "effort": 1e5}}
     quick = {"population": 6, "generations": 3, "elites": 1}
     result = planner.plan(SCARA, q0=Q0, goal_q=GOAL, limits=loose, **quick)
     assert result.plan.search.t_min < 0.2 and result.t_f < 0.2
