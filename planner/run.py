@@ -55,14 +55,18 @@ def solve(
     """
     start = time.perf_counter()
     given = plan.problem.settings.settle
+    default_interval = plan.spec.get("search.t_min") == DEFAULTS["search.t_min"]
+    lowering = default_interval and evaluator is None
+    if lowering and not plan.problem.shape_bounds and (
+            plan.search.t_min > MIN_TICKS / plan.problem.settings.rate):
+        check_limits_bind(plan, arrive_by=plan.search.t_min)  # before any search
     result, ev = _solve_once(plan, evaluator, progress, workers, start)
     sims = 0
-    default_interval = plan.spec.get("search.t_min") == DEFAULTS["search.t_min"]
-    for _ in range(MAX_LOWERING if default_interval and evaluator is None else 0):
+    for _ in range(MAX_LOWERING if lowering else 0):
         lower = _lowered(result)
         if lower is None:
             break
-        check_limits_bind(result)
+        check_limits_bind(result.plan, tuple(result.search.best_shape))
         try:
             lowered, lowered_ev = _solve_once(lower, None, progress, workers, start)
         except NoFeasiblePlan:  # keep the answer of the wider interval
@@ -116,20 +120,32 @@ def _lowered(result: PlanResult) -> Plan | None:
     return replace(plan, search=search, spec=spec, notes=(*plan.notes, note))
 
 
-def check_limits_bind(result: PlanResult) -> None:
+def check_limits_bind(plan: Plan, shape: Sequence[float] = (),
+                      arrive_by: float | None = None) -> None:
     """Raise :class:`PlaceholderLimits` when a run at the default interval's floor
-    (:data:`MIN_TICKS` controller ticks, the fastest motion a lowering would try, with the
-    result's timing shape) keeps more than :data:`SLACK` of every joint limit free: no
+    (:data:`MIN_TICKS` controller ticks, the fastest motion a lowering would try, with
+    the timing ``shape``) keeps more than :data:`SLACK` of every joint limit free: no
     search below the default interval can then end on a limit. One rollout; a run that
-    breaks or nears a limit there returns, and the lowering goes on."""
-    plan = result.plan
+    breaks or nears a limit there returns, and the lowering goes on.
+
+    Args:
+        plan: the plan (its problem and specification).
+        shape: the timing law's shape parameters (empty for ``poly``).
+        arrive_by: also require the run to meet every constraint and to arrive by this
+            time [s] (``objective = "reference"``: T_f by it): the check before any
+            search, when the fastest motion already beats the default interval's start.
+    """
     problem = plan.problem
     ticks = MIN_TICKS
     floor = ticks / problem.settings.rate
-    shape = tuple(result.search.best_shape)
-    rollout = problem.rollout((floor, *shape) if shape else floor)
+    key = (floor, *shape) if shape else floor
+    rollout = problem.rollout(key)
     if rollout.diverged:
         return
+    if arrive_by is not None:
+        judged = problem.judge(key, rollout)
+        if not judged.feasible or judged.value > arrive_by:
+            return
     joint = [m for m in problem.check(rollout, full=True).margins
              if m.quantity in ("position", "velocity", "effort")]
     if not joint or any(m.margin <= SLACK for m in joint):

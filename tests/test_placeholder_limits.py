@@ -94,3 +94,19 @@ def test_a_given_t_min_keeps_the_interval_and_plans():
     result = planner.plan(SCARA, q0=Q0, goal_q=GOAL, limits=LOOSE, t_min=0.05, **QUICK)
     assert result.plan.search.t_min == 0.05 and result.feasible
     assert any("lower end of the search interval" in w for w in result.warnings)
+
+
+def test_a_fast_free_floor_run_stops_before_any_search(monkeypatch):
+    """The floor run keeps every limit free and arrives before the default interval's
+    0.2 s: no search of that interval can bind a limit, so none is run."""
+    from planner import run
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("a search ran")
+
+    monkeypatch.setattr(run, "_solve_once", no_search)
+    plan = build_plan(SCARA, q0=Q0, goal_q=GOAL, limits=LOOSE, **QUICK)
+    with pytest.raises(PlaceholderLimits):
+        run.solve(plan)
+    with pytest.raises(AssertionError, match="a search ran"):  # real limits: searched
+        run.solve(build_plan(SCARA, q0=Q0, goal_q=GOAL, **QUICK))
