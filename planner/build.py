@@ -204,15 +204,16 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
             f"{option('order')} {spec['task.order']} is not used by {option('timing')} topp: "
             "its timing is the smoothed TOPP-RA one, not a polynomial"
         )
-    null_damping = _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)
-    if LAWS[law].space == "joint":
+    if LAWS[law].space == "joint":  # no null space: every joint has its own gains
         kp, kd, tuning = _joint_gains(spec, law, robot, q0_dofs, goal_dofs, rate, notes)
         null_damping = 0.0
     elif law == "osc":
+        _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)  # its checks
         kp, kd, tuning = _osc_gains(spec, task, rate, notes)
         # the null-space velocity gain k_n [1/s] of the resolved acceleration (redundant)
         null_damping = float(np.min(kd)) if robot.nv > task.dim else 0.0
     else:
+        null_damping = _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)
         kp, kd, tuning = _choose_gains(spec, robot, task, q0_dofs, goal_dofs, rate,
                                        null_damping)
         unused = [n for n in ("omega", "zeta") if spec.get(f"controller.{n}") is not None]
