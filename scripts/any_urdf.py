@@ -296,6 +296,9 @@ ARMS: tuple[Case, ...] = (
     Case("arm5 (hand-written)", None, "urdf/examples/arm5.urdf",
          [0, 0.3, 0.9, 0.4, 0], [1.0, 0.6, 0.5, 0.7, 0.8], expect=None,
          why="5 DOF desktop arm"),
+    Case("rail4 (hand-written)", None, "urdf/examples/rail4.urdf",
+         [0.2, 0, 0.3, 1.0], [0.6, 0.9, 0.6, 0.6], expect=None,
+         why="4 DOF on a prismatic rail: rail and yaw redundant for x, y, z"),
 )
 
 SUITES = {"any": CASES, "arms": ARMS, "all": CASES + ARMS}
@@ -388,6 +391,7 @@ def _short_warning(text: str) -> str:
 ERROR_CLASSES: tuple[tuple[str, str], ...] = (
     ("internal error (joint/link sharing a name)", r"Several frames match"),
     ("internal error", r"^internal error"),
+    ("placeholder limits (nothing binds at 20 ticks)", r"no joint limit binds even"),
     ("missing or zero limits", r"limits? (is|are) (0|missing)|has no <limit>|limit.* missing"),
     ("no mass / no inertial data", r"moves no mass"),
     ("zero inertia", r"zero inertia|singular mass matrix|mass matrix"),
