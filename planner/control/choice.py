@@ -9,7 +9,8 @@ this rule runs only when none of them sets ``controller.law``:
    written for;
 3. a reference that is not rest to rest (``--v0``/``--vf``/``--a0``/``--af``) gets
    ``osc``: the joint-space laws follow the straight line rest to rest only;
-4. otherwise (a URDF without a task file) ``ctc`` when the joint path of the line (the
+4. a joint-space move (``--path joint``) gets ``ctc``, which tracks that path directly;
+5. otherwise (a URDF without a task file) ``ctc`` when the joint path of the line (the
    IK of :func:`planner.reference.topp.joint_path`, which the joint-space laws track)
    exists, else ``osc``.
 
@@ -31,7 +32,7 @@ from planner.core.exceptions import ConfigError, InputError, option
 
 
 def choose_law(robot, task, q0, goal, spec: Mapping[str, Any], *,
-               task_file: bool) -> tuple[str, str]:
+               task_file: bool, posture=None) -> tuple[str, str]:
     """(law, reason) for a plan whose specification sets no ``controller.law``.
 
     Args:
@@ -40,6 +41,8 @@ def choose_law(robot, task, q0, goal, spec: Mapping[str, Any], *,
         q0: the start configuration (nq); goal: the goal pose (``pin.SE3``).
         spec: the merged specification.
         task_file: the robot has a default task file.
+        posture: the goal DOF values ctc's joint path would resolve the free joints
+            toward (:attr:`planner.evaluation.problem.PlanningProblem.posture`), or None.
     """
     if task_file:
         return "jtpd", (f"the default task of '{robot.name}' (planner/tasks/{robot.name}.toml) "
@@ -54,7 +57,10 @@ def choose_law(robot, task, q0, goal, spec: Mapping[str, Any], *,
     if moving:
         return "osc", (f"{option(moving[0])} makes the reference not rest to rest, which the "
                        "joint-space laws need; osc is the feed-forward task-space law")
-    problem = _LineProblem(robot, task, q0, goal)
+    if spec.get("task.path") == "joint":
+        return "ctc", (f"no task file: computed torque on the straight joint-space path of "
+                       f"{option('path')} joint (feed-forward, gains per joint, no IK)")
+    problem = _LineProblem(robot, task, q0, goal, posture)
     from planner.reference.topp import joint_path
 
     try:
@@ -77,8 +83,9 @@ class _LineProblem:
     v0 = vf = a0 = af = None
     timing = "poly"
 
-    def __init__(self, robot, task, q0, goal):
+    def __init__(self, robot, task, q0, goal, posture=None):
         self.robot, self.task, self.q0, self.goal = robot, task, q0, goal
+        self.posture = posture
         self.start = robot.frame_pose(q0)
 
 

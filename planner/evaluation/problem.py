@@ -153,6 +153,10 @@ class PlanningProblem:
         path: ``"line"`` (the straight end-effector line) or ``"joint"`` (straight in
             joint space from q0 to ``goal_q``, :mod:`planner.reference.joint_line`).
         goal_q: the goal configuration (Pinocchio, nq); needed by ``path = "joint"``.
+        posture: goal joint values per DOF [rad or m] toward which the joint path of
+            the line resolves the joints the task leaves free
+            (:func:`planner.reference.topp.joint_path`; the joint-space laws given a goal
+            configuration), or None: minimum-norm steps.
     """
 
     robot: RobotModel
@@ -175,6 +179,7 @@ class PlanningProblem:
     waypoints: tuple[Waypoint, ...] = ()
     path: str = DEFAULTS["task.path"]
     goal_q: np.ndarray | None = None
+    posture: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         check_timing(self.timing)

@@ -4,7 +4,11 @@ straight joint-space path of ``path = "joint"``, :func:`straight_joint_path`).
 The task path z(s) = z0 + s (zf - z0), s in [0, 1], is solved for the joints on a uniform
 grid of s by a local Newton step (Gauss-Newton, minimum-norm for redundant arms) from the
 previous grid point, starting at q0: the continuous branch a tracking controller follows
-from rest. A not-a-knot cubic spline through the grid points
+from rest. A problem with a ``posture`` (the goal configuration the user gave, on an arm
+with more joints than controlled components) resolves the free joints toward the joint
+line q0 + s (posture - q0) instead: each Newton step adds the null-space projection of
+the way to that line, so the path ends at the posture and reaches its uncontrolled
+components too. A not-a-knot cubic spline through the grid points
 (:class:`planner.reference.spline.CubicPath`) supplies q(s), q'(s), q''(s).
 TOPP-RA (the ``toppra`` package) gives the time-optimal path speed under the joint
 velocity and RNEA torque limits. The ``topp`` timing law (:mod:`planner.reference.timing`)
@@ -26,6 +30,8 @@ from planner.reference.spline import CubicPath
 
 PATH_POINTS = 1001
 TOPPRA_GRID = 2001
+NULL_TOLERANCE = 1e-9  # null-space step [rad or m] at which a posture-resolved solve stops
+PATHS_KEPT = 4  # joint paths kept for the same robot, task, start, goal and posture
 
 
 class PathProblem(Protocol):
@@ -41,6 +47,7 @@ class PathProblem(Protocol):
     vf: Any
     a0: Any
     af: Any
+    # optional: ``posture``, the goal DOF values the redundancy is resolved toward
 
 
 class PathError(InputError):
@@ -66,6 +73,10 @@ class JointPath:
         """q(s), q'(s) or q''(s) for ``order`` 0, 1, 2."""
         return self.spline(s, order)
 
+
+_PATHS: list[tuple[Any, Any, tuple, JointPath]] = []  # the last PATHS_KEPT, computed once
+
+
 def _check_rest_to_rest(problem: PathProblem) -> None:
     for name in ("v0", "vf", "a0", "af"):
         value = getattr(problem, name)
@@ -74,6 +85,16 @@ def _check_rest_to_rest(problem: PathProblem) -> None:
                 f"the perfect-tracking bounds need a rest-to-rest reference, but {name} is "
                 f"{list(np.asarray(value, dtype=float))}; drop --{name.replace('_', '-')}"
             )
+
+
+def path_posture(problem: PathProblem) -> np.ndarray | None:
+    """The goal DOF values [rad or m] the path's free joints move toward, or None: the
+    problem's ``posture`` when it has one and the arm has more joints than the task has
+    components (otherwise there is no freedom to resolve)."""
+    posture = getattr(problem, "posture", None)
+    if posture is None or problem.robot.nv <= problem.task.dim:
+        return None
+    return np.asarray(posture, dtype=float)
 
 
 def joint_path(
@@ -87,7 +108,8 @@ def joint_path(
     Args:
         problem: the planning problem (start, goal, task components).
         n_points: IK grid points over s in [0, 1].
-        tolerance: task error at which a Newton solve stops ([m] / [rad]).
+        tolerance: task error at which a Newton solve stops ([m] / [rad]); with a
+            posture the null-space step must also be below :data:`NULL_TOLERANCE`.
         iterations: Newton iterations per grid point.
 
     Raises:
@@ -98,31 +120,63 @@ def joint_path(
     if getattr(problem, "path", "line") == "joint":
         return straight_joint_path(problem.robot, problem.q0, problem.goal_q, n_points)
     robot, task = problem.robot, problem.task
+    posture = path_posture(problem)
+    key = (np.asarray(problem.q0, dtype=float).tobytes(), problem.goal.homogeneous.tobytes(),
+           None if posture is None else posture.tobytes(), n_points, tolerance, iterations)
+    for entry in _PATHS:  # the law choice, the controller and a rebuilt problem share it
+        if entry[0] is robot and entry[1] is task and entry[2] == key:
+            return entry[3]
     z0, zf = line_ends(task, problem.start, problem.goal)
     s_grid = np.linspace(0.0, 1.0, n_points)
     x = robot.dofs_from_q(problem.q0[None, :])[0]
+    x_start = x.copy()
     qs = np.empty((n_points, robot.nv))
     worst = 0.0
     for k, s in enumerate(s_grid):
         z = z0 + s * (zf - z0)
         target = pin.SE3(task.rotation_from_chart(z[3:]), z[:3])
+        if posture is not None and k >= 2:  # start from the line through the last two
+            x = 2.0 * qs[k - 1] - qs[k - 2]
         for _ in range(iterations):
             q = robot.q_from_dofs(x)
             J = np.reshape(robot.frame_jacobian(q), (6, robot.nv))[task.indices]
             pose = robot.base_placement.actInv(robot.data.oMf[robot.frame_id])
             e = task.error(pose, target)
-            if np.linalg.norm(e) < tolerance:
+            if posture is None:
+                if np.linalg.norm(e) < tolerance:
+                    break
+                x = x + np.linalg.lstsq(J, e, rcond=None)[0]
+                continue
+            # the way to the joint line, less what would move the controlled components
+            d = x_start + s * (posture - x_start) - x
+            J_pinv = _pinv(J)
+            null = d - J_pinv @ (J @ d)
+            if np.linalg.norm(e) < tolerance and np.linalg.norm(null) < NULL_TOLERANCE:
                 break
-            x = x + np.linalg.lstsq(J, e, rcond=None)[0]
+            x = x + J_pinv @ e + null
         else:
-            raise PathError(
-                f"IK of the straight end-effector path did not converge at s = {s:.4f} "
-                f"(error {np.linalg.norm(e):.2e}); the path passes a singularity or leaves "
-                "the workspace"
-            )
+            if posture is None or np.linalg.norm(e) >= tolerance:  # null part: a preference
+                raise PathError(
+                    f"IK of the straight end-effector path did not converge at s = {s:.4f} "
+                    f"(error {np.linalg.norm(e):.2e}); the path passes a singularity or "
+                    "leaves the workspace"
+                )
         worst = max(worst, float(np.linalg.norm(e)))
         qs[k] = x
-    return JointPath(s_grid, qs, CubicPath(s_grid, qs), worst)
+    path = JointPath(s_grid, qs, CubicPath(s_grid, qs), worst)
+    qs.setflags(write=False)  # shared through the cache
+    _PATHS.append((robot, task, key, path))
+    del _PATHS[:-PATHS_KEPT]
+    return path
+
+def _pinv(J: np.ndarray) -> np.ndarray:
+    """Moore-Penrose inverse of J by its SVD, singular values below the cut-off of
+    ``numpy.linalg.lstsq`` (``rcond=None``) treated as zero."""
+    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+    cut = np.finfo(float).eps * max(J.shape) * (S[0] if S.size else 0.0)
+    inv = np.divide(1.0, S, out=np.zeros_like(S), where=cut < S)
+    return (Vt.T * inv) @ U.T
+
 
 def straight_joint_path(robot, q0: np.ndarray, qf: np.ndarray,
                         n_points: int = PATH_POINTS) -> JointPath:
