@@ -6,7 +6,9 @@ batch of one) and returns one :class:`~planner.sim.simulator.Rollout` per refere
 - :class:`PythonBackend`: the runs in lockstep, with Pinocchio's Python bindings
   (``abaInParallel`` for the dynamics, the controller's ``batch_torque`` for the law,
   with the rows of its per-tick inputs, :meth:`Controller.feed`, when it has any),
-  optionally each run on its own perturbed plant (:mod:`planner.sim.plant`);
+  optionally each run on its own perturbed plant (:mod:`planner.sim.plant`), and
+  optionally with the torque recomputed at every integrator stage instead of held per
+  tick (``PythonBackend(torque="stage")``, a continuous-time controller);
 - :class:`CompiledBackend`: the same steps in C++ (:mod:`planner.sim.kernel`), one run at
   a time per thread, agreeing with the Python backend to rounding (about 1e-14
   relative) and ending every run at the same tick.
@@ -42,6 +44,7 @@ from planner.sim.types import (
 )
 
 BACKENDS = ("auto", "python", "compiled")
+TORQUE_READINGS = ("hold", "stage")  # PythonBackend(torque=...): held per tick, or per stage
 CHECK_EVERY = 64  # ticks between the Python backend's divergence / early-stop checks
 
 
@@ -152,14 +155,37 @@ class PythonBackend(Backend):
     command is applied after the plant's delay, and the plant's model, less its friction
     torque, gives the accelerations (:class:`~planner.sim.plant.PlantBatch`). A recorded
     torque is the applied one.
+
+    ``torque="stage"`` (not the project's loop, which holds the torque per tick): the law
+    is evaluated again at every stage of the integrator, at that stage's state and time
+    (the reference sampled at the stage times, every h / 2), as a continuous-time
+    simulation of the closed loop does; the recorded torque is the one at the tick. With
+    ``euler`` (one stage) both readings are the same. It differs from the held reading by
+    O(dt) and converges to the continuous-time closed loop at the integrator's order as
+    ``substeps`` grows (``tests/sim/test_stage_torque.py``). No plants with it.
     """
 
     name = "python"
+
+    def __init__(self, torque: str = "hold") -> None:
+        if torque not in TORQUE_READINGS:
+            raise ConfigError(f"torque reading {torque!r}: choose one of "
+                              f"{', '.join(TORQUE_READINGS)}")
+        self.torque = torque
+
+    def __repr__(self) -> str:
+        return f"PythonBackend(torque={self.torque!r})"
+
+    def __reduce__(self):
+        return (type(self), (self.torque,))
 
     def run(self, controller, references, q0, settings, *, record=False, stop=None,
             plants: Sequence[Plant] | None = None):
         if plants is not None and len(plants) != len(references):
             raise ConfigError(f"{len(plants)} plants for {len(references)} references")
+        stage = self.torque == "stage"
+        if stage and plants is not None:
+            raise ConfigError("torque='stage' runs on the controller's model: give no plants")
         robot = controller.robot
         model = robot.model
         B = len(references)
@@ -170,19 +196,11 @@ class PythonBackend(Backend):
         nv, nq = robot.nv, model.nq
         ns = np.array([settings.n_ticks(r.duration) + 1 for r in references])
         n_max = int(ns.max())
-        P_d = np.empty((n_max, B, 3))
-        R_d = np.empty((n_max, B, 3, 3))
-        zds = []
-        feeds: dict[str, np.ndarray] = {}  # the law's per-tick inputs, (n_max, B, ...)
-        for b, r in enumerate(references):
-            p, R, z_d = r.sample(dt, int(ns[b]))
-            P_d[: ns[b], b], P_d[ns[b] :, b] = p, p[-1]
-            R_d[: ns[b], b], R_d[ns[b] :, b] = R, R[-1]
-            for name, x in controller.feed(r, dt, int(ns[b])).items():
-                if name not in feeds:
-                    feeds[name] = np.zeros((n_max, B, *x.shape[1:]))
-                feeds[name][: ns[b], b], feeds[name][ns[b] :, b] = x, x[-1]
-            zds.append(z_d if record else None)
+        P_d, R_d, feeds, zds = _targets(controller, references, dt, ns, record)
+        if stage:  # the targets every h / 2 (index 2 substeps k + c at t_k + c h / 2)
+            fine = 2 * substeps
+            P_f, R_f, feeds_f, _ = _targets(controller, references, dt / fine,
+                                            (ns - 1) * fine + 1, False)
         HQ = np.empty((n_max, B, nq))
         HV = np.empty((n_max, B, nv))
         HT = np.empty((n_max, B, nv))
@@ -261,9 +279,77 @@ class PythonBackend(Backend):
                         if rows.size == 0:
                             break
                     k0, check_at = k + 1, min(k + CHECK_EVERY, n_max - 1)
-                for _ in range(substeps):
-                    Q, V = plant_step(scheme, dynamics, advance, h, Q, V, TAU)
+                for j in range(substeps):
+                    if stage:
+                        Q, V = stage_step(scheme, dynamics, advance, h, Q, V,
+                                          _stage_law(torque, P_f, R_f, feeds_f,
+                                                     k * fine + 2 * j, rows, HE.shape[2]))
+                    else:
+                        Q, V = plant_step(scheme, dynamics, advance, h, Q, V, TAU)
         return out  # type: ignore[return-value]
+
+
+def _targets(controller, references, dt: float, ns: np.ndarray, record: bool):
+    """The target poses (n_max, B, 3) and (n_max, B, 3, 3), the law's inputs by name
+    (n_max, B, ...) and the recorded task coordinates (or None) per run, sampled every
+    ``dt`` [s], ``ns[b]`` samples for run b and its last one held after them."""
+    n_max, B = int(ns.max()), len(references)
+    P_d = np.empty((n_max, B, 3))
+    R_d = np.empty((n_max, B, 3, 3))
+    zds = []
+    feeds: dict[str, np.ndarray] = {}
+    for b, r in enumerate(references):
+        p, R, z_d = r.sample(dt, int(ns[b]))
+        P_d[: ns[b], b], P_d[ns[b] :, b] = p, p[-1]
+        R_d[: ns[b], b], R_d[ns[b] :, b] = R, R[-1]
+        for name, x in controller.feed(r, dt, int(ns[b])).items():
+            if name not in feeds:
+                feeds[name] = np.zeros((n_max, B, *x.shape[1:]))
+            feeds[name][: ns[b], b], feeds[name][ns[b] :, b] = x, x[-1]
+        zds.append(z_d if record else None)
+    return P_d, R_d, feeds, zds
+
+
+def _stage_law(torque, P_f, R_f, feeds_f, base: int, rows, m: int):
+    """``law(Q, V, c)``: the torque of runs ``rows`` at the state (Q, V) of the stage
+    c half steps after the sample ``base`` of the fine targets (c = 0, 1, 2); m is the
+    task dimension (the law's error output, discarded)."""
+    scratch = np.empty((rows.size, m))
+
+    def law(Q, V, c):
+        i = base + c
+        return torque(Q, V, P_f[i, rows], R_f[i, rows], scratch,
+                      {name: x[i, rows] for name, x in feeds_f.items()})
+
+    return law
+
+
+def stage_step(scheme: str, accel, advance, h: float, Q, V, law):
+    """One step of ``scheme`` with the torque recomputed at every stage,
+    ``law(Q_stage, V_stage, c)``, c the stage's time in half steps (0, 1 or 2) after
+    the step's start; otherwise as :func:`plant_step` (the same stages and weights)."""
+    h2 = 0.5 * h
+    if scheme == "euler":
+        V = V + h * accel(Q, V, law(Q, V, 0))
+        return advance(Q, h * V), V
+    a1 = accel(Q, V, law(Q, V, 0))
+    if scheme == "heun":
+        V1 = V + h * a1
+        Q1 = advance(Q, h * V)
+        a2 = accel(Q1, V1, law(Q1, V1, 2))
+        return advance(Q, h2 * (V + V1)), V + h2 * (a1 + a2)
+    V1 = V + h2 * a1
+    Q1 = advance(Q, h2 * V)
+    a2 = accel(Q1, V1, law(Q1, V1, 1))
+    V2 = V + h2 * a2
+    Q2 = advance(Q, h2 * V1)
+    a3 = accel(Q2, V2, law(Q2, V2, 1))
+    V3 = V + h * a3
+    Q3 = advance(Q, h * V2)
+    a4 = accel(Q3, V3, law(Q3, V3, 2))
+    h6 = h / 6.0
+    Q = advance(Q, h6 * (V + 2.0 * V1 + 2.0 * V2 + V3))
+    return Q, V + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
 
 
 def plant_step(scheme: str, accel, advance, h: float, Q, V, TAU):
