@@ -91,6 +91,7 @@ ANCHORS = ([360.0, 44.0, 5000.0, 1.7], [9173.0, 435.0, 1284.0, 25.0])
 BOX = {"kp_xy": (250.0, 25000.0), "lag_xy": (0.02, 0.15), "kp_th": (500.0, 16000.0),
        "kd_th": (0.5, 40.0)}
 LINKS = ("link1", "link2", "link3")
+SCAN_BATCH = 8  # scan points simulated together
 
 
 def variant_urdf(kind: str, source: Path = URDF) -> str:
@@ -147,10 +148,14 @@ def plant_problems(inertia: str, torque: str, folder: Path) -> dict[int, Plannin
 
 def min_feasible(problem: PlanningProblem, t_lo: float, t_hi: float, step: float,
                  resolution: float) -> float:
-    """Smallest feasible T_f [s] by a batch scan and a bisection (inf: none up to t_hi)."""
+    """Smallest feasible T_f [s] by a scan upwards (in batches, up to the first batch with a
+    feasible point) and a bisection (inf: none up to t_hi)."""
     evaluator = Evaluator(problem)
     scan = [round(float(t), 9) for t in np.arange(t_lo, t_hi + 0.5 * step, step)]
-    ok = [e.feasible for e in evaluator.evaluate_many(scan)]
+    ok: list[bool] = []
+    while len(ok) < len(scan) and not any(ok):  # batches of SCAN_BATCH points
+        batch = scan[len(ok): len(ok) + SCAN_BATCH]
+        ok += [e.feasible for e in evaluator.evaluate_many(batch)]
     if not any(ok):
         return float("inf")
     i = ok.index(True)
@@ -355,18 +360,25 @@ def main(argv: Sequence[str] | None = None) -> int:
                     "meets": {r: [m["gains"] for m in plant.log if meets(m, r)]
                               for r in READINGS},
                 })
+                table = write(out, args, results, time.process_time() - t0)  # per plant
+    print(table)
+    print(f"written to {out} ({time.process_time() - t0:.0f} s CPU)")
+    return 0
+
+
+def write(out: Path, args: argparse.Namespace, results: list[dict[str, Any]],
+          cpu: float) -> str:
+    """Write the JSON and the Markdown table of the plants so far (atomically)."""
     report = {"paper": {"t_f": PAPER_T, "overshoot": PAPER_OVERSHOOT},
               "bands": {"t_f": BAND_T, "overshoot": BAND_OVERSHOOT},
               "settings": {k: (str(v) if isinstance(v, Path) else v)
                            for k, v in vars(args).items()},
-              "cpu_s": time.process_time() - t0, "plants": results}
+              "cpu_s": cpu, "plants": results}
     atomic_write_text(out / "reference-calibration.json",
                       json.dumps(report, indent=1, default=float))
     table = markdown(results)
     atomic_write_text(out / "reference-calibration.md", table + "\n")
-    print(table)
-    print(f"written to {out} ({report['cpu_s']:.0f} s CPU)")
-    return 0
+    return table
 
 
 if __name__ == "__main__":
