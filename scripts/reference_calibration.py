@@ -321,7 +321,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
                    "anchors)")
     p.add_argument("--refine", type=int, default=6,
                    help="new gain sets of the local refinement per plant and reading")
-    p.add_argument("--stage-factor", type=float, default=0.5,
+    p.add_argument("--stage-factor", type=float, default=0.2,
                    help="--grid and --refine times this for the (slower) stage reading")
     p.add_argument("--seed", type=int, default=1, help="seed of the coarse search")
     p.add_argument("--t-lo-factor", type=float, default=0.6,
