@@ -41,7 +41,7 @@ three when every residual is inside its band.
 
 Writes ``--out``/reference-calibration.json (every measured gain set per plant and the
 best per reading) and ``--out``/reference-calibration.md (one table per reading),
-atomically. The defaults are small (a few minutes on a loaded two-core machine);
+atomically. The defaults are small (91 gain sets, about 5 min CPU);
 the tables of docs/reference-case.md came from a larger run (the command is there).
 
 Example::
