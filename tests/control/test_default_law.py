@@ -59,6 +59,17 @@ def test_given_jtpd_gains_keep_jtpd():
     assert plan.problem.controller_law == "jtpd" and "J^T-PD gains" in plan.law_choice
 
 
+def test_a_joint_move_gets_ctc_on_its_own_path_without_a_posture():
+    arm5 = str(ROOT / "urdf" / "examples" / "arm5.urdf")  # 5 DOF, x, y, z: 2 joints free
+    q0, goal = [0.0] * 5, [1.0, 0.5, -0.5, 0.3, 0.2]
+    line = build_plan(arm5, q0=q0, goal_q=goal)
+    assert line.problem.posture is not None  # the line's path resolves toward goal_q
+    plan = build_plan(arm5, q0=q0, goal_q=goal, path="joint")
+    assert plan.problem.controller_law == "ctc" and plan.problem.posture is None
+    assert "straight joint-space path" in plan.law_choice and "no IK" in plan.law_choice
+    assert "IK joint path of the line" not in plan.law_choice
+
+
 def test_a_moving_boundary_gets_osc():
     plan = build_plan(SCARA, q0=Q0, goal_q=GOAL, vf=[0.1, 0.0, 0.0, 0.0])
     assert plan.problem.controller_law == "osc" and "rest to rest" in plan.law_choice
