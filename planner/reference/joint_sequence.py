@@ -27,11 +27,11 @@ import pinocchio as pin
 from planner.model.task_space import TaskSpace
 from planner.reference.joint_line import unwrap
 from planner.reference.polynomial import PolynomialTrajectory
-from planner.reference.sequence import Waypoint
+from planner.reference.sequence import Timeline, Waypoint
 
 
 @dataclass(frozen=True)
-class JointSequence:
+class JointSequence(Timeline):
     """The joint values along a sequence of joint segments (module docstring).
 
     Attributes:
@@ -76,22 +76,6 @@ class JointSequence:
         D = np.array([float(w.dwell) for w in waypoints])  # a dwell of 0 adds nothing
         return cls(robot, task, pieces, np.r_[0.0, np.cumsum(T + D)],
                    tuple(w.stop for w in waypoints), D)
-
-    @property
-    def duration(self) -> float:
-        """Total motion time [s]."""
-        return float(self.starts[-1])
-
-    @property
-    def ends(self) -> np.ndarray:
-        """End time of each segment's motion [s] (its dwell follows, holding the pose)."""
-        holds = np.zeros(len(self.pieces)) if self.dwells is None else self.dwells
-        return self.starts[1:] - holds
-
-    @property
-    def segment_durations(self) -> np.ndarray:
-        """T_i [s], dwells not included."""
-        return self.ends - self.starts[:-1]
 
     def joints(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
         """Joint values [rad, m] (or their rates) at times ``t`` [s], (len(t), nv); held at

@@ -84,8 +84,29 @@ def durations(total: float, nominal: np.ndarray, weights: Sequence[float]) -> np
     return float(total) * share / share.sum()
 
 
+class Timeline:
+    """Segment times of a motion made of ``pieces`` that start at ``starts`` [s] (the last
+    entry is the end), each followed by its dwell (``dwells`` [s], or None: none)."""
+
+    @property
+    def duration(self) -> float:
+        """Total motion time [s]."""
+        return float(self.starts[-1])
+
+    @property
+    def ends(self) -> np.ndarray:
+        """End time of each segment's motion [s] (its dwell follows)."""
+        holds = np.zeros(len(self.pieces)) if self.dwells is None else self.dwells
+        return self.starts[1:] - holds
+
+    @property
+    def segment_durations(self) -> np.ndarray:
+        """T_i [s], dwells not included."""
+        return self.ends - self.starts[:-1]
+
+
 @dataclass(frozen=True)
-class SequenceMotion:
+class SequenceMotion(Timeline):
     """The six chart coordinates along the whole sequence (module docstring).
 
     Attributes:
@@ -130,22 +151,6 @@ class SequenceMotion:
         D = np.array([float(w.dwell) for w in waypoints])
         return cls(tuple(pieces), np.r_[0.0, np.cumsum(times + D)],
                    tuple(w.stop for w in waypoints), D)
-
-    @property
-    def duration(self) -> float:
-        """Total motion time [s]."""
-        return float(self.starts[-1])
-
-    @property
-    def ends(self) -> np.ndarray:
-        """End time of each segment's motion [s] (its dwell follows)."""
-        holds = np.zeros(len(self.pieces)) if self.dwells is None else self.dwells
-        return self.starts[1:] - holds
-
-    @property
-    def segment_durations(self) -> np.ndarray:
-        """T_i [s], dwells not included."""
-        return self.ends - self.starts[:-1]
 
     def evaluate(self, t: float | np.ndarray, derivative: int = 0) -> np.ndarray:
         """Value (or derivative) at times ``t`` [s], held at the end of a segment during

@@ -353,3 +353,14 @@ def dask_mapper(address: str | Any) -> Mapper:
 
     mapper.client = client  # type: ignore[attr-defined]
     return mapper
+
+
+def close_workers(owner) -> None:
+    """Stop ``owner``'s worker pool (``_pool``) and let go of the dask client behind its
+    mapper (``_mapper``) if it opened it (``_owns_client``)."""
+    if owner._pool is not None:
+        owner._pool.close()
+        owner._pool = None
+    if owner._mapper is not None and owner._owns_client:
+        owner._mapper.client.close()
+    owner._mapper = None

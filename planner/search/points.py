@@ -320,12 +320,9 @@ class PointEvaluator:
 
     def close(self) -> None:
         """Stop the worker processes, if any."""
-        if self._pool is not None:
-            self._pool.close()
-            self._pool = None
-        if self._mapper is not None and self._owns_client:
-            self._mapper.client.close()
-        self._mapper = None
+        from planner.search import parallel
+
+        parallel.close_workers(self)
 
     def __enter__(self) -> PointEvaluator:
         return self

@@ -164,12 +164,7 @@ class DistributedRunner:
 
     def close(self) -> None:
         """Stop the worker processes, or let go of the dask client this runner opened."""
-        if self._pool is not None:
-            self._pool.close()
-            self._pool = None
-        if self._mapper is not None and self._owns_client:
-            self._mapper.client.close()
-        self._mapper = None
+        parallel.close_workers(self)
 
     def __enter__(self) -> DistributedRunner:
         return self
