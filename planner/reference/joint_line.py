@@ -15,7 +15,9 @@ V and A are the frame's spatial velocity and classical acceleration (base-frame 
 of the motion (q(s), q' = d, q'' = 0), from Pinocchio's forward kinematics; their
 rotation rows are the angular velocity and acceleration of R_d (not the chart's
 derivatives: along a joint path the rotation axis turns). z, V and A are tabulated on
-:data:`IMAGE_POINTS` points of s once per problem and interpolated by cubic splines.
+:data:`IMAGE_POINTS` points of s once per problem and interpolated by not-a-knot cubic
+splines (:class:`planner.reference.spline.CubicPath`, NumPy; ``scipy.interpolate`` is not
+imported on a plan's path).
 The orientation chart is unwrapped along s (a rotation vector of length above pi is
 kept rather than folded), so R_d(s) = exp3(rho(s) - rho0) R0 is continuous.
 """
@@ -23,14 +25,17 @@ kept rather than folded), so R_d(s) = exp3(rho(s) - rho0) R0 is continuous.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-from scipy.interpolate import CubicSpline
 
 from planner.model.task_space import TaskSpace
 from planner.reference.polynomial import PolynomialTrajectory
-from planner.reference.topp import JointPath
+from planner.reference.spline import CubicPath
+
+if TYPE_CHECKING:  # toppra loads only when a joint path is built
+    from planner.reference.topp import JointPath
 
 IMAGE_POINTS = 1001  # grid points of s on which the image is tabulated
 
@@ -116,7 +121,7 @@ class JointImage:
 
     def __post_init__(self) -> None:
         for name in ("z", "V", "A"):
-            object.__setattr__(self, f"_{name}", CubicSpline(self.s, getattr(self, name)))
+            object.__setattr__(self, f"_{name}", CubicPath(self.s, getattr(self, name)))
 
     def at(self, s: np.ndarray, name: str) -> np.ndarray:
         """``z``, ``V`` or ``A`` at path parameters ``s`` (clamped to [0, 1]), (len(s), 6)."""

@@ -75,3 +75,22 @@ def test_toppra_s_own_splines_still_work_after_the_deferred_import():
                           text=True, timeout=120, env=subprocess_env())
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "[4.0, 5.0]"
+
+
+def test_a_poly_plan_loads_neither_scipy_nor_toppra():
+    """The default plan (line path, poly timing) from the command line, summary included,
+    imports no SciPy and no toppra: the joint image's splines are this module's too
+    (``scipy.interpolate`` alone cost 0.3-0.8 s of a 1 s plan, issue 23)."""
+    code = ("import runpy, sys\n"
+            "sys.argv = ['plan', '--robot', 'planar3', '--quiet']\n"
+            "try:\n"
+            "    runpy.run_module('planner', run_name='__main__')\n"
+            "except SystemExit as exc:\n"
+            "    assert not exc.code, exc.code\n"
+            "print('LOADED', sorted(m for m in sys.modules\n"
+            "                       if m.split('.')[0] in ('scipy', 'toppra', 'matplotlib')))\n")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300, env=subprocess_env())
+    assert done.returncode == 0, done.stderr
+    assert "T_f = " in done.stdout
+    assert done.stdout.split("LOADED ")[1].strip() == "[]"
