@@ -137,16 +137,18 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
                 ) -> tuple[PlanResult, Evaluator]:
     """One search of ``plan`` (:func:`solve` without the horizon check)."""
     problem = plan.problem
+    shapes = problem.shape_bounds
+    # the nested search reads only verdicts: its violating runs end at the violation
+    graded = not uses_nested_search(shapes)
     pool = None
     if evaluator is None and workers is not None:
         workers = parallel.check_workers(workers)
         if workers > 1 and parallel.can_fork_workers():
-            pool = parallel.WorkerPool(plan, workers)
+            pool = parallel.WorkerPool(plan, workers, graded)
     try:
-        ev = evaluator or Evaluator(problem, pool)
+        ev = evaluator or Evaluator(problem, pool, graded)
         check_stable(plan, ev)
-        shapes = problem.shape_bounds
-        if uses_nested_search(shapes):  # topp: the nested search (planner.search.shaped)
+        if not graded:  # topp: the nested search (planner.search.shaped)
             outcome = nested_search(plan.search, ev, progress, shapes)
         else:
             outcome = search(plan.search, problem.n_constraints, ev, progress, shapes)

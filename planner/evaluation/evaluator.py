@@ -17,7 +17,9 @@ Evaluations for the search stop a run early once a limit violation is certain (s
 limit constraints are measured over the whole reference motion, and its arrival
 constraints, which can only be judged at the end, are reported as 0 (not judged, no
 violation counted). Feasible runs are always simulated in full, so early stopping never
-changes which T_f are feasible.
+changes which T_f are feasible. An evaluator made with ``graded=False`` (the nested
+search's, which reads only the verdicts) stops such a run at its first violating tick
+instead: the same verdicts, fewer ticks, smaller violations.
 
 A ``pool`` (:class:`planner.search.parallel.WorkerPool`, or anything with its
 ``evaluate(keys)`` method) simulates the batches of several new candidates elsewhere; the
@@ -57,13 +59,18 @@ class Evaluator:
     Args:
         problem: the planning problem.
         pool: simulates batches of several new candidates (None: this process).
+        graded: a run with a certain violation goes on to the end of its reference
+            motion (True: the violation's size is measured, as the GA needs), or ends
+            at the violation (False: only the verdict counts); see
+            :class:`~planner.sim.types.EarlyStop`.
     """
 
-    def __init__(self, problem: PlanningProblem, pool: Pool | None = None):
+    def __init__(self, problem: PlanningProblem, pool: Pool | None = None,
+                 graded: bool = True):
         self.problem = problem
         self.backend = problem.new_backend()
         self.pool = pool
-        self.stop = EarlyStop.from_robot(problem.robot)
+        self.stop = EarlyStop.from_robot(problem.robot, graded)
         self.simulations = 0
         self.started = time.perf_counter()
         self._cache: dict[Any, Evaluation] = {}

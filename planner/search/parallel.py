@@ -81,8 +81,9 @@ class WorkerState:
     the first GA chunk) and the caches of other jobs (for example the Pareto point
     simulators, :attr:`caches`). It lives in the worker loop only."""
 
-    def __init__(self, plan):
+    def __init__(self, plan, graded: bool = True):
         self.plan = plan
+        self.graded = graded
         self.caches: dict[Any, Any] = {}
         self._evaluator = None
 
@@ -92,7 +93,7 @@ class WorkerState:
         if self._evaluator is None:
             from planner.evaluation.evaluator import Evaluator
 
-            self._evaluator = Evaluator(self.plan.problem)
+            self._evaluator = Evaluator(self.plan.problem, graded=self.graded)
         return self._evaluator
 
 
@@ -121,7 +122,7 @@ def _evaluate_chunk(state: WorkerState, durations: list):
     return out
 
 
-def _worker_main(conn, source, q0, goal, parent: int) -> None:
+def _worker_main(conn, source, q0, goal, parent: int, graded: bool = True) -> None:
     """A worker process: run the (function, chunk) tasks the parent sends, as
     ``function(state, chunk)`` on this worker's :class:`WorkerState`, until it sends
     None or its end of the pipe closes.
@@ -137,7 +138,7 @@ def _worker_main(conn, source, q0, goal, parent: int) -> None:
     if os.getppid() != parent:  # the parent died before the line above
         return
     try:
-        state = WorkerState(_worker_plan(source, q0, goal))
+        state = WorkerState(_worker_plan(source, q0, goal), graded)
     except Exception as exc:  # noqa: BLE001 - reported by the parent
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
@@ -170,9 +171,11 @@ class WorkerPool:
     Args:
         plan: the resolved plan (where workers are spawned, ``plan.spec`` must rebuild it).
         workers: number of worker processes (>= 1).
+        graded: the early stop of the workers' evaluators (as the parent's
+            :class:`~planner.evaluation.evaluator.Evaluator`).
     """
 
-    def __init__(self, plan, workers: int):
+    def __init__(self, plan, workers: int, graded: bool = True):
         import os
 
         self.plan = plan
@@ -196,7 +199,7 @@ class WorkerPool:
                     proc = ctx.Process(
                         target=_worker_main,
                         args=(theirs, source, problem.q0, problem.goal.homogeneous,
-                              os.getpid()),
+                              os.getpid(), graded),
                         daemon=True,
                     )
                     proc.start()

@@ -21,8 +21,11 @@ the search is nested:
   time, :func:`planner.search.ga._bisect` of the boundary for ``reference``.
 
 The inner searches of one round run side by side: each step simulates one T_f per
-shape as one batch (lockstep, the kernel's threads or the worker pool). Nothing is
-random, so the answer does not depend on the seed or on the number of workers.
+shape as one batch (lockstep, the kernel's threads or the worker pool). Only each run's
+verdict is read, so :func:`planner.run.solve` gives this search an evaluator whose
+violating runs end at the first violating tick (``graded=False``); the violations it
+logs are those up to that tick. Nothing is random, so the answer does not depend on the
+seed or on the number of workers.
 """
 
 from __future__ import annotations

@@ -194,7 +194,8 @@ class PythonBackend(Backend):
         pos = controller.task.position_mask
         watch = _Watch(
             ns - 1,
-            np.array([motion_ticks(r.duration, settings.rate) for r in references]),
+            np.array([(stop.earliest_end if stop is not None else motion_ticks)(
+                r.duration, settings.rate) for r in references]),
             DIVERGENCE_FACTOR * robot.limits.velocity,
             stop,
         )
@@ -387,7 +388,8 @@ class CompiledBackend(Backend):
             n = settings.n_ticks(reference.duration) + 1
             chart = reference.chart(settings.dt, n)
             feed = controller.feed(reference, settings.dt, n)
-            end = motion_ticks(reference.duration, settings.rate)
+            end = (stop.earliest_end if stop is not None else motion_ticks)(
+                reference.duration, settings.rate)
             buffers = (None if plant is None else
                        _kernel.plant_buffers(plant, n, robot.nv, COULOMB_VELOCITY))
             qs, vs, taus, e_pos, e_rot, z, diverged, stopped = kernel.run(

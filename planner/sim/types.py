@@ -124,6 +124,9 @@ class EarlyStop:
     first violating tick, but never before the reference motion has ended, so the
     limit peaks of the motion phase are all observed and the violation handed to the
     GA stays graded. Only the settle phase (and so arrival) of such a run is skipped.
+    With ``graded`` false it is stopped at the first violating tick itself: for a
+    search that reads only the verdict (the nested search of ``--timing topp``), where
+    the size of a violation decides nothing; the verdict is the same.
     The test is the same arithmetic as :func:`planner.evaluation.constraints.evaluate`
     (``peak / limit - 1 > 0``, ``(q - upper) / span > 0``), so a stopped run is always
     judged infeasible there.
@@ -134,6 +137,8 @@ class EarlyStop:
         upper: upper position limits of those DOF in [rad] or [m].
         velocity: velocity limit per DOF in [rad/s] or [m/s].
         effort: effort limit per DOF in [N·m] or [N].
+        graded: a violating run goes on to the end of the reference motion (True), or
+            ends at its first violating tick (False).
     """
 
     q_index: np.ndarray
@@ -141,15 +146,21 @@ class EarlyStop:
     upper: np.ndarray
     velocity: np.ndarray
     effort: np.ndarray
+    graded: bool = True
 
     @classmethod
-    def from_robot(cls, robot: RobotModel) -> EarlyStop:
+    def from_robot(cls, robot: RobotModel, graded: bool = True) -> EarlyStop:
         """Stop rule for the limits of ``robot``."""
         lim = robot.limits
         has = lim.has_position_limit
         dof_joints = [j for j in range(1, robot.model.njoints) if robot.model.joints[j].nv == 1]
         iq = np.array([robot.model.idx_qs[j] for j in dof_joints], dtype=int)[has]
-        return cls(iq, lim.lower[has], lim.upper[has], lim.velocity, lim.effort)
+        return cls(iq, lim.lower[has], lim.upper[has], lim.velocity, lim.effort, graded)
+
+    def earliest_end(self, duration: float, rate: float) -> int:
+        """The first tick a violating run of motion time ``duration`` [s] may end at, at
+        ``rate`` [Hz]: the end of the motion (:func:`motion_ticks`) when graded, else 0."""
+        return motion_ticks(duration, rate) if self.graded else 0
 
     def violated(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Per sample (leading axes of the arrays): True where a limit is broken."""

@@ -298,7 +298,9 @@ class Kernel:
                 n_ref - 1 on.
             n: ticks to simulate.
             q0: start configuration (Pinocchio, nq).
-            motion_end: first tick at or after the end of the reference motion.
+            motion_end: the earliest tick a violating run may end at
+                (:meth:`planner.sim.types.EarlyStop.earliest_end`: the first tick at or
+                after the end of the reference motion, or 0).
             feed: the law's per-tick inputs by name (:meth:`Controller.feed`), each
                 with n rows; handed over as buffers of those names.
             measure: also return the measured chart coordinates of the task rows.
