@@ -75,14 +75,17 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Mat3 R;
   Vec a1, a2, a3, a4, v1, v2, v3, qs, dq;  // integrator stages (nv; qs: nq)
   Mat Minv, JM, L;  // the osc law (Minv holds M itself on a redundant arm)
-  Vec c, zero;
+  Vec c, zero, G;
+  Vec a_task, jdv_rows, rhs;  // the osc law's task acceleration, J_dot v rows, LU right side
+  Eigen::PartialPivLU<Mat> lu;  // of the osc law's task-space inverse inertia
   Eigen::LLT<Mat, Eigen::Upper> llt;  // M = L L^T for the crba forward dynamics
   Vec ddq;
   Vec tf, qm, vm, cmd;  // a plant's torque less friction, measured q and v, the command
   Workspace(Index dim, Index nq, Index nv)
       : J6(Mat::Zero(6, nv)), J(dim, nv), e(dim), Jv(dim), F(dim), a1(nv), a2(nv), a3(nv),
         a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv), Minv(nv, nv), JM(dim, nv), L(dim, dim),
-        c(nv), zero(Vec::Zero(nv)), llt(nv), ddq(nv), tf(nv), qm(nq), vm(nv), cmd(nv) {}
+        c(nv), zero(Vec::Zero(nv)), G(nv), a_task(dim), jdv_rows(dim), rhs(dim), lu(dim),
+        llt(nv), ddq(nv), tf(nv), qm(nq), vm(nv), cmd(nv) {}
 };
 
 enum Law { JTPD = 0, OSC = 1, JPD = 2, CTC = 3 };  // the order of laws() below
@@ -196,6 +199,8 @@ void task_jacobian(const Kernel &K, Workspace &w) {
 }
 
 // The osc law (OscController.batch_torque for one row); zd_d, zdd_d: the task rows' rates.
+// Every buffer of the non-redundant branch is in the workspace, so a tick allocates
+// nothing there (the operations are those of the version with temporaries, in order).
 void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
                 const double *zd_d, const double *zdd_d, Workspace &w, Vec &tau) {
   const Index dim = Index(K.rows.size()), nv = v.size();
@@ -212,12 +217,12 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Ma
     jdv.head<3>() = (Rt * jdv.head<3>()).eval();
     jdv.tail<3>() = (Rt * jdv.tail<3>()).eval();
   }
-  Vec a(dim), jdv_rows(dim);
+  Vec &a = w.a_task, &jdv_rows = w.jdv_rows;
   for (Index i = 0; i < dim; ++i) jdv_rows(i) = jdv(K.rows[i]);
   w.c = pinocchio::nonLinearEffects(K.model, K.data, q, v);
-  Vec G;
+  const Vec &G = w.G;
   if (K.gravity) {
-    G = pinocchio::computeGeneralizedGravity(K.model, K.data, q);
+    w.G = pinocchio::computeGeneralizedGravity(K.model, K.data, q);
     w.c -= G;
   }
   w.Jv.noalias() = w.J * v;
@@ -238,8 +243,10 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Ma
     w.Minv.triangularView<Eigen::StrictlyLower>() = w.Minv.transpose();
     w.JM.noalias() = w.J * w.Minv;
     w.L.noalias() = w.JM * w.J.transpose();
-    const Eigen::PartialPivLU<Mat> lu(w.L);
-    w.F = lu.solve(a - jdv_rows + w.JM * w.c);
+    w.lu.compute(w.L);
+    w.rhs.noalias() = w.JM * w.c;  // evaluated first, as the product in a sum is
+    w.rhs = a - jdv_rows + w.rhs;
+    w.F = w.lu.solve(w.rhs);
     tau.noalias() = w.J.transpose() * w.F;
   }
   if (K.gravity) tau += G;
