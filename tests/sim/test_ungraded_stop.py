@@ -32,7 +32,7 @@ def test_an_ungraded_run_ends_at_its_first_violation(problem, backend):
     ungraded = simulate_batch(p.controller, refs, p.q0, p.settings, backend=backend,
                               stop=rule)
     stopped_before_motion_end = 0
-    for ref, f, g, u in zip(refs, full, graded, ungraded, strict=True):
+    for f, g, u in zip(full, graded, ungraded, strict=True):
         bad = np.flatnonzero(rule.violated(f.q, f.v, f.tau))
         verdict = p.check(f).feasible
         assert p.check(g).feasible == p.check(u).feasible == verdict
