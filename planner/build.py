@@ -49,7 +49,10 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         robot: a loaded robot; if None it is loaded from ``robot.urdf``.
         task_file_gains: the gains are the robot's default task file's
             (:attr:`Plan.task_file_gains`).
-        first_notes, last_notes: the caller's remarks, before and after the builder's.
+        first_notes: the caller's remarks, before the builder's.
+        last_notes: the caller's remarks on the task file's gains, after the builder's;
+            dropped (with ``task_file_gains``) when the law is not ``jtpd``, whose gains
+            they are.
     """
     unknown = sorted(set(spec) - set(DEFAULTS))
     if unknown:
@@ -187,6 +190,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
                          f"{option('controller')} to choose another)")
     if law not in CONTROLLERS:
         raise ConfigError(f"controller {law!r}: choose one of {', '.join(CONTROLLERS)}")
+    if law != "jtpd" and task_file_gains:  # a task file's gains are J^T-PD ones: unused
+        task_file_gains, last_notes = False, ()
     posture = None
     if LAWS[law].space == "joint":
         posture = _posture(spec, robot, task, goal_dofs, waypoints)
