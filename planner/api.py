@@ -125,6 +125,13 @@ def build_plan(robot: RobotLike | None, **options: Any) -> Plan:
             )
     layers, model = _robot_layers(robot)
     given = {**user, **from_options}
+    if given.get("arrival.band") == "scaled":  # it derives all three: none may be given too
+        fixed = [n for n in ("pos_tol", "rot_tol", "vel_tol")
+                 if BY_NAME[n].key in given]
+        if fixed:
+            raise ConfigError(f"{option('arrival_band')} scaled derives the arrival "
+                              f"tolerances from the task; drop {option(fixed[0])} or use "
+                              f"{option('arrival_band')} fixed")
     spec = spec_config.merge(*layers, given)
     task_gains = "controller.kp" in spec and "controller.kp" not in given
     retune = task_gains and given.get("controller.gains") == "auto"

@@ -131,3 +131,23 @@ def test_a_plan_under_the_scaled_band_is_at_rest_from_its_arrival_on():
         assert speed <= band.speed and turn <= band.angular_speed
         e_p, e_r = p.task.split_error(robot.frame_pose(q), p.goal)
         assert e_p <= band.position and e_r <= band.orientation
+
+
+@pytest.mark.parametrize("given", [{"pos_tol": 0.001}, {"vel_tol": 0.01}])
+def test_the_scaled_band_with_a_given_tolerance_is_refused(given):
+    import planner
+    from planner.core.exceptions import ConfigError
+
+    with pytest.raises(ConfigError, match=f"drop {next(iter(given))}"):
+        planner.build_plan("planar3", arrival_band="scaled", **given)
+    plan = planner.build_plan("planar3", arrival_band="fixed", **given)  # fixed takes them
+    assert plan.problem.arrival.band == "fixed"
+
+
+def test_the_cli_refuses_it_in_one_line(capsys):
+    from planner.cli.plan import main
+
+    code = main(["--robot", "planar3", "--arrival-band", "scaled", "--rot-tol", "0.002"])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "drop --rot-tol" in err[0] and "Traceback" not in err[0]
