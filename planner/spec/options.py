@@ -202,7 +202,7 @@ OPTIONS: tuple[Option, ...] = (
            "arrival tolerances: fixed, the three values above; scaled, ISO 9283's band "
            "scaled to the task (1e-3 of max(travel, reach)) with a joint-speed rest "
            "tolerance that keeps the end effector below the band crossed in 0.1 s "
-           "(replaces --pos-tol, --rot-tol, --vel-tol; docs/modelling.md)", "choice", None,
+           "(not with --pos-tol, --rot-tol, --vel-tol; docs/modelling.md)", "choice", None,
            ("fixed", "scaled"), default="fixed"),
     Option("backend", "simulation.backend", CONTROL,
            "rollout simulation: the compiled kernel if built (auto), the Python path, or "
