@@ -177,6 +177,11 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
     if collision is not None:
         collision.check_configuration(q0_dofs, "start configuration")
         collision.check_configuration(goal_dofs, "goal configuration")
+        for w in waypoints[:-1]:  # the stops before the goal (given, or their IK branch)
+            if w.stop and w.q is not None:
+                how = "" if w.path == "joint" else " (IK, continued from the start)"
+                collision.check_configuration(robot.dofs_from_q(w.q[None, :])[0],
+                                              f"configuration at stop '{w.label}'{how}")
     rate = as_number(spec, "controller.rate")
     law, law_choice = spec.get("controller.law"), None
     if law is None:  # no --controller, task file or configuration chose one

@@ -368,3 +368,23 @@ def test_without_a_scene_the_constraints_are_those_of_before():
     assert p.collision is None and p.waypoints == ()
     assert p.n_constraints == n_constraints(p.robot.nv) == 3 * p.robot.nv + 3
     assert p.shape_bounds == ()
+
+
+@pytest.mark.parametrize("path", ["joint", "line"])
+def test_a_stop_in_collision_before_the_goal_is_refused_naming_both_bodies(tmp_path, path):
+    from planner.api import build_plan
+
+    stop_q = [0.5, -1.3, 1.3, -1.5708, -1.5708, 0.25]
+    robot = build_plan("ur5").problem.robot
+    tip = robot.frame_pose(robot.q_from_dofs(np.array(stop_q))).translation
+    scene = tmp_path / "scene.toml"
+    scene.write_text('[[obstacle]]\nname = "crate"\nshape = "box"\nsize = [0.08, 0.08, 0.08]\n'
+                     f"xyz = [{tip[0]}, {tip[1]}, {tip[2]}]\n")
+    seq = tmp_path / "seq.toml"
+    seq.write_text(f'[[segment]]\nname = "drop"\ngoal_q = {stop_q}\npath = "{path}"\n'
+                   '[[segment]]\ngoal_q = [1.0, -1.0, 1.0, -1.5708, -1.5708, 0.5]\n'
+                   f'path = "{path}"\n')
+    with pytest.raises(ConfigError, match="stop 'drop'.* is in collision: .*'crate'"):
+        build_plan("ur5", config=str(seq), scene=str(scene))
+    seq.write_text(seq.read_text().replace("[[segment]]\nname", "[[segment]]\nstop = false\nname"))
+    build_plan("ur5", config=str(seq), scene=str(scene))  # passing through: the run judges it
