@@ -27,7 +27,7 @@ import pinocchio as pin
 from planner.model.task_space import TaskSpace
 from planner.reference.joint_line import unwrap
 from planner.reference.polynomial import PolynomialTrajectory
-from planner.reference.sequence import Timeline, Waypoint
+from planner.reference.sequence import Timeline, Waypoint, through_quintics
 
 
 @dataclass(frozen=True)
@@ -61,18 +61,8 @@ class JointSequence(Timeline):
         for w in waypoints:
             x.append(x[-1] + pin.difference(model, prev, w.q))
             prev = w.q
-        x = np.array(x)
         T = np.asarray(times, dtype=float)
-        v = np.zeros_like(x)
-        for i in range(1, len(waypoints)):
-            if waypoints[i - 1].stop:
-                continue
-            a = (x[i] - x[i - 1]) / T[i - 1]
-            b = (x[i + 1] - x[i]) / T[i]
-            v[i] = np.where(a * b > 0.0, 0.5 * (a + b), 0.0)
-        pieces = tuple(PolynomialTrajectory.from_boundary(5, T[i], x[i], x[i + 1], v[i],
-                                                          v[i + 1])
-                       for i in range(len(waypoints)))
+        pieces = through_quintics(np.array(x), T, waypoints)
         D = np.array([float(w.dwell) for w in waypoints])  # a dwell of 0 adds nothing
         return cls(robot, task, pieces, np.r_[0.0, np.cumsum(T + D)],
                    tuple(w.stop for w in waypoints), D)

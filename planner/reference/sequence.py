@@ -84,6 +84,24 @@ def durations(total: float, nominal: np.ndarray, weights: Sequence[float]) -> np
     return float(total) * share / share.sum()
 
 
+def through_quintics(x: np.ndarray, times: np.ndarray, waypoints: Sequence[Waypoint],
+                     moving: slice = slice(None)) -> tuple[PolynomialTrajectory, ...]:
+    """One quintic per segment through the points ``x`` (start and one per waypoint,
+    (n + 1, k)) in ``times`` [s], at rest at a stop; through a pass-through waypoint the
+    coordinates ``moving`` keep the mean of the two segments' average rates, or 0 where
+    they go opposite ways (module docstring), the others pass at rest."""
+    v = np.zeros_like(x)
+    for i in range(1, len(waypoints)):
+        if waypoints[i - 1].stop:
+            continue
+        a = (x[i, moving] - x[i - 1, moving]) / times[i - 1]
+        b = (x[i + 1, moving] - x[i, moving]) / times[i]
+        v[i, moving] = np.where(a * b > 0.0, 0.5 * (a + b), 0.0)
+    return tuple(PolynomialTrajectory.from_boundary(5, times[i], x[i], x[i + 1], v[i],
+                                                    v[i + 1])
+                 for i in range(len(waypoints)))
+
+
 class Timeline:
     """Segment times of a motion made of ``pieces`` that start at ``starts`` [s] (the last
     entry is the end), each followed by its dwell (``dwells`` [s], or None: none)."""
@@ -129,19 +147,9 @@ class SequenceMotion(Timeline):
         ``times`` [s]."""
         z = [line_ends(task, start, start)[0]]
         z += [line_ends(task, start, w.pose)[1] for w in waypoints]
-        z = np.array(z)
         T = np.asarray(times, dtype=float)
-        v = np.zeros_like(z)
-        for i in range(1, len(waypoints)):
-            if waypoints[i - 1].stop:
-                continue
-            a = (z[i, :3] - z[i - 1, :3]) / T[i - 1]
-            b = (z[i + 1, :3] - z[i, :3]) / T[i]
-            v[i, :3] = np.where(a * b > 0.0, 0.5 * (a + b), 0.0)
-        pieces = tuple(PolynomialTrajectory.from_boundary(5, T[i], z[i], z[i + 1], v[i],
-                                                          v[i + 1])
-                       for i in range(len(waypoints)))
-        return cls.joined(pieces, T, waypoints)
+        return cls.joined(through_quintics(np.array(z), T, waypoints, slice(0, 3)), T,
+                          waypoints)
 
     @classmethod
     def joined(cls, pieces, times: np.ndarray, waypoints: Sequence[Waypoint]
