@@ -326,7 +326,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
 
 def _arrival(spec, robot: RobotModel, task, q0, goal, notes: list) -> ArrivalTolerance:
     """The arrival tolerances: the three given values, or (``arrival.band = "scaled"``)
-    the task-scaled band of :func:`planner.evaluation.settling.scaled_tolerance`."""
+    the task-scaled band of :func:`planner.evaluation.settling.scaled_arrival`."""
     band = spec.get("arrival.band", "fixed")
     if band not in ("fixed", "scaled"):
         raise ConfigError(f"{option('arrival_band')} {band!r}: choose fixed or scaled")
@@ -338,15 +338,15 @@ def _arrival(spec, robot: RobotModel, task, q0, goal, notes: list) -> ArrivalTol
         )
     from types import SimpleNamespace
 
-    from planner.evaluation.settling import scaled_tolerance
+    from planner.evaluation.settling import scaled_arrival
 
     where = SimpleNamespace(robot=robot, task=task, q0=q0, goal=goal,
                             start=robot.frame_pose(q0))
-    position, orientation, velocity, rule = scaled_tolerance(where)
-    notes.append(f"arrival tolerances {rule} ({option('arrival_band')} scaled; "
+    arrival = scaled_arrival(where)
+    notes.append(f"arrival tolerances {arrival.rule} ({option('arrival_band')} scaled; "
                  f"{option('pos_tol')}, {option('rot_tol')} and {option('vel_tol')} "
                  "are not used)")
-    return ArrivalTolerance(position, orientation, velocity, band="scaled", rule=rule)
+    return arrival
 
 
 GAIN_MODES = ("auto", "manual")

@@ -50,6 +50,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.evaluation.problem import PlanningProblem
+from planner.evaluation.rest import RestTest
 from planner.model.robot import RobotModel
 from planner.reference.polynomial import PolynomialTrajectory
 from planner.reference.topp import (
@@ -362,17 +363,19 @@ def extrapolated_toppra_bound(
 
 def profile_arrival(problem: PlanningProblem, profile: TimedProfile) -> float | None:
     """The first instant [s] from which the perfectly tracked ``profile`` stays within
-    the problem's arrival tolerances (position, orientation, every joint speed): the
-    planner's arrival rule on the bound's motion (it ends at exact rest at its
-    duration, where the closed loop counts arrival on entering the band)."""
+    the problem's arrival tolerances (position, orientation, rest: every joint speed, or
+    the end effector's speed under ``--arrival-band scaled``): the planner's arrival
+    rule on the bound's motion (it ends at exact rest at its duration, where the closed
+    loop counts arrival on entering the band)."""
     robot, task, tol = problem.robot, problem.task, problem.arrival
     has_rot = bool(np.any(~task.position_mask))
+    rest = RestTest.of(problem)
     k = len(profile.t)
     while k > 0:
         q = robot.q_from_dofs(profile.q[k - 1])
         e_p, e_r = task.split_error(robot.frame_pose(q), problem.goal)
         if (e_p > tol.position or (has_rot and e_r > tol.orientation)
-                or np.max(np.abs(profile.v[k - 1])) > tol.velocity):
+                or not rest.at(profile.q[k - 1], profile.v[k - 1])):
             break
         k -= 1
     if k == len(profile.t):

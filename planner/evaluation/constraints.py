@@ -7,7 +7,9 @@ relative size of the violation, which lets the GA rank infeasible individuals:
 - velocity: ``max |q_dot| / q_dot_max - 1``;
 - effort:   ``max |tau| / tau_max - 1``;
 - arrival:  final position error / tolerance - 1, final orientation error / tolerance - 1,
-  and final max |q_dot| / rest tolerance - 1;
+  and final max |q_dot| / rest tolerance - 1 (``--arrival-band scaled``: the final
+  end-effector speed over its rest speed - 1, the worse of linear and angular,
+  :mod:`planner.evaluation.rest`);
 - clearance (with a scene only): ``1 - d_min / clearance``, d_min the smallest distance
   between two bodies along the run (:mod:`planner.scene.collision`).
 
@@ -21,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.core.exceptions import ConfigError, option
+from planner.evaluation.rest import RestTest
 from planner.model.robot import JointLimits
 from planner.sim.types import Rollout
 from planner.spec.defaults import DEFAULTS
@@ -38,10 +41,19 @@ class ArrivalTolerance:
     Attributes:
         position: end-effector position error in [m].
         orientation: end-effector orientation error in [rad].
-        velocity: largest joint speed in [rad/s] or [m/s].
+        velocity: largest joint speed in [rad/s] or [m/s]; under ``scaled`` the largest
+            one that keeps the end effector below its rest speeds at every configuration
+            (reported; the rest test itself is the end effector's speed).
         band: ``"fixed"`` (the values as given) or ``"scaled"`` (derived from the task,
-            :func:`planner.evaluation.settling.scaled_tolerance`).
+            :func:`planner.evaluation.settling.scaled_arrival`).
         rule: how scaled values were derived (text), empty when fixed.
+        speed: ``scaled`` only: the end effector's rest speed, linear [m/s]
+            (:mod:`planner.evaluation.rest`); 0 when fixed.
+        angular_speed: ``scaled`` only: its angular rest speed [rad/s], 0 when no
+            orientation is controlled (not tested) or fixed.
+        lever, lever_angular: ``scaled`` only: per DOF, the lever bounds of
+            :func:`planner.evaluation.settling.lever_bounds` (the cheap sufficient
+            pre-test of the rest), linear [m/rad or 1] and angular [1 or 0].
     """
 
     position: float = DEFAULTS["arrival.position"]
@@ -49,6 +61,10 @@ class ArrivalTolerance:
     velocity: float = DEFAULTS["arrival.velocity"]
     band: str = "fixed"
     rule: str = ""
+    speed: float = 0.0
+    angular_speed: float = 0.0
+    lever: tuple[float, ...] = ()
+    lever_angular: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("position", "orientation", "velocity"):
@@ -220,8 +236,11 @@ def evaluate(
     limits: JointLimits,
     arrival: ArrivalTolerance,
     has_orientation: bool,
+    robot=None,
 ) -> Feasibility:
-    """Check a rollout against the joint limits and the arrival tolerance."""
+    """Check a rollout against the joint limits and the arrival tolerance (``robot``, the
+    :class:`~planner.model.robot.RobotModel`, is needed for the end effector's rest
+    under ``arrival.band = "scaled"``)."""
     nv = len(limits.names)
     layout = ConstraintLayout(nv)
     g = np.full(layout.size, -1.0)
@@ -278,8 +297,11 @@ def evaluate(
                 g[arr + 1],
             )
         )
-    rest = float(np.max(np.abs(v[-1])))
-    g[arr + 2] = rest / arrival.velocity - 1.0
-    margins.append(Margin("end_effector", ARRIVAL[2], rest, arrival.velocity, t_end, g[arr + 2]))
+    if arrival.band == "scaled":
+        rest, limit = RestTest(robot, arrival, has_orientation).ratio(q[-1], v[-1])
+    else:
+        rest, limit = float(np.max(np.abs(v[-1]))), arrival.velocity
+    g[arr + 2] = rest / limit - 1.0
+    margins.append(Margin("end_effector", ARRIVAL[2], rest, limit, t_end, g[arr + 2]))
     g = np.where(np.isfinite(g), g, DIVERGED)
     return Feasibility(tuple(margins), g, False)

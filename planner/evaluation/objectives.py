@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from planner.core.exceptions import ConfigError
+from planner.evaluation.rest import RestTest
 from planner.evaluation.tracking import arrival_index
 
 NAMES = ("time", "arrival", "energy", "work", "jerk", "joint_jerk")
@@ -181,17 +182,22 @@ def measure(problem, rollout) -> Objectives | None:
     pos_err = np.linalg.norm((np.asarray(goal.translation) - P)[:, pos_idx], axis=1)
     speed = np.abs(rollout.v).max(axis=1)
     tol = (problem.arrival.position, problem.arrival.orientation, problem.arrival.velocity)
+    rest = RestTest.of(problem)
+    at_rest = None
+    if rest.scaled:  # the end effector's speed, from the last tick out of position on
+        out = np.flatnonzero(pos_err > tol[0])
+        at_rest = rest.mask(rollout.q, rollout.v, int(out[-1]) + 1 if out.size else 0)
     rot_err = None
     if rot_idx.size:
         # Only the final run at rest can be arrived: orientation errors before it do not
         # change the arrival index.
-        moving = np.flatnonzero(speed > tol[2])
+        moving = np.flatnonzero(speed > tol[2] if at_rest is None else ~at_rest)
         k0 = int(moving[-1]) + 1 if moving.size else 0
         rot_err = np.full(len(P), np.inf)
         Rg = np.asarray(goal.rotation)
         for k in range(k0, len(P)):
             rot_err[k] = np.linalg.norm(pin.log3(Rg @ R[k].T)[rot_idx])
-    k = arrival_index(pos_err, rot_err, speed, tol)
+    k = arrival_index(pos_err, rot_err, speed, tol, at_rest)
     if k is None:
         return None
     dt = problem.settings.dt

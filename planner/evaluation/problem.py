@@ -383,7 +383,8 @@ class PlanningProblem:
         judged: the run is infeasible anyway), which spares the distance computations
         for most of the GA's infeasible individuals.
         """
-        f = evaluate(rollout, self.robot.limits, self.arrival, self._has_orientation)
+        f = evaluate(rollout, self.robot.limits, self.arrival, self._has_orientation,
+                     self.robot)
         layout = self.layout
         if f.diverged:
             if layout.clearance:

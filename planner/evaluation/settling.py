@@ -38,6 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from planner.core.exceptions import ConfigError, option
+from planner.evaluation.constraints import ArrivalTolerance
 
 REST_TIME = 0.1  # [s] the rest speed is the band crossed in this time
 BAND_SHARE = 1e-3  # band per unit of travel or reach
@@ -158,8 +159,9 @@ def scaled_tolerance(problem) -> tuple[float, float, float, str]:
 
     Position and orientation are the task band (:func:`task_band`); the joint speed is the
     largest one at which :func:`lever_bounds` keeps the end effector below the band's rest
-    speeds (the angular one only when an orientation is controlled), so the joint-speed
-    rest test implies the end effector's.
+    speeds (the angular one only when an orientation is controlled) at any configuration:
+    a sufficient bound, reported; the rest test is the end effector's speed itself
+    (:mod:`planner.evaluation.rest`).
     """
     band = task_band(problem)
     lin, ang = lever_bounds(problem.robot)
@@ -172,9 +174,25 @@ def scaled_tolerance(problem) -> tuple[float, float, float, str]:
             f"{option('arrival_band')} scaled needs a bound on the end effector's speed, "
             "but a prismatic joint without position limits leaves it unbounded; give the "
             f"joint limits or use {option('arrival_band')} fixed")
-    rule = (f"scaled to the task: {band.rule}; joints at rest below {speed:.3g} rad/s or "
-            f"m/s, which keeps the end effector below those speeds")
+    rule = (f"scaled to the task: {band.rule} (the end effector's speed |J(q) qd|; every "
+            f"joint below {speed:.3g} rad/s or m/s keeps it below those at any configuration)")
     return band.position, band.orientation, speed, rule
+
+
+def scaled_arrival(problem) -> ArrivalTolerance:
+    """The :class:`~planner.evaluation.constraints.ArrivalTolerance` of ``--arrival-band
+    scaled`` for ``problem`` (robot, task, q0, start, goal): the band of
+    :func:`scaled_tolerance`, at rest by the end effector's speed
+    (:mod:`planner.evaluation.rest`), with the lever bounds as its pre-test."""
+    position, orientation, velocity, rule = scaled_tolerance(problem)
+    band = task_band(problem)
+    lin, ang = lever_bounds(problem.robot)
+    has_rot = bool(np.any(~problem.task.position_mask))
+    return ArrivalTolerance(position, orientation, velocity, band="scaled", rule=rule,
+                            speed=band.speed,
+                            angular_speed=band.angular_speed if has_rot else 0.0,
+                            lever=tuple(float(x) for x in lin),
+                            lever_angular=tuple(float(x) for x in ang))
 
 
 @dataclass(frozen=True)

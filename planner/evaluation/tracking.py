@@ -2,8 +2,9 @@
 
 Arrival time: the first controller tick from which the end effector stays within the
 arrival tolerances of the goal (position [m], orientation [rad] over the controlled
-components) with every joint at rest (``max |q_dot| <=`` the rest tolerance) until the
-end of the simulated horizon. None when the last tick is not arrived.
+components) with the arm at rest (every joint, ``max |q_dot| <=`` the rest tolerance; under
+``--arrival-band scaled`` the end effector's speed, :mod:`planner.evaluation.rest`) until
+the end of the simulated horizon. None when the last tick is not arrived.
 :func:`measure` computes it from the forward kinematics of every tick (the oracle);
 :func:`arrival_time` from the error norms the rollout stored at every tick (cheap,
 for every candidate of the search), with forward kinematics only for the ticks before
@@ -27,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.evaluation.rest import RestTest
+
 OVERSHOOT_DEFINITION = (
     "overshoot per component: its largest excursion past the goal, max_t (z_i - zf_i) "
     "sign(zf_i - z0_i), over its travel |zf_i - z0_i| (commanded goal, the reading of "
@@ -40,7 +43,8 @@ TRAVEL_EPS = 1e-9  # [m] or [rad]: a component that does not travel has no overs
 
 
 def arrival_index(
-    pos_err: np.ndarray, rot_err: np.ndarray | None, speed: np.ndarray, tol: Sequence[float]
+    pos_err: np.ndarray, rot_err: np.ndarray | None, speed: np.ndarray, tol: Sequence[float],
+    at_rest: np.ndarray | None = None,
 ) -> int | None:
     """First index from which every sample is arrived, or None if the last one is not.
 
@@ -50,8 +54,10 @@ def arrival_index(
             controlled.
         speed: largest joint speed per sample in [rad/s] or [m/s].
         tol: (position [m], orientation [rad], speed) tolerances.
+        at_rest: per sample, at rest (:class:`~planner.evaluation.rest.RestTest`); it
+            replaces the test of ``speed`` against ``tol[2]`` when given.
     """
-    ok = (pos_err <= tol[0]) & (speed <= tol[2])
+    ok = (pos_err <= tol[0]) & (speed <= tol[2] if at_rest is None else at_rest)
     if rot_err is not None:
         ok &= rot_err <= tol[1]
     if ok.size == 0 or not ok[-1]:
@@ -79,19 +85,18 @@ def arrival_time(problem, rollout) -> float | None:
     if rollout.e_pos is None:
         return measure(problem, rollout).arrival_time
     tol = problem.arrival
-    speed = np.abs(rollout.v).max(axis=1)
+    rest = RestTest.of(problem)
     m = min(max(rollout.motion_end, 0), n - 1)
-    ok = (rollout.e_pos[m:] <= tol.position) & (rollout.e_rot[m:] <= tol.orientation)
-    ok &= speed[m:] <= tol.velocity
-    if not ok[-1]:
+    pose_ok = (rollout.e_pos[m:] <= tol.position) & (rollout.e_rot[m:] <= tol.orientation)
+    k = rest.first_arrived(pose_ok, rollout.q[m:], rollout.v[m:])
+    if k is None:
         return None
-    bad = np.flatnonzero(~ok)
-    if bad.size:
-        return float(rollout.t[m + int(bad[-1]) + 1])
+    if k > 0:
+        return float(rollout.t[m + k])
     robot, task = problem.robot, problem.task
     has_rot = bool(np.any(~task.position_mask))
     k = m
-    while k > 0 and speed[k - 1] <= tol.velocity:
+    while k > 0 and rest.at(rollout.q[k - 1], rollout.v[k - 1]):
         e_p, e_r = task.split_error(robot.frame_pose(robot.q_from_dofs(rollout.q[k - 1])),
                                     problem.goal)
         if e_p > tol.position or (has_rot and e_r > tol.orientation):
@@ -189,8 +194,10 @@ def measure(problem, rollout) -> Tracking:
     errors = np.array([task.split_error(robot.frame_pose(q), problem.goal) for q in qs])
     has_rot = bool(np.any(~task.position_mask))
     tol = (problem.arrival.position, problem.arrival.orientation, problem.arrival.velocity)
+    rest = RestTest.of(problem)
     k = arrival_index(errors[:, 0], errors[:, 1] if has_rot else None,
-                      np.abs(rollout.v).max(axis=1), tol)
+                      np.abs(rollout.v).max(axis=1), tol,
+                      rest.mask(rollout.q, rollout.v) if rest.scaled else None)
     idx = task.indices
     z = rollout.z if rollout.z is not None else np.array(
         [task.coordinates(robot.frame_pose(q))[idx] for q in qs]

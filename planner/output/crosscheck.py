@@ -454,6 +454,7 @@ def cross_check(result: PlanResult, engine: str = "mujoco") -> CrossCheck:
     (:mod:`planner.evaluation.constraints`).
     """
     from planner.evaluation.constraints import QUANTITIES, evaluate
+    from planner.evaluation.rest import RestTest
     from planner.evaluation.tracking import arrival_index
     from planner.sim.types import Rollout
 
@@ -465,7 +466,7 @@ def cross_check(result: PlanResult, engine: str = "mujoco") -> CrossCheck:
                       float(run.e_pos[-1]), float(run.e_rot[-1]))
     has_rot = bool(np.any(~problem.task.position_mask))
     mine = {(x.joint, x.quantity): x for x in evaluate(
-        rollout, problem.robot.limits, problem.arrival, has_rot).margins}
+        rollout, problem.robot.limits, problem.arrival, has_rot, problem.robot).margins}
     rows = []
     for ref in result.feasibility.margins:
         if ref.quantity not in QUANTITIES:
@@ -478,9 +479,11 @@ def cross_check(result: PlanResult, engine: str = "mujoco") -> CrossCheck:
     tol = problem.arrival
     arrival = None
     if not run.diverged:
+        rest = RestTest.of(problem)
         k = arrival_index(run.e_pos, run.e_rot if has_rot else None,
                           np.abs(run.v).max(axis=1),
-                          (tol.position, tol.orientation, tol.velocity))
+                          (tol.position, tol.orientation, tol.velocity),
+                          rest.mask(run.q, run.v) if rest.scaled else None)
         arrival = None if k is None else float(run.t[k])
     return CrossCheck(engine, tuple(rows), result.arrival_time, arrival,
                       (float(run.e_pos[-1]), float(run.e_rot[-1])), run.diverged, run.wall_s)

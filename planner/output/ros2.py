@@ -21,7 +21,10 @@ YAML form ``ros2 action send_goal NAME control_msgs/action/FollowJointTrajectory
   :data:`GOAL_RATE` (every k-th controller tick, the arrival tick always included), with
   positions, velocities and accelerations (no effort: ros2_control's joint trajectory
   controller refuses points with effort unless it commands effort);
-* ``goal_tolerance``: per joint, ``velocity`` = the plan's rest tolerance (``--vel-tol``),
+* ``goal_tolerance``: per joint, ``velocity`` = the plan's rest tolerance (``--vel-tol``;
+  under ``--arrival-band scaled`` the largest joint speed, the same for every joint, that
+  keeps the end effector within its rest speeds at the arrival configuration,
+  :func:`rest_tolerance`),
   ``position`` = the largest joint error that keeps the end effector within the arrival
   tolerances to first order however the joints combine: min over the controlled rows of
   tol / (n |J_col|), with J the controlled rows of the frame Jacobian at the arrival
@@ -203,6 +206,46 @@ def joint_tolerances(result: PlanResult, q_dofs: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(out), out, 0.0)
 
 
+MAX_VERTEX_DOF = 12  # beyond it the box's corners are bounded by the triangle inequality
+
+
+def rest_tolerance(result: PlanResult, q_dofs: np.ndarray) -> float:
+    """The joint-speed goal tolerance [rad/s or m/s] (the same for every joint): the rest
+    tolerance when fixed; under ``--arrival-band scaled`` the largest c for which every
+    joint speed within c keeps the end effector's speed |J qd| at the configuration
+    ``q_dofs`` within its rest speeds (:mod:`planner.evaluation.rest`): c = speed /
+    max_s |J s| over the corners s of the box [-1, 1]^n (a convex norm peaks at a
+    corner), at least the arrival's joint-speed bound for any configuration."""
+    import pinocchio as pin
+
+    problem = result.plan.problem
+    robot, tol = problem.robot, problem.arrival
+    if tol.band != "scaled":
+        return float(tol.velocity)
+    q = robot.q_from_dofs(q_dofs)
+    J = np.reshape(pin.computeFrameJacobian(robot.model, robot.model.createData(), q,
+                                            robot.frame_id, pin.LOCAL_WORLD_ALIGNED),
+                   (6, robot.nv))
+    parts = [(J[:3], tol.speed)]
+    if tol.angular_speed > 0.0:
+        parts.append((J[3:], tol.angular_speed))
+    n = robot.nv
+    corners = None
+    if n <= MAX_VERTEX_DOF:
+        grid = np.array(np.meshgrid(*[[-1.0, 1.0]] * n, indexing="ij"))
+        corners = grid.reshape(n, -1)
+    best = float(tol.velocity)
+    out = np.inf
+    for rows, speed in parts:
+        if corners is not None:
+            peak = float(np.max(np.linalg.norm(rows @ corners, axis=0)))
+        else:
+            peak = float(np.sum(np.linalg.norm(rows, axis=0)))
+        if peak > 0.0:
+            out = min(out, speed / peak)
+    return max(best, out) if np.isfinite(out) else best
+
+
 def goal_ticks(result: PlanResult, rate: float) -> np.ndarray:
     """Tick indices of the goal's points: every k-th tick (k from :data:`GOAL_RATE`) up
     to the arrival tick, which is always the last (the last tick if never arrived)."""
@@ -238,7 +281,7 @@ def goal_dict(result: PlanResult, traj: JointTrajectory) -> dict[str, Any]:
     horizon_ns = round((result.t_f + settings.settle) * 1e9)
     slack_ns = max(0, horizon_ns - tick_ns(traj, last))
     pos_tol = joint_tolerances(result, traj.q[last])
-    vel_tol = float(result.plan.problem.arrival.velocity)
+    vel_tol = rest_tolerance(result, traj.q[last])
     return {
         "trajectory": {
             "header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""},
