@@ -180,21 +180,29 @@ def test_the_final_rest_constraint_is_the_end_effector_speed(scaled):
             key=lambda pair: pair[0] / pair[1])[0], rel=1e-9)
 
 
-def test_the_ros2_goal_velocity_keeps_the_end_effector_at_rest(scaled):
+@pytest.mark.parametrize("name", ["planar3", "ur5"])
+def test_the_ros2_goal_velocity_keeps_the_end_effector_at_rest(name):
     from planner.output.ros2 import rest_tolerance
 
-    p = scaled.plan.problem
+    p = planner.build_plan(name, arrival_band="scaled").problem
     robot, tol = p.robot, p.arrival
-    q = scaled.rollout.q[-1]
-    c = rest_tolerance(scaled, q)
-    assert c >= tol.velocity
+    result = SimpleNamespace(plan=SimpleNamespace(problem=p))
+    rng = np.random.default_rng(5)
     grid = np.meshgrid(*[[-1.0, 1.0]] * robot.nv, indexing="ij")
     corners = np.array(grid).reshape(robot.nv, -1).T
-    ratios = []
-    for s in corners:
-        lin, ang = frame_speeds(robot, q, c * s)
-        ratios.append(max(lin / tol.speed, ang / tol.angular_speed))
-    assert max(ratios) == pytest.approx(1.0, rel=1e-9)  # the largest such box
+    gains = []
+    for _ in range(3):
+        q = rng.uniform(-np.pi, np.pi, robot.nv)
+        c = rest_tolerance(result, q)
+        gains.append(c / tol.velocity)
+        ratios = []
+        for s in corners:  # every joint speed within c: the worst is at a corner
+            lin, ang = frame_speeds(robot, q, c * s)
+            ratios.append(max(lin / tol.speed, ang / tol.angular_speed))
+        assert max(ratios) == pytest.approx(1.0, rel=1e-9)  # the largest such box
+    assert min(gains) >= 1.0
+    if name == "ur5":
+        assert min(gains) > 1.2  # the configuration's own lever, not the worst one
     fixed = SimpleNamespace(plan=SimpleNamespace(problem=SimpleNamespace(
         robot=robot, arrival=ArrivalTolerance())))
     assert rest_tolerance(fixed, q) == ArrivalTolerance().velocity
