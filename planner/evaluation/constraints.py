@@ -66,6 +66,12 @@ class ArrivalTolerance:
     lever: tuple[float, ...] = ()
     lever_angular: tuple[float, ...] = ()
 
+    def rest_dict(self) -> dict | None:
+        """The end effector's rest speeds of ``scaled`` (JSON), None when fixed."""
+        if self.band != "scaled":
+            return None
+        return {"speed_m_s": self.speed, "angular_speed_rad_s": self.angular_speed or None}
+
     def __post_init__(self) -> None:
         for name in ("position", "orientation", "velocity"):
             value = getattr(self, name)

@@ -384,9 +384,7 @@ class PlanResult(CellReport):
                 "arrival": {"position_m": p.arrival.position, "velocity": p.arrival.velocity,
                             "orientation_rad": p.arrival.orientation,
                             "band": p.arrival.band, "rule": p.arrival.rule or None,
-                            "rest": None if p.arrival.band != "scaled" else {
-                                "speed_m_s": p.arrival.speed,
-                                "angular_speed_rad_s": p.arrival.angular_speed or None}},
+                            "rest": p.arrival.rest_dict()},
                 "search": {k.split(".", 1)[1]: spec[k] for k in spec if k.startswith("search.")},
                 "limits": robot.limits.to_dict(),
                 **self.scene_inputs(),

@@ -200,8 +200,8 @@ OPTIONS: tuple[Option, ...] = (
            default=5e-2, valid="> 0, finite"),
     Option("arrival_band", "arrival.band", CONTROL,
            "arrival tolerances: fixed, the three values above; scaled, ISO 9283's band "
-           "scaled to the task (1e-3 of max(travel, reach)) with a joint-speed rest "
-           "tolerance that keeps the end effector below the band crossed in 0.1 s "
+           "scaled to the task (1e-3 of max(travel, reach)), at rest when the end "
+           "effector's own speed |J(q) qd| is below the band crossed in 0.1 s "
            "(not with --pos-tol, --rot-tol, --vel-tol; docs/modelling.md)", "choice", None,
            ("fixed", "scaled"), default="fixed"),
     Option("backend", "simulation.backend", CONTROL,
