@@ -21,8 +21,6 @@ for the ticks of the final arrived run that fail the pre-test, and the tick befo
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import pinocchio as pin
 
@@ -109,15 +107,11 @@ class RestTest:
                 out[k] = self.exact(q[k], v[k])
         return out
 
-    def first_arrived(self, pose_ok: np.ndarray, q: np.ndarray, v: np.ndarray,
-                      also: Callable[[int], bool] | None = None) -> int | None:
+    def first_arrived(self, pose_ok: np.ndarray, q: np.ndarray, v: np.ndarray) -> int | None:
         """The first index from which every tick is within the pose tolerances
-        (``pose_ok``, per tick) and at rest, to the last; None if the last is not.
-
-        ``also(k)``, if given, is one more per-tick test, called walking back from the
-        last tick over the final run only (for a costly one)."""
+        (``pose_ok``, per tick) and at rest, to the last; None if the last is not."""
         n = len(pose_ok)
-        if not self.scaled and also is None:
+        if not self.scaled:
             ok = pose_ok & self.pretest(v)
             if n == 0 or not ok[-1]:
                 return None
@@ -127,12 +121,7 @@ class RestTest:
             return None
         bad = np.flatnonzero(~pose_ok)
         start = 0 if bad.size == 0 else int(bad[-1]) + 1
-        sure = self.pretest(v[start:])
-        check = range(n - 1, start - 1, -1) if also is not None else (
-            np.flatnonzero(~sure)[::-1] + start)
-        for k in check:
-            k = int(k)
-            if (not sure[k - start] and not self.exact(q[k], v[k])) or (
-                    also is not None and not also(k)):
-                return None if k == n - 1 else k + 1
+        for k in np.flatnonzero(~self.pretest(v[start:]))[::-1] + start:
+            if not self.exact(q[k], v[k]):  # walking back: the first failure ends the run
+                return None if k == n - 1 else int(k) + 1
         return start
