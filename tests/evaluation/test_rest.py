@@ -206,3 +206,23 @@ def test_the_ros2_goal_velocity_keeps_the_end_effector_at_rest(name):
     fixed = SimpleNamespace(plan=SimpleNamespace(problem=SimpleNamespace(
         robot=robot, arrival=ArrivalTolerance())))
     assert rest_tolerance(fixed, q) == ArrivalTolerance().velocity
+
+
+def test_the_walk_back_before_the_end_of_the_motion_uses_the_exact_test():
+    from planner.sim.types import Rollout
+
+    plan = planner.build_plan("planar3", arrival_band="scaled")
+    p = plan.problem
+    q = np.asarray(plan.goal_q_dofs, dtype=float)  # at the goal: every pose error 0
+    v = np.array([1.0, -1.0, 0.0]) * 0.5 * p.arrival.speed / robot_first_link(p.robot, q)
+    speeds = [3.0, 3.0, 1.0, 1.0, 1.0, 1.0, 0.0]  # ticks 2.. at rest by J only
+    n = len(speeds)
+    ro = Rollout(np.arange(n) * 1e-3, np.tile(q, (n, 1)), np.array([s * v for s in speeds]),
+                 np.zeros((n, 3)), 0.004, False, 0.0, 0.0, e_pos=np.zeros(n),
+                 e_rot=np.zeros(n), motion_end=4)
+    assert not RestTest.of(p).pretest(ro.v[2:3])[0]
+    assert arrival_time(p, ro) == ro.t[2] == measure(p, ro).arrival_time
+    from planner.baselines.bounds import profile_arrival
+
+    profile = SimpleNamespace(t=ro.t, q=ro.q, v=ro.v)  # the bound's perfectly tracked motion
+    assert profile_arrival(p, profile) == ro.t[2]
