@@ -104,3 +104,11 @@ def test_without_mujoco_one_line_naming_the_extra(tmp_path, capsys, monkeypatch)
     assert code == 2
     assert err.count("\n") == 1 and 'pip install "cl-planner[mujoco]"' in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_scaled_rest_is_judged_the_same_way_in_mujoco():
+    scaled = planner.plan(PLANAR3, order=5, arrival_band="scaled", **QUICK)
+    check = crosscheck.cross_check(scaled)
+    rate = scaled.plan.problem.settings.rate
+    assert check.arrival_planner is not None
+    assert check.arrival_mujoco == pytest.approx(check.arrival_planner, abs=1.5 / rate)
