@@ -36,9 +36,10 @@ from planner.core.exceptions import ConfigError, option
 
 TIMINGS = ("poly", "topp")
 # TOPP-RA grid points of the shape (the bound itself: planner.baselines.bounds). Its T0 is
-# 0.93 % above the grid limit on planar3, but finer grids gave later arrivals under the
-# closed loop (planar3 topp/osc: 0.979 s at 501 points, 0.985 / 0.986 / 0.984 s at 1001
-# / 2001 / 4001; UR5 0.409 / 0.410 s at 501 / 2001; docs/performance.md), so the shape
+# 0.93 % above the grid limit on planar3 (within 0.04 % on the other task files), but no
+# finer grid arrives as early under the closed loop (planar3 topp/osc 0.979 s, 0.984-0.986
+# s from 1001-8001 points): the 501-point profile leaves joint 1 1-2 % of torque headroom
+# at its reversal, where the closed loop needs it (docs/performance.md). So the shape
 # keeps it and :func:`grid_limit` reports how far its T0 is from the limit.
 TOPP_GRID = 501
 PATH_POINTS = 201  # IK points of the joint path behind the shape (cubic spline between)
