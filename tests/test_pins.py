@@ -18,8 +18,10 @@ CASES = {  # (robot, options) -> T_f [s] as float.hex, the same on both backends
     ("planar3", (("order", 5),)): "0x1.97269b5a888c3p+0",
     # Moved deliberately (issue 23, item 3): the nested shaped search (planner.search.shaped)
     # replaced the GA for --timing topp; the GA's 1.0021788783342216 s (w 0.0304) arrived
-    # at 0.987 s, this 0.9916765 s (w 0.02137) arrives at 0.979 s.
-    ("planar3", (("controller", "osc"), ("timing", "topp"))): "0x1.fbbd06637a52ap-1",
+    # at 0.987 s, this 0.9916765 s (w 0.02137) arrived at 0.979 s. Moved again (issue 23,
+    # item 5): the triangular smoothing of the TOPP-RA profile; 0.9848703 s (w 0.02137)
+    # arrives at 0.971 s.
+    ("planar3", (("controller", "osc"), ("timing", "topp"))): "0x1.f840ed1a10ed7p-1",
     ("ur5", ()): "0x1.4cadb3a114c12p-1",
     ("panda", ()): "0x1.ea087249c8d2fp-1",
 }

@@ -3,8 +3,8 @@
 Each segment is a rest-to-rest straight line in the sequence's chart (the line of
 :class:`planner.reference.sequence.SequenceMotion`), timed like a single move's ``topp``
 reference: the TOPP-RA profile of that segment's joint path (velocity and torque limits,
-perfect tracking, :mod:`planner.reference.topp`), smoothed by the moving average of width
-w T0_i and stretched to the segment's duration T_i
+perfect tracking, :mod:`planner.reference.topp`), smoothed by the triangular moving
+average of full width w T0_i and stretched to the segment's duration T_i
 (:class:`~planner.reference.timing.SmoothedTopp`).
 The joint path of segment i starts where segment i - 1's ended, so the branch is the one
 a controller follows from the start.

@@ -7,28 +7,34 @@ Every timing law moves the reference along the same straight line in task coordi
   reference is then :class:`planner.reference.polynomial.PolynomialTrajectory`, as always. No
   shape parameter.
 - ``topp``: the time-optimal timing of the path (TOPP-RA under the joint torque and
-  velocity limits, perfect tracking), smoothed by a moving average of width W and
-  stretched to T_f (:class:`SmoothedTopp`). One shape parameter, the smoothing
-  fraction ``w = W / T0`` (T0 the TOPP-RA duration), which the GA optimises with T_f.
+  velocity limits, perfect tracking), smoothed by a triangular moving average of width
+  W and stretched to T_f (:class:`SmoothedTopp`). One shape parameter, the smoothing
+  fraction ``w = W / T0`` (T0 the TOPP-RA duration), searched with T_f.
 
 The TOPP-RA profile (:class:`ToppProfile`) is piecewise constant in path acceleration
 (toppra's ``ParametrizeConstAccel``): on knot interval i, t in [t_i, t_i+1],
-``s = s_i + v_i (t - t_i) + a_i (t - t_i)^2 / 2``. The moving average of width W,
+``s = s_i + v_i (t - t_i) + a_i (t - t_i)^2 / 2``. The triangular moving average of
+width W (two box averages of width h = W / 2 in a row),
 
-    s_W(t) = (1 / W) integral_{t - W/2}^{t + W/2} s(t') dt'
+    s_W(t) = integral K(t' - t) s(t') dt',  K(x) = (h - |x|) / h^2 on |x| <= h,
 
-(s = 0 before 0 and 1 after T0), is in closed form from the integral S(t) of s; its
-derivatives are differences of s and of s_dot over the window, so s_W is rest to rest
-(s_W_dot = s_W_ddot = 0 at both ends), monotone (s_W_dot is an average of s_dot >= 0),
-has a continuous acceleration (an average of a bounded one) and a bounded jerk
-(|jerk| <= 2 max |a| / W). It lasts T0 + W; the law used for T_f is
-``sigma(t) = s_W(t (T0 + W) / T_f - W / 2)``.
+(s = 0 before 0 and 1 after T0), is in closed form from the second integral SS(t) of s,
+``s_W(t) = (SS(t + h) - 2 SS(t) + SS(t - h)) / h^2``; its k-th derivative is the same
+second difference of the (k - 2)-th integral (S, s, s_dot). So s_W is rest to rest
+(s_W_dot = s_W_ddot = jerk = 0 at both ends), monotone (s_W_dot is an average of
+s_dot >= 0), has a continuous acceleration and a continuous jerk (second differences of
+the continuous s and s_dot) with |jerk| <= 4 max |a| / W. It lasts T0 + W; the law used
+for T_f is ``sigma(t) = s_W(t (T0 + W) / T_f - W / 2)``. Against the box average of
+width W the plan of every task file arrives 0.3-0.8 % earlier (docs/performance.md): a
+torque reversal is then an S-curve, not a ramp with corners, and the closed loop needs
+less torque beyond perfect tracking at its ends.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -37,10 +43,10 @@ from planner.core.exceptions import ConfigError, option
 TIMINGS = ("poly", "topp")
 # TOPP-RA grid points of the shape (the bound itself: planner.baselines.bounds). Its T0 is
 # 0.93 % above the grid limit on planar3 (within 0.04 % on the other task files), but no
-# finer grid arrives as early under the closed loop (planar3 topp/osc 0.979 s, 0.984-0.986
-# s from 1001-8001 points): the 501-point profile leaves joint 1 1-2 % of torque headroom
-# at its reversal, where the closed loop needs it (docs/performance.md). So the shape
-# keeps it and :func:`grid_limit` reports how far its T0 is from the limit.
+# converged grid arrives as early under the closed loop (planar3 topp/osc 0.971 s; 0.982 /
+# 0.988 s from 4001 / 8001 points): the 501-point profile leaves joint 1 1-2 % of torque
+# headroom at its reversal, where the closed loop needs it (docs/performance.md). So the
+# shape keeps it and :func:`grid_limit` reports how far its T0 is from the limit.
 TOPP_GRID = 501
 PATH_POINTS = 201  # IK points of the joint path behind the shape (cubic spline between)
 SMOOTHING_BOUNDS = (0.005, 0.3)  # GA interval of the topp smoothing fraction w [-]
@@ -75,6 +81,7 @@ class ToppProfile:
         a: path acceleration on each interval in [1/s^2], (K - 1,).
         S: integral of s from 0 to each knot in [s], (K,).
         n_grid: TOPP-RA grid points it was computed on.
+        SS: integral of S from 0 to each knot in [s^2], (K,).
     """
 
     t: np.ndarray
@@ -83,6 +90,7 @@ class ToppProfile:
     a: np.ndarray
     S: np.ndarray
     n_grid: int
+    SS: np.ndarray
 
     @classmethod
     def from_speeds(cls, grid: np.ndarray, speed: np.ndarray) -> ToppProfile:
@@ -99,30 +107,37 @@ class ToppProfile:
         S = np.concatenate(
             [[0.0], np.cumsum(grid[:-1] * dt + 0.5 * v[:-1] * dt**2 + a * dt**3 / 6.0)]
         )
-        return cls(t, grid, v, a, S, len(grid))
+        SS = np.concatenate([[0.0], np.cumsum(
+            S[:-1] * dt + 0.5 * grid[:-1] * dt**2 + v[:-1] * dt**3 / 6.0 + a * dt**4 / 24.0)])
+        return cls(t, grid, v, a, S, len(grid), SS)
 
     @property
     def duration(self) -> float:
         """T0 in [s]."""
         return float(self.t[-1])
 
+    @cached_property
+    def _pieces(self) -> tuple[np.ndarray, np.ndarray]:
+        """Knot times (K,) and, per piece, the values (SS, S, s, s_dot, s_ddot) at its
+        start, (5, K + 1): piece 0 is before t = 0 (all zero), piece j the knot interval
+        j - 1, piece K after T0 (s = 1 at rest, so S and SS keep growing)."""
+        rest = np.array([[self.SS[-1]], [self.S[-1]], [1.0], [0.0], [0.0]])
+        inner = np.stack([self.SS[:-1], self.S[:-1], self.s[:-1], self.v[:-1], self.a])
+        values = np.hstack([np.zeros((5, 1)), inner, rest])
+        return np.concatenate([[0.0], self.t]), values
+
     def integral(self, t: np.ndarray, k: int) -> np.ndarray:
-        """S(t) for k = -1, s(t) for k = 0, s_dot(t) for k = 1, with s = 0 before 0 and
-        s = 1 after T0 (so S grows by t - T0 after T0)."""
-        T0 = self.duration
-        i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.a) - 1)
-        x = np.clip(t, 0.0, T0) - self.t[i]
-        a, v, s = self.a[i], self.v[i], self.s[i]
-        before, after = t < 0.0, t > T0
-        if k == -1:
-            out = self.S[i] + s * x + 0.5 * v * x**2 + a * x**3 / 6.0
-            out = np.where(after, self.S[-1] + (t - T0), out)
-            return np.where(before, 0.0, out)
-        if k == 0:
-            out = s + v * x + 0.5 * a * x**2
-            return np.where(before, 0.0, np.where(after, 1.0, out))
-        out = v + a * x
-        return np.where(before | after, 0.0, out)
+        """SS(t) for k = -2, S(t) for k = -1, s(t) for k = 0, s_dot(t) for k = 1, with
+        s = 0 before 0 and s = 1 after T0 (so S grows by t - T0 after T0)."""
+        start, values = self._pieces
+        j = np.searchsorted(self.t, t, side="right")
+        x = t - start[j]
+        order = k + 2
+        rows = values[order:, j]  # the Taylor terms of this order and up
+        out = rows[-1]
+        for m in range(len(rows) - 2, -1, -1):
+            out = rows[m] + x * out / (m + 1)
+        return out
 
     def to_dict(self) -> dict:
         """Knots as plain lists (times [s], s [-], s_dot [1/s])."""
@@ -136,7 +151,8 @@ class SmoothedTopp:
 
     Attributes:
         profile: the TOPP-RA profile of the path.
-        smoothing: w = W / T0, the moving-average width over the TOPP-RA duration [-].
+        smoothing: w = W / T0, the full width of the triangular moving average over the
+            TOPP-RA duration [-].
         duration: T_f in [s].
     """
 
@@ -152,19 +168,19 @@ class SmoothedTopp:
             raise ConfigError(f"motion time must be a positive number of seconds, got {T!r}")
 
     def evaluate(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
-        """sigma, sigma_dot [1/s] or sigma_ddot [1/s^2] at times ``t`` [s] (clamped to
-        [0, T_f])."""
+        """sigma, sigma_dot [1/s], sigma_ddot [1/s^2] or the jerk [1/s^3] for
+        ``derivative`` 0 to 3 at times ``t`` [s] (clamped to [0, T_f])."""
         p = self.profile
         W = self.smoothing * p.duration
+        h = 0.5 * W
         scale = (p.duration + W) / self.duration
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
-        x = t * scale - 0.5 * W
-        hi, lo = x + 0.5 * W, x - 0.5 * W
-        out = (p.integral(hi, derivative - 1) - p.integral(lo, derivative - 1)) / W
-        out = out * scale**derivative
+        x = t * scale - h
+        lo, mid, hi = p.integral(np.stack([x - h, x, x + h]), derivative - 2)
+        out = ((hi - mid) - (mid - lo)) / (h * h) * scale**derivative
         if derivative == 0:
             out = np.where(t >= self.duration, 1.0, out)
-        elif derivative in (1, 2):
+        else:
             out = np.where(t >= self.duration, 0.0, out)
         return out
 

@@ -62,7 +62,7 @@ def test_the_joint_rates_are_the_finite_differences_of_the_joint_reference(timin
 def test_the_image_rates_are_the_finite_differences_of_the_image(timing):
     problem = joint_plan("osc", timing, goal_q=[1.6, 2.2, -1.2]).problem
     line = problem.reference(1.3, shape(problem)).line
-    h = 1e-4
+    h = 3e-5  # central differences: truncation h^2 |z'''| / 6 well below the 1e-6 asked
     t = np.linspace(0.05, 1.25, 41)
     z, zp, zm = line.evaluate(t), line.evaluate(t + h), line.evaluate(t - h)
     vel, acc = line.evaluate(t, 1), line.evaluate(t, 2)

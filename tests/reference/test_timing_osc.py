@@ -1,7 +1,8 @@
 """Timing laws along the straight path (planner.reference.timing) and the osc controller.
 
-The topp law is checked against its definition (rest to rest, monotone, continuous
-acceleration, jerk bound, derivatives that are the derivatives); osc against the
+The topp law is checked against its definition (the triangular average of the
+profile by quadrature; rest to rest, monotone, continuous acceleration and jerk, jerk
+and snap bounds, derivatives that are the derivatives); osc against the
 physics it promises (with an exact model the task error stays at integration size,
 while J^T-PD lags by Kd/Kp); both backends against each other.
 """
@@ -33,21 +34,45 @@ def trapezoid_profile() -> ToppProfile:
 def test_topp_law_is_rest_to_rest_monotone_and_smooth(w):
     law = SmoothedTopp(trapezoid_profile(), w, 1.7)
     t = np.linspace(0.0, 1.7, 170001)
-    s, sd, sdd = (law.evaluate(t, k) for k in (0, 1, 2))
+    s, sd, sdd, jerk = (law.evaluate(t, k) for k in (0, 1, 2, 3))
     assert s[0] == pytest.approx(0.0, abs=1e-12) and s[-1] == pytest.approx(1.0, abs=1e-12)
-    for x in (sd, sdd):
-        assert x[0] == pytest.approx(0.0, abs=1e-9) and x[-1] == pytest.approx(0.0, abs=1e-9)
-    assert np.all(sd >= -1e-12) and np.all(np.diff(s) >= -1e-12)
+    for x in (sd, sdd, jerk):  # at rest, and starting and stopping without a jerk step
+        assert x[0] == pytest.approx(0.0, abs=1e-6) and x[-1] == pytest.approx(0.0, abs=1e-6)
+    p = law.profile
+    W, scale = w * p.duration, (p.duration * (1 + w)) / 1.7
+    # monotone to the round-off of a second difference of SS over h = W / 2
+    round_off = 8 * np.finfo(float).eps * (p.SS[-1] + p.S[-1] * W) / (W / 2) ** 2
+    assert np.all(sd >= -1e-12) and np.all(np.diff(s) >= -round_off)
     # derivatives are the derivatives (central differences)
     h = t[1] - t[0]
     np.testing.assert_allclose((s[2:] - s[:-2]) / (2 * h), sd[1:-1], atol=1e-6 * sd.max())
     np.testing.assert_allclose((sd[2:] - sd[:-2]) / (2 * h), sdd[1:-1], atol=1e-3 * abs(sdd).max())
-    # continuous acceleration with jerk <= 2 max|a| / W (in the law's own time)
-    jerk = np.abs(np.diff(sdd)) / h
+    np.testing.assert_allclose((sdd[2:] - sdd[:-2]) / (2 * h), jerk[1:-1],
+                               atol=2e-2 * abs(jerk).max())
+    # a continuous jerk, |jerk| <= 4 max|a| / W and |snap| <= 16 max|a| / W^2 (in the
+    # law's own time, W = w T0)
+    a_max = np.abs(p.a).max()
+    assert np.abs(jerk).max() <= 4 * a_max / W * scale**3 * (1 + 1e-6)
+    assert np.abs(np.diff(jerk)).max() / h <= 16 * a_max / W**2 * scale**4 * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("w", [0.02, 0.2])
+def test_topp_law_is_the_triangular_average_of_the_profile(w):
+    # the definition by quadrature: s_W(x) = integral of (h - |u|) / h^2 s(x + u) over
+    # |u| <= h, h = W / 2, at the law's time x = t (T0 + W) / T_f - h
+    T_f = 1.7
+    law = SmoothedTopp(trapezoid_profile(), w, T_f)
     p = law.profile
-    scale = (p.duration * (1 + w)) / 1.7
-    bound = 2 * np.abs(p.a).max() / (w * p.duration) * scale**3
-    assert jerk.max() <= bound * (1 + 1e-6)
+    h = 0.5 * w * p.duration
+    u = np.linspace(-h, h, 20001)
+    kernel = (h - np.abs(u)) / h**2
+    t = np.linspace(0.0, T_f, 341)
+    x = t * (p.duration + 2 * h) / T_f - h
+    for k in (0, 1):  # s and s_dot
+        quadrature = [np.trapezoid(kernel * p.integral(xi + u, k), u) for xi in x]
+        scale = ((p.duration + 2 * h) / T_f) ** k
+        np.testing.assert_allclose(law.evaluate(t, k), scale * np.array(quadrature),
+                                   atol=1e-8 * scale * (1 + 10 * k))
 
 
 def test_topp_law_past_the_end_holds():
