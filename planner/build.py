@@ -195,6 +195,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
                          f"{option('controller')} to choose another)")
     if law not in CONTROLLERS:
         raise ConfigError(f"controller {law!r}: choose one of {', '.join(CONTROLLERS)}")
+    own_gains = not task_file_gains  # given Kp/Kd are the user's (jtc's joint gains)
     if law != "jtpd" and task_file_gains:  # a task file's gains are J^T-PD ones: unused
         task_file_gains, last_notes = False, ()
     posture = None
@@ -220,7 +221,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
                else "the goal configuration solved by IK from the goal pose")
         notes.append(f"joint-space move: straight in joint space from q0 to {how}")
     if LAWS[law].space == "joint":  # no null space: every joint has its own gains
-        kp, kd, tuning = _joint_gains(spec, law, robot, q0_dofs, goal_dofs, rate, notes)
+        kp, kd, tuning = _joint_gains(spec, law, robot, q0_dofs, goal_dofs, rate, notes,
+                                      own_gains)
         null_damping = 0.0
     elif law == "osc":
         _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)  # its checks
@@ -248,10 +250,19 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         weak = tuning.weakness(robot.frame_name)
         if weak:
             notes.append(weak)
+    pid = {n: spec.get(f"controller.{n}") for n in ("ki", "i_clamp", "ff_velocity_scale")}
     if LAWS[law].space == "joint":
         gains = Gains.create(kp, kd, robot.nv, null_damping, robot.dof_names)
+        if law == "jtc":
+            from planner.control.joint_gains import jtc_integral
+
+            gains = gains.with_integral(*jtc_integral(
+                robot, gains.kp, tuning, q0_dofs, goal_dofs, *pid.values()), robot.dof_names)
     else:
         gains = Gains.create(kp, kd, task.dim, null_damping, task.components)
+    if law != "jtc" and any(v is not None for v in pid.values()):
+        notes.append(f"{', '.join(option(n) for n, v in pid.items() if v is not None)} "
+                     f"set the PID of {option('controller')} jtc and are not used by {law}")
     order = spec["task.order"]
     if order not in (3, 5):
         raise ConfigError(f"unsupported order {order!r}; choose 3 (cubic) or 5 (quintic)")
@@ -450,12 +461,24 @@ def _osc_gains(spec, task: TaskSpace, rate: float, notes: list):
     return tuning.kp, tuning.kd, tuning
 
 
-def _joint_gains(spec, law: str, robot, q0_dofs, goal_dofs, rate: float, notes: list):
+def _joint_gains(spec, law: str, robot, q0_dofs, goal_dofs, rate: float, notes: list,
+                 own_gains: bool):
     """(Kp, Kd, tuning) of a joint-space law per joint, from omega (``controller.omega``)
     and zeta, or the budget rule (:func:`planner.control.joint_gains.joint_gains`). The
-    task-space gains Kp/Kd (of the task files) are in other units and not used."""
+    task-space gains Kp/Kd (of the task files) are in other units and not used; jtc
+    takes the user's Kp/Kd (``own_gains``) as its joint gains (tuning None)."""
     from planner.control.joint_gains import joint_gains
 
+    kp, kd = spec.get("controller.kp"), spec.get("controller.kd")
+    if law == "jtc" and own_gains and (kp is not None or kd is not None):
+        if kp is None or kd is None:
+            given, missing = ("kp", "kd") if kd is None else ("kd", "kp")
+            raise ConfigError(f"{option(given)} is given without {option(missing)}; give "
+                              "both, or neither for automatic gains")
+        kp, kd = as_floats(kp, "kp"), as_floats(kd, "kd")
+        notes.append(f"jtc joint gains given: Kp {', '.join(f'{k:.3g}' for k in kp)} N m/rad, "
+                     f"Kd {', '.join(f'{k:.3g}' for k in kd)} N m s/rad")
+        return kp, kd, None
     omega, zeta = _omega_zeta(spec, law)
     tuning = joint_gains(law, robot, q0_dofs, goal_dofs, rate, omega, zeta)
     if spec.get("controller.kp") is not None:
@@ -464,7 +487,7 @@ def _joint_gains(spec, law: str, robot, q0_dofs, goal_dofs, rate: float, notes: 
             f"{option('controller')} {law}; its joint gains follow from {option('omega')} and "
             f"{option('zeta')}"
         )
-    unit = "N m/rad, N m s/rad" if law == "jpd" else "1/s^2, 1/s"
+    unit = "1/s^2, 1/s" if law == "ctc" else "N m/rad, N m s/rad"
     notes.append(
         f"{law} joint gains (omega {', '.join(f'{w:.3g}' for w in tuning.omega)} rad/s, zeta "
         f"{tuning.zeta:g}, h*l_max {tuning.hl_max:.2f} at {rate:g} Hz): Kp "

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -38,18 +38,27 @@ class Gains:
     - ``osc``: Kp in [1/s^2], Kd in [1/s]; null damping k_n in [1/s];
     - ``jpd``: Kp in [N·m/rad] (revolute) or [N/m] (prismatic), Kd in [N·m·s/rad] or
       [N·s/m];
-    - ``ctc``: Kp in [1/s^2], Kd in [1/s].
+    - ``ctc``: Kp in [1/s^2], Kd in [1/s];
+    - ``jtc``: Kp in [N·m/rad], Kd in [N·m·s/rad], Ki in [N·m/(rad·s)], the integral
+      clamp in [N·m] and the velocity feed-forward scale in [N·m·s/rad] ([N/m], [N·s/m],
+      [N/(m·s)], [N], [N·s/m] for a prismatic joint).
 
     Attributes:
         kp: stiffness per component or joint.
         kd: damping per component or joint.
         null_damping: damping in the null space of J; used only by a task-space law on a
             redundant arm.
+        ki: integral gain per joint (``jtc`` only, else None).
+        i_clamp: bound of the integral term per joint (``jtc`` only).
+        ff_velocity: velocity feed-forward scale per joint (``jtc`` only).
     """
 
     kp: np.ndarray
     kd: np.ndarray
     null_damping: float = 0.0
+    ki: np.ndarray | None = None
+    i_clamp: np.ndarray | None = None
+    ff_velocity: np.ndarray | None = None
 
     @classmethod
     def create(
@@ -82,9 +91,47 @@ class Gains:
             raise ConfigError(f"null-space damping = {null_damping!r} must be >= 0")
         return cls(arrays[0], arrays[1], d)
 
+    def with_integral(self, ki, i_clamp, ff_velocity,
+                      labels: Sequence[str] | None = None) -> Gains:
+        """These gains with the PID's integral gain, integral clamp and velocity
+        feed-forward scale (``jtc``), each broadcast to the joints and checked: Ki >= 0,
+        the clamp > 0 (inf allowed), the feed-forward scale finite."""
+        dim = self.kp.size
+        out = []
+        for name, value, ok, valid in (
+            ("Ki", ki, lambda a: np.all(np.isfinite(a)) and np.all(a >= 0), ">= 0, finite"),
+            ("i_clamp", i_clamp, lambda a: not np.any(np.isnan(a)) and np.all(a > 0), "> 0"),
+            ("ff_velocity_scale", ff_velocity, lambda a: np.all(np.isfinite(a)), "finite"),
+        ):
+            try:
+                a = np.asarray(value, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                raise ConfigError(
+                    f"{name} = {value!r} is not a number or list of numbers"
+                ) from None
+            if a.size == 1:
+                a = np.full(dim, a[0])
+            if a.size != dim:
+                comps = f" ({', '.join(labels)})" if labels else ""
+                raise ConfigError(f"{name} needs 1 or {dim} values{comps}, got {a.size}")
+            if not ok(a):
+                raise ConfigError(f"{name} = {a.tolist()} must be {valid}")
+            out.append(a)
+        return replace(self, ki=out[0], i_clamp=out[1], ff_velocity=out[2])
+
     def to_dict(self) -> dict:
-        """Gains as plain lists."""
-        return {"kp": self.kp.tolist(), "kd": self.kd.tolist(), "null_damping": self.null_damping}
+        """Gains as plain lists (with ``ki``, ``i_clamp``, ``ff_velocity_scale`` for a
+        PID law)."""
+        out = {"kp": self.kp.tolist(), "kd": self.kd.tolist(), "null_damping": self.null_damping}
+        if self.ki is not None:
+            out.update(ki=self.ki.tolist(), i_clamp=[_json_number(x) for x in self.i_clamp],
+                       ff_velocity_scale=self.ff_velocity.tolist())
+        return out
+
+
+def _json_number(x: float) -> float | None:
+    """x, or None for an infinite bound (JSON has no infinity)."""
+    return float(x) if np.isfinite(x) else None
 
 
 class Controller(abc.ABC):
@@ -105,6 +152,13 @@ class Controller(abc.ABC):
         units: (Kp unit, Kd unit) as words for summaries.
         feeds: the names of the per-tick inputs :meth:`feed` returns (also the kernel's
             buffer names).
+        state_size: how many numbers of its own the law carries from tick to tick per run
+            (0: none, the law is a function of the tick's state and inputs). A law with
+            state starts every run at :meth:`initial_state`; its :meth:`batch_torque`
+            reads the state of the tick (``state``) and, when asked (``next_state``),
+            writes that of the next tick, once per controller tick: the backends ask at
+            the tick's command only (not at an integrator stage, not for the task error
+            of a noisy measurement).
     """
 
     law: ClassVar[str]
@@ -112,6 +166,7 @@ class Controller(abc.ABC):
     formula: ClassVar[str]
     units: ClassVar[tuple[str, str]]
     feeds: ClassVar[tuple[str, ...]] = ()
+    state_size: ClassVar[int] = 0
 
     def __init__(self, robot: RobotModel, task: TaskSpace, gains: Gains, problem: Any = None):
         self.robot = robot
@@ -126,6 +181,10 @@ class Controller(abc.ABC):
     def gain_dim(self) -> int:
         """How many values each gain has: task components or joints."""
         return self.task.dim if self.space == "task" else self.robot.nv
+
+    def initial_state(self) -> np.ndarray:
+        """The law's own state at the start of a run, (:attr:`state_size`,)."""
+        return np.zeros(self.state_size)
 
     def feed(self, reference, dt: float, n: int) -> dict[str, np.ndarray]:
         """The law's per-tick inputs besides the target pose at t = 0, dt, ..., (n - 1) dt,
@@ -153,15 +212,25 @@ class Controller(abc.ABC):
                 rows (in task order) [m, rad].
             feed: this tick's rows of :meth:`feed`, (B, ...) each.
 
+        A law with state (:attr:`state_size` > 0) takes three more keywords: ``state``
+        (B, state_size), its state at this tick; ``next_state`` (B, state_size) or None,
+        filled with the state of the next tick when given; ``dt`` the controller period
+        [s]. The others take none.
+
         Returns:
             Torques, (B, nv) in [N·m] or [N].
         """
 
-    def compute_torque(self, q, v, p_d, R_d, feed: Mapping[str, np.ndarray] | None = None):
-        """:meth:`batch_torque` for one state (q, v), target pose (p_d, R_d) and feed row."""
+    def compute_torque(self, q, v, p_d, R_d, feed: Mapping[str, np.ndarray] | None = None,
+                       state: np.ndarray | None = None):
+        """:meth:`batch_torque` for one state (q, v), target pose (p_d, R_d) and feed row
+        (and, for a law with state, its ``state``; default :meth:`initial_state`)."""
         one = [np.asarray(x, dtype=float)[None] for x in (q, v, p_d, R_d)]
         rows = {k: np.asarray(x, dtype=float)[None] for k, x in (feed or {}).items()}
-        return self.batch_torque(*one, None, rows)[0]
+        if not self.state_size:
+            return self.batch_torque(*one, None, rows)[0]
+        s = self.initial_state() if state is None else np.asarray(state, dtype=float)
+        return self.batch_torque(*one, None, rows, state=s[None], next_state=None, dt=0.0)[0]
 
     @abc.abstractmethod
     def kernel_parameters(self) -> dict[str, Any]:
@@ -174,7 +243,15 @@ class Controller(abc.ABC):
                       R_d: np.ndarray, feed: Mapping[str, np.ndarray]) -> np.ndarray:
         """The torque at one state written plainly from docs/modelling.md with
         Pinocchio's one-state functions on ``model``/``data`` (the oracle of
-        :mod:`planner.sim.oracle`); ``feed`` holds this tick's row of :meth:`feed`."""
+        :mod:`planner.sim.oracle`); ``feed`` holds this tick's row of :meth:`feed`. A
+        law with state takes it as the keyword ``state`` (:attr:`state_size`,)."""
+
+    def oracle_next_state(self, model, data, q: np.ndarray, v: np.ndarray,
+                          feed: Mapping[str, np.ndarray], state: np.ndarray,
+                          dt: float) -> np.ndarray:
+        """The law's state at the next tick after one controller tick of ``dt`` [s] at
+        (q, v), written plainly (the oracle's); a law without state has none to update."""
+        return state
 
     def _model_pool(self) -> pin.ModelPool:
         if self._pool is None:

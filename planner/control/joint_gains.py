@@ -1,4 +1,4 @@
-"""Automatic gains of the joint-space laws (``jpd``, ``ctc``), mirroring the task-space
+"""Automatic gains of the joint-space laws (``jpd``, ``ctc``, ``jtc``), mirroring the task-space
 rule of :mod:`planner.control.gains` per joint instead of per component.
 
 jpd: with exact gravity compensation the loop near a configuration is
@@ -13,6 +13,17 @@ held torque and explicit velocity update make the mode of M^-1 Kd with eigenvalu
 [1/s] decay by 1 - h l per tick; while the largest h l along the line exceeds 0.8 the
 w of the joint with the largest share Kd_i v_i^2 / (v^T M v) of that mode (v its
 eigenvector) is multiplied by 0.95. Kp and Kd are rounded to two significant digits.
+
+jtc: Kp and Kd by the jpd rule (the same inertia, the same budget: the integral and the
+missing gravity model do not change the damped modes), and the integral gain
+
+    Ki_i = Kp_i w_i / INTEGRAL_SLOWDOWN   [N m/(rad s)] or [N/(m s)]
+
+so that the integral's corner frequency Ki/Kp = w/5 [1/s] lies five times below the PD's
+natural frequency: per joint the loop m s^3 + Kd s^2 + Kp s + Ki has a slow real root
+near -Ki/Kp and the PD pair barely moved (Routh: stable while Ki < 2 zeta m w^3, here
+Ki = m w^3 / 5, a margin of 2 zeta 5 = 7). With given Kp the same rule takes
+w_i = sqrt(Kp_i / m_i) (:func:`integral_gain`). Rounded to two significant digits.
 
 ctc: with an exact model the joint error obeys e_ddot + Kd e_dot + Kp e = 0 whatever the
 inertia, so the rule is the osc one (:mod:`planner.control.osc_gains`): Kp = w^2
@@ -39,22 +50,25 @@ from planner.control.gains import (
 from planner.core.exceptions import ConfigError, option
 from planner.model.robot import RobotModel
 
+INTEGRAL_SLOWDOWN = 5.0  # jtc: the PD's natural frequency over the integral's corner [-]
+
 
 @dataclass(frozen=True)
 class JointTuning:
     """Gains of a joint-space law, per joint.
 
     Attributes:
-        law: ``"jpd"`` or ``"ctc"``.
+        law: ``"jpd"``, ``"ctc"`` or ``"jtc"``.
         joints: joint name per DOF.
         omega: natural frequency per joint in [rad/s].
         zeta: damping ratio [-].
-        kp, kd: the gains (jpd: [N m/rad], [N m s/rad]; ctc: [1/s^2], [1/s]).
-        inertia: m_i per joint (jpd; [kg m^2] or [kg]), None for ctc.
+        kp, kd: the gains (jpd, jtc: [N m/rad], [N m s/rad]; ctc: [1/s^2], [1/s]).
+        inertia: m_i per joint (jpd, jtc; [kg m^2] or [kg]), None for ctc.
         hl_max: the largest decay per tick h l of the damped modes with these gains [-].
         steps: omega reduction steps taken (jpd).
         dt: controller period h in [s].
         source: "auto" (the budget rule) or "given" (omega given).
+        ki: the integral gain of jtc [N m/(rad s)] (None for the others).
     """
 
     law: str
@@ -68,10 +82,11 @@ class JointTuning:
     steps: int
     dt: float
     source: str
+    ki: np.ndarray | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-JSON summary."""
-        return {
+        """Plain-JSON summary (``ki`` for jtc only)."""
+        out = {
             "law": self.law,
             "joints": list(self.joints),
             "omega": self.omega.tolist(),
@@ -84,6 +99,10 @@ class JointTuning:
             "rate": 1.0 / self.dt,
             "source": self.source,
         }
+        if self.ki is not None:
+            out["ki"] = self.ki.tolist()
+            out["integral_slowdown"] = INTEGRAL_SLOWDOWN
+        return out
 
     def describe(self) -> list[str]:
         """Summary line."""
@@ -92,6 +111,25 @@ class JointTuning:
 
     def weakness(self, frame: str) -> str | None:  # the task-space rule's hook; none here
         return None
+
+
+def integral_gain(kp: np.ndarray, inertia: np.ndarray, omega: np.ndarray | None = None,
+                  digits: int = DEFAULT_RULE.digits) -> np.ndarray:
+    """The jtc integral gain Ki = Kp w / :data:`INTEGRAL_SLOWDOWN` per joint
+    [N m/(rad s)], with w the natural frequency [rad/s] (default sqrt(Kp / m), m the
+    joint inertia [kg m^2]), rounded to ``digits`` significant digits."""
+    w = np.sqrt(kp / inertia) if omega is None else omega
+    return round_significant(kp * w / INTEGRAL_SLOWDOWN, digits)
+
+
+def line_inertia(robot: RobotModel, q0_dofs, goal_dofs,
+                 samples: int = DEFAULT_RULE.samples) -> np.ndarray:
+    """m_i per joint: the geometric mean of the smallest and largest M_ii over ``samples``
+    configurations of the joint line q0 -> goal [kg m^2 or kg]."""
+    M = _line_masses(robot, np.asarray(q0_dofs, dtype=float).reshape(-1),
+                     np.asarray(goal_dofs, dtype=float).reshape(-1), samples)
+    diag = np.diagonal(M, axis1=1, axis2=2)
+    return np.sqrt(diag.min(axis=0) * diag.max(axis=0))
 
 
 def _line_masses(robot: RobotModel, q0: np.ndarray, goal: np.ndarray, n: int) -> np.ndarray:
@@ -123,7 +161,7 @@ def joint_gains(
     """The gains of ``law`` (module docstring): ``omega`` per joint, or the budget rule.
 
     Raises:
-        ConfigError: a rate, omega or zeta that is not positive; jpd gains that stay
+        ConfigError: a rate, omega or zeta that is not positive; jpd (jtc) gains that stay
             beyond the budget after ``rule.max_steps`` reductions; given ctc gains whose
             h Kd reaches 2.
     """
@@ -159,7 +197,7 @@ def joint_gains(
     diag = np.diagonal(M, axis1=1, axis2=2)
     m = np.sqrt(diag.min(axis=0) * diag.max(axis=0))
     if not np.all(m > 0):
-        raise ConfigError("jpd automatic gains need a positive inertia M_ii on every joint")
+        raise ConfigError(f"{law} automatic gains need a positive inertia M_ii on every joint")
     if not given:
         w = np.full(nv, rule.omega)
     steps = 0
@@ -171,9 +209,25 @@ def joint_gains(
             break
         if steps >= rule.max_steps:
             raise ConfigError(
-                f"jpd automatic gains stay beyond the stability budget (h*l_max {hl:.2f}) at "
+                f"{law} automatic gains stay beyond the stability budget (h*l_max {hl:.2f}) at "
                 f"{rate:g} Hz; raise {option('rate')} or give {option('kp')}/{option('kd')}")
         w[int(np.argmax(share))] *= rule.step
         steps += 1
+    ki = integral_gain(kp, m, w, rule.digits) if law == "jtc" else None
     return JointTuning(law, names, w, float(zeta), kp, kd, m, hl, steps, dt,
-                       "given" if given else "auto")
+                       "given" if given else "auto", ki)
+
+
+def jtc_integral(robot: RobotModel, kp: np.ndarray, tuning: JointTuning | None, q0_dofs,
+                 goal_dofs, ki=None, i_clamp=None, ff_velocity=None):
+    """(Ki, i_clamp, ff_velocity_scale) of jtc: the given values, else Ki by
+    :func:`integral_gain` (the tuning's omega, or sqrt(Kp / m) with given Kp), the clamp
+    at the joint's effort limit [N m] and no feed-forward (ros2_control's default)."""
+    if ki is None:
+        if tuning is not None:
+            ki = tuning.ki
+        else:
+            kp = np.broadcast_to(np.asarray(kp, dtype=float).reshape(-1), (robot.nv,))
+            ki = integral_gain(kp, line_inertia(robot, q0_dofs, goal_dofs))
+    return (ki, robot.limits.effort.copy() if i_clamp is None else i_clamp,
+            0.0 if ff_velocity is None else ff_velocity)

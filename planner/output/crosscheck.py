@@ -29,7 +29,8 @@ c = qfrc_bias - G and J_dot q_dot (``mj_jacDot``); the orientation error log3(R_
 from MuJoCo's quaternion difference (``mju_subQuat``, turned into world axes). The
 joint-space laws (``jpd``, ``ctc``) track the plan's joint reference q_d, qd_d, qdd_d
 (:meth:`planner.control.base.Controller.feed`) with MuJoCo's G(q), and for ``ctc`` its
-M(q) and c. The formulas are those of docs/modelling.md (``planner/control/``).
+M(q) and c; ``jtc`` uses no model (its integral term I carried from tick to tick). The
+formulas are those of docs/modelling.md (``planner/control/``).
 
 Planner and MuJoCo integrate with different methods (Heun or RK4 against MuJoCo's RK4)
 of the same step, so their peaks differ by the integration error (docs/cross-check.md).
@@ -292,6 +293,7 @@ def run_mujoco(problem: PlanningProblem, duration: float, shape=()) -> EngineRun
         feed = problem.controller.feed(reference, s.dt, n)
         QD = robot.dofs_from_q(feed["q_d"])
         wrap = robot.continuous
+        integral = np.zeros(nv)  # jtc's state I [N m]
     goal_p, goal_R = np.asarray(problem.goal.translation), np.asarray(problem.goal.rotation)
     Q, V, TAU = np.zeros((n, nv)), np.zeros((n, nv)), np.zeros((n, nv))
     e_pos, e_rot = np.full(n, np.inf), np.full(n, np.inf)
@@ -320,6 +322,9 @@ def run_mujoco(problem: PlanningProblem, duration: float, shape=()) -> EngineRun
             ed = feed["qd_d"][k] - v
             if law == "jpd":
                 tau = g.kp * e + g.kd * ed + G
+            elif law == "jtc":
+                tau = g.ff_velocity * feed["qd_ff"][k] + g.kp * e + integral + g.kd * ed
+                integral = np.clip(integral + s.dt * g.ki * e, -g.i_clamp, g.i_clamp)
             else:
                 _full_inertia(mujoco, m, d, M)
                 a = feed["qdd_d"][k] + g.kd * ed + g.kp * e

@@ -163,7 +163,9 @@ class PythonBackend(Backend):
     ``torque="stage"`` (not the project's loop, which holds the torque per tick): the law
     is evaluated again at every stage of the integrator, at that stage's state and time
     (the reference sampled at the stage times, every h / 2), as a continuous-time
-    simulation of the closed loop does; the recorded torque is the one at the tick. With
+    simulation of the closed loop does; the recorded torque is the one at the tick (a law's
+    own state, the integral of ``jtc``, still advances once per tick, held over the
+    stages). With
     ``euler`` (one stage) both readings are the same. It differs from the held reading by
     O(dt) and converges to the continuous-time closed loop at the integrator's order as
     ``substeps`` grows (``tests/sim/test_stage_torque.py``). No plants with it.
@@ -230,10 +232,20 @@ class PythonBackend(Backend):
             return np.array([integrate(model, Q[i], dQ[i]) for i in range(len(Q))])
 
         torque = controller.batch_torque
+        # A law with state (jtc): S its state at this tick per run still going, S_next
+        # that of the next tick, written by the tick's command only (not by a stage).
+        stateful = controller.state_size > 0
+        S = np.tile(controller.initial_state(), (B, 1)) if stateful else None
+        S_next = np.empty_like(S) if stateful else None
 
-        def law(Q, V, k, rows, E):  # the torque of runs ``rows`` at tick k
+        def carried(command: bool) -> dict:  # the law's state keywords (none: stateless)
+            if not stateful:
+                return {}
+            return {"state": S, "next_state": S_next if command else None, "dt": dt}
+
+        def law(Q, V, k, rows, E, command=True):  # the torque of runs ``rows`` at tick k
             return torque(Q, V, P_d[k, rows], R_d[k, rows], E,
-                          {name: x[k, rows] for name, x in feeds.items()})
+                          {name: x[k, rows] for name, x in feeds.items()}, **carried(command))
 
         plant = None if plants is None else PlantBatch(plants, pool, nv, n_max, advance)
 
@@ -252,7 +264,7 @@ class PythonBackend(Backend):
             for k in range(n_max):
                 if full:
                     TAU = torque(Q, V, P_d[k], R_d[k], HE[k],
-                                 {name: x[k] for name, x in feeds.items()})
+                                 {name: x[k] for name, x in feeds.items()}, **carried(True))
                     HQ[k], HV[k], HT[k] = Q, V, TAU
                 else:
                     E = np.empty((rows.size, HE.shape[2]))
@@ -280,6 +292,8 @@ class PythonBackend(Backend):
                     if done.any():
                         keep = ~done
                         rows, Q, V, TAU = rows[keep], Q[keep], V[keep], TAU[keep]
+                        if stateful:
+                            S, S_next = S[keep], S_next[keep]
                         full = False
                         if rows.size == 0:
                             break
@@ -288,9 +302,12 @@ class PythonBackend(Backend):
                     if stage:
                         Q, V = stage_step(scheme, dynamics, advance, h, Q, V,
                                           _stage_law(torque, P_f, R_f, feeds_f,
-                                                     k * fine + 2 * j, rows, HE.shape[2]))
+                                                     k * fine + 2 * j, rows, HE.shape[2],
+                                                     carried(False)))
                     else:
                         Q, V = plant_step(scheme, dynamics, advance, h, Q, V, TAU)
+                if stateful:
+                    S, S_next = S_next, S
         return out  # type: ignore[return-value]
 
 
@@ -315,16 +332,17 @@ def _targets(controller, references, dt: float, ns: np.ndarray, record: bool):
     return P_d, R_d, feeds, zds
 
 
-def _stage_law(torque, P_f, R_f, feeds_f, base: int, rows, m: int):
+def _stage_law(torque, P_f, R_f, feeds_f, base: int, rows, m: int, carried: dict):
     """``law(Q, V, c)``: the torque of runs ``rows`` at the state (Q, V) of the stage
     c half steps after the sample ``base`` of the fine targets (c = 0, 1, 2); m is the
-    task dimension (the law's error output, discarded)."""
+    task dimension (the law's error output, discarded); ``carried`` the law's state
+    keywords (its state of the tick, held over the stages, never advanced here)."""
     scratch = np.empty((rows.size, m))
 
     def law(Q, V, c):
         i = base + c
         return torque(Q, V, P_f[i, rows], R_f[i, rows], scratch,
-                      {name: x[i, rows] for name, x in feeds_f.items()})
+                      {name: x[i, rows] for name, x in feeds_f.items()}, **carried)
 
     return law
 

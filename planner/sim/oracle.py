@@ -5,7 +5,9 @@ paths, for every law: at every tick the law's oracle step
 (:meth:`~planner.control.base.Controller.oracle_torque`: the law written plainly from
 docs/modelling.md with Pinocchio's one-state functions, ``pinocchio.log3`` and
 ``numpy.linalg.pinv``/``inv``, sharing no code with its ``batch_torque``) gives the
-torque, and the plant is integrated with ``pinocchio.aba`` and ``pinocchio.integrate``,
+torque (a law with state, ``jtc``, carries it from tick to tick:
+:meth:`~planner.control.base.Controller.oracle_next_state` once per tick), and the plant
+is integrated with ``pinocchio.aba`` and ``pinocchio.integrate``,
 the Runge-Kutta method written from its Butcher tableau (:data:`TABLEAUS`). It shares no
 code with the laws' batch forms or :mod:`planner.sim.backends`, so it is an
 independent oracle for their torque laws and integrator (the law's per-tick inputs,
@@ -59,9 +61,14 @@ def plain_rollout(problem: PlanningProblem, duration: float) -> Rollout:
     q, v = problem.q0.copy(), np.zeros(robot.nv)
     Q, V, TAU = np.empty((n, model.nq)), np.empty((n, robot.nv)), np.empty((n, robot.nv))
     last, diverged = n, False
+    state = law.initial_state() if law.state_size else None  # the law's own (jtc: I)
     for k in range(n):
-        tau = law.oracle_torque(model, data, q, v, p_d[k], R_d[k],
-                                {name: x[k] for name, x in feed.items()})
+        row = {name: x[k] for name, x in feed.items()}
+        if state is None:
+            tau = law.oracle_torque(model, data, q, v, p_d[k], R_d[k], row)
+        else:
+            tau = law.oracle_torque(model, data, q, v, p_d[k], R_d[k], row, state=state)
+            state = law.oracle_next_state(model, data, q, v, row, state, s.dt)
         Q[k], V[k], TAU[k] = q, v, tau
         if not (np.all(np.isfinite(tau)) and np.all(np.abs(v) < v_blowup)):
             last, diverged = k + 1, True

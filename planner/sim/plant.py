@@ -191,13 +191,15 @@ class PlantBatch:
     def command(self, law, k: int, rows, Q, V, E):
         """The torque applied at tick ``k`` to runs ``rows`` (at true states Q, V).
 
-        ``law(Q, V, k, rows, E)`` is the controller's torque, writing the task error to
-        ``E``; with noise it sees the measured state, and is evaluated once more on the
-        true state for the task error ``E`` (arrival is judged on it)."""
+        ``law(Q, V, k, rows, E, command=True)`` is the controller's torque, writing the
+        task error to ``E``; with noise it sees the measured state, and is evaluated once
+        more on the true state for the task error ``E`` (arrival is judged on it), with
+        ``command=False``: a law's own state (the integral of ``jtc``) advances with the
+        command only."""
         if self.noisy:
             CMD = law(self.advance(Q, self.NQ[k, rows]), V + self.NV[k, rows], k, rows,
                       np.empty(E.shape))
-            law(Q, V, k, rows, E)
+            law(Q, V, k, rows, E, command=False)
         else:
             CMD = law(Q, V, k, rows, E)
         self.HC[k, rows] = CMD

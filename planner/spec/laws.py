@@ -37,5 +37,8 @@ LAWS: dict[str, Law] = {
                "joint PD with gravity compensation on the IK joint reference"),
     "ctc": Law("planner.control.joint", "ComputedTorqueController", "joint",
                "computed torque on the IK joint reference"),
+    "jtc": Law("planner.control.jtc", "JointTrajectoryController", "joint",
+               "ros2_control's joint_trajectory_controller effort law: PID per joint plus "
+               "velocity feed-forward on the IK joint reference, no model"),
 }
 CONTROLLERS = tuple(LAWS)

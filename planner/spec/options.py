@@ -155,11 +155,11 @@ OPTIONS: tuple[Option, ...] = (
            "for a robot with a task file or with --kp/--kd, else chosen from the arm, "
            "docs/modelling.md 'Default controller')", "choice", None, CONTROLLERS),
     Option("omega", "controller.omega", CONTROL,
-           "natural frequency of osc (per component), jpd and ctc (per joint) [rad/s]; one "
+           "natural frequency of osc (per component), jpd, ctc and jtc (per joint) [rad/s]; one "
            "value for all (default: automatic, from the stability budget of the rate)",
            "floats", "W", valid="> 0, finite"),
     Option("zeta", "controller.zeta", CONTROL,
-           f"damping ratio of osc, jpd and ctc [-] (default: {ZETA:g})", "float", "Z",
+           f"damping ratio of osc, jpd, ctc and jtc [-] (default: {ZETA:g})", "float", "Z",
            valid="> 0, finite"),
     Option("gains", "controller.gains", CONTROL,
            "auto: Kp and Kd from the task-space inertia along the task, within the stability "
@@ -167,11 +167,24 @@ OPTIONS: tuple[Option, ...] = (
            "--kp/--kd (or a task file's) always win", "choice", None, ("auto", "manual"),
            default="auto"),
     Option("kp", "controller.kp", CONTROL,
-           "stiffness per component [N/m, N·m/rad]; one value for all (default: automatic)",
+           "stiffness per component [N/m, N·m/rad] (jtpd), or per joint in N·m/rad (N/m "
+           "prismatic) for jtc; one value for all (default: automatic)",
            "floats", "K", valid="> 0, finite"),
     Option("kd", "controller.kd", CONTROL,
-           "damping per component [N·s/m, N·m·s/rad]; one value for all (default: automatic)",
+           "damping per component [N·s/m, N·m·s/rad] (jtpd), or per joint in N·m·s/rad "
+           "(N·s/m prismatic) for jtc; one value for all (default: automatic)",
            "floats", "K", valid="> 0, finite"),
+    Option("ki", "controller.ki", CONTROL,
+           "integral gain of jtc per joint [N·m/(rad·s), N/(m·s)]; one value for all; 0: no "
+           "integral (default: automatic, Kp w / 5, docs/modelling.md)",
+           "floats", "K", valid=">= 0, finite"),
+    Option("i_clamp", "controller.i_clamp", CONTROL,
+           "bound of the jtc integral term per joint [N·m, N]; one value for all (default: "
+           "the joint's effort limit)", "floats", "T", valid="> 0"),
+    Option("ff_velocity_scale", "controller.ff_velocity_scale", CONTROL,
+           "jtc velocity feed-forward per joint, times the reference velocity one period "
+           "ahead [N·m·s/rad, N·s/m]; one value for all (default: 0, as in ros2_control)",
+           "floats", "F", valid="finite"),
     Option("null_damping", "controller.null_damping", CONTROL,
            f"null-space joint damping for redundant arms [N·m·s/rad] (default: {NULL_DAMPING:g}, "
            "lowered "

@@ -38,6 +38,8 @@ def with_law(problem, law: str):
         goal = joint_path(problem, 101).q[-1]  # the goal configuration: the IK path's end
         t = joint_gains(law, robot, q0, goal, rate)
         gains = Gains.create(t.kp, t.kd, robot.nv)
+        if law == "jtc":  # a feed-forward too, so that the oracle checks every term
+            gains = gains.with_integral(t.ki, 0.5 * robot.limits.effort, 0.3)
     return replace(problem, gains=gains, controller_law=law, backend="auto")
 
 

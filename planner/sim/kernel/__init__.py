@@ -38,7 +38,7 @@ JOINT_KINDS = (
     "JointModelPrismaticUnaligned",
 )
 _UNALIGNED = {9, 10, 11}
-CONTRACT = 7  # version of the make/run contract this module speaks (rollout.cpp says its own)
+CONTRACT = 8  # version of the make/run contract this module speaks (rollout.cpp says its own)
 DYNAMICS = ("aba", "crba")  # forward dynamics, in the order of the Dynamics enum
 CRBA_MAX_NV = 7  # forward_dynamics: the crba route up to this many DOF (measured to 7)
 
@@ -198,6 +198,7 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
         "chart_R0": f64(controller.task.R0),  # (3, 3) orientation chart (task_space)
         "chart_rho0": f64(controller.task.rho0),  # (3,)
         "law": int(laws().index(controller.law)),  # the index in the kernel's laws()
+        "dt": 1.0 / rate,  # [s] the controller period (jtc's integral)
         **{k: f64(x) if isinstance(x, np.ndarray) else x
            for k, x in controller.kernel_parameters().items()},  # kp, kd, ... (the law's)
         "gravity_compensation": not controller.gravity_free,

@@ -12,6 +12,9 @@
 //   e_q      <- q_d (-) q (q_d - q, or pinocchio::difference when nq != nv)  (jpd, ctc)
 //   tau      <- Kp e_q + Kd (qd_d - v) [+ G(q)]                                 (jpd)
 //   tau      <- RNEA(q, v, qdd_d + Kd (qd_d - v) + Kp e_q)                      (ctc)
+//   tau      <- f qd_ff + ((Kp e_q + I) + Kd (qd_d - v));                          (jtc)
+//   I        <- clamp(I + (dt Ki) e_q, -i_clamp, i_clamp)   (the law's state, I = 0 at
+//               tick 0, advanced once per tick with the command, on the measured state)
 //   store q, v, tau and |e| over the position and the orientation rows (the error to the
 //   goal once the reference has ended: the arrival test); end the run at the divergence /
 //   early-stop tick exactly as _Watch
@@ -24,8 +27,8 @@
 //   dynamics is ABA or, cheaper on short chains, CRBA + RNEA + Cholesky (accel below).
 // The reference arrives as its six chart coordinates per tick up to the end of the motion
 // (held afterwards): p_d = z[0:3], R_d = exp3(z[3:6] - rho0) R0 (planner.task_space), and
-// for osc its rates zd_d, zdd_d per tick, for jpd and ctc the joint reference q_d (nq),
-// qd_d and (ctc) qdd_d (nv) per tick; Python samples them. On request the measured
+// for osc its rates zd_d, zdd_d per tick, for jpd, ctc and jtc the joint reference q_d
+// (nq), qd_d and (ctc) qdd_d, (jtc) qd_ff (nv) per tick; Python samples them. On request the measured
 // chart coordinates of the task rows are stored per tick. The model is rebuilt here from
 // its joints, placements and inertias, copied bit for bit by planner._kernel (revolute and
 // prismatic joints only), which hands every parameter over by name (see the glue below).
@@ -88,7 +91,7 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
         llt(nv), ddq(nv), tf(nv), qm(nq), vm(nv), cmd(nv) {}
 };
 
-enum Law { JTPD = 0, OSC = 1, JPD = 2, CTC = 3 };  // the order of laws() below
+enum Law { JTPD = 0, OSC = 1, JPD = 2, CTC = 3, JTC = 4 };  // the order of laws() below
 enum Integrator { RK4 = 0, EULER = 1, HEUN = 2 };  // the order of planner.simulator.INTEGRATORS
 enum Dynamics { ABA = 0, CRBA = 1 };  // the order of planner._kernel.DYNAMICS
 
@@ -104,11 +107,12 @@ struct Kernel {
   std::vector<Index> rows;  // task rows of [position; rotation], increasing
   Vec kp, kd, v_blowup, lower, upper, velocity, effort;
   std::vector<Index> q_index;  // configuration index of each position-limited DOF
-  double null_damping = 0.0, h = 0.0;
+  Vec ki, i_clamp, ff_velocity;  // jtc: integral gain, integral bound, feed-forward scale
+  double null_damping = 0.0, h = 0.0, dt = 0.0;  // dt: the controller period (jtc's integral)
   int substeps = 1;
   Integrator integrator;  // always set by make() from the parameters (no default here)
   Dynamics dynamics = ABA;
-  int law = 0;  // the index in laws(): 0 jtpd, 1 osc, 2 jpd, 3 ctc
+  int law = 0;  // the index in laws(): 0 jtpd, 1 osc, 2 jpd, 3 ctc, 4 jtc
   pinocchio::Model plant_model;  // the perturbed plant of the current run, when it has one
   pinocchio::Data plant_data;
 };
@@ -270,12 +274,14 @@ void torque(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &
   if (K.null_damping > 0.0) tau -= K.null_damping * (v - RightInverse(w.J).apply(w.Jv));
 }
 
-// The joint-space laws (planner.control.joint: JointPDController / ComputedTorqueController
-// .batch_torque for one row); q_d (nq), qd_d, qdd_d (nv; qdd_d read by ctc only). The task
-// error of the frame is left in w.e, its pose in w.p, w.R.
+// The joint-space laws (planner.control.joint: JointPDController / ComputedTorqueController,
+// planner.control.jtc: JointTrajectoryController .batch_torque for one row); q_d (nq), qd_d,
+// qdd_d (nv; qdd_d read by ctc only; for jtc the feed-forward velocity qd_ff). The task
+// error of the frame is left in w.e, its pose in w.p, w.R; jtc's integral term I (nv) is
+// read and advanced to the next tick's.
 void torque_joint(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
                   const double *q_d, const double *qd_d, const double *qdd_d, Workspace &w,
-                  Vec &tau) {
+                  Vec &tau, Vec &I) {
   const Index nq = q.size(), nv = v.size();
   pinocchio::forwardKinematics(K.model, K.data, q);
   const pinocchio::SE3 &oMf = pinocchio::updateFramePlacement(K.model, K.data, K.frame);
@@ -288,6 +294,13 @@ void torque_joint(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const 
   if (K.law == JPD) {
     tau = K.kp.cwiseProduct(w.dq) + K.kd.cwiseProduct(vd - v);
     if (K.gravity) tau += pinocchio::computeGeneralizedGravity(K.model, K.data, q);
+    return;
+  }
+  if (K.law == JTC) {  // control_toolbox Pid::compute_command: the command, then I
+    const Eigen::Map<const Vec> vff(qdd_d, nv);
+    tau = K.ff_velocity.cwiseProduct(vff) +
+          ((K.kp.cwiseProduct(w.dq) + I) + K.kd.cwiseProduct(vd - v));
+    I = (I + (K.dt * K.ki).cwiseProduct(w.dq)).cwiseMax(-K.i_clamp).cwiseMin(K.i_clamp);
     return;
   }
   w.ddq = Eigen::Map<const Vec>(qdd_d, nv) + K.kd.cwiseProduct(vd - v) + K.kp.cwiseProduct(w.dq);
@@ -423,6 +436,7 @@ Outcome rollout(Kernel &K, const Plant &P, const double *Z_d, long n_ref, const 
                 double *EP, double *ER, double *Z) {
   const Index nq = K.model.nq, nv = K.model.nv, m = Index(K.rows.size());
   Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv);
+  Vec integral = Vec::Zero(nv);  // jtc's state: the integral term I of this run
   Workspace w(m, nq, nv);
   Vec3 p_d;
   Mat3 R_d = Mat3::Identity();
@@ -451,9 +465,9 @@ Outcome rollout(Kernel &K, const Plant &P, const double *Z_d, long n_ref, const 
     Vec &cmd = P.delay > 0 ? w.cmd : tau;
     if (K.law == OSC)
       torque_osc(K, *qc, *vc, p_d, R_d, ZD + m * k, ZDD + m * k, w, cmd);
-    else if (K.law == JPD || K.law == CTC)
+    else if (K.law == JPD || K.law == CTC || K.law == JTC)
       torque_joint(K, *qc, *vc, p_d, R_d, QD + nq * k, VD + nv * k, AD ? AD + nv * k : nullptr,
-                   w, cmd);
+                   w, cmd, integral);
     else
       torque(K, *qc, *vc, p_d, R_d, w, cmd);
     if (noisy) true_error(K, q, p_d, R_d, w);
@@ -642,13 +656,21 @@ void set_controller(Kernel &K, PyObject *p) {
       throw std::invalid_argument(bad("task_rows", "not increasing rows of 0..5"));
   if (m == 0) throw std::invalid_argument(bad("task_rows", "empty"));
   const long long law = integer(p, "law");
-  if (law < JTPD || law > CTC)
-    throw std::invalid_argument(bad("law", "not 0 (jtpd), 1 (osc), 2 (jpd) or 3 (ctc)"));
+  if (law < JTPD || law > JTC)
+    throw std::invalid_argument(
+        bad("law", "not 0 (jtpd), 1 (osc), 2 (jpd), 3 (ctc) or 4 (jtc)"));
   K.law = int(law);
   const Index gains = K.law >= JPD ? nv : m;  // per joint for the joint-space laws
   K.kp = Buffer(p, "kp", 'd', gains).vec();
   K.kd = Buffer(p, "kd", 'd', gains).vec();
   K.null_damping = number(p, "null_damping");
+  if (K.law == JTC) {
+    K.ki = Buffer(p, "ki", 'd', nv).vec();
+    K.i_clamp = Buffer(p, "i_clamp", 'd', nv).vec();
+    K.ff_velocity = Buffer(p, "ff_velocity", 'd', nv).vec();
+    K.dt = number(p, "dt");
+    if (!(K.dt > 0.0)) throw std::invalid_argument(bad("dt", "must be > 0"));
+  }
   K.gravity = flag(p, "gravity_compensation");
   K.h = number(p, "h");
   const long long substeps = integer(p, "substeps");
@@ -743,11 +765,12 @@ PyObject *run(PyObject *, PyObject *args) {
       zdd.reset(new Buffer(b, "zdd_d", 'd', n * m));
     }
     const double *ZD = zd ? zd->f64() : nullptr, *ZDD = zdd ? zdd->f64() : nullptr;
-    std::unique_ptr<Buffer> qd, vd, ad;  // the joint reference, read by jpd and ctc only
-    if (K->law == JPD || K->law == CTC) {
+    std::unique_ptr<Buffer> qd, vd, ad;  // the joint reference, read by jpd, ctc, jtc only
+    if (K->law == JPD || K->law == CTC || K->law == JTC) {
       qd.reset(new Buffer(b, "q_d", 'd', n * nq));
       vd.reset(new Buffer(b, "qd_d", 'd', n * nv));
       if (K->law == CTC) ad.reset(new Buffer(b, "qdd_d", 'd', n * nv));
+      if (K->law == JTC) ad.reset(new Buffer(b, "qd_ff", 'd', n * nv));  // in qdd_d's slot
     }
     const double *QD = qd ? qd->f64() : nullptr, *VD = vd ? vd->f64() : nullptr;
     const double *AD = ad ? ad->f64() : nullptr;
@@ -795,7 +818,7 @@ PyObject *run(PyObject *, PyObject *args) {
 }
 
 PyObject *laws(PyObject *, PyObject *) {
-  return Py_BuildValue("(ssss)", "jtpd", "osc", "jpd", "ctc");
+  return Py_BuildValue("(sssss)", "jtpd", "osc", "jpd", "ctc", "jtc");
 }
 
 PyMethodDef methods[] = {
@@ -813,7 +836,7 @@ PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rollout",
 // The version of the make/run contract; planner.sim.kernel refuses a build of another one.
 PyMODINIT_FUNC PyInit__rollout() {
   PyObject *m = PyModule_Create(&module);
-  if (m && PyModule_AddIntConstant(m, "CONTRACT", 7) != 0) {
+  if (m && PyModule_AddIntConstant(m, "CONTRACT", 8) != 0) {
     Py_DECREF(m);
     return nullptr;
   }
