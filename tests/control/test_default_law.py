@@ -111,7 +111,7 @@ def test_a_best_t_f_at_the_default_lower_end_is_searched_again_lower():
     assert kept.plan.search.t_min == 0.3
 
 
-@pytest.mark.parametrize("law", ["jtpd", "ctc"])
+@pytest.mark.parametrize("law", ["jtpd", "ctc", "jtc"])
 def test_the_task_file_gains_note_only_where_those_gains_are_used(law):
     plan = build_plan("ur5", goal_q=[0.8, -1.0, 1.0, -1.5, -1.57, 0.3], controller=law)
     noted = any("task-file gains" in n for n in plan.notes)

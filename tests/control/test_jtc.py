@@ -224,7 +224,9 @@ def test_kernel_matches_python_with_a_continuous_joint_and_perturbed_plants(urdf
     plants' payload, friction, delay and noise: the integral taken on the measured
     state in both."""
     p = rotated_base_problem(urdf_factory, "0 0.6 0.8", substeps=2)
-    p = with_law(p, "jtc")
+    near = p.start.translation + 0.4 * (p.goal.translation - p.start.translation)
+    p = with_law(replace(p, goal=pin.SE3(p.goal.rotation, near)), "jtc")  # before a singularity
+    assert p.robot.model.nq != p.robot.nv
     refs = [p.reference(d) for d in (0.6, 0.5, 0.55)]
     for plants in (None, plants_of(p.robot)):
         runs = [simulate_batch(p.controller, refs, p.q0, p.settings, backend=b, plants=plants)

@@ -135,6 +135,7 @@ OUT_OF_RANGE = {
     "delay": ["-1"], "noise_q": ["-1"], "noise_v": ["nan"],
     "samples": ["-1"], "robust_fraction": ["0"],
     "via": ["nan", "0", "0"], "clearance": ["-1"],
+    "ki": ["-1"], "i_clamp": ["0"], "ff_velocity_scale": ["nan"],
 }
 
 
@@ -149,6 +150,8 @@ def test_out_of_range_is_refused(capsys, name):
         argv += ["--q0", "0.5", "0.3", "0.2"] if name == "goal" else ["--goal-q", "0", "0", "0"]
     if name in ("omega", "zeta"):  # gains of the osc law only
         argv += ["--controller", "osc"]
+    if name in ("ki", "i_clamp", "ff_velocity_scale"):  # the PID of jtc only
+        argv += ["--controller", "jtc"]
     one_error(capsys, argv)
 
 
