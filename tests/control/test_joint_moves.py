@@ -22,7 +22,10 @@ BINDS = 0.01  # the active constraint keeps less than 1 % of its limit free
 @pytest.mark.parametrize("law", CONTROLLERS)
 @pytest.mark.parametrize("robot", ["planar3", "ur5"])
 def test_every_law_plans_a_joint_move_that_arrives_with_a_limit_binding(robot, law):
-    result = planner.plan(robot, path="joint", controller=law, **QUICK)
+    # jtc arrives after T_f (its integral's tail): on planar3 the quick GA's 8 x 4
+    # candidates miss the limit-bound T_f (2.03 s, position-bound), 12 x 8 find it (1.78 s)
+    ga = {**QUICK, "population": 12, "generations": 8} if law == "jtc" else QUICK
+    result = planner.plan(robot, path="joint", controller=law, **ga)
     assert result.is_feasible()
     assert result.arrival_time is not None
     assert result.active.margin < BINDS
