@@ -158,33 +158,33 @@ def steady_error(problem, load):
     return e
 
 
-def final_error(problem):
+def final_error(problem, backend):
     ro = simulate_batch(problem.controller, [problem.reference(0.3)], problem.q0,
-                        problem.settings, backend="auto")[0]
+                        problem.settings, backend=backend)[0]
     q_d = np.asarray(problem.controller.path(1.0, 0)).reshape(-1)
     assert np.abs(ro.v[-1]).max() < 1e-5  # at rest
     return q_d - ro.q[-1]
 
 
-def test_without_ki_the_gravity_sag_stays_g_over_kp(urdf_factory):
+def test_without_ki_the_gravity_sag_stays_g_over_kp(urdf_factory, backend):
     p = hanging_arm(urdf_factory, 0.0, 50.0)
     want = steady_error(p, lambda G: G)
     assert np.abs(want).max() > 5e-3  # a visible sag [rad]
-    np.testing.assert_allclose(final_error(p), want, rtol=1e-4)
+    np.testing.assert_allclose(final_error(p, backend), want, rtol=1e-4)
 
 
-def test_the_integral_removes_the_gravity_sag(urdf_factory):
+def test_the_integral_removes_the_gravity_sag(urdf_factory, backend):
     p = hanging_arm(urdf_factory, 2000.0, 50.0)
     sag = np.abs(steady_error(p, lambda G: G)).max()
-    assert np.abs(final_error(p)).max() < 1e-4 * sag
+    assert np.abs(final_error(p, backend)).max() < 1e-4 * sag
 
 
-def test_a_tight_clamp_leaves_the_part_of_gravity_it_cannot_hold(urdf_factory):
+def test_a_tight_clamp_leaves_the_part_of_gravity_it_cannot_hold(urdf_factory, backend):
     """i_clamp 0.5 N·m below the gravity torque: at rest Kp e = G - 0.5 sign(G)."""
     p = hanging_arm(urdf_factory, 2000.0, 0.5)
     want = steady_error(p, lambda G: G - 0.5 * np.sign(G))
     assert np.all(np.abs(steady_error(p, lambda G: G)) * 200.0 > 0.5)  # G beyond the clamp
-    np.testing.assert_allclose(final_error(p), want, rtol=1e-4)
+    np.testing.assert_allclose(final_error(p, backend), want, rtol=1e-4)
 
 
 def test_the_oracle_carries_the_integral_on_the_hanging_arm(urdf_factory, backend):
@@ -258,3 +258,13 @@ def test_plans_under_jtc_name_the_law_and_its_gains(capsys, tmp_path, robot):
     assert controller["ff_velocity_scale"] == [0.0] * nv
     assert "N·m/(rad·s)" in out and "i_clamp" in out
     assert data["result"]["feasible"]
+
+
+def test_the_feed_forward_velocity_is_the_reference_one_period_ahead(planar3_problem):
+    p = with_law(planar3_problem, "jtc")
+    dt, ref = p.settings.dt, p.reference(0.8)
+    f = p.controller.feed(ref, dt, 900)
+    assert np.array_equal(f["qd_ff"][:-1], f["qd_d"][1:])
+    assert np.abs(f["qd_ff"][:-1] - f["qd_d"][:-1]).max() > 1e-4  # they differ
+    longer = p.controller.feed(ref, dt, 901)
+    assert np.array_equal(f["qd_ff"][-1], longer["qd_d"][-1])
