@@ -26,7 +26,7 @@ from planner.sim.backends import CompiledBackend, PythonBackend
 from planner.sim.oracle import plain_rollout
 from planner.sim.simulator import simulate_batch
 from planner.sim.types import SimulationSettings
-from tests.conftest import needs_kernel, planar3_spec, rotated_base_problem
+from tests.conftest import PLANAR3, needs_kernel, planar3_spec, rotated_base_problem
 from tests.control.test_laws import with_law
 from tests.sim.test_kernel import assert_close
 from tests.sim.test_kernel_plant import plants_of
@@ -245,9 +245,8 @@ def _plan(capsys, tmp_path, argv):
     return json.loads(out.read_text()), text.out
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", [["--urdf", "urdf/planar3.urdf", "--q0", "0.3", "0.5",
-                                    "-0.4", "--goal", "0.5", "0.6", "1.0"],
+@pytest.mark.parametrize("robot", [["--urdf", str(PLANAR3), "--q0", "0.5", "0.3", "0.2",
+                                    "--goal", "-1.2", "0.78", "2.618"],
                                    ["--robot", "ur5"]])
 def test_plans_under_jtc_name_the_law_and_its_gains(capsys, tmp_path, robot):
     data, out = _plan(capsys, tmp_path, robot)
