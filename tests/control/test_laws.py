@@ -176,7 +176,7 @@ def test_the_joint_reference_follows_the_line_and_its_rates_are_its_derivatives(
     assert np.all(f["qd_d"][1001:] == 0.0) and np.all(f["qdd_d"][1001:] == 0.0)
 
 
-@pytest.mark.parametrize("law", ["jpd", "ctc"])
+@pytest.mark.parametrize("law", ["jpd", "ctc", "jtc"])
 def test_a_planar3_plan_with_each_joint_law_is_limit_bound(law):
     import planner
 
