@@ -267,3 +267,16 @@ def test_the_feed_forward_velocity_is_the_reference_one_period_ahead(planar3_pro
     assert np.abs(f["qd_ff"][:-1] - f["qd_d"][:-1]).max() > 1e-4  # they differ
     longer = p.controller.feed(ref, dt, 901)
     assert np.array_equal(f["qd_ff"][-1], longer["qd_d"][-1])
+
+
+@pytest.mark.parametrize("integrator", ["euler", "heun", "rk4"])
+def test_every_backend_matches_the_oracle_under_every_integrator(planar3_problem, integrator,
+                                                                backend):
+    p = with_law(planar3_problem, "jtc")
+    p = replace(p, settings=replace(p.settings, integrator=integrator, substeps=2))
+    plain = plain_rollout(p, 0.8)
+    ro = simulate_batch(p.controller, [p.reference(0.8)], p.q0, p.settings,
+                        backend=backend)[0]
+    assert not plain.diverged and ro.n_samples == plain.n_samples
+    np.testing.assert_allclose(ro.q, plain.q, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(ro.tau, plain.tau, rtol=0, atol=1e-10 * np.abs(plain.tau).max())
