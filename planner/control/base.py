@@ -119,6 +119,18 @@ class Gains:
             out.append(a)
         return replace(self, ki=out[0], i_clamp=out[1], ff_velocity=out[2])
 
+    def text(self, formula: str) -> str:
+        """``Kp ...; Kd ...`` for the summary; for a PID law (``jtc``) with units, Ki,
+        the integral clamp, the feed-forward scale and the law's ``formula``."""
+        def values(x):
+            return ", ".join(f"{k:.4g}" for k in x)
+
+        if self.ki is None:
+            return f"Kp {values(self.kp)}; Kd {values(self.kd)}"
+        return (f"Kp {values(self.kp)} N·m/rad; Kd {values(self.kd)} N·m·s/rad; Ki "
+                f"{values(self.ki)} N·m/(rad·s); i_clamp {values(self.i_clamp)} N·m; "
+                f"ff_velocity_scale {values(self.ff_velocity)} N·m·s/rad ({formula})")
+
     def to_dict(self) -> dict:
         """Gains as plain lists (with ``ki``, ``i_clamp``, ``ff_velocity_scale`` for a
         PID law)."""

@@ -289,17 +289,8 @@ class PlanResult(CellReport):
                 f"{hz.settle:g} s after T_f (at {hz.settle / 2:g} s, T_f = "
                 f"{hz.censored:.4f} s kept every limit but could not arrive within it: the "
                 "horizon bound the answer)", cli))
-        g = p.gains
         source = "automatic" if self.plan.tuning is not None else "given"
-        pid = "" if g.ki is None else (  # jtc: the PID's integral and feed-forward
-            f"; Ki {', '.join(f'{k:.4g}' for k in g.ki)} N·m/(rad·s); i_clamp "
-            f"{', '.join(f'{k:.4g}' for k in g.i_clamp)} N·m; ff_velocity_scale "
-            f"{', '.join(f'{k:.4g}' for k in g.ff_velocity)} N·m·s/rad ({p.controller.formula})")
-        unit = (" N·m/rad", " N·m·s/rad") if g.ki is not None else ("", "")
-        lines.append(
-            f"gains ({source}): Kp {', '.join(f'{k:.4g}' for k in g.kp)}{unit[0]}; "
-            f"Kd {', '.join(f'{k:.4g}' for k in g.kd)}{unit[1]}{pid}"
-        )
+        lines.append(f"gains ({source}): {p.gains.text(p.controller.formula)}")
         lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
         lines += self.segment_lines()
         lines.append("reference (t in s):")
