@@ -289,12 +289,8 @@ class PlanResult(CellReport):
                 f"{hz.settle:g} s after T_f (at {hz.settle / 2:g} s, T_f = "
                 f"{hz.censored:.4f} s kept every limit but could not arrive within it: the "
                 "horizon bound the answer)", cli))
-        g = p.gains
         source = "automatic" if self.plan.tuning is not None else "given"
-        lines.append(
-            f"gains ({source}): Kp {', '.join(f'{k:.4g}' for k in g.kp)}; "
-            f"Kd {', '.join(f'{k:.4g}' for k in g.kd)}"
-        )
+        lines.append(f"gains ({source}): {p.gains.text(p.controller.formula)}")
         lines += [f"warning: {render(w, cli)}" for w in self.raw_warnings]
         lines += self.segment_lines()
         lines.append("reference (t in s):")

@@ -38,6 +38,8 @@ def with_law(problem, law: str):
         goal = joint_path(problem, 101).q[-1]  # the goal configuration: the IK path's end
         t = joint_gains(law, robot, q0, goal, rate)
         gains = Gains.create(t.kp, t.kd, robot.nv)
+        if law == "jtc":  # a feed-forward too, so that the oracle checks every term
+            gains = gains.with_integral(t.ki, 0.5 * robot.limits.effort, 0.3)
     return replace(problem, gains=gains, controller_law=law, backend="auto")
 
 
@@ -174,7 +176,7 @@ def test_the_joint_reference_follows_the_line_and_its_rates_are_its_derivatives(
     assert np.all(f["qd_d"][1001:] == 0.0) and np.all(f["qdd_d"][1001:] == 0.0)
 
 
-@pytest.mark.parametrize("law", ["jpd", "ctc"])
+@pytest.mark.parametrize("law", ["jpd", "ctc", "jtc"])
 def test_a_planar3_plan_with_each_joint_law_is_limit_bound(law):
     import planner
 
