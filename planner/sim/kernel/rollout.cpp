@@ -21,7 +21,9 @@
 //     euler: v <- v + h ABA(q, v, tau);  q <- q (+) h v
 //     heun:  the two-stage trapezoidal Runge-Kutta step of planner.backends.heun_step
 //   where q (+) dq is q + dq, or pinocchio::integrate when nq != nv, and the forward
-//   dynamics is ABA or, cheaper on short chains, CRBA + RNEA + Cholesky (accel below).
+//   dynamics is ABA or, cheaper on short chains, CRBA + RNEA + Cholesky (accel below);
+//   under osc its first evaluation of a tick takes c(q, v) (and, redundant, M(q)) from
+//   the law, which computed them at that state.
 // The reference arrives as its six chart coordinates per tick up to the end of the motion
 // (held afterwards): p_d = z[0:3], R_d = exp3(z[3:6] - rho0) R0 (planner.task_space), and
 // for osc its rates zd_d, zdd_d per tick, for jpd and ctc the joint reference q_d (nq),
@@ -68,6 +70,54 @@ using Mat3 = Eigen::Matrix3d;
 using Vec3 = Eigen::Vector3d;
 using RowMat3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
 
+// Moore-Penrose inverse with numpy.linalg.pinv's cut-off (max(m, n) eps sigma_max).
+Mat pinv(const Mat &A) {
+  Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const Vec &s = svd.singularValues();
+  const double cut = double(std::max(A.rows(), A.cols())) *
+                     std::numeric_limits<double>::epsilon() * (s.size() ? s(0) : 0.0);
+  Vec inv = Vec::Zero(s.size());
+  for (Index i = 0; i < s.size(); ++i)
+    if (s(i) > cut) inv(i) = 1.0 / s(i);
+  return svd.matrixV() * inv.asDiagonal() * svd.matrixU().transpose();
+}
+
+// J^+ x for a wide J, m <= n (planner.controller.right_inverse): with J^T = Q R (Householder,
+// Q n x m, R m x m upper), J^+ x = Q R^-T x when the diagonal of R has a ratio min / max
+// above kRightInverseDiagRatio, else the SVD pseudo-inverse. Factor once (compute), apply
+// to several vectors. A workspace member: its buffers are sized once per run, so a tick
+// allocates nothing (the operations, and so the numbers, are those of a fresh object).
+constexpr double kRightInverseDiagRatio = 1e-6;
+
+struct RightInverse {
+  Eigen::HouseholderQR<Mat> qr;
+  Mat Jp;
+  Vec z;  // apply's result (n)
+  Index m = 0;
+  bool svd = false;
+  RightInverse(Index m, Index n) : qr(n, m), z(n), m(m) {}
+  void compute(const Mat &J) {
+    qr.compute(J.transpose());
+    m = J.rows();
+    const auto d = qr.matrixQR().diagonal().cwiseAbs();
+    svd = !(d.minCoeff() > kRightInverseDiagRatio * d.maxCoeff());
+    if (svd) Jp = pinv(J);
+  }
+  // J^+ x, valid until the next call.
+  const Vec &apply(const Vec &x) {
+    if (svd) {
+      z.noalias() = Jp * x;
+      return z;
+    }
+    z.setZero();
+    z.head(m) = x;
+    qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>().transpose().solveInPlace(
+        z.head(m));
+    qr.householderQ().applyThisOnTheLeft(z);
+    return z;
+  }
+};
+
 struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Mat J6, J;
   Vec e, Jv, F;
@@ -81,11 +131,18 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Eigen::LLT<Mat, Eigen::Upper> llt;  // M = L L^T for the crba forward dynamics
   Vec ddq;
   Vec tf, qm, vm, cmd;  // a plant's torque less friction, measured q and v, the command
+  RightInverse Jp;  // of the task Jacobian (redundant arms)
+  Vec qdd, aj, nle;  // the redundant osc law's joint acceleration, its task side; c(q, v)
+  // The osc law left c(q, v) in nle (have_c) and, on a redundant arm, M(q) in the
+  // controller's data (have_M) for the state the plant starts the tick from: its first
+  // forward dynamics takes them instead of computing them again (the same numbers).
+  bool have_c = false, have_M = false;
   Workspace(Index dim, Index nq, Index nv)
       : J6(Mat::Zero(6, nv)), J(dim, nv), e(dim), Jv(dim), F(dim), a1(nv), a2(nv), a3(nv),
         a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv), Minv(nv, nv), JM(dim, nv), L(dim, dim),
         c(nv), zero(Vec::Zero(nv)), G(nv), a_task(dim), jdv_rows(dim), rhs(dim), lu(dim),
-        llt(nv), ddq(nv), tf(nv), qm(nq), vm(nv), cmd(nv) {}
+        llt(nv), ddq(nv), tf(nv), qm(nq), vm(nv), cmd(nv), Jp(dim, nv), qdd(nv), aj(dim),
+        nle(nv) {}
 };
 
 enum Law { JTPD = 0, OSC = 1, JPD = 2, CTC = 3 };  // the order of laws() below
@@ -133,42 +190,6 @@ Vec3 rotation_error(const Mat3 &E) {
   if (!(theta < M_PI - 1e-3)) return pinocchio::log3(E);
   return w * (theta / std::max(nw, 1e-300));
 }
-
-// Moore-Penrose inverse with numpy.linalg.pinv's cut-off (max(m, n) eps sigma_max).
-Mat pinv(const Mat &A) {
-  Eigen::JacobiSVD<Mat> svd(A, Eigen::ComputeThinU | Eigen::ComputeThinV);
-  const Vec &s = svd.singularValues();
-  const double cut = double(std::max(A.rows(), A.cols())) *
-                     std::numeric_limits<double>::epsilon() * (s.size() ? s(0) : 0.0);
-  Vec inv = Vec::Zero(s.size());
-  for (Index i = 0; i < s.size(); ++i)
-    if (s(i) > cut) inv(i) = 1.0 / s(i);
-  return svd.matrixV() * inv.asDiagonal() * svd.matrixU().transpose();
-}
-
-// J^+ x for a wide J, m <= n (planner.controller.right_inverse): with J^T = Q R (Householder,
-// Q n x m, R m x m upper), J^+ x = Q R^-T x when the diagonal of R has a ratio min / max
-// above kRightInverseDiagRatio, else the SVD pseudo-inverse. Factor once, apply to several
-// vectors.
-constexpr double kRightInverseDiagRatio = 1e-6;
-
-struct RightInverse {
-  Eigen::HouseholderQR<Mat> qr;
-  Mat Jp;
-  Index m;
-  bool svd = false;
-  explicit RightInverse(const Mat &J) : qr(J.transpose()), m(J.rows()) {
-    const Vec d = qr.matrixQR().diagonal().cwiseAbs();
-    svd = !(d.minCoeff() > kRightInverseDiagRatio * d.maxCoeff());
-    if (svd) Jp = pinv(J);
-  }
-  Vec apply(const Vec &x) const {
-    if (svd) return Jp * x;
-    Vec z = Vec::Zero(qr.rows());
-    z.head(m) = qr.matrixQR().topLeftCorner(m, m).triangularView<Eigen::Upper>().transpose().solve(x);
-    return qr.householderQ() * z;
-  }
-};
 
 // The frame pose in the base frame (left in w.p, w.R) and the task error z_d - z on the
 // controlled rows (left in w.e), from the world pose (p, R) of the frame: every law's.
@@ -220,6 +241,7 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Ma
   Vec &a = w.a_task, &jdv_rows = w.jdv_rows;
   for (Index i = 0; i < dim; ++i) jdv_rows(i) = jdv(K.rows[i]);
   w.c = pinocchio::nonLinearEffects(K.model, K.data, q, v);
+  w.nle = w.c;
   const Vec &G = w.G;
   if (K.gravity) {
     w.G = pinocchio::computeGeneralizedGravity(K.model, K.data, q);
@@ -232,10 +254,11 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Ma
     pinocchio::crba(K.model, K.data, q);
     w.Minv = K.data.M;  // here M itself
     w.Minv.triangularView<Eigen::StrictlyLower>() = w.Minv.transpose();
-    const RightInverse Jp(w.J);
-    Vec qdd = Jp.apply(a - jdv_rows);
-    if (K.null_damping > 0.0) qdd -= K.null_damping * (v - Jp.apply(w.Jv));
-    tau.noalias() = w.Minv * qdd;
+    w.Jp.compute(w.J);
+    w.aj = a - jdv_rows;
+    w.qdd = w.Jp.apply(w.aj);
+    if (K.null_damping > 0.0) w.qdd -= K.null_damping * (v - w.Jp.apply(w.Jv));
+    tau.noalias() = w.Minv * w.qdd;
     tau += w.c;
   } else {
     pinocchio::computeMinverse(K.model, K.data, q);
@@ -267,7 +290,10 @@ void torque(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &
   w.F = K.kp.cwiseProduct(w.e) - K.kd.cwiseProduct(w.Jv);
   tau.noalias() = w.J.transpose() * w.F;
   if (K.gravity) tau += pinocchio::computeGeneralizedGravity(K.model, K.data, q);
-  if (K.null_damping > 0.0) tau -= K.null_damping * (v - RightInverse(w.J).apply(w.Jv));
+  if (K.null_damping > 0.0) {
+    w.Jp.compute(w.J);
+    tau -= K.null_damping * (v - w.Jp.apply(w.Jv));
+  }
 }
 
 // The joint-space laws (planner.control.joint: JointPDController / ComputedTorqueController
@@ -334,9 +360,16 @@ const Vec &accel(const Kernel &K, const Plant &P, const Vec &q, const Vec &v, co
     t = &w.tf;
   }
   if (K.dynamics == ABA) return pinocchio::aba(*P.model, *P.data, q, v, *t);
-  pinocchio::crba(*P.model, *P.data, q);
-  w.llt.compute(P.data->M);
-  w.ddq = *t - pinocchio::nonLinearEffects(*P.model, *P.data, q, v);
+  if (w.have_c) {  // c(q, v), and M(q) if have_M, of this very state from the osc law
+    if (!w.have_M) pinocchio::crba(*P.model, *P.data, q);
+    w.have_c = w.have_M = false;
+    w.llt.compute(P.data->M);
+    w.ddq = *t - w.nle;
+  } else {
+    pinocchio::crba(*P.model, *P.data, q);
+    w.llt.compute(P.data->M);
+    w.ddq = *t - pinocchio::nonLinearEffects(*P.model, *P.data, q, v);
+  }
   w.llt.solveInPlace(w.ddq);
   return w.ddq;
 }
@@ -430,6 +463,9 @@ Outcome rollout(Kernel &K, const Plant &P, const double *Z_d, long n_ref, const 
   long k_div = -1, k_viol = -1;
   Outcome out{n - 1, false, false};
   const bool noisy = P.noise_q != nullptr;
+  // the plant's first forward dynamics of a tick may take the osc law's c (and M): the
+  // same model and data, the true state, the crba route
+  const bool reuse = K.law == OSC && !noisy && P.data == &K.data && K.dynamics == CRBA;
   Mat held;  // the commands of the last delay + 1 ticks, column k % (delay + 1)
   if (P.delay > 0) held.resize(nv, P.delay + 1);
   for (long k = 0; k < n; ++k) {
@@ -449,8 +485,11 @@ Outcome rollout(Kernel &K, const Plant &P, const double *Z_d, long n_ref, const 
       vc = &w.vm;
     }
     Vec &cmd = P.delay > 0 ? w.cmd : tau;
-    if (K.law == OSC)
+    if (K.law == OSC) {
       torque_osc(K, *qc, *vc, p_d, R_d, ZD + m * k, ZDD + m * k, w, cmd);
+      w.have_c = reuse;
+      w.have_M = reuse && m < nv;
+    }
     else if (K.law == JPD || K.law == CTC)
       torque_joint(K, *qc, *vc, p_d, R_d, QD + nq * k, VD + nv * k, AD ? AD + nv * k : nullptr,
                    w, cmd);
