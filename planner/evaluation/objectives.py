@@ -28,6 +28,7 @@ import numpy as np
 
 from planner.core.exceptions import ConfigError
 from planner.evaluation.tracking import arrival_index
+from planner.sim.types import joint_speed
 
 NAMES = ("time", "arrival", "energy", "work", "jerk", "joint_jerk")
 UNITS = {
@@ -179,7 +180,7 @@ def measure(problem, rollout) -> Objectives | None:
     pos_idx = idx[idx < 3]
     rot_idx = idx[idx >= 3] - 3
     pos_err = np.linalg.norm((np.asarray(goal.translation) - P)[:, pos_idx], axis=1)
-    speed = np.abs(rollout.v).max(axis=1)
+    speed = joint_speed(rollout.v)
     tol = (problem.arrival.position, problem.arrival.orientation, problem.arrival.velocity)
     rot_err = None
     if rot_idx.size:

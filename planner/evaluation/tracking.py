@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planner.sim.types import joint_speed
+
 OVERSHOOT_DEFINITION = (
     "overshoot per component: its largest excursion past the goal, max_t (z_i - zf_i) "
     "sign(zf_i - z0_i), over its travel |zf_i - z0_i| (commanded goal, the reading of "
@@ -79,7 +81,7 @@ def arrival_time(problem, rollout) -> float | None:
     if rollout.e_pos is None:
         return measure(problem, rollout).arrival_time
     tol = problem.arrival
-    speed = np.abs(rollout.v).max(axis=1)
+    speed = joint_speed(rollout.v)
     m = min(max(rollout.motion_end, 0), n - 1)
     ok = (rollout.e_pos[m:] <= tol.position) & (rollout.e_rot[m:] <= tol.orientation)
     ok &= speed[m:] <= tol.velocity
@@ -190,7 +192,7 @@ def measure(problem, rollout) -> Tracking:
     has_rot = bool(np.any(~task.position_mask))
     tol = (problem.arrival.position, problem.arrival.orientation, problem.arrival.velocity)
     k = arrival_index(errors[:, 0], errors[:, 1] if has_rot else None,
-                      np.abs(rollout.v).max(axis=1), tol)
+                      joint_speed(rollout.v), tol)
     idx = task.indices
     z = rollout.z if rollout.z is not None else np.array(
         [task.coordinates(robot.frame_pose(q))[idx] for q in qs]

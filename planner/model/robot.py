@@ -397,6 +397,8 @@ class RobotModel:
         """One value per degree of freedom from a Pinocchio configuration (or a batch
         of configurations stacked along the first axis)."""
         q = np.asarray(q, dtype=float)
+        if not self._continuous.any():  # one value per DOF where it sits in q (a copy)
+            return q[..., self._iq]
         out = np.empty(q.shape[:-1] + (self.nv,))
         for k, j in enumerate(self._dof_joint_ids()):
             iq = self.model.idx_qs[j]

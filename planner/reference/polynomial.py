@@ -102,8 +102,7 @@ class PolynomialTrajectory:
             factor = np.ones(k.size)
             for i in range(derivative):
                 factor *= k - i
-            out = np.vander(t_arr, n - derivative, increasing=True) @ (
-                c[derivative:] * factor[:, None])
+            out = powers(t_arr, n - derivative) @ (c[derivative:] * factor[:, None])
         else:
             out = np.zeros((t_arr.size, c.shape[1]))
         return out[0] if np.ndim(t) == 0 else out
@@ -130,3 +129,17 @@ class PolynomialTrajectory:
                     terms.append(f"{sign} {mag}{power}")
             lines.append(f"{label} = " + " ".join(terms))
         return lines
+
+
+def powers(t: np.ndarray, n: int) -> np.ndarray:
+    """The (len(t), n) matrix of t^0, t^1, ..., t^(n - 1), each column the previous one
+    times t: ``np.vander(t, n, increasing=True)`` bit for bit (it multiplies in the same
+    order), without its accumulation along the short rows (several times slower)."""
+    out = np.empty((t.size, n))
+    if n:
+        out[:, 0] = 1.0
+    if n > 1:
+        out[:, 1] = t
+    for k in range(2, n):
+        np.multiply(out[:, k - 1], t, out=out[:, k])
+    return out

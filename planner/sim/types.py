@@ -177,3 +177,16 @@ class EarlyStop:
 def motion_ticks(duration: float, rate: float) -> int:
     """First tick at or after the end of the reference motion."""
     return int(np.ceil(round(duration * rate, 9)))
+
+
+def joint_speed(v: np.ndarray) -> np.ndarray:
+    """The largest |q_dot| over the joints at every tick, (N,) from (N, nv) [rad/s or
+    m/s]: ``np.abs(v).max(axis=1)`` (the same values), column by column, which is many
+    times faster than NumPy's reduction along the short rows."""
+    v = np.asarray(v)
+    if v.ndim != 2 or v.shape[1] == 0:
+        return np.abs(v).max(axis=1)
+    out = np.abs(v[:, 0])
+    for j in range(1, v.shape[1]):
+        np.maximum(out, np.abs(v[:, j]), out=out)
+    return out
