@@ -233,27 +233,36 @@ def evaluate(
     t = rollout.t
     margins: list[Margin] = []
     span = limits.upper - limits.lower
-    has_pos = limits.has_position_limit
     q, v, tau = rollout.q, rollout.v, rollout.tau
+    cols = np.arange(nv)
     k_hi, k_lo = np.argmax(q, axis=0), np.argmin(q, axis=0)
     k_v = np.argmax(np.abs(v), axis=0)
     k_t = np.argmax(np.abs(tau), axis=0)
-    for j, name in enumerate(limits.names):
-        if has_pos[j]:
-            hi, lo = q[k_hi[j], j], q[k_lo[j], j]
-            g_hi = (hi - limits.upper[j]) / span[j]
-            g_lo = (limits.lower[j] - lo) / span[j]
-            if g_hi >= g_lo:
-                margins.append(Margin(name, "position", hi, limits.upper[j], t[k_hi[j]], g_hi))
+    hi, lo = q[k_hi, cols], q[k_lo, cols]
+    with np.errstate(invalid="ignore"):  # inf / inf of a joint without position limits
+        g_hi = (hi - limits.upper) / span
+        g_lo = (limits.lower - lo) / span
+    peak_v = np.abs(v[k_v, cols])
+    g[vel:vel + nv] = peak_v / limits.velocity - 1.0
+    peak_t = np.abs(tau[k_t, cols])
+    g[eff:eff + nv] = peak_t / limits.effort - 1.0
+    has_pos = limits.has_position_limit
+    g[pos:pos + nv] = np.where(has_pos, np.where(g_lo > g_hi, g_lo, g_hi), -1.0)
+    # the margins in plain floats, joint by joint: position (if limited), velocity, effort
+    tl = t.tolist()
+    upper, lower = limits.upper.tolist(), limits.lower.tolist()
+    rows = zip(limits.names, has_pos.tolist(), hi.tolist(), lo.tolist(), g_hi.tolist(),
+               g_lo.tolist(), k_hi.tolist(), k_lo.tolist(), strict=True)
+    for j, (name, limited, h, lw, gh, gl, kh, kl) in enumerate(rows):
+        if limited:
+            if gh >= gl:
+                margins.append(Margin(name, "position", h, upper[j], tl[kh], gh))
             else:
-                margins.append(Margin(name, "position", lo, limits.lower[j], t[k_lo[j]], g_lo))
-            g[pos + j] = max(g_hi, g_lo)
-        peak_v = abs(v[k_v[j], j])
-        g[vel + j] = peak_v / limits.velocity[j] - 1.0
-        margins.append(Margin(name, "velocity", peak_v, limits.velocity[j], t[k_v[j]], g[vel + j]))
-        peak_t = abs(tau[k_t[j], j])
-        g[eff + j] = peak_t / limits.effort[j] - 1.0
-        margins.append(Margin(name, "effort", peak_t, limits.effort[j], t[k_t[j]], g[eff + j]))
+                margins.append(Margin(name, "position", lw, lower[j], tl[kl], gl))
+        margins.append(Margin(name, "velocity", float(peak_v[j]), float(limits.velocity[j]),
+                              tl[k_v[j]], float(g[vel + j])))
+        margins.append(Margin(name, "effort", float(peak_t[j]), float(limits.effort[j]),
+                              tl[k_t[j]], float(g[eff + j])))
     t_end = float(t[-1])
     g[arr] = rollout.final_position_error / arrival.position - 1.0
     margins.append(

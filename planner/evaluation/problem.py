@@ -37,7 +37,7 @@ from planner.evaluation.constraints import (
 )
 from planner.evaluation.tracking import arrival_time
 from planner.model.robot import RobotModel
-from planner.model.task_space import TaskSpace
+from planner.model.task_space import TaskSpace, line_ends
 from planner.reference.joint_line import JointImage, JointLine, UnitPolynomial
 from planner.reference.joint_sequence import JointSequence
 from planner.reference.pose import PoseReference
@@ -329,7 +329,8 @@ class PlanningProblem:
             law = SmoothedTopp(self.profile, float(shape[0]), float(duration))
             if self.path == "joint":
                 return PoseReference(self.task, None, JointLine(self.joint_image, law))
-            return PoseReference.along_line(self.task, self.start, self.goal, law)
+            return PoseReference.along_line(self.task, self.start, self.goal, law,
+                                            self.line_ends)
         if self.path == "joint":
             law = UnitPolynomial(self.order, float(duration))
             return PoseReference(self.task, None, JointLine(self.joint_image, law))
@@ -343,7 +344,19 @@ class PlanningProblem:
             self.vf,
             self.a0,
             self.af,
+            self.line_ends,
         )
+
+    @property
+    def line_ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """The chart coordinates (6,) of the start and the goal pose, the ends of the
+        straight path (:func:`planner.model.task_space.line_ends`, computed once)."""
+        if "_ends" not in self.__dict__:
+            ends = line_ends(self.task, self.start, self.goal)
+            for z in ends:  # shared by every reference of the problem
+                z.flags.writeable = False
+            object.__setattr__(self, "_ends", ends)
+        return self.__dict__["_ends"]
 
     def new_backend(self) -> Backend:
         """A backend of this problem's kind (a fresh one, so that its kernels belong to its

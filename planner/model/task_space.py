@@ -14,6 +14,7 @@ LOCAL_WORLD_ALIGNED frame Jacobian, [linear; angular], rotated into the base fra
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -37,6 +38,20 @@ class _IndexCache(dict):
 
 
 _INDICES = _IndexCache()
+
+
+class _SplitCache(dict):
+    """Position rows (into the translation) and orientation rows (into the rotation
+    vector) of a tuple of components, in component order, built once per tuple."""
+
+    def __missing__(self, components: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+        rows = _INDICES[components]
+        split = (rows[rows < 3], rows[rows >= 3] - 3)
+        self[components] = split
+        return split
+
+
+_SPLIT = _SplitCache()
 _PLANAR = {0: ("y", "z", "rx"), 1: ("x", "z", "ry"), 2: ("x", "y", "rz")}
 
 
@@ -133,9 +148,15 @@ class TaskSpace:
     def split_error(self, pose: pin.SE3, target: pin.SE3) -> tuple[float, float]:
         """Position error norm in [m] and orientation error norm in [rad] over the
         controlled components."""
-        e = self.error(pose, target)
-        mask = _INDICES[self.components] < 3
-        return float(np.linalg.norm(e[mask])), float(np.linalg.norm(e[~mask]))
+        pos, rot = _SPLIT[self.components]
+        # the rows of error() in its order, and its two norms (sqrt of the dot product,
+        # as np.linalg.norm of a vector), without the rotation's log when no orientation
+        # is controlled (its norm is 0 then)
+        e_p = (target.translation - pose.translation)[pos]
+        if not rot.size:
+            return math.sqrt(e_p.dot(e_p)), 0.0
+        e_r = pin.log3(target.rotation @ pose.rotation.T)[rot]
+        return math.sqrt(e_p.dot(e_p)), math.sqrt(e_r.dot(e_r))
 
 
 def infer_components(robot: RobotModel, q: np.ndarray) -> tuple[str, ...]:

@@ -17,7 +17,7 @@ chart rate is the angular velocity only to first order.)
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -44,15 +44,20 @@ class PoseReference:
     task: TaskSpace
     poly: PolynomialTrajectory | None
     line: StraightLine | None = None
+    # the timing law's samples at the chart's ticks, per (dt, n): chart() and rates()
+    # of one run share one evaluation of the law (_law_rows)
+    _rows: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def along_line(
-        cls, task: TaskSpace, start: pin.SE3, goal: pin.SE3, timing: SmoothedTopp
+        cls, task: TaskSpace, start: pin.SE3, goal: pin.SE3, timing: SmoothedTopp,
+        ends: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> PoseReference:
-        """Reference from ``start`` to ``goal`` along the straight line with ``timing``."""
+        """Reference from ``start`` to ``goal`` along the straight line with ``timing``
+        (``ends``: their :func:`~planner.model.task_space.line_ends`, if known)."""
         from planner.reference.timing import StraightLine
 
-        z0, zf = line_ends(task, start, goal)
+        z0, zf = ends if ends is not None else line_ends(task, start, goal)
         return cls(task, None, StraightLine(z0, zf, timing))
 
     @property
@@ -72,13 +77,15 @@ class PoseReference:
         vf: Sequence[float] | None = None,
         a0: Sequence[float] | None = None,
         af: Sequence[float] | None = None,
+        ends: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> PoseReference:
         """Reference from ``start`` to ``goal`` in ``duration`` [s].
 
         Boundary rates ``v0, vf`` and second derivatives ``a0, af`` are given per
-        controlled component; uncontrolled coordinates start and end at rest.
+        controlled component; uncontrolled coordinates start and end at rest. ``ends``:
+        the chart coordinates of start and goal (:func:`line_ends`), if known.
         """
-        z0, zf = line_ends(task, start, goal)
+        z0, zf = ends if ends is not None else line_ends(task, start, goal)
         full = []
         for name, vec in (("v0", v0), ("vf", vf), ("a0", a0), ("af", af)):
             if vec is None:
@@ -130,7 +137,12 @@ class PoseReference:
         idx = self.task.indices
         vel = np.zeros((n, idx.size))
         acc = np.zeros((n, idx.size))
-        if k:
+        rows = self._law_rows(dt, n)
+        if k and rows is not None and k <= len(rows[0]):
+            d = self.line.zf - self.line.z0
+            vel[:k] = (d * rows[1][:k, None])[:, idx]
+            acc[:k] = (d * rows[2][:k, None])[:, idx]
+        elif k:
             vel[:k] = self.motion.evaluate(t[:k], 1)[:, idx]
             acc[:k] = self.motion.evaluate(t[:k], 2)[:, idx]
         return vel, acc
@@ -155,9 +167,33 @@ class PoseReference:
         """All six chart coordinates (k, 6) at t = 0, dt, ..., (k - 1) dt, up to the first
         tick at or after T (k <= n): from there on the reference holds that last row (the
         same numbers evaluate() gives for clamped times)."""
-        t = np.arange(min(int(np.ceil(self.duration / dt)) + 2, n)) * dt
-        k = min(int(np.searchsorted(t, self.duration)) + 1, n)
+        rows = self._law_rows(dt, n)
+        if rows is not None:  # z0 + (zf - z0) sigma, as StraightLine.evaluate
+            line = self.line
+            return line.z0 + (line.zf - line.z0) * rows[0][:, None]
+        t, k = self._chart_ticks(dt, n)
         return self.motion.evaluate(t[:k])
+
+    def _chart_ticks(self, dt: float, n: int) -> tuple[np.ndarray, int]:
+        """The times [s] of :meth:`chart` and how many of them it samples."""
+        t = np.arange(min(int(np.ceil(self.duration / dt)) + 2, n)) * dt
+        return t, min(int(np.searchsorted(t, self.duration)) + 1, n)
+
+    def _law_rows(self, dt: float, n: int):
+        """(sigma, sigma_dot, sigma_ddot) at the ticks of :meth:`chart` when the motion
+        is a straight line whose timing law evaluates all three at once (``topp``), each
+        the same numbers as its own evaluation; computed once per (dt, n); else None."""
+        from planner.reference.timing import SmoothedTopp, StraightLine
+
+        if not (isinstance(self.line, StraightLine)
+                and isinstance(self.line.timing, SmoothedTopp)):
+            return None
+        key = (dt, n)
+        if key not in self._rows:
+            t, k = self._chart_ticks(dt, n)
+            self._rows.clear()  # one run's grid at a time
+            self._rows[key] = self.line.timing.evaluate_all(t[:k])
+        return self._rows[key]
 
     def sample(self, dt: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Target positions (n, 3), rotations (n, 3, 3) and controlled coordinates (n, m)

@@ -108,10 +108,23 @@ class ToppProfile:
     def integral(self, t: np.ndarray, k: int) -> np.ndarray:
         """S(t) for k = -1, s(t) for k = 0, s_dot(t) for k = 1, with s = 0 before 0 and
         s = 1 after T0 (so S grows by t - T0 after T0)."""
-        T0 = self.duration
+        return self._integral(self._locate(t), t, k)
+
+    def integrals(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(S(t), s(t), s_dot(t)) as :meth:`integral` gives each (the same numbers), with
+        the knot intervals of ``t`` looked up once."""
+        at = self._locate(t)
+        return self._integral(at, t, -1), self._integral(at, t, 0), self._integral(at, t, 1)
+
+    def _locate(self, t: np.ndarray):
+        """The knot interval of every time ``t`` [s] and the values there."""
         i = np.clip(np.searchsorted(self.t, t, side="right") - 1, 0, len(self.a) - 1)
-        x = np.clip(t, 0.0, T0) - self.t[i]
-        a, v, s = self.a[i], self.v[i], self.s[i]
+        x = np.clip(t, 0.0, self.duration) - self.t[i]
+        return x, self.a[i], self.v[i], self.s[i], i
+
+    def _integral(self, at, t: np.ndarray, k: int) -> np.ndarray:
+        T0 = self.duration
+        x, a, v, s, i = at
         before, after = t < 0.0, t > T0
         if k == -1:
             out = self.S[i] + s * x + 0.5 * v * x**2 + a * x**3 / 6.0
@@ -166,6 +179,24 @@ class SmoothedTopp:
         elif derivative in (1, 2):
             out = np.where(t >= self.duration, 0.0, out)
         return out
+
+    def evaluate_all(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(sigma, sigma_dot, sigma_ddot) at times ``t`` [s]: :meth:`evaluate` of each
+        derivative (the same numbers), with the profile looked up once per window end
+        instead of three times."""
+        p = self.profile
+        W = self.smoothing * p.duration
+        scale = (p.duration + W) / self.duration
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        x = t * scale - 0.5 * W
+        hi, lo = p.integrals(x + 0.5 * W), p.integrals(x - 0.5 * W)
+        end = t >= self.duration
+        out = []
+        for derivative in (0, 1, 2):
+            d = (hi[derivative] - lo[derivative]) / W
+            d = d * scale**derivative
+            out.append(np.where(end, 1.0 if derivative == 0 else 0.0, d))
+        return out[0], out[1], out[2]
 
     def parameters(self) -> dict:
         """The shape parameters by name."""
