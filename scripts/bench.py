@@ -67,8 +67,8 @@ COMPILED = "compiled" in available_backends()
 class PlainEvaluator(Evaluator):
     """The search's evaluator with the plain loop: serial, cached, every run in full."""
 
-    def simulate(self, references, problem=None, record=False):
-        problem = problem or self.problem
+    def simulate(self, references, problem=None, record=False, then=None):
+        problem = problem or self.problem  # ``then`` unused: the evaluator judges the runs
         self.count(len(references))
         return [plain_rollout(problem, r.duration) for r in references]
 

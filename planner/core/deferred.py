@@ -2,7 +2,8 @@
 
 pymoo imports moocore (its hypervolume and IGD indicators, and with them moocore's
 dataset downloader: urllib, ssl, email, platformdirs) at import time for every
-algorithm, about 40 ms of a one-second ``plan``; a single-objective GA never calls it.
+algorithm, about 40 ms of a one-second ``plan``; a single-objective GA never calls it
+(nor alive_progress, which pymoo's progress display imports: about 10 ms).
 :func:`deferred_functions` lets pymoo import a stand-in instead: every name taken from
 it is a function that imports the real module at its first call and calls through.
 The stand-in is only in ``sys.modules`` while the ``with`` block runs, so any later

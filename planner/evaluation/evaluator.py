@@ -30,7 +30,7 @@ single one (the polish) is simulated here, as in a serial run.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import replace
 from typing import Any, Protocol
 
@@ -112,21 +112,31 @@ class Evaluator:
             for ev, rollout in self.pool.evaluate(new):
                 self.adopt(ev, rollout)
         elif new:
-            rollouts = self.simulate([problem.reference(*problem.split(k)) for k in new])
-            for key, ro in zip(new, rollouts, strict=True):
-                self.adopt(problem.judge(key, ro), ro)
+            judged: list[Evaluation | None] = [None] * len(new)
+
+            def judge(b: int, rollout: Rollout) -> None:
+                judged[b] = problem.judge(new[b], rollout)
+
+            # each run judged in the thread that simulated it, beside the other runs
+            # (not with a scene: the clearance check's collision data is not shared)
+            rollouts = self.simulate([problem.reference(*problem.split(k)) for k in new],
+                                     then=judge if problem.collision is None else None)
+            for key, ro, ev in zip(new, rollouts, judged, strict=True):
+                self.adopt(ev if ev is not None else problem.judge(key, ro), ro)
         return [self._cache[k] for k in keys]
 
     def simulate(self, references: Sequence[PoseReference], problem: PlanningProblem | None = None,
-                 record: bool = False) -> list[Rollout]:
+                 record: bool = False, then: Callable[[int, Rollout], None] | None = None
+                 ) -> list[Rollout]:
         """Simulate ``references`` on ``problem`` (default: this evaluator's; another one
         with other gains, for the Pareto search) in one lockstep batch with the early stop
-        (counted in :attr:`simulations`)."""
+        (counted in :attr:`simulations`); ``then(b, rollout)`` is called per run as soon
+        as it is simulated, in the thread that ran it (:meth:`.Backend.run`)."""
         problem = problem or self.problem
         self.simulations += len(references)
         return simulate_batch(problem.controller, list(references), problem.q0,
                               problem.settings, stop=self.stop, backend=self.backend,
-                              record=record)
+                              record=record, then=then)
 
     def adopt(self, evaluation: Evaluation, rollout: Rollout | None = None) -> bool:
         """Record an evaluation (for example one made in another process).

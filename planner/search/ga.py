@@ -50,7 +50,9 @@ from planner.core.exceptions import ConfigError, SearchSettingError, option
 from planner.evaluation.problem import OBJECTIVES
 from planner.spec.defaults import DEFAULTS
 
-with deferred_functions("moocore"):  # pymoo's indicators import it; the GA never calls it
+# pymoo's indicators import moocore, its progress display alive_progress (about 10 ms of
+# start-up); the GA calls neither
+with deferred_functions("moocore"), deferred_functions("alive_progress"):
     from pymoo.algorithms.soo.nonconvex.ga import GA
     from pymoo.core.callback import Callback
     from pymoo.core.duplicate import DefaultDuplicateElimination

@@ -24,7 +24,7 @@ from __future__ import annotations
 import abc
 import threading
 import weakref
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -73,6 +73,7 @@ class Backend(abc.ABC):
         record: bool = False,
         stop: EarlyStop | None = None,
         plants: Sequence[Plant | None] | None = None,
+        then: Callable[[int, Rollout], None] | None = None,
     ) -> list[Rollout]:
         """Run the closed loop from rest at ``q0`` over [0, T_f + settle] per reference.
 
@@ -85,6 +86,10 @@ class Backend(abc.ABC):
             stop: early-stop rule (see :class:`~planner.sim.simulator.EarlyStop`).
             plants: one :class:`~planner.sim.plant.Plant` per reference (None: the
                 controller's own model), or None for no plant at all.
+            then: called as ``then(b, rollout)`` once per run b as soon as its rollout
+                is assembled, in the thread that simulated it (the compiled backend's
+                threads, so that, say, judging a run overlaps the others' simulation):
+                it must be safe to call from several threads at once.
 
         Returns:
             One rollout per reference, in order; each depends only on its reference.
@@ -184,7 +189,14 @@ class PythonBackend(Backend):
         return (type(self), (self.torque,))
 
     def run(self, controller, references, q0, settings, *, record=False, stop=None,
-            plants: Sequence[Plant] | None = None):
+            plants: Sequence[Plant] | None = None, then=None):
+        out = self._run(controller, references, q0, settings, record, stop, plants)
+        if then is not None:
+            for b, rollout in enumerate(out):
+                then(b, rollout)
+        return out
+
+    def _run(self, controller, references, q0, settings, record, stop, plants):
         if plants is not None and len(plants) != len(references):
             raise ConfigError(f"{len(plants)} plants for {len(references)} references")
         stage = self.torque == "stage"
@@ -457,7 +469,7 @@ class CompiledBackend(Backend):
         return cache[key][1]
 
     def run(self, controller, references, q0, settings, *, record=False, stop=None,
-            plants: Sequence[Plant | None] | None = None):
+            plants: Sequence[Plant | None] | None = None, then=None):
         _check(self, controller)
         if plants is not None:
             if len(plants) != len(references):
@@ -497,6 +509,8 @@ class CompiledBackend(Backend):
                 if b is None:
                     return
                 out[b] = one(kernels[i], references[b], None if plants is None else plants[b])
+                if then is not None:
+                    then(b, out[b])
 
         if threads == 1:
             work(0)

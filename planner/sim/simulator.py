@@ -88,9 +88,10 @@ def simulate_batch(
         settings: rate, substeps, integrator and settle time.
         backend: ``"auto"``, ``"python"``, ``"compiled"`` or a
             :class:`.backends.Backend` (see :func:`.backends.resolve_backend`).
-        **options: ``record`` (also store the measured and reference task coordinates)
-            and ``stop`` (end a run early once a limit violation is certain, see
-            :class:`EarlyStop`; its ``extra["early_stop"]`` is then True), as
+        **options: ``record`` (also store the measured and reference task coordinates),
+            ``stop`` (end a run early once a limit violation is certain, see
+            :class:`EarlyStop`; its ``extra["early_stop"]`` is then True) and ``then``
+            (called with each run's index and rollout as soon as it is done), as
             :meth:`planner.sim.backends.Backend.run` takes them.
 
     Returns:
