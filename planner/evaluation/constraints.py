@@ -249,20 +249,20 @@ def evaluate(
     has_pos = limits.has_position_limit
     g[pos:pos + nv] = np.where(has_pos, np.where(g_lo > g_hi, g_lo, g_hi), -1.0)
     # the margins in plain floats, joint by joint: position (if limited), velocity, effort
-    tl = t.tolist()
-    upper, lower = limits.upper.tolist(), limits.lower.tolist()
+    t_hi, t_lo, t_v, t_t = (t[k].tolist() for k in (k_hi, k_lo, k_v, k_t))
     rows = zip(limits.names, has_pos.tolist(), hi.tolist(), lo.tolist(), g_hi.tolist(),
-               g_lo.tolist(), k_hi.tolist(), k_lo.tolist(), strict=True)
-    for j, (name, limited, h, lw, gh, gl, kh, kl) in enumerate(rows):
+               g_lo.tolist(), limits.upper.tolist(), limits.lower.tolist(), t_hi, t_lo,
+               peak_v.tolist(), limits.velocity.tolist(), t_v, g[vel:vel + nv].tolist(),
+               peak_t.tolist(), limits.effort.tolist(), t_t, g[eff:eff + nv].tolist(),
+               strict=True)
+    for name, limited, h, lw, gh, gl, up, down, th, tlo, pv, lv, tv, gv, pt, lt, tt, gt in rows:
         if limited:
             if gh >= gl:
-                margins.append(Margin(name, "position", h, upper[j], tl[kh], gh))
+                margins.append(Margin(name, "position", h, up, th, gh))
             else:
-                margins.append(Margin(name, "position", lw, lower[j], tl[kl], gl))
-        margins.append(Margin(name, "velocity", float(peak_v[j]), float(limits.velocity[j]),
-                              tl[k_v[j]], float(g[vel + j])))
-        margins.append(Margin(name, "effort", float(peak_t[j]), float(limits.effort[j]),
-                              tl[k_t[j]], float(g[eff + j])))
+                margins.append(Margin(name, "position", lw, down, tlo, gl))
+        margins.append(Margin(name, "velocity", pv, lv, tv, gv))
+        margins.append(Margin(name, "effort", pt, lt, tt, gt))
     t_end = float(t[-1])
     g[arr] = rollout.final_position_error / arrival.position - 1.0
     margins.append(

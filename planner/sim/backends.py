@@ -22,6 +22,7 @@ chooses for a batch of perturbed plants, falling back to python with the reason.
 from __future__ import annotations
 
 import abc
+import os
 import threading
 import weakref
 from collections.abc import Callable, Sequence
@@ -46,6 +47,7 @@ from planner.sim.types import (
 
 BACKENDS = ("auto", "python", "compiled")
 TORQUE_READINGS = ("hold", "stage")  # PythonBackend(torque=...): held per tick, or per stage
+_POOL_PREFIX = "planner-kernel"  # the compiled backend's threads
 CHECK_EVERY = 64  # ticks between the Python backend's divergence / early-stop checks
 
 
@@ -440,6 +442,22 @@ class CompiledBackend(Backend):
 
     def __init__(self) -> None:
         self._kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        self._pool: tuple[int, int, ThreadPoolExecutor] | None = None  # (pid, size, pool)
+
+    def _threads(self, n: int) -> ThreadPoolExecutor | None:
+        """This backend's pool of ``n`` threads, kept from batch to batch (a search runs
+        hundreds of small batches; starting threads for each costs more than a short
+        run); None inside one of its own threads (a nested batch runs there)."""
+        if threading.current_thread().name.startswith(_POOL_PREFIX):
+            return None
+        pid = os.getpid()  # a forked process has the object but not its threads
+        if self._pool is None or self._pool[:2] != (pid, n):
+            if self._pool is not None and self._pool[0] == pid:
+                self._pool[2].shutdown(wait=False)
+            pool = ThreadPoolExecutor(n, thread_name_prefix=_POOL_PREFIX)
+            weakref.finalize(self, pool.shutdown, wait=False)
+            self._pool = (pid, n, pool)
+        return self._pool[2]
 
     def unusable(self, controller: Controller) -> str | None:
         if controller in self._kernels:
@@ -512,11 +530,14 @@ class CompiledBackend(Backend):
                 if then is not None:
                     then(b, out[b])
 
+        pool = None if threads == 1 else self._threads(threads)
         if threads == 1:
             work(0)
+        elif pool is None:
+            with ThreadPoolExecutor(threads) as fresh:
+                list(fresh.map(work, range(threads)))
         else:
-            with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(work, range(threads)))
+            list(pool.map(work, range(threads)))
         return out  # type: ignore[return-value]
 
 

@@ -78,3 +78,36 @@ def test_joint_speed_is_the_row_maximum_bit_for_bit():
     v[10, 3], v[11, 0], v[12, 6] = np.nan, -np.inf, -0.0
     assert joint_speed(v).tobytes() == np.abs(v).max(axis=1).tobytes()
     assert joint_speed(v[:, :1]).tobytes() == np.abs(v[:, :1]).max(axis=1).tobytes()
+
+
+def test_the_compiled_backend_keeps_its_threads_from_batch_to_batch(problem):
+    from planner.sim import kernel
+    from planner.sim.backends import CompiledBackend
+
+    if not kernel.available() or kernel.threads() < 2:
+        pytest.skip("needs the compiled kernel on two threads")
+    backend = CompiledBackend()
+    refs = [problem.reference(d) for d in (0.4, 0.6, 0.8, 1.0)]
+    names: list[set] = []
+    nested = []
+
+    def batch(then=None):
+        seen = set()
+
+        def note(b, rollout):
+            seen.add(threading.current_thread().name)
+            if then is not None:
+                then(b, rollout)
+
+        simulate_batch(problem.controller, refs, problem.q0, problem.settings,
+                       backend=backend, then=note)
+        names.append(seen)
+
+    batch()
+    batch()
+    used = names[0] | names[1]  # the same two threads serve both batches
+    assert len(used) <= 2 and all(n.startswith("planner-kernel") for n in used)
+    # a batch started from one of the backend's own threads runs (no deadlock)
+    batch(then=lambda b, ro: nested.append(simulate_batch(
+        problem.controller, refs[:2], problem.q0, problem.settings, backend=backend)))
+    assert len(nested) == len(refs) and all(len(x) == 2 for x in nested)
