@@ -12,19 +12,21 @@ itself is always built by :class:`planner.model.robot.RobotModel` from the URDF 
 
 The project's own robots (``planar3``) are described in ``urdf/`` at the top of the
 repository. A built package ships a copy in ``planner/data/`` (setup.py), found through
-:mod:`importlib.resources`; a checkout (editable install) reads ``urdf/`` directly.
+:data:`PACKAGE_DIR`; a checkout (editable install) reads ``urdf/`` directly.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from planner.core.exceptions import FloatingBaseError, PlannerError, UnknownName, URDFError
 
 REPO_URDF_DIR = Path(__file__).resolve().parents[2] / "urdf"
+# the installed package's folder (what importlib.resources.files("planner") is for an
+# unzipped package, without its import: tempfile, zipfile, about 5 ms of start-up)
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
 LOCAL_ROBOTS = ("planar3",)
 
 # Entries of the example-robot-data-loaders 5.0.0 table that are wrong, checked against
@@ -41,7 +43,7 @@ def local_urdf(name: str) -> Path:
     Raises:
         URDFError: neither file exists (a package built without its data).
     """
-    shipped = resources.files("planner") / "data" / f"{name}.urdf"
+    shipped = PACKAGE_DIR / "data" / f"{name}.urdf"
     if shipped.is_file():
         return Path(str(shipped))
     path = REPO_URDF_DIR / f"{name}.urdf"
@@ -62,7 +64,7 @@ def packaged_urdfs(path: str) -> list[Path]:
         return []
     found = [d / p.name for d in (REPO_URDF_DIR, REPO_URDF_DIR / "examples")
              if (d / p.name).is_file()]
-    shipped = resources.files("planner") / "data" / p.name
+    shipped = PACKAGE_DIR / "data" / p.name
     if not found and shipped.is_file():
         found.append(Path(str(shipped)))
     return found
@@ -133,7 +135,7 @@ def fixed_base_robots() -> list[str]:
 def robots_with_default_task() -> list[str]:
     """The names of :func:`available_robots` that have a default task file
     ``planner/tasks/<name>.toml`` (what ``plan --robot NAME`` runs without more options)."""
-    tasks = resources.files("planner") / "tasks"
+    tasks = PACKAGE_DIR / "tasks"
     return [n for n in available_robots() if (tasks / f"{n}.toml").is_file()]
 
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping, Sequence
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +25,8 @@ else:  # pragma: no cover
 from planner.core import budget
 from planner.core.exceptions import ConfigError, UnknownName, option
 from planner.spec.defaults import DEFAULTS
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the package's folder (task files)
 
 _SECTIONS = sorted({k.split(".")[0] for k in DEFAULTS})
 
@@ -138,7 +139,7 @@ def _relative_to(key: str, value: Any, source: str) -> Any:
 
 def task_file(robot_name: str) -> Path | None:
     """The default task file shipped for ``robot_name``, if any."""
-    ref = resources.files("planner") / "tasks" / f"{robot_name}.toml"
+    ref = PACKAGE_DIR / "tasks" / f"{robot_name}.toml"
     return Path(str(ref)) if ref.is_file() else None
 
 
