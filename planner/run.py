@@ -212,9 +212,7 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
     if pool is not None:
         pool.close()
         ev.pool = None
-    rollout = ev.rollout(outcome.best, record=True)
-    feasibility = problem.check(rollout, full=True)
-    error = ev.margin_error(rollout, feasibility, outcome.best_shape)
+    rollout, feasibility, error = _record_best(ev, outcome)
     result = PlanResult.create(
         plan, outcome, rollout, feasibility, time.perf_counter() - start,
         simulations=ev.simulations, margin_error=error, backend=ev.backend.name,
@@ -229,6 +227,28 @@ def _solve_once(plan: Plan, evaluator: Evaluator | None, progress, workers, star
             infeasible_advice(plan, feasibility),
         )
     return result, ev
+
+
+def _record_best(ev: Evaluator, outcome) -> tuple:
+    """The recorded rollout of the search's best candidate, its checks and its margins'
+    integration error; on the compiled backend the step-halved run of the error is
+    simulated in a second thread beside the recorded one (both are single runs)."""
+    problem = ev.problem
+    if ev.backend.name != "compiled":
+        rollout = ev.rollout(outcome.best, record=True)
+        feasibility = problem.check(rollout, full=True)
+        return rollout, feasibility, ev.margin_error(rollout, feasibility, outcome.best_shape)
+    from concurrent.futures import ThreadPoolExecutor
+
+    # the recorded rollout's duration, as margin_error reads it (a sequence's total can
+    # differ from T_f in the last bit)
+    duration = problem.reference(*problem.split(problem.key(outcome.best))).duration
+    with ThreadPoolExecutor(1) as side:
+        fine = side.submit(ev.fine_rollout, duration, outcome.best_shape)
+        rollout = ev.rollout(outcome.best, record=True)
+        feasibility = problem.check(rollout, full=True)
+        error = ev.margin_error(rollout, feasibility, outcome.best_shape, fine=fine.result())
+    return rollout, feasibility, error
 
 
 def infeasible_advice(plan: Plan, feasibility: Feasibility) -> str | None:

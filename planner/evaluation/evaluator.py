@@ -205,9 +205,21 @@ class Evaluator:
         z = task_coordinates(p.robot, p.task, qs)
         return replace(rollout, z=z, z_d=z_d)
 
+    def fine_rollout(self, duration: float, shape: tuple[float, ...] = (),
+                     problem: PlanningProblem | None = None) -> Rollout:
+        """The run of T_f = ``duration`` [s] (and ``shape``) with the plant step halved,
+        in full, not counted: what :meth:`margin_error` compares with. Safe beside
+        another simulation of this evaluator on the compiled backend (its kernels are
+        per step size)."""
+        problem = problem or self.problem
+        s = problem.settings
+        fine = replace(s, substeps=2 * s.substeps)
+        return simulate(problem.controller, problem.reference(duration, shape), problem.q0,
+                        fine, backend=self.backend)
+
     def margin_error(self, rollout: Rollout, feasibility: Feasibility,
-                     shape: tuple[float, ...] = (), problem: PlanningProblem | None = None
-                     ) -> float:
+                     shape: tuple[float, ...] = (), problem: PlanningProblem | None = None,
+                     fine: Rollout | None = None) -> float:
         """How far the integration may be off in the margins of ``rollout``: the largest
         change of a constraint (as a fraction of its limit) when the plant step is halved,
         scaled by Richardson's factor 2^p / (2^p - 1) for an integrator of order p (RK4:
@@ -218,14 +230,13 @@ class Evaluator:
             feasibility: its constraint checks.
             shape: the timing law's shape parameters of the rollout (empty for ``poly``).
             problem: the problem it was simulated for (default: this evaluator's).
+            fine: :meth:`fine_rollout` of the same run, if it was simulated already.
         """
         if feasibility.diverged or not feasibility.margins:
             return float("nan")
         problem = problem or self.problem
         s = problem.settings
-        fine = replace(s, substeps=2 * s.substeps)
-        ro = simulate(problem.controller, problem.reference(rollout.duration, shape),
-                      problem.q0, fine, backend=self.backend)
+        ro = fine if fine is not None else self.fine_rollout(rollout.duration, shape, problem)
         g = problem.check(ro, full=True).g
         if ro.diverged or len(g) != len(feasibility.g):
             return float("nan")
