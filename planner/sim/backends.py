@@ -22,11 +22,9 @@ chooses for a batch of perturbed plants, falling back to python with the reason.
 from __future__ import annotations
 
 import abc
-import os
 import threading
 import weakref
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pinocchio as pin
@@ -37,6 +35,7 @@ from planner.reference.pose import PoseReference, held
 from planner.sim import kernel as _kernel
 from planner.sim.plant import COULOMB_VELOCITY, Plant, PlantBatch
 from planner.sim.rollout import assemble
+from planner.sim.threads import ThreadPool
 from planner.sim.types import (
     DIVERGENCE_FACTOR,
     EarlyStop,
@@ -47,7 +46,6 @@ from planner.sim.types import (
 
 BACKENDS = ("auto", "python", "compiled")
 TORQUE_READINGS = ("hold", "stage")  # PythonBackend(torque=...): held per tick, or per stage
-_POOL_PREFIX = "planner-kernel"  # the compiled backend's threads
 CHECK_EVERY = 64  # ticks between the Python backend's divergence / early-stop checks
 
 
@@ -442,22 +440,7 @@ class CompiledBackend(Backend):
 
     def __init__(self) -> None:
         self._kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-        self._pool: tuple[int, int, ThreadPoolExecutor] | None = None  # (pid, size, pool)
-
-    def _threads(self, n: int) -> ThreadPoolExecutor | None:
-        """This backend's pool of ``n`` threads, kept from batch to batch (a search runs
-        hundreds of small batches; starting threads for each costs more than a short
-        run); None inside one of its own threads (a nested batch runs there)."""
-        if threading.current_thread().name.startswith(_POOL_PREFIX):
-            return None
-        pid = os.getpid()  # a forked process has the object but not its threads
-        if self._pool is None or self._pool[:2] != (pid, n):
-            if self._pool is not None and self._pool[0] == pid:
-                self._pool[2].shutdown(wait=False)
-            pool = ThreadPoolExecutor(n, thread_name_prefix=_POOL_PREFIX)
-            weakref.finalize(self, pool.shutdown, wait=False)
-            self._pool = (pid, n, pool)
-        return self._pool[2]
+        self._threads = ThreadPool(self)  # kept from batch to batch
 
     def unusable(self, controller: Controller) -> str | None:
         if controller in self._kernels:
@@ -530,14 +513,10 @@ class CompiledBackend(Backend):
                 if then is not None:
                     then(b, out[b])
 
-        pool = None if threads == 1 else self._threads(threads)
         if threads == 1:
             work(0)
-        elif pool is None:
-            with ThreadPoolExecutor(threads) as fresh:
-                list(fresh.map(work, range(threads)))
         else:
-            list(pool.map(work, range(threads)))
+            self._threads.map(work, threads)
         return out  # type: ignore[return-value]
 
 
