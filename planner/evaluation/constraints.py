@@ -258,27 +258,36 @@ def evaluate(
     t = rollout.t
     margins: list[Margin] = []
     span = limits.upper - limits.lower
-    has_pos = limits.has_position_limit
     q, v, tau = rollout.q, rollout.v, rollout.tau
+    cols = np.arange(nv)
     k_hi, k_lo = np.argmax(q, axis=0), np.argmin(q, axis=0)
     k_v = np.argmax(np.abs(v), axis=0)
     k_t = np.argmax(np.abs(tau), axis=0)
-    for j, name in enumerate(limits.names):
-        if has_pos[j]:
-            hi, lo = q[k_hi[j], j], q[k_lo[j], j]
-            g_hi = (hi - limits.upper[j]) / span[j]
-            g_lo = (limits.lower[j] - lo) / span[j]
-            if g_hi >= g_lo:
-                margins.append(Margin(name, "position", hi, limits.upper[j], t[k_hi[j]], g_hi))
+    hi, lo = q[k_hi, cols], q[k_lo, cols]
+    with np.errstate(invalid="ignore"):  # inf / inf of a joint without position limits
+        g_hi = (hi - limits.upper) / span
+        g_lo = (limits.lower - lo) / span
+    peak_v = np.abs(v[k_v, cols])
+    g[vel:vel + nv] = peak_v / limits.velocity - 1.0
+    peak_t = np.abs(tau[k_t, cols])
+    g[eff:eff + nv] = peak_t / limits.effort - 1.0
+    has_pos = limits.has_position_limit
+    g[pos:pos + nv] = np.where(has_pos, np.where(g_lo > g_hi, g_lo, g_hi), -1.0)
+    # the margins in plain floats, joint by joint: position (if limited), velocity, effort
+    t_hi, t_lo, t_v, t_t = (t[k].tolist() for k in (k_hi, k_lo, k_v, k_t))
+    rows = zip(limits.names, has_pos.tolist(), hi.tolist(), lo.tolist(), g_hi.tolist(),
+               g_lo.tolist(), limits.upper.tolist(), limits.lower.tolist(), t_hi, t_lo,
+               peak_v.tolist(), limits.velocity.tolist(), t_v, g[vel:vel + nv].tolist(),
+               peak_t.tolist(), limits.effort.tolist(), t_t, g[eff:eff + nv].tolist(),
+               strict=True)
+    for name, limited, h, lw, gh, gl, up, down, th, tlo, pv, lv, tv, gv, pt, lt, tt, gt in rows:
+        if limited:
+            if gh >= gl:
+                margins.append(Margin(name, "position", h, up, th, gh))
             else:
-                margins.append(Margin(name, "position", lo, limits.lower[j], t[k_lo[j]], g_lo))
-            g[pos + j] = max(g_hi, g_lo)
-        peak_v = abs(v[k_v[j], j])
-        g[vel + j] = peak_v / limits.velocity[j] - 1.0
-        margins.append(Margin(name, "velocity", peak_v, limits.velocity[j], t[k_v[j]], g[vel + j]))
-        peak_t = abs(tau[k_t[j], j])
-        g[eff + j] = peak_t / limits.effort[j] - 1.0
-        margins.append(Margin(name, "effort", peak_t, limits.effort[j], t[k_t[j]], g[eff + j]))
+                margins.append(Margin(name, "position", lw, down, tlo, gl))
+        margins.append(Margin(name, "velocity", pv, lv, tv, gv))
+        margins.append(Margin(name, "effort", pt, lt, tt, gt))
     t_end = float(t[-1])
     g[arr] = rollout.final_position_error / arrival.position - 1.0
     margins.append(

@@ -30,7 +30,7 @@ single one (the polish) is simulated here, as in a serial run.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import replace
 from typing import Any, Protocol
 
@@ -112,21 +112,31 @@ class Evaluator:
             for ev, rollout in self.pool.evaluate(new):
                 self.adopt(ev, rollout)
         elif new:
-            rollouts = self.simulate([problem.reference(*problem.split(k)) for k in new])
-            for key, ro in zip(new, rollouts, strict=True):
-                self.adopt(problem.judge(key, ro), ro)
+            judged: list[Evaluation | None] = [None] * len(new)
+
+            def judge(b: int, rollout: Rollout) -> None:
+                judged[b] = problem.judge(new[b], rollout)
+
+            # each run judged in the thread that simulated it, beside the other runs
+            # (not with a scene: the clearance check's collision data is not shared)
+            rollouts = self.simulate([problem.reference(*problem.split(k)) for k in new],
+                                     then=judge if problem.collision is None else None)
+            for key, ro, ev in zip(new, rollouts, judged, strict=True):
+                self.adopt(ev if ev is not None else problem.judge(key, ro), ro)
         return [self._cache[k] for k in keys]
 
     def simulate(self, references: Sequence[PoseReference], problem: PlanningProblem | None = None,
-                 record: bool = False) -> list[Rollout]:
+                 record: bool = False, then: Callable[[int, Rollout], None] | None = None
+                 ) -> list[Rollout]:
         """Simulate ``references`` on ``problem`` (default: this evaluator's; another one
         with other gains, for the Pareto search) in one lockstep batch with the early stop
-        (counted in :attr:`simulations`)."""
+        (counted in :attr:`simulations`); ``then(b, rollout)`` is called per run as soon
+        as it is simulated, in the thread that ran it (:meth:`.Backend.run`)."""
         problem = problem or self.problem
         self.simulations += len(references)
         return simulate_batch(problem.controller, list(references), problem.q0,
                               problem.settings, stop=self.stop, backend=self.backend,
-                              record=record)
+                              record=record, then=then)
 
     def adopt(self, evaluation: Evaluation, rollout: Rollout | None = None) -> bool:
         """Record an evaluation (for example one made in another process).
@@ -195,9 +205,21 @@ class Evaluator:
         z = task_coordinates(p.robot, p.task, qs)
         return replace(rollout, z=z, z_d=z_d)
 
+    def fine_rollout(self, duration: float, shape: tuple[float, ...] = (),
+                     problem: PlanningProblem | None = None) -> Rollout:
+        """The run of T_f = ``duration`` [s] (and ``shape``) with the plant step halved,
+        in full, not counted: what :meth:`margin_error` compares with. Safe beside
+        another simulation of this evaluator on the compiled backend (its kernels are
+        per step size)."""
+        problem = problem or self.problem
+        s = problem.settings
+        fine = replace(s, substeps=2 * s.substeps)
+        return simulate(problem.controller, problem.reference(duration, shape), problem.q0,
+                        fine, backend=self.backend)
+
     def margin_error(self, rollout: Rollout, feasibility: Feasibility,
-                     shape: tuple[float, ...] = (), problem: PlanningProblem | None = None
-                     ) -> float:
+                     shape: tuple[float, ...] = (), problem: PlanningProblem | None = None,
+                     fine: Rollout | None = None) -> float:
         """How far the integration may be off in the margins of ``rollout``: the largest
         change of a constraint (as a fraction of its limit) when the plant step is halved,
         scaled by Richardson's factor 2^p / (2^p - 1) for an integrator of order p (RK4:
@@ -208,14 +230,13 @@ class Evaluator:
             feasibility: its constraint checks.
             shape: the timing law's shape parameters of the rollout (empty for ``poly``).
             problem: the problem it was simulated for (default: this evaluator's).
+            fine: :meth:`fine_rollout` of the same run, if it was simulated already.
         """
         if feasibility.diverged or not feasibility.margins:
             return float("nan")
         problem = problem or self.problem
         s = problem.settings
-        fine = replace(s, substeps=2 * s.substeps)
-        ro = simulate(problem.controller, problem.reference(rollout.duration, shape),
-                      problem.q0, fine, backend=self.backend)
+        ro = fine if fine is not None else self.fine_rollout(rollout.duration, shape, problem)
         g = problem.check(ro, full=True).g
         if ro.diverged or len(g) != len(feasibility.g):
             return float("nan")

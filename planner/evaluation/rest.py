@@ -24,6 +24,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from planner.sim.types import joint_speed
+
 PRETEST_MARGIN = 1e-9  # relative: the pre-test's sums are rounded, the bound is tight
 
 
@@ -55,7 +57,7 @@ class RestTest:
         """Per tick of joint speeds ``v`` (N, nv): at rest for sure. The exact test when
         fixed; the lever-bound pre-test when scaled."""
         if not self.scaled:
-            return np.abs(v).max(axis=1) <= self.tol.velocity
+            return joint_speed(v) <= self.tol.velocity
         a = np.abs(v)
         keep = 1.0 - PRETEST_MARGIN
         ok = a @ self.lever <= self.tol.speed * keep

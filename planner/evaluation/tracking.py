@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from planner.evaluation.rest import RestTest
+from planner.sim.types import joint_speed
 
 OVERSHOOT_DEFINITION = (
     "overshoot per component: its largest excursion past the goal, max_t (z_i - zf_i) "
@@ -196,7 +197,7 @@ def measure(problem, rollout) -> Tracking:
     tol = (problem.arrival.position, problem.arrival.orientation, problem.arrival.velocity)
     rest = RestTest.of(problem)
     k = arrival_index(errors[:, 0], errors[:, 1] if has_rot else None,
-                      np.abs(rollout.v).max(axis=1), tol,
+                      joint_speed(rollout.v), tol,
                       rest.mask(rollout.q, rollout.v) if rest.scaled else None)
     idx = task.indices
     z = rollout.z if rollout.z is not None else np.array(

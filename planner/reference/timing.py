@@ -129,14 +129,22 @@ class ToppProfile:
     def integral(self, t: np.ndarray, k: int) -> np.ndarray:
         """SS(t) for k = -2, S(t) for k = -1, s(t) for k = 0, s_dot(t) for k = 1, with
         s = 0 before 0 and s = 1 after T0 (so S grows by t - T0 after T0)."""
+        return self.integrals(t, (k,))[0]
+
+    def integrals(self, t: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
+        """:meth:`integral` of each order in ``orders`` at times ``t`` (the same numbers),
+        with the knot pieces of ``t`` looked up once."""
         start, values = self._pieces
         j = np.searchsorted(self.t, t, side="right")
         x = t - start[j]
-        order = k + 2
-        rows = values[order:, j]  # the Taylor terms of this order and up
-        out = rows[-1]
-        for m in range(len(rows) - 2, -1, -1):
-            out = rows[m] + x * out / (m + 1)
+        columns = values[:, j]
+        out = []
+        for k in orders:
+            rows = columns[k + 2:]  # the Taylor terms of this order and up
+            value = rows[-1]
+            for m in range(len(rows) - 2, -1, -1):
+                value = rows[m] + x * value / (m + 1)
+            out.append(value)
         return out
 
     def to_dict(self) -> dict:
@@ -170,18 +178,27 @@ class SmoothedTopp:
     def evaluate(self, t: np.ndarray, derivative: int = 0) -> np.ndarray:
         """sigma, sigma_dot [1/s], sigma_ddot [1/s^2] or the jerk [1/s^3] for
         ``derivative`` 0 to 3 at times ``t`` [s] (clamped to [0, T_f])."""
+        return self._evaluate(t, (derivative,))[0]
+
+    def evaluate_all(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(sigma, sigma_dot, sigma_ddot) at times ``t`` [s]: :meth:`evaluate` of each
+        derivative (the same numbers), with the profile looked up once per window point."""
+        sigma, rate, acceleration = self._evaluate(t, (0, 1, 2))
+        return sigma, rate, acceleration
+
+    def _evaluate(self, t, derivatives: tuple[int, ...]) -> list[np.ndarray]:
         p = self.profile
         W = self.smoothing * p.duration
         h = 0.5 * W
         scale = (p.duration + W) / self.duration
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         x = t * scale - h
-        lo, mid, hi = p.integral(np.stack([x - h, x, x + h]), derivative - 2)
-        out = ((hi - mid) - (mid - lo)) / (h * h) * scale**derivative
-        if derivative == 0:
-            out = np.where(t >= self.duration, 1.0, out)
-        else:
-            out = np.where(t >= self.duration, 0.0, out)
+        windows = p.integrals(np.stack([x - h, x, x + h]), tuple(d - 2 for d in derivatives))
+        end = t >= self.duration
+        out = []
+        for derivative, (lo, mid, hi) in zip(derivatives, windows, strict=True):
+            value = ((hi - mid) - (mid - lo)) / (h * h) * scale**derivative
+            out.append(np.where(end, 1.0 if derivative == 0 else 0.0, value))
         return out
 
     def parameters(self) -> dict:

@@ -24,8 +24,7 @@ from __future__ import annotations
 import abc
 import threading
 import weakref
-from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -36,6 +35,7 @@ from planner.reference.pose import PoseReference, held
 from planner.sim import kernel as _kernel
 from planner.sim.plant import COULOMB_VELOCITY, Plant, PlantBatch
 from planner.sim.rollout import assemble
+from planner.sim.threads import ThreadPool
 from planner.sim.types import (
     DIVERGENCE_FACTOR,
     EarlyStop,
@@ -73,6 +73,7 @@ class Backend(abc.ABC):
         record: bool = False,
         stop: EarlyStop | None = None,
         plants: Sequence[Plant | None] | None = None,
+        then: Callable[[int, Rollout], None] | None = None,
     ) -> list[Rollout]:
         """Run the closed loop from rest at ``q0`` over [0, T_f + settle] per reference.
 
@@ -85,6 +86,10 @@ class Backend(abc.ABC):
             stop: early-stop rule (see :class:`~planner.sim.simulator.EarlyStop`).
             plants: one :class:`~planner.sim.plant.Plant` per reference (None: the
                 controller's own model), or None for no plant at all.
+            then: called as ``then(b, rollout)`` once per run b as soon as its rollout
+                is assembled, in the thread that simulated it (the compiled backend's
+                threads, so that, say, judging a run overlaps the others' simulation):
+                it must be safe to call from several threads at once.
 
         Returns:
             One rollout per reference, in order; each depends only on its reference.
@@ -186,7 +191,14 @@ class PythonBackend(Backend):
         return (type(self), (self.torque,))
 
     def run(self, controller, references, q0, settings, *, record=False, stop=None,
-            plants: Sequence[Plant] | None = None):
+            plants: Sequence[Plant] | None = None, then=None):
+        out = self._run(controller, references, q0, settings, record, stop, plants)
+        if then is not None:
+            for b, rollout in enumerate(out):
+                then(b, rollout)
+        return out
+
+    def _run(self, controller, references, q0, settings, record, stop, plants):
         if plants is not None and len(plants) != len(references):
             raise ConfigError(f"{len(plants)} plants for {len(references)} references")
         stage = self.torque == "stage"
@@ -446,6 +458,7 @@ class CompiledBackend(Backend):
 
     def __init__(self) -> None:
         self._kernels: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        self._threads = ThreadPool(self)  # kept from batch to batch
 
     def unusable(self, controller: Controller) -> str | None:
         if controller in self._kernels:
@@ -475,7 +488,7 @@ class CompiledBackend(Backend):
         return cache[key][1]
 
     def run(self, controller, references, q0, settings, *, record=False, stop=None,
-            plants: Sequence[Plant | None] | None = None):
+            plants: Sequence[Plant | None] | None = None, then=None):
         _check(self, controller)
         if plants is not None:
             if len(plants) != len(references):
@@ -515,12 +528,13 @@ class CompiledBackend(Backend):
                 if b is None:
                     return
                 out[b] = one(kernels[i], references[b], None if plants is None else plants[b])
+                if then is not None:
+                    then(b, out[b])
 
         if threads == 1:
             work(0)
         else:
-            with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(work, range(threads)))
+            self._threads.map(work, threads)
         return out  # type: ignore[return-value]
 
 
