@@ -28,6 +28,20 @@ from planner.model.robot import RobotModel
 from planner.model.task_space import TaskSpace
 
 
+def _broadcast(name: str, value, dim: int, labels: Sequence[str] | None) -> np.ndarray:
+    """A gain given as one number or ``dim`` numbers, as (dim,) floats."""
+    try:
+        a = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} = {value!r} is not a number or list of numbers") from None
+    if a.size == 1:
+        a = np.full(dim, a[0])
+    if a.size != dim:
+        comps = f" ({', '.join(labels)})" if labels else ""
+        raise ConfigError(f"{name} needs 1 or {dim} values{comps}, got {a.size}")
+    return a
+
+
 @dataclass(frozen=True)
 class Gains:
     """Diagonal gains, one value per controlled component (task-space laws) or per
@@ -72,17 +86,7 @@ class Gains:
         """Gains broadcast to ``dim`` components, checked to be positive and finite."""
         arrays = []
         for name, value in (("Kp", kp), ("Kd", kd)):
-            try:
-                a = np.asarray(value, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
-                raise ConfigError(
-                    f"{name} = {value!r} is not a number or list of numbers"
-                ) from None
-            if a.size == 1:
-                a = np.full(dim, a[0])
-            if a.size != dim:
-                comps = f" ({', '.join(labels)})" if labels else ""
-                raise ConfigError(f"{name} needs 1 or {dim} values{comps}, got {a.size}")
+            a = _broadcast(name, value, dim, labels)
             if not np.all(np.isfinite(a)) or np.any(a <= 0):
                 raise ConfigError(f"{name} = {a.tolist()} must be positive, finite numbers")
             arrays.append(a)
@@ -103,17 +107,7 @@ class Gains:
             ("i_clamp", i_clamp, lambda a: not np.any(np.isnan(a)) and np.all(a > 0), "> 0"),
             ("ff_velocity_scale", ff_velocity, lambda a: np.all(np.isfinite(a)), "finite"),
         ):
-            try:
-                a = np.asarray(value, dtype=float).reshape(-1)
-            except (TypeError, ValueError):
-                raise ConfigError(
-                    f"{name} = {value!r} is not a number or list of numbers"
-                ) from None
-            if a.size == 1:
-                a = np.full(dim, a[0])
-            if a.size != dim:
-                comps = f" ({', '.join(labels)})" if labels else ""
-                raise ConfigError(f"{name} needs 1 or {dim} values{comps}, got {a.size}")
+            a = _broadcast(name, value, dim, labels)
             if not ok(a):
                 raise ConfigError(f"{name} = {a.tolist()} must be {valid}")
             out.append(a)
