@@ -226,6 +226,9 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         null_damping = 0.0
     elif law == "osc":
         _null_damping(spec, robot, task, q0_dofs, goal_dofs, rate, notes)  # its checks
+        from planner.control.gains import require_task_inertia
+
+        require_task_inertia(robot, task, q0_dofs, goal_dofs)
         kp, kd, tuning = _osc_gains(spec, task, rate, notes)
         # the null-space velocity gain k_n [1/s] of the resolved acceleration (redundant)
         null_damping = float(np.min(kd)) if robot.nv > task.dim else 0.0

@@ -333,6 +333,29 @@ def pd_gains(inertia: np.ndarray, omega: np.ndarray, zeta: float) -> tuple[np.nd
     return inertia * omega**2, 2.0 * zeta * inertia * omega
 
 
+def _line_inertia(robot: RobotModel, task: TaskSpace, line: _Line):
+    """(Lambda, its diagonals) on the line, (n, m, m) and (n, m); ConfigError naming the
+    dependent components where J loses rank (Lambda undefined)."""
+    try:
+        lam = task_inertia(line.M, line.J)
+        diagonals = np.diagonal(lam, axis1=1, axis2=2)
+    except np.linalg.LinAlgError:
+        lam, diagonals = None, np.full((len(line.s), task.dim), np.nan)
+    if not (np.all(np.isfinite(diagonals)) and np.all(diagonals > 0)):
+        raise ConfigError(
+            f"{robot.name}: the task Jacobian ({', '.join(task.components)}) is singular on "
+            "the joint line from the start to the goal; the task-space inertia is undefined"
+            f"{singular_components(line.s, line.J, task.components)}")
+    return lam, diagonals
+
+
+def require_task_inertia(robot: RobotModel, task: TaskSpace, q0_dofs, goal_q_dofs) -> None:
+    """:func:`auto_gains`' rank check alone, for ``osc`` (its gains need no inertia):
+    ConfigError if J loses rank on the joint line from q0 to goal_q [rad or m]."""
+    q0, goal = np.asarray(q0_dofs, dtype=float), np.asarray(goal_q_dofs, dtype=float)
+    _line_inertia(robot, task, _line(robot, task, q0, goal, DEFAULT_RULE.samples))
+
+
 def _line(
     robot: RobotModel, task: TaskSpace, q0_dofs: np.ndarray, goal_q_dofs: np.ndarray, n: int
 ) -> _Line:
@@ -453,18 +476,7 @@ def auto_gains(
     q0, goal = _check_inputs(robot, q0_dofs, goal_q_dofs, rate, null_damping)
     dt = 1.0 / rate
     line = _line(robot, task, q0, goal, rule.samples)
-    try:
-        lam = task_inertia(line.M, line.J)
-        diagonals = np.diagonal(lam, axis1=1, axis2=2)
-    except np.linalg.LinAlgError:
-        lam = None
-        diagonals = np.full((rule.samples, task.dim), np.nan)
-    if not (np.all(np.isfinite(diagonals)) and np.all(diagonals > 0)):
-        raise ConfigError(
-            f"{robot.name}: the task Jacobian ({', '.join(task.components)}) is singular on "
-            "the joint line from the start to the goal; the task-space inertia is undefined"
-            f"{singular_components(line.s, line.J, task.components)}"
-        )
+    lam, diagonals = _line_inertia(robot, task, line)
     lo, hi = diagonals.min(axis=0), diagonals.max(axis=0)
     inertia = np.sqrt(lo * hi)
     coupling = _strongest_coupling(lam, task.components)

@@ -1,6 +1,8 @@
 """A singular task space names what depends on what and the set to control instead (issue
 22, item 4), and the set it names does plan."""
 
+import pytest
+
 from planner import build_plan
 from planner.cli.plan import main
 from planner.core.exceptions import EXIT_BAD_INPUT
@@ -11,9 +13,10 @@ START = ["0.2", "0", "0.3", "1", "0", "0.5"]  # wrist roll at 0: two axes line u
 GOAL = ["0.45", "0.8", "0.1", "1.3", "0.5", "0.2"]
 
 
-def test_the_singular_components_and_a_regular_set_are_named(capsys):
+@pytest.mark.parametrize("law", ["jtpd", "osc"])  # both invert the task-space inertia
+def test_the_singular_components_and_a_regular_set_are_named(capsys, law):
     code = main(["--urdf", LIFT6, "--q0", *START, "--goal-q", *GOAL, "--quiet",
-                 "--controller", "jtpd"])  # the default (ctc, joint space) plans it
+                 "--controller", law])  # the default (ctc, joint space) plans it
     err = capsys.readouterr().err.strip().splitlines()
     assert code == EXIT_BAD_INPUT and len(err) == 1
     line = err[0]
@@ -24,7 +27,7 @@ def test_the_singular_components_and_a_regular_set_are_named(capsys):
     # the set named plans: the search runs with it
     plan = build_plan(LIFT6, q0=[float(x) for x in START], goal_q=[float(x) for x in GOAL],
                       components=chosen, population=4, generations=1, elites=1,
-                      controller="jtpd")
+                      controller=law)
     assert plan.problem.task.components == tuple(chosen.split(","))
 
 
