@@ -396,10 +396,32 @@ def run_search(plan: Plan, crit: Criteria, optimise_gains: bool, workers: int | 
         if "time" in crit.objectives:
             starts = [min(feasible, key=_speed)]
             if space.n_shape:
+                anchor = _nested_anchor(plan, space, search, evaluate, evaluator)
+                feasible += anchor
                 starts = _fastest_shapes(search, POLISH_SHAPES)
             polished, polish_steps = search.polish(starts, plan.search.polish_resolution)
             feasible.append(polished)
     return search, feasible, name, evaluate.where, polish_steps, history, evaluator
+
+
+def _nested_anchor(plan: Plan, space: DecisionSpace, search: _Search, evaluate,
+                   evaluator: Evaluator) -> list[PointEvaluation]:
+    """The single-objective minimum of the ``time`` criterion, found by the nested search
+    of :func:`planner.run.solve` (tested within 0.5 % of a dense scan), evaluated as a
+    point of the front: ``[it]`` if it meets the front's bounds, else ``[]``. It anchors
+    the front's fastest end where the GA's sample of the shape missed that basin; only
+    for one timing shape parameter without gain factors (the decision space the nested
+    search covers)."""
+    from planner.search.shaped import nested_search, uses_nested_search
+
+    shapes = plan.problem.shape_bounds
+    if space.n_shape != 1 or space.optimise_gains or not uses_nested_search(shapes):
+        return []
+    outcome = nested_search(plan.search, evaluator, None, shapes)
+    if not outcome.feasible:
+        return []
+    ev, = evaluate([(outcome.best_duration, *outcome.best_shape)])
+    return [ev] if search.feasible(ev) else []
 
 
 def _speed(ev: PointEvaluation) -> tuple[float, float]:
