@@ -24,9 +24,11 @@
 //     euler: v <- v + h ABA(q, v, tau);  q <- q (+) h v
 //     heun:  the two-stage trapezoidal Runge-Kutta step of planner.backends.heun_step
 //   where q (+) dq is q + dq, or pinocchio::integrate when nq != nv, and the forward
-//   dynamics is ABA or, cheaper on short chains, CRBA + RNEA + Cholesky (accel below);
-//   under osc its first evaluation of a tick takes c(q, v) (and, redundant, M(q)) from
-//   the law, which computed them at that state.
+//   dynamics is Pinocchio's ABA or, cheaper on short chains, M(q) and c(q, v) from
+//   chain.hpp with a Cholesky solve (accel below); its first evaluation of a tick takes
+//   the kinematics (and c, and under osc M) from the law, which computed them at that
+//   state. The laws' kinematics, frame Jacobian, G(q), J_dot v and M(q) come from
+//   chain.hpp too (one pass of forward kinematics per configuration).
 // The reference arrives as its six chart coordinates per tick up to the end of the motion
 // (held afterwards): p_d = z[0:3], R_d = exp3(z[3:6] - rho0) R0 (planner.task_space), and
 // for osc its rates zd_d, zdd_d per tick, for jpd, ctc and jtc the joint reference q_d
@@ -63,6 +65,8 @@
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
+
+#include "chain.hpp"
 
 namespace {
 
@@ -127,25 +131,25 @@ struct Workspace {  // per-run buffers, so that a tick allocates nothing
   Vec3 p;  // the frame position and rotation (base frame) of the last torque evaluation
   Mat3 R;
   Vec a1, a2, a3, a4, v1, v2, v3, qs, dq;  // integrator stages (nv; qs: nq)
-  Mat Minv, JM, L;  // the osc law (Minv holds M itself on a redundant arm)
-  Vec c, zero, G;
+  Mat Minv, JM, L;  // the osc law (M^-1, J M^-1, the task-space inverse inertia)
+  Vec c, G;
   Vec a_task, jdv_rows, rhs;  // the osc law's task acceleration, J_dot v rows, LU right side
   Eigen::PartialPivLU<Mat> lu;  // of the osc law's task-space inverse inertia
-  Eigen::LLT<Mat, Eigen::Upper> llt;  // M = L L^T for the crba forward dynamics
   Vec ddq;
   Vec tf, qm, vm, cmd;  // a plant's torque less friction, measured q and v, the command
   RightInverse Jp;  // of the task Jacobian (redundant arms)
   Vec qdd, aj, nle;  // the redundant osc law's joint acceleration, its task side; c(q, v)
-  // The osc law left c(q, v) in nle (have_c) and, on a redundant arm, M(q) in the
-  // controller's data (have_M) for the state the plant starts the tick from: its first
+  chain::Data cd;  // the rigid-body terms of the last configuration (chain.hpp)
+  Mat Lc;  // the Cholesky factor of cd.M
+  // The law left, for the state the plant starts the tick from, the kinematics in cd
+  // (have_kin), c(q, v) in nle (have_c) and M(q) in cd.M (have_M): the plant's first
   // forward dynamics takes them instead of computing them again (the same numbers).
-  bool have_c = false, have_M = false;
-  Workspace(Index dim, Index nq, Index nv)
+  bool have_kin = false, have_c = false, have_M = false;
+  Workspace(Index dim, Index nq, Index nv, const chain::Tree &tree)
       : J6(Mat::Zero(6, nv)), J(dim, nv), e(dim), Jv(dim), F(dim), a1(nv), a2(nv), a3(nv),
         a4(nv), v1(nv), v2(nv), v3(nv), qs(nq), dq(nv), Minv(nv, nv), JM(dim, nv), L(dim, dim),
-        c(nv), zero(Vec::Zero(nv)), G(nv), a_task(dim), jdv_rows(dim), rhs(dim), lu(dim),
-        llt(nv), ddq(nv), tf(nv), qm(nq), vm(nv), cmd(nv), Jp(dim, nv), qdd(nv), aj(dim),
-        nle(nv) {}
+        c(nv), G(nv), a_task(dim), jdv_rows(dim), rhs(dim), lu(dim), ddq(nv), tf(nv), qm(nq),
+        vm(nv), cmd(nv), Jp(dim, nv), qdd(nv), aj(dim), nle(nv), cd(tree), Lc(nv, nv) {}
 };
 
 enum Law { JTPD = 0, OSC = 1, JPD = 2, CTC = 3, JTC = 4 };  // the order of laws() below
@@ -156,6 +160,12 @@ struct Kernel {
   pinocchio::Model model;
   pinocchio::Data data;
   pinocchio::FrameIndex frame = 0;
+  chain::Tree tree;  // the model as chain.hpp reads it
+  Index frame_parent = 0;  // the frame's joint and placement there
+  Mat3 frame_R;
+  Vec3 frame_p;
+  std::vector<long long> kinds;  // the joint kinds and axes the model was built from
+  std::vector<Vec3> axes;
   bool world = true, gravity = true, stop = false;
   Mat3 base_R;  // base frame placement in the world
   Vec3 base_t;
@@ -172,6 +182,7 @@ struct Kernel {
   int law = 0;  // the index in laws(): 0 jtpd, 1 osc, 2 jpd, 3 ctc, 4 jtc
   pinocchio::Model plant_model;  // the perturbed plant of the current run, when it has one
   pinocchio::Data plant_data;
+  chain::Tree plant_tree;
 };
 
 // The robot one run simulates (planner.sim.plant.Plant): the model its dynamics integrate
@@ -180,6 +191,7 @@ struct Kernel {
 struct Plant {
   const pinocchio::Model *model;
   pinocchio::Data *data;
+  const chain::Tree *tree;
   const double *viscous = nullptr, *coulomb = nullptr;  // nv each, or no friction
   double coulomb_velocity = 1.0;  // [rad/s or m/s] the width of the smooth sign
   long delay = 0;
@@ -223,19 +235,31 @@ void task_jacobian(const Kernel &K, Workspace &w) {
   for (Index i = 0; i < Index(K.rows.size()); ++i) w.J.row(i) = w.J6.row(K.rows[i]);
 }
 
+// The kinematics of q into w.cd and the frame's world pose (returned in p, R).
+void frame_kinematics(const Kernel &K, const Vec &q, Workspace &w, Vec3 &p, Mat3 &R) {
+  chain::kinematics(K.tree, w.cd, q);
+  chain::frame_pose(w.cd, K.frame_parent, K.frame_R, K.frame_p, R, p);
+}
+
+// The law's share of the plant's first forward dynamics (reuse: the law saw the true
+// state of a plant with the controller's model): kinematics, and c(q, v) when `c`.
+void leave_for_plant(Workspace &w, bool reuse, bool c) {
+  w.have_kin = reuse;
+  w.have_c = reuse && c;
+}
+
 // The osc law (OscController.batch_torque for one row); zd_d, zdd_d: the task rows' rates.
-// Every buffer of the non-redundant branch is in the workspace, so a tick allocates
-// nothing there (the operations are those of the version with temporaries, in order).
+// Every buffer is in the workspace, so a tick allocates nothing.
 void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
-                const double *zd_d, const double *zdd_d, Workspace &w, Vec &tau) {
+                const double *zd_d, const double *zdd_d, Workspace &w, Vec &tau, bool reuse) {
   const Index dim = Index(K.rows.size()), nv = v.size();
-  pinocchio::computeFrameJacobian(K.model, K.data, q, K.frame, pinocchio::LOCAL_WORLD_ALIGNED,
-                                  w.J6);
-  const pinocchio::SE3 oMf = K.data.oMf[K.frame];  // a copy: the next call updates data
-  pinocchio::forwardKinematics(K.model, K.data, q, v, w.zero);
-  Eigen::Matrix<double, 6, 1> jdv = pinocchio::getFrameClassicalAcceleration(
-      K.model, K.data, K.frame, pinocchio::LOCAL_WORLD_ALIGNED).toVector();
-  task_error(K, oMf.translation(), oMf.rotation(), p_d, R_d, w);
+  Vec3 p;
+  Mat3 R;
+  frame_kinematics(K, q, w, p, R);
+  chain::frame_jacobian(K.tree, w.cd, K.frame_parent, p, w.J6);
+  chain::inverse_dynamics(K.tree, w.cd, v, nullptr, w.nle, &w.G);  // c with gravity, G
+  Eigen::Matrix<double, 6, 1> jdv = chain::frame_classical_bias(w.cd, K.frame_parent, K.frame_p);
+  task_error(K, p, R, p_d, R_d, w);
   task_jacobian(K, w);
   if (!K.world) {
     const Mat3 Rt = K.base_R.transpose();
@@ -244,30 +268,23 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Ma
   }
   Vec &a = w.a_task, &jdv_rows = w.jdv_rows;
   for (Index i = 0; i < dim; ++i) jdv_rows(i) = jdv(K.rows[i]);
-  w.c = pinocchio::nonLinearEffects(K.model, K.data, q, v);
-  w.nle = w.c;
+  w.c = w.nle;
   const Vec &G = w.G;
-  if (K.gravity) {
-    w.G = pinocchio::computeGeneralizedGravity(K.model, K.data, q);
-    w.c -= G;
-  }
+  if (K.gravity) w.c -= G;
   w.Jv.noalias() = w.J * v;
   a = Eigen::Map<const Vec>(zdd_d, dim) +
       K.kd.cwiseProduct(Eigen::Map<const Vec>(zd_d, dim) - w.Jv) + K.kp.cwiseProduct(w.e);
+  chain::mass_matrix(K.tree, w.cd);
+  chain::cholesky(w.cd.M, w.Lc);
   if (dim < nv) {  // redundant: resolved acceleration with the Moore-Penrose inverse
-    pinocchio::crba(K.model, K.data, q);
-    w.Minv = K.data.M;  // here M itself
-    w.Minv.triangularView<Eigen::StrictlyLower>() = w.Minv.transpose();
     w.Jp.compute(w.J);
     w.aj = a - jdv_rows;
     w.qdd = w.Jp.apply(w.aj);
     if (K.null_damping > 0.0) w.qdd -= K.null_damping * (v - w.Jp.apply(w.Jv));
-    tau.noalias() = w.Minv * w.qdd;
+    tau.noalias() = w.cd.M * w.qdd;
     tau += w.c;
   } else {
-    pinocchio::computeMinverse(K.model, K.data, q);
-    w.Minv = K.data.Minv;
-    w.Minv.triangularView<Eigen::StrictlyLower>() = w.Minv.transpose();
+    chain::cholesky_inverse(w.Lc, w.Minv);
     w.JM.noalias() = w.J * w.Minv;
     w.L.noalias() = w.JM * w.J.transpose();
     w.lu.compute(w.L);
@@ -277,27 +294,34 @@ void torque_osc(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Ma
     tau.noalias() = w.J.transpose() * w.F;
   }
   if (K.gravity) tau += G;
-  (void)nv;
+  leave_for_plant(w, reuse, true);
+  w.have_M = reuse;
 }
 
 // Eq. 2 at one tick (JtPDController.batch_torque for one row). J6 must hold zeros in the
 // columns of the joints that do not move the frame (they are never written). The task
 // error is left in w.e.
 void torque(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
-            Workspace &w, Vec &tau) {
-  pinocchio::computeFrameJacobian(K.model, K.data, q, K.frame, pinocchio::LOCAL_WORLD_ALIGNED,
-                                  w.J6);
-  const pinocchio::SE3 &oMf = K.data.oMf[K.frame];
-  task_error(K, oMf.translation(), oMf.rotation(), p_d, R_d, w);
+            Workspace &w, Vec &tau, bool reuse) {
+  Vec3 p;
+  Mat3 R;
+  frame_kinematics(K, q, w, p, R);
+  chain::frame_jacobian(K.tree, w.cd, K.frame_parent, p, w.J6);
+  task_error(K, p, R, p_d, R_d, w);
   task_jacobian(K, w);
   w.Jv.noalias() = w.J * v;
   w.F = K.kp.cwiseProduct(w.e) - K.kd.cwiseProduct(w.Jv);
   tau.noalias() = w.J.transpose() * w.F;
-  if (K.gravity) tau += pinocchio::computeGeneralizedGravity(K.model, K.data, q);
+  if (reuse)  // the plant's c(q, v) from the same pass as G(q)
+    chain::inverse_dynamics(K.tree, w.cd, v, nullptr, w.nle, K.gravity ? &w.G : nullptr);
+  else if (K.gravity)
+    chain::gravity(K.tree, w.cd, w.G);
+  if (K.gravity) tau += w.G;
   if (K.null_damping > 0.0) {
     w.Jp.compute(w.J);
     tau -= K.null_damping * (v - w.Jp.apply(w.Jv));
   }
+  leave_for_plant(w, reuse, true);
 }
 
 // The joint-space laws (planner.control.joint: JointPDController / ComputedTorqueController,
@@ -307,11 +331,12 @@ void torque(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &
 // read and advanced to the next tick's.
 void torque_joint(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const Mat3 &R_d,
                   const double *q_d, const double *qd_d, const double *qdd_d, Workspace &w,
-                  Vec &tau, Vec &I) {
+                  Vec &tau, Vec &I, bool reuse) {
   const Index nq = q.size(), nv = v.size();
-  pinocchio::forwardKinematics(K.model, K.data, q);
-  const pinocchio::SE3 &oMf = pinocchio::updateFramePlacement(K.model, K.data, K.frame);
-  task_error(K, oMf.translation(), oMf.rotation(), p_d, R_d, w);
+  Vec3 p;
+  Mat3 R;
+  frame_kinematics(K, q, w, p, R);
+  task_error(K, p, R, p_d, R_d, w);
   const Eigen::Map<const Vec> qd(q_d, nq), vd(qd_d, nv);
   if (nq == nv)
     w.dq = qd - q;
@@ -319,9 +344,15 @@ void torque_joint(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const 
     pinocchio::difference(K.model, q, qd, w.dq);
   if (K.law == JPD) {
     tau = K.kp.cwiseProduct(w.dq) + K.kd.cwiseProduct(vd - v);
-    if (K.gravity) tau += pinocchio::computeGeneralizedGravity(K.model, K.data, q);
+    if (reuse)
+      chain::inverse_dynamics(K.tree, w.cd, v, nullptr, w.nle, K.gravity ? &w.G : nullptr);
+    else if (K.gravity)
+      chain::gravity(K.tree, w.cd, w.G);
+    if (K.gravity) tau += w.G;
+    leave_for_plant(w, reuse, true);
     return;
   }
+  leave_for_plant(w, reuse, false);
   if (K.law == JTC) {  // control_toolbox Pid::compute_command: the command, then I
     const Eigen::Map<const Vec> vff(qdd_d, nv);
     tau = K.ff_velocity.cwiseProduct(vff) +
@@ -330,7 +361,7 @@ void torque_joint(Kernel &K, const Vec &q, const Vec &v, const Vec3 &p_d, const 
     return;
   }
   w.ddq = Eigen::Map<const Vec>(qdd_d, nv) + K.kd.cwiseProduct(vd - v) + K.kp.cwiseProduct(w.dq);
-  tau = pinocchio::rnea(K.model, K.data, q, v, w.ddq);
+  chain::inverse_dynamics(K.tree, w.cd, v, w.ddq.data(), tau);
 }
 
 // planner.simulator.EarlyStop.violated for one sample.
@@ -372,18 +403,21 @@ const Vec &accel(const Kernel &K, const Plant &P, const Vec &q, const Vec &v, co
                           P.coulomb[i] * std::tanh(v(i) / P.coulomb_velocity));
     t = &w.tf;
   }
-  if (K.dynamics == ABA) return pinocchio::aba(*P.model, *P.data, q, v, *t);
-  if (w.have_c) {  // c(q, v), and M(q) if have_M, of this very state from the osc law
-    if (!w.have_M) pinocchio::crba(*P.model, *P.data, q);
+  const bool fresh = !w.have_kin;  // the law's share is for the first call only
+  w.have_kin = false;
+  if (K.dynamics == ABA) {
     w.have_c = w.have_M = false;
-    w.llt.compute(P.data->M);
-    w.ddq = *t - w.nle;
-  } else {
-    pinocchio::crba(*P.model, *P.data, q);
-    w.llt.compute(P.data->M);
-    w.ddq = *t - pinocchio::nonLinearEffects(*P.model, *P.data, q, v);
+    return pinocchio::aba(*P.model, *P.data, q, v, *t);
   }
-  w.llt.solveInPlace(w.ddq);
+  if (fresh) chain::kinematics(*P.tree, w.cd, q);
+  if (!w.have_c) chain::inverse_dynamics(*P.tree, w.cd, v, nullptr, w.nle);
+  if (!w.have_M) {
+    chain::mass_matrix(*P.tree, w.cd);
+    chain::cholesky(w.cd.M, w.Lc);
+  }
+  w.have_c = w.have_M = false;
+  w.ddq = *t - w.nle;
+  chain::cholesky_solve(w.Lc, w.ddq);
   return w.ddq;
 }
 
@@ -470,16 +504,16 @@ Outcome rollout(Kernel &K, const Plant &P, const double *Z_d, long n_ref, const 
   const Index nq = K.model.nq, nv = K.model.nv, m = Index(K.rows.size());
   Vec q = Eigen::Map<const Vec>(q0, nq), v = Vec::Zero(nv), tau(nv);
   Vec integral = Vec::Zero(nv);  // jtc's state: the integral term I of this run
-  Workspace w(m, nq, nv);
+  Workspace w(m, nq, nv, *P.tree);
   Vec3 p_d;
   Mat3 R_d = Mat3::Identity();
   long row = -1;  // the reference row p_d and R_d hold
   long k_div = -1, k_viol = -1;
   Outcome out{n - 1, false, false};
   const bool noisy = P.noise_q != nullptr;
-  // the plant's first forward dynamics of a tick may take the osc law's c (and M): the
-  // same model and data, the true state, the crba route
-  const bool reuse = K.law == OSC && !noisy && P.data == &K.data && K.dynamics == CRBA;
+  // the plant's first forward dynamics of a tick may take what the law computed: the
+  // same model, the true state, the crba route
+  const bool reuse = !noisy && P.tree == &K.tree && K.dynamics == CRBA;
   Mat held;  // the commands of the last delay + 1 ticks, column k % (delay + 1)
   if (P.delay > 0) held.resize(nv, P.delay + 1);
   for (long k = 0; k < n; ++k) {
@@ -499,16 +533,13 @@ Outcome rollout(Kernel &K, const Plant &P, const double *Z_d, long n_ref, const 
       vc = &w.vm;
     }
     Vec &cmd = P.delay > 0 ? w.cmd : tau;
-    if (K.law == OSC) {
-      torque_osc(K, *qc, *vc, p_d, R_d, ZD + m * k, ZDD + m * k, w, cmd);
-      w.have_c = reuse;
-      w.have_M = reuse && m < nv;
-    }
+    if (K.law == OSC)
+      torque_osc(K, *qc, *vc, p_d, R_d, ZD + m * k, ZDD + m * k, w, cmd, reuse);
     else if (K.law == JPD || K.law == CTC || K.law == JTC)
       torque_joint(K, *qc, *vc, p_d, R_d, QD + nq * k, VD + nv * k, AD ? AD + nv * k : nullptr,
-                   w, cmd, integral);
+                   w, cmd, integral, reuse);
     else
-      torque(K, *qc, *vc, p_d, R_d, w, cmd);
+      torque(K, *qc, *vc, p_d, R_d, w, cmd, reuse);
     if (noisy) true_error(K, q, p_d, R_d, w);
     if (P.delay > 0) {
       held.col(k % (P.delay + 1)) = cmd;
@@ -672,11 +703,18 @@ void build_model(Kernel &K, PyObject *p) {
       pinocchio::Motion(Eigen::Matrix<double, 6, 1>(Buffer(p, "gravity", 'd', 6).vec()));
   const long long parent = integer(p, "frame_parent");
   if (parent < 0 || parent > nj) throw std::invalid_argument(bad("frame_parent", "no such joint"));
-  K.frame = model.addFrame(
-      pinocchio::Frame("controlled", pinocchio::JointIndex(parent),
-                       to_se3(Buffer(p, "frame_placement", 'd', 12).f64()), pinocchio::OP_FRAME),
-      false);
+  const pinocchio::SE3 frame = to_se3(Buffer(p, "frame_placement", 'd', 12).f64());
+  K.frame = model.addFrame(pinocchio::Frame("controlled", pinocchio::JointIndex(parent), frame,
+                                            pinocchio::OP_FRAME),
+                           false);
   K.data = pinocchio::Data(model);
+  K.kinds.assign(kinds.i64(), kinds.i64() + nj);
+  K.axes.clear();
+  for (Py_ssize_t j = 0; j < nj; ++j) K.axes.emplace_back(Eigen::Map<const Vec3>(axes.f64() + 3 * j));
+  K.tree = chain::make_tree(model, K.kinds, K.axes);
+  K.frame_parent = Index(parent);
+  K.frame_R = frame.rotation();
+  K.frame_p = frame.translation();
 }
 
 // The controller, integrator and stop rules, after the model (their sizes follow from it).
@@ -771,8 +809,10 @@ void set_plant_model(Kernel &K, PyObject *b, Plant &P) {
   K.plant_model.armature = armature.vec();
   K.plant_model.gravity = pinocchio::Motion(Eigen::Matrix<double, 6, 1>(gravity.vec()));
   K.plant_data = pinocchio::Data(K.plant_model);
+  K.plant_tree = chain::make_tree(K.plant_model, K.kinds, K.axes);
   P.model = &K.plant_model;
   P.data = &K.plant_data;
+  P.tree = &K.plant_tree;
 }
 
 PyObject *run(PyObject *, PyObject *args) {
@@ -813,7 +853,7 @@ PyObject *run(PyObject *, PyObject *args) {
     }
     const double *QD = qd ? qd->f64() : nullptr, *VD = vd ? vd->f64() : nullptr;
     const double *AD = ad ? ad->f64() : nullptr;
-    Plant P{&K->model, &K->data};
+    Plant P{&K->model, &K->data, &K->tree};
     if (PyDict_GetItemString(b, "plant_inertias")) set_plant_model(*K, b, P);
     std::unique_ptr<Buffer> vis, cou, noise_q, noise_v;  // held until the run ends
     if (PyDict_GetItemString(b, "viscous")) {
