@@ -125,6 +125,48 @@ def rotated_base_problem(urdf_factory, third_axis: str, substeps: int, backend: 
     )
 
 
+def every_joint_kind_problem(urdf_factory, backend: str = "auto"):
+    """Every joint kind the compiled kernel builds: revolute about z and
+    about a skew axis, prismatic along x and along a skew axis, continuous about a skew
+    axis (nq != nv), on a 5-DOF chain (x, y, z: redundant); a side branch off the second
+    link, which carries no tool, is locked by the model (its mass stays)."""
+    import pinocchio as pin
+
+    from planner.control.base import Gains
+    from planner.evaluation.problem import PlanningProblem
+    from planner.model.task_space import TaskSpace
+    from planner.sim.types import SimulationSettings
+
+    slide = {"lower": -0.3, "upper": 0.3, "velocity": 1, "effort": 200}
+    side = (
+        '<link name="side"><inertial><origin xyz="0 0.1 0.05"/><mass value="0.7"/>'
+        '<inertia ixx="0.004" ixy="0.001" ixz="0" iyy="0.003" iyz="0" izz="0.005"/>'
+        '</inertial></link><joint name="side_joint" type="revolute"><parent link="l2"/>'
+        '<child link="side"/><origin xyz="0 0.1 0" rpy="0.2 0 0.4"/><axis xyz="1 0 0"/>'
+        '<limit lower="-2" upper="2" velocity="3" effort="50"/></joint>'
+    )
+    path = urdf_factory(
+        [
+            {"axis": "0 0 1"},
+            {"type": "prismatic", "axis": "0.6 0 0.8", "limit": slide},
+            {"type": "continuous", "axis": "0 0.6 0.8", "limit": {"velocity": 3, "effort": 50}},
+            {"axis": "0.48 0.6 0.64"},
+            {"type": "prismatic", "axis": "1 0 0", "limit": slide},
+        ],
+        name="every_kind",
+        extra=side,
+    )
+    robot = RobotModel.from_urdf(path)
+    q0 = robot.q_from_dofs([0.2, 0.1, 0.4, -0.5, 0.05])
+    start = robot.frame_pose(q0)
+    task = TaskSpace.create(["x", "y", "z"], start.rotation)
+    goal = pin.SE3(start.rotation, start.translation + np.array([0.04, -0.03, 0.02]))
+    return PlanningProblem(
+        robot, task, Gains.create(400, 40, 3, null_damping=0.5), q0, goal, order=3,
+        settings=SimulationSettings(rate=500, substeps=2, settle=0.2), backend=backend,
+    )
+
+
 def planar3_spec(**overrides) -> dict:
     """The planar3 default task merged with ``overrides`` (dotted keys)."""
     task = spec_config.load_toml(spec_config.task_file("planar3"))

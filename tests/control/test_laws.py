@@ -19,7 +19,7 @@ from planner.sim.oracle import plain_rollout
 from planner.sim.simulator import simulate, simulate_batch
 from planner.spec.laws import CONTROLLERS, LAWS
 from planner.spec.options import OPTIONS
-from tests.conftest import planar3_spec, rotated_base_problem
+from tests.conftest import every_joint_kind_problem, planar3_spec, rotated_base_problem
 
 
 def with_law(problem, law: str):
@@ -59,6 +59,12 @@ def rotated_problem(urdf_factory):
     return replace(p, goal=near)
 
 
+@pytest.fixture
+def every_kind_problem(urdf_factory):
+    """Every joint kind of the compiled kernel in one tree (tests.conftest)."""
+    return every_joint_kind_problem(urdf_factory)
+
+
 _ORACLE: dict = {}
 
 
@@ -86,7 +92,7 @@ def test_the_registry_names_every_law_and_the_option_offers_them():
 
 
 @pytest.mark.parametrize("law", CONTROLLERS)
-@pytest.mark.parametrize("which", ["planar3_problem", "rotated_problem"])
+@pytest.mark.parametrize("which", ["planar3_problem", "rotated_problem", "every_kind_problem"])
 def test_each_backend_matches_the_oracle_of_each_law(which, law, request, backend):
     p = with_law(request.getfixturevalue(which), law)
     durations = [0.9, 0.6]

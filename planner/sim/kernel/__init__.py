@@ -139,6 +139,19 @@ def forward_dynamics(nv: int) -> str:
     return "crba" if nv <= CRBA_MAX_NV else "aba"
 
 
+def joint_axis(model, joint: int) -> np.ndarray:
+    """The axis of a one-DOF joint in its own frame: the angular (revolute) or linear
+    (prismatic) part of its motion subspace, which every joint kind exposes (the Python
+    binding of the unbounded unaligned revolute joint has no ``axis``)."""
+    import pinocchio as pin
+
+    jm = model.joints[joint]
+    data = jm.createData()
+    jm.calc(data, pin.neutral(model))
+    S = np.asarray(data.S).reshape(6)
+    return S[3:] if np.any(S[3:]) else S[:3]
+
+
 def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
                integrator: str = DEFAULTS["simulation.integrator"],
                dynamics: str | None = None) -> dict:
@@ -161,7 +174,7 @@ def parameters(controller, rate: float, substeps: int, stop: EarlyStop | None,
     axes = np.zeros((len(kinds), 3))
     for j, kind in enumerate(kinds):
         if kind in _UNALIGNED:
-            axes[j] = model.joints[j + 1].extract().axis
+            axes[j] = joint_axis(model, j + 1)
     frame = model.frames[robot.frame_id]
     lim = robot.limits
     if stop is None:  # no rule: empty position limits, the limits never checked
