@@ -66,6 +66,7 @@ def kernel_extensions() -> list[Extension]:
         Extension(
             "planner.sim.kernel._rollout",
             sources=["planner/sim/kernel/rollout.cpp"],
+            depends=["planner/sim/kernel/chain.hpp"],
             include_dirs=[str(prefix / "include"), str(prefix / "include" / "eigen3")],
             define_macros=[
                 # as Pinocchio's own CMake targets (lib/cmake/pinocchio)

@@ -31,6 +31,14 @@ using Mat = Eigen::MatrixXd;
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 
+// A spatial inertia about a frame's origin: mass m, first moment h = m c, rotational
+// inertia I about the origin (the form in which composite inertias add up).
+struct Body {
+  double m = 0.0;
+  Vec3 h = Vec3::Zero();
+  Mat3 I = Mat3::Zero();
+};
+
 struct Joint {
   Index parent = 0;  // 0: the universe
   Index iq = 0, iv = 0;  // configuration and velocity index
@@ -42,6 +50,7 @@ struct Joint {
   double mass = 0.0;  // the link's inertia: mass, centre of mass, rotational inertia
   Vec3 com = Vec3::Zero();  // about the centre of mass
   Mat3 I_com = Mat3::Zero();
+  Body body;  // the same inertia about the joint's origin
   double armature = 0.0;
 };
 
@@ -81,18 +90,14 @@ inline Tree make_tree(const pinocchio::Model &model, const std::vector<long long
     j.mass = Y.mass();
     j.com = Y.lever();
     j.I_com = Y.inertia().matrix();
+    j.body.m = j.mass;
+    j.body.h = j.mass * j.com;
+    // I_O = I_c - m [c]x^2 = I_c + m (|c|^2 I - c c^T)
+    j.body.I = j.I_com + j.mass * (j.com.squaredNorm() * Mat3::Identity() - j.com * j.com.transpose());
     j.armature = model.armature[j.iv];
   }
   return t;
 }
-
-// A spatial inertia about a frame's origin: mass m, first moment h = m c, rotational
-// inertia I about the origin (the form in which composite inertias add up).
-struct Body {
-  double m = 0.0;
-  Vec3 h = Vec3::Zero();
-  Mat3 I = Mat3::Zero();
-};
 
 // Per-configuration buffers, one entry per joint.
 struct Data {
@@ -265,14 +270,7 @@ inline Mat3 skew_sym_product(const Vec3 &a, const Vec3 &b) {
 // into d.M.
 inline void mass_matrix(const Tree &t, Data &d) {
   const size_t n = t.joints.size();
-  for (size_t i = 1; i < n; ++i) {  // each link's inertia about its joint's origin
-    const Joint &j = t.joints[i];
-    Body &Y = d.Y[i];
-    Y.m = j.mass;
-    Y.h = j.mass * j.com;
-    // I_O = I_c - m [c]x^2 = I_c + m (|c|^2 I - c c^T)
-    Y.I = j.I_com + j.mass * (j.com.squaredNorm() * Mat3::Identity() - j.com * j.com.transpose());
-  }
+  for (size_t i = 1; i < n; ++i) d.Y[i] = t.joints[i].body;
   for (size_t i = n - 1; i >= 1; --i) {
     const Joint &j = t.joints[i];
     Body &Y = d.Y[i];
