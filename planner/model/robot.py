@@ -425,13 +425,12 @@ class RobotModel:
 
     # --------------------------------------------------------- kinematics
     def frame_pose(self, q: np.ndarray) -> pin.SE3:
-        """Placement of the end-effector frame in the base frame (safe to call from the
-        threads of the compiled backend: another thread's call cannot come between the
-        forward kinematics and the read of ``data``)."""
+        """Placement of the end-effector frame in the base frame (safe from the compiled
+        backend's threads: no other call comes between the kinematics and the read)."""
         with _DATA_LOCK:  # that frame only (the same numbers as every frame's update)
             pin.forwardKinematics(self.model, self.data, q)
-            return self.base_placement.actInv(
-                pin.updateFramePlacement(self.model, self.data, self.frame_id))
+            return self.base_placement.actInv(pin.updateFramePlacement(self.model, self.data,
+                                                                       self.frame_id))
 
     def frame_jacobian(self, q: np.ndarray) -> np.ndarray:
         """6 x nv frame Jacobian [linear; angular] in LOCAL_WORLD_ALIGNED axes, rotated
