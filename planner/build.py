@@ -215,6 +215,8 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
             f"{option('order')} {spec['task.order']} is not used by {option('timing')} topp: "
             "its timing is the smoothed TOPP-RA one, not a polynomial"
         )
+    if timing != "topp" and spec.get("task.topp_grid") != DEFAULTS["task.topp_grid"]:
+        notes.append(f"{option('topp_grid')} is read by {option('timing')} topp only")
     path = spec["task.path"]
     if path == "joint" and not waypoints:
         how = ("the given goal configuration" if spec.get("task.goal_q") is not None
@@ -326,6 +328,7 @@ def build(spec: Mapping[str, Any], robot: RobotModel | None = None, *,
         backend=spec["simulation.backend"],
         objective=search.objective,
         timing=timing,
+        topp_grid=spec["task.topp_grid"],
         controller_law=law,
         collision=collision,
         waypoints=tuple(waypoints),

@@ -174,6 +174,7 @@ class PlanningProblem:
     backend: str | Backend = DEFAULTS["simulation.backend"]
     objective: str = DEFAULTS["search.objective"]
     timing: str = DEFAULTS["task.timing"]
+    topp_grid: int = DEFAULTS["task.topp_grid"]
     controller_law: str = "jtpd"
     collision: CollisionModel | None = None
     waypoints: tuple[Waypoint, ...] = ()
@@ -182,7 +183,7 @@ class PlanningProblem:
     posture: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        check_timing(self.timing)
+        check_timing(self.timing, self.topp_grid)
         check_path(self)
         if self.objective not in OBJECTIVES:
             raise ConfigError(
@@ -263,7 +264,7 @@ class PlanningProblem:
             from planner.reference.sequence_topp import segment_profiles
 
             object.__setattr__(self, "_profiles", segment_profiles(
-                self.robot, self.task, self.start, self.q0, self.waypoints))
+                self.robot, self.task, self.start, self.q0, self.waypoints, self.topp_grid))
         return self.__dict__["_profiles"]
 
     @property
@@ -280,7 +281,7 @@ class PlanningProblem:
         if self.timing != "topp":
             return None
         if "_profile" not in self.__dict__:  # derived from the fields, computed once
-            object.__setattr__(self, "_profile", topp_profile(self))
+            object.__setattr__(self, "_profile", topp_profile(self, self.topp_grid))
         return self.__dict__["_profile"]
 
     @property

@@ -39,6 +39,7 @@ from functools import cached_property
 import numpy as np
 
 from planner.core.exceptions import ConfigError, option
+from planner.spec.defaults import DEFAULTS
 
 TIMINGS = ("poly", "topp")
 # TOPP-RA grid points of the shape (the bound itself: planner.baselines.bounds). Its T0 is
@@ -46,8 +47,9 @@ TIMINGS = ("poly", "topp")
 # converged grid arrives as early under the closed loop (planar3 topp/osc 0.971 s; 0.982 /
 # 0.988 s from 4001 / 8001 points): the 501-point profile leaves joint 1 1-2 % of torque
 # headroom at its reversal, where the closed loop needs it (docs/performance.md). So the
-# shape keeps it and :func:`grid_limit` reports how far its T0 is from the limit.
-TOPP_GRID = 501
+# shape keeps it by default (--topp-grid chooses another) and :func:`grid_limit` reports
+# how far its T0 is from the limit.
+TOPP_GRID = DEFAULTS["task.topp_grid"]
 PATH_POINTS = 201  # IK points of the joint path behind the shape (cubic spline between)
 SMOOTHING_BOUNDS = (0.005, 0.3)  # GA interval of the topp smoothing fraction w [-]
 
@@ -64,10 +66,18 @@ def shape_names(timing: str) -> tuple[str, ...]:
     return () if timing == "poly" else ("smoothing",)
 
 
-def check_timing(timing: str) -> None:
-    """Raise ConfigError for an unknown timing law."""
+MIN_TOPP_GRID = 11  # points of the coarsest TOPP-RA grid accepted (--topp-grid)
+
+
+def check_timing(timing: str, topp_grid: int = TOPP_GRID) -> None:
+    """Raise ConfigError for an unknown timing law or a TOPP-RA grid of too few points."""
     if timing not in TIMINGS:
         raise ConfigError(f"timing {timing!r}: choose one of {', '.join(TIMINGS)}")
+    whole = isinstance(topp_grid, int) and not isinstance(topp_grid, bool)
+    if not (whole and topp_grid >= MIN_TOPP_GRID):
+        raise ConfigError(
+            f"{option('topp_grid')} {topp_grid!r}: give at least {MIN_TOPP_GRID} points "
+            f"(default {TOPP_GRID}; finer grids cost more TOPP-RA time)")
 
 
 @dataclass(frozen=True)

@@ -121,6 +121,11 @@ OPTIONS: tuple[Option, ...] = (
            "timing law along the straight path: poly (the --order polynomial) or topp (the "
            "TOPP-RA timing of the path, smoothed; its smoothing is optimised with T_f, "
            "docs/modelling.md)", "choice", None, ("poly", "topp"), default="poly"),
+    Option("topp_grid", "task.topp_grid", TASK,
+           "points of the uniform path grid on which TOPP-RA computes the profile behind "
+           "--timing topp; finer grids come closer to the grid limit of its duration, and "
+           "on planar3 arrive later (docs/performance.md, the TOPP-RA grid)", "int", "N",
+           default=501, valid=">= 11"),
     Option("path", "task.path", TASK,
            "the path from start to goal: line (straight end-effector line) or joint "
            "(straight in joint space from q0 to the goal configuration, --goal-q or the IK "

@@ -135,7 +135,7 @@ OUT_OF_RANGE = {
     "delay": ["-1"], "noise_q": ["-1"], "noise_v": ["nan"],
     "samples": ["-1"], "robust_fraction": ["0"],
     "via": ["nan", "0", "0"], "clearance": ["-1"],
-    "ki": ["-1"], "i_clamp": ["0"], "ff_velocity_scale": ["nan"],
+    "ki": ["-1"], "i_clamp": ["0"], "ff_velocity_scale": ["nan"], "topp_grid": ["5"],
 }
 
 
@@ -152,6 +152,8 @@ def test_out_of_range_is_refused(capsys, name):
         argv += ["--controller", "osc"]
     if name in ("ki", "i_clamp", "ff_velocity_scale"):  # the PID of jtc only
         argv += ["--controller", "jtc"]
+    if name == "topp_grid":
+        argv += ["--timing", "topp"]
     one_error(capsys, argv)
 
 
