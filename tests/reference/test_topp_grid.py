@@ -42,3 +42,13 @@ def test_the_grid_reaches_each_segment_of_a_sequence(tmp_path):
 def test_too_few_points_are_refused(points):
     with pytest.raises(ConfigError, match=r"topp.grid .*at least 11 points"):
         topp_problem(**{"task.topp_grid": points})
+
+
+def test_under_poly_the_grid_is_a_note():
+    from planner.core.exceptions import render
+
+    plan = config.build(planar3_spec(**{"task.topp_grid": 1001}))
+    assert plan.problem.profile is None
+    notes = [render(n, cli=True) for n in plan.notes]
+    assert "--topp-grid is read by --timing topp only" in notes, notes
+    assert not any("topp_grid" in render(n) for n in config.build(planar3_spec()).notes)
