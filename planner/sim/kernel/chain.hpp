@@ -7,9 +7,10 @@
 // the integrator's next stage. Pinocchio's separate algorithms (frame Jacobian, gravity,
 // CRBA, RNEA) each redo the joint transforms and work through generic joint variants;
 // here the transforms of q are computed once and every term reads them, with the one
-// nonzero of an aligned joint's motion subspace used as such. On the planar 3-DOF arm
-// this halves the dynamics of a tick (scripts/bench.py); the numbers agree with
-// Pinocchio's to rounding (tests/sim/test_chain.py, random trees of every joint kind).
+// nonzero of an aligned joint's motion subspace used as such. A planar3 tick went from
+// 2.1 to 1.35 us (docs/performance.md); the runs agree with the Python backend
+// (Pinocchio's algorithms) and the oracle to rounding for every law on every joint kind
+// (tests/control/test_laws.py, tests/sim/test_kernel.py).
 //
 // The recursions are the textbook ones (Featherstone, "Rigid Body Dynamics Algorithms",
 // 2008: the recursive Newton-Euler algorithm, sec. 5.3; the composite-rigid-body
@@ -362,7 +363,8 @@ inline void cholesky(const Mat &A, Mat &L) {
 }
 
 // x <- A^-1 x with L from cholesky(A).
-inline void cholesky_solve(const Mat &L, Vec &x) {
+template <class V>
+inline void cholesky_solve(const Mat &L, V &&x) {
   const Index n = L.rows();
   for (Index i = 0; i < n; ++i) {
     double s = x(i);
@@ -376,16 +378,10 @@ inline void cholesky_solve(const Mat &L, Vec &x) {
   }
 }
 
-// A^-1 (whole) with L from cholesky(A), into out (n x n).
+// A^-1 (whole) with L from cholesky(A), into out (n x n), column by column in place.
 inline void cholesky_inverse(const Mat &L, Mat &out) {
-  const Index n = L.rows();
-  Vec e(n);
-  for (Index j = 0; j < n; ++j) {
-    e.setZero();
-    e(j) = 1.0;
-    cholesky_solve(L, e);
-    out.col(j) = e;
-  }
+  out.setIdentity();
+  for (Index j = 0; j < L.rows(); ++j) cholesky_solve(L, out.col(j));
 }
 
 }  // namespace chain

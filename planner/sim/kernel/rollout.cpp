@@ -55,15 +55,10 @@
 #include <vector>
 
 #include <Eigen/QR>
-#include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <pinocchio/algorithm/aba.hpp>
-#include <pinocchio/algorithm/crba.hpp>
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 
 #include "chain.hpp"
@@ -487,9 +482,10 @@ void chart_coordinates(const Kernel &K, const Workspace &w, double *z) {
 // The task error (w.e) and frame pose (w.p, w.R) of the true state q, when the law saw a
 // measured one.
 void true_error(Kernel &K, const Vec &q, const Vec3 &p_d, const Mat3 &R_d, Workspace &w) {
-  pinocchio::forwardKinematics(K.model, K.data, q);
-  const pinocchio::SE3 &oMf = pinocchio::updateFramePlacement(K.model, K.data, K.frame);
-  task_error(K, oMf.translation(), oMf.rotation(), p_d, R_d, w);
+  Vec3 p;
+  Mat3 R;
+  frame_kinematics(K, q, w, p, R);
+  task_error(K, p, R, p_d, R_d, w);
 }
 
 // One run of n ticks from rest at q0 after the reference's chart coordinates Z_d (n_ref x
